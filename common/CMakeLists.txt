@@ -1,0 +1,22 @@
+# The libraries under common/, one room each. Dependencies run one way:
+# geometry/random -> sim -> estimation -> control -> episode -> config; policy stands alone.
+add_library(as_base INTERFACE)
+target_include_directories(as_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+
+add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_file.cpp)
+target_link_libraries(as_policy PUBLIC as_base nlohmann_json::nlohmann_json)
+
+add_library(as_sim sim/world.cpp)
+target_link_libraries(as_sim PUBLIC as_base)
+
+add_library(as_estimation estimation/filter.cpp)
+target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
+
+add_library(as_control control/controllers.cpp)
+target_link_libraries(as_control PUBLIC as_estimation as_policy)
+
+add_library(as_episode episode/episode.cpp episode/batch.cpp)
+target_link_libraries(as_episode PUBLIC as_control Threads::Threads nlohmann_json::nlohmann_json)
+
+add_library(as_config config/experiment_config.cpp)
+target_link_libraries(as_config PUBLIC as_episode)

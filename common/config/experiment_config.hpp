@@ -1,0 +1,51 @@
+// The experiment configuration (JSON): world, filter, control, reward and episode parameters plus
+// the learning protocol, every field optional with the paper's (or the simulator spec's) default.
+// Unknown keys and out-of-range values are errors with a message naming the field, never ignored.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "episode/episode.hpp"
+#include "policy/sensing_policy.hpp"
+#include "status/result.hpp"
+
+namespace activesense {
+
+struct TrainingParams {
+  int episodes_per_batch = 50;
+  int max_batches = 40;
+  double epsilon = 0.1;
+  double gamma = 0.9;
+  double tolerance = 0.01;
+  int max_iterations = 30;
+  double ridge = 0.0;
+};
+
+template <class P, class F>
+void for_each_training_param(P& p, F&& f) {
+  f("episodes_per_batch", p.episodes_per_batch, 1, 10000);
+  f("max_batches", p.max_batches, 1, 100000);
+  f("epsilon", p.epsilon, 0.0, 1.0);
+  f("gamma", p.gamma, 0.0, 0.999999);
+  f("tolerance", p.tolerance, 0.0, 1e6);
+  f("max_iterations", p.max_iterations, 1, 10000);
+  f("ridge", p.ridge, 0.0, 1e9);
+}
+
+struct ExperimentConfig {
+  std::string name = "paper";
+  std::uint64_t seed = 1;
+  EpisodeConfig episode;
+  TrainingParams training;
+  ThresholdParams panning{1.0};
+  ThresholdParams pointing{1.0};
+};
+
+Result<ExperimentConfig> config_from_json(const nlohmann::json& j);
+Result<ExperimentConfig> read_config_file(const std::string& path);
+nlohmann::json config_to_json(const ExperimentConfig& c);
+
+}  // namespace activesense

@@ -1,0 +1,168 @@
+// The head and motion controllers; see controllers.hpp.
+#include "control/controllers.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace activesense {
+namespace {
+
+double kick_offset_rad(KickType k) {
+  switch (k) {
+    case KickType::kStraight: return 0.0;
+    case KickType::kLeft: return kPi / 2;  // a left head kick sends the ball 90° to the left
+    case KickType::kRight: return -kPi / 2;
+  }
+  return 0.0;
+}
+
+Vec2 object_position(SensingAction a, const Estimate& e, const FieldGeometry& field) {
+  if (a == SensingAction::kLookAtBall) return e.ball_cm;
+  return field.landmark_cm[index_of(a) - 1];
+}
+
+}  // namespace
+
+std::array<double, kSensingActionCount> target_pans(const Estimate& e, const FieldGeometry& field,
+                                                    const WorldParams& world) {
+  std::array<double, kSensingActionCount> pans{};
+  for (int a = 0; a < kSensingActionCount; ++a) {
+    const Vec2 rel = to_robot_frame(e.pose, object_position(action_at(a), e, field));
+    pans[a] = std::clamp(rel.angle(), -world.pan_limit_rad, world.pan_limit_rad);
+  }
+  return pans;
+}
+
+HeadCommand head_command(SensingAction a, const Estimate& e, const FieldGeometry& field,
+                         const WorldParams& world) {
+  HeadCommand h;
+  const Vec2 rel = to_robot_frame(e.pose, object_position(a, e, field));
+  h.pan_rad = std::clamp(rel.angle(), -world.pan_limit_rad, world.pan_limit_rad);
+  if (a == SensingAction::kLookAtBall) {
+    // Tilt down to centre the ball; markers and goals are looked at with a level camera.
+    h.tilt_rad = -std::atan2(world.camera_height_cm, std::max(rel.norm(), 1.0));
+    h.tracks_ball = true;
+  }
+  return h;
+}
+
+MotionController::MotionController(const WorldParams& world, const ControlParams& params,
+                                   const FieldGeometry& field)
+    : world_(world), p_(params), field_(field) {}
+
+void MotionController::reset() {
+  dock_fixed_ = false;
+  dock_ = KickType::kStraight;
+  settled_frames_ = 0;
+  holding_ = false;
+  hold_frames_ = 0;
+}
+
+void MotionController::on_event(FrameEvent event) {
+  if (event == FrameEvent::kGrabbed) {
+    holding_ = true;
+    hold_frames_ = 0;
+  } else if (event == FrameEvent::kGrabMissed) {
+    settled_frames_ = 0;
+  } else if (event == FrameEvent::kKicked || event == FrameEvent::kKickFailed) {
+    holding_ = false;
+  }
+}
+
+void MotionController::command(const Estimate& e, Commands& out) {
+  out.walk_velocity = {};
+  out.request = MotionRequest::kNone;
+  const double dt = world_.frame_dt_s();
+
+  if (holding_) {
+    // Turn in place with the ball until the estimated goal lies in the direction of the kick that
+    // needs the least turning; kick when aimed or when the holding time is up.
+    ++hold_frames_;
+    KickType best = KickType::kStraight;
+    double best_err = 1e9;
+    for (KickType k : {KickType::kStraight, KickType::kLeft, KickType::kRight}) {
+      const double err = std::abs(wrap_angle(e.goal_bearing_rad - kick_offset_rad(k)));
+      if (err < best_err) best_err = err, best = k;
+    }
+    const double err = wrap_angle(e.goal_bearing_rad - kick_offset_rad(best));
+    if (std::abs(err) < p_.kick_aim_tolerance_rad || hold_frames_ * dt >= p_.max_hold_s) {
+      out.request = best == KickType::kStraight ? MotionRequest::kKickStraight
+                    : best == KickType::kLeft   ? MotionRequest::kKickLeft
+                                                : MotionRequest::kKickRight;
+      return;
+    }
+    out.walk_velocity.theta_rad = std::clamp(p_.heading_gain_per_s * err, -world_.max_turn_rad_s,
+                                             world_.max_turn_rad_s);
+    return;
+  }
+
+  const Vec2 ball = e.ball_cm;
+  const Vec2 robot = e.pose.position();
+  const double ball_distance = e.ball_relative_cm.norm();
+  const double goal_dir = (field_.target_goal_centre_cm() - ball).angle();
+  const auto dock_heading = [&](KickType k) { return wrap_angle(goal_dir - kick_offset_rad(k)); };
+  const auto dock_spot = [&](KickType k) { return ball - unit(dock_heading(k)) * world_.grab_window_ahead_cm; };
+
+  if (ball_distance > p_.dock_release_beyond_cm) dock_fixed_ = false;
+  if (!dock_fixed_) {
+    double best_cost = 1e18;
+    for (KickType k : {KickType::kStraight, KickType::kLeft, KickType::kRight}) {
+      const double cost = (dock_spot(k) - robot).norm() +
+                          p_.turn_cost_cm_per_rad * std::abs(wrap_angle(dock_heading(k) - e.pose.theta_rad));
+      if (cost < best_cost) best_cost = cost, dock_ = k;
+    }
+    if (ball_distance < p_.dock_fix_within_cm) dock_fixed_ = true;
+  }
+  const double heading = dock_heading(dock_);
+  const Vec2 spot = dock_spot(dock_);
+
+  if (ball_distance < p_.slow_zone_cm) {
+    // Final approach on the ball itself: centre it laterally, creep forward only when centred.
+    const Vec2 rel = e.ball_relative_cm;
+    const double forward_err = rel.x - world_.grab_window_ahead_cm;
+    out.walk_velocity.y_cm = std::clamp(p_.position_gain_per_s * 2.0 * rel.y, -world_.max_sideways_cm_s,
+                                        world_.max_sideways_cm_s);
+    if (std::abs(rel.y) <= p_.max_lateral_offset_for_forward_cm)
+      out.walk_velocity.x_cm = std::clamp(p_.position_gain_per_s * 2.0 * forward_err, -p_.slow_speed_cm_s,
+                                          p_.slow_speed_cm_s);
+    else if (forward_err < 2.0)
+      out.walk_velocity.x_cm = -p_.slow_speed_cm_s / 2.0;  // back off rather than sweep a leg into it
+    out.walk_velocity.theta_rad =
+        std::clamp(p_.heading_gain_per_s * wrap_angle(heading - e.pose.theta_rad), -0.5, 0.5);
+    const double off = std::hypot(rel.x - world_.grab_window_ahead_cm, rel.y);
+    settled_frames_ = off < p_.grab_tolerance_cm ? settled_frames_ + 1 : 0;
+    if (settled_frames_ >= p_.grab_settle_frames) out.request = MotionRequest::kGrab;
+    return;
+  }
+  settled_frames_ = 0;
+
+  // Far: walk to a stand-off point behind the docking spot, detouring around the ball.
+  const Vec2 standoff = spot - unit(heading) * p_.approach_standoff_cm;
+  const Vec2 in_spot_frame = rotate(robot - spot, -heading);
+  const bool behind = in_spot_frame.x < -p_.approach_standoff_cm * 0.5 &&
+                      std::abs(in_spot_frame.y) < std::abs(in_spot_frame.x);
+  Vec2 waypoint = behind ? spot : standoff;
+  const Vec2 to_wp = waypoint - robot;
+  const double len2 = std::max(to_wp.squared_norm(), 1e-9);
+  const double t = std::clamp(((ball - robot).x * to_wp.x + (ball - robot).y * to_wp.y) / len2, 0.0, 1.0);
+  const Vec2 closest = robot + to_wp * t;
+  if ((ball - closest).norm() < p_.ball_clearance_cm && t > 0.0 && t < 1.0) {
+    const Vec2 side = closest - ball;
+    const double n = side.norm();
+    const Vec2 dir = n > 1e-6 ? side * (1.0 / n) : rotate(unit(heading), kPi / 2);
+    waypoint = ball + dir * (p_.ball_clearance_cm + 15.0);
+  }
+  const Vec2 rel = to_robot_frame(e.pose, waypoint);
+  const double dist = rel.norm();
+  const double speed = std::min(world_.max_forward_cm_s, p_.position_gain_per_s * dist + 5.0);
+  const Vec2 v = dist > 1e-6 ? rel * (speed / dist) : Vec2{};
+  out.walk_velocity.x_cm = v.x;
+  out.walk_velocity.y_cm = std::clamp(v.y, -world_.max_sideways_cm_s, world_.max_sideways_cm_s);
+  // Face the direction of travel while far, the docking heading when close.
+  const double desired = dist > 40.0 ? e.pose.theta_rad + rel.angle() : heading;
+  out.walk_velocity.theta_rad = std::clamp(p_.heading_gain_per_s * wrap_angle(desired - e.pose.theta_rad),
+                                           -world_.max_turn_rad_s, world_.max_turn_rad_s);
+  if (std::abs(wrap_angle(desired - e.pose.theta_rad)) > 1.0) out.walk_velocity.x_cm *= 0.3;
+}
+
+}  // namespace activesense

@@ -1,0 +1,86 @@
+// The fixed controllers of the paper (not learned): the head controller points the camera at the
+// most likely position of the object a sensing action names; the motion controller walks to one of
+// three docking spots around the estimated ball (straight kick, left or right head kick), grabs
+// once the estimated ball has settled in the grab window and kicks toward the estimated goal. Both
+// read only the estimator's output. A MotionController keeps per-episode state; not thread-safe.
+#pragma once
+
+#include <array>
+
+#include "estimation/filter.hpp"
+#include "policy/augmented_state.hpp"
+#include "sim/world.hpp"
+
+namespace activesense {
+
+struct ControlParams {
+  double dock_fix_within_cm = 60.0;
+  double dock_release_beyond_cm = 100.0;
+  double slow_zone_cm = 30.0;
+  double slow_speed_cm_s = 8.0;
+  double max_lateral_offset_for_forward_cm = 4.0;
+  double grab_tolerance_cm = 1.5;
+  int grab_settle_frames = 10;
+  double kick_aim_tolerance_rad = 0.08726646;  // 5 deg
+  double max_hold_s = 3.0;  // the league's ball-holding limit
+  double turn_cost_cm_per_rad = 30.0;
+  double approach_standoff_cm = 20.0;
+  double ball_clearance_cm = 25.0;
+  double position_gain_per_s = 1.5;
+  double heading_gain_per_s = 2.5;
+};
+
+template <class P, class F>
+void for_each_control_param(P& p, F&& f) {
+  f("dock_fix_within_cm", p.dock_fix_within_cm, 0.0, 1000.0);
+  f("dock_release_beyond_cm", p.dock_release_beyond_cm, 0.0, 10000.0);
+  f("slow_zone_cm", p.slow_zone_cm, 0.0, 1000.0);
+  f("slow_speed_cm_s", p.slow_speed_cm_s, 0.1, 500.0);
+  f("max_lateral_offset_for_forward_cm", p.max_lateral_offset_for_forward_cm, 0.0, 100.0);
+  f("grab_tolerance_cm", p.grab_tolerance_cm, 0.0, 100.0);
+  f("grab_settle_frames", p.grab_settle_frames, 1, 1000);
+  f("kick_aim_tolerance_rad", p.kick_aim_tolerance_rad, 0.0, 3.2);
+  f("max_hold_s", p.max_hold_s, 0.0, 100.0);
+  f("turn_cost_cm_per_rad", p.turn_cost_cm_per_rad, 0.0, 1000.0);
+  f("approach_standoff_cm", p.approach_standoff_cm, 0.0, 500.0);
+  f("ball_clearance_cm", p.ball_clearance_cm, 0.0, 500.0);
+  f("position_gain_per_s", p.position_gain_per_s, 0.0, 100.0);
+  f("heading_gain_per_s", p.heading_gain_per_s, 0.0, 100.0);
+}
+
+enum class KickType : std::uint8_t { kStraight, kLeft, kRight };
+
+struct HeadCommand {
+  double pan_rad = 0.0;
+  double tilt_rad = 0.0;
+  bool tracks_ball = false;
+};
+
+// Where each of the nine sensing actions would point the head (clamped to the pan range).
+std::array<double, kSensingActionCount> target_pans(const Estimate& e, const FieldGeometry& field,
+                                                    const WorldParams& world);
+HeadCommand head_command(SensingAction action, const Estimate& e, const FieldGeometry& field,
+                         const WorldParams& world);
+
+class MotionController {
+ public:
+  MotionController(const WorldParams& world, const ControlParams& params, const FieldGeometry& field);
+  void reset();
+  // One frame: the walk velocity and a grab or kick request.
+  void command(const Estimate& e, Commands& out);
+  // What the world said about the last request.
+  void on_event(FrameEvent event);
+  bool holding() const { return holding_; }
+
+ private:
+  const WorldParams& world_;
+  ControlParams p_;
+  FieldGeometry field_;
+  bool dock_fixed_ = false;
+  KickType dock_ = KickType::kStraight;
+  int settled_frames_ = 0;
+  bool holding_ = false;
+  int hold_frames_ = 0;
+};
+
+}  // namespace activesense

@@ -1,0 +1,89 @@
+// Parallel episode runner and summary statistics; see batch.hpp.
+#include "episode/batch.hpp"
+
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+namespace activesense {
+
+std::uint64_t episode_seed(std::uint64_t experiment_seed, std::uint64_t episode_index) {
+  return derive_seed(experiment_seed, episode_index);
+}
+
+std::vector<EpisodeResult> run_episodes(const EpisodeConfig& config, const SensingPolicy& policy,
+                                        std::uint64_t experiment_seed, std::uint64_t first, int count,
+                                        int threads, const std::function<void(int, int)>& progress) {
+  std::vector<EpisodeResult> results(count);
+  std::atomic<int> next{0};
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  const auto work = [&]() {
+    auto own = policy.clone();
+    for (int i = next++; i < count; i = next++) {
+      results[i] = run_episode(config, *own, episode_seed(experiment_seed, first + i));
+      const int d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        progress(d, count);
+      }
+    }
+  };
+  threads = std::max(1, std::min(threads, count));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  return results;
+}
+
+double Summary::return_ci95() const { return episodes > 1 ? 1.96 * return_sd / std::sqrt(episodes) : 0.0; }
+double Summary::success_ci95() const {
+  const double p = success_ratio();
+  return episodes > 0 ? 1.96 * std::sqrt(p * (1 - p) / episodes) : 0.0;
+}
+
+Summary summarise(const std::vector<EpisodeResult>& results) {
+  Summary s;
+  s.episodes = static_cast<int>(results.size());
+  double miss_sum = 0, miss_sq = 0, ret_sum = 0, ret_sq = 0, dur = 0;
+  int miss_n = 0;
+  for (const auto& r : results) {
+    switch (r.outcome) {
+      case Outcome::kGoal: ++s.goals; break;
+      case Outcome::kMiss:
+        ++s.misses;
+        if (std::isfinite(r.miss_distance_cm)) {
+          ++miss_n;
+          miss_sum += r.miss_distance_cm;
+          miss_sq += r.miss_distance_cm * r.miss_distance_cm;
+        } else {
+          ++s.misses_short;
+        }
+        break;
+      case Outcome::kKickFailure: ++s.kick_failures; break;
+      case Outcome::kLostBall: ++s.lost_balls; break;
+      case Outcome::kTimeLimit: ++s.time_limits; break;
+    }
+    ret_sum += r.total_return;
+    ret_sq += r.total_return * r.total_return;
+    dur += r.duration_s;
+    s.transitions += r.transition_count();
+  }
+  const auto sd = [](double sum, double sq, int n) {
+    return n > 1 ? std::sqrt(std::max(0.0, (sq - sum * sum / n) / (n - 1))) : 0.0;
+  };
+  if (miss_n > 0) {
+    s.miss_distance_mean_cm = miss_sum / miss_n;
+    s.miss_distance_sd_cm = sd(miss_sum, miss_sq, miss_n);
+  }
+  if (s.episodes > 0) {
+    s.return_mean = ret_sum / s.episodes;
+    s.return_sd = sd(ret_sum, ret_sq, s.episodes);
+    s.duration_mean_s = dur / s.episodes;
+  }
+  return s;
+}
+
+}  // namespace activesense

@@ -1,0 +1,221 @@
+// The episode loop; see episode.hpp. The order inside one frame: head and motion commands from the
+// current estimate, one world step, the estimator update, then the end conditions.
+#include "episode/episode.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <ostream>
+
+#include <nlohmann/json.hpp>
+
+namespace activesense {
+namespace {
+
+nlohmann::json pose_json(const Pose& p) {
+  return {std::round(p.x_cm * 100) / 100, std::round(p.y_cm * 100) / 100, std::round(p.theta_rad * 1e4) / 1e4};
+}
+nlohmann::json vec_json(Vec2 v) { return {std::round(v.x * 100) / 100, std::round(v.y * 100) / 100}; }
+
+// Tracks o_d and o_u (the opponent scenario's positive and negative information).
+struct OpponentInformation {
+  double distance_cm;       // o_d
+  double free_distance_cm;  // o_u
+};
+
+}  // namespace
+
+std::string_view outcome_name(Outcome o) {
+  switch (o) {
+    case Outcome::kGoal: return "goal";
+    case Outcome::kMiss: return "miss";
+    case Outcome::kKickFailure: return "kick_failure";
+    case Outcome::kLostBall: return "lost_ball";
+    case Outcome::kTimeLimit: return "time_limit";
+  }
+  return "unknown";
+}
+
+double miss_reward(const RewardParams& r, double m) {
+  if (!(m < r.miss_far_distance_cm)) return r.miss_far;
+  return r.miss_at_post + (r.miss_far - r.miss_at_post) * (std::max(0.0, m) / r.miss_far_distance_cm);
+}
+
+EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::uint64_t seed,
+                          const TraceOptions& trace) {
+  const WorldParams& wp = cfg.world;
+  const FieldGeometry field = make_field_geometry(wp);
+  Rng start_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kStart)));
+  Rng world_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kWorld)));
+  Rng filter_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kFilter)));
+  Rng policy_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPolicy)));
+
+  World world = make_start_world(wp, cfg.opponent, start_rng);
+  // The initial belief is offset from the truth by a typical error, then spread around that centre.
+  const Pose& truth = world.robot.pose;
+  const Pose centre{truth.x_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
+                    truth.y_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
+                    wrap_angle(truth.theta_rad + cfg.filter.initial_belief_sd_rad * start_rng.normal())};
+  const Vec2 ball_rel = to_robot_frame(truth, world.ball.position_cm);
+  const double d0 = ball_rel.norm();
+  const Detection first_ball{
+      ObjectId::kBall,
+      std::max(wp.min_range_cm, d0 + std::sqrt(wp.ball_range_variance_cm2 + wp.ball_range_variance_per_cm * d0) *
+                                         start_rng.normal()),
+      wrap_angle(ball_rel.angle() + wp.ball_bearing_sd_rad * start_rng.normal()), false};
+  BallPoseFilter filter(wp, cfg.filter, field);
+  filter.reset(centre, &first_ball, filter_rng);
+  MotionController motion(wp, cfg.control, field);
+  motion.reset();
+  policy.begin_episode();
+
+  EpisodeResult result;
+  result.seed = seed;
+  const double dt = wp.frame_dt_s();
+  const auto max_frames = static_cast<std::int64_t>(std::llround(cfg.episode.time_limit_s / dt));
+  const double cap = cfg.episode.opponent_distance_cap_cm;
+  OpponentInformation opp{cap, cap};
+  double since_ball_seen_s = 0.0;
+  int blind_ball_looks = 0;
+  bool ball_seen_this_decision = false;
+  SensingAction action = SensingAction::kLookAtBall;
+  Estimate est = filter.estimate();
+
+  const auto augmented_state = [&]() {
+    const Entropies h = filter.entropies(filter_rng);
+    est = filter.estimate();
+    AugmentedState s;
+    s.ball_distance_cm = est.ball_relative_cm.norm();
+    s.ball_bearing_rad = est.ball_relative_cm.angle();
+    s.goal_bearing_rad = est.goal_bearing_rad;
+    s.robot_entropy = h.robot;
+    s.ball_entropy = h.ball;
+    s.goal_bearing_entropy = h.goal_bearing;
+    s.pan_rad = world.robot.pan_rad;  // the robot knows its own joint angle
+    s.target_pan_rad = target_pans(est, field, wp);
+    s.ball_speed_cm_s = est.ball_velocity_cm_s.norm();
+    s.opponent_distance_cm = opp.distance_cm;
+    s.opponent_free_distance_cm = opp.free_distance_cm;
+    return s;
+  };
+
+  std::optional<Outcome> outcome;
+  double terminal_reward = 0.0;
+  for (std::int64_t frame = 0;; ++frame) {
+    if (outcome || frame % cfg.episode.frames_per_decision == 0) {
+      const AugmentedState s = augmented_state();
+      if (!result.actions.empty()) {
+        // Close the previous sample. Looking at the ball for a whole decision without seeing it
+        // counts toward the blind-look rule; anything else breaks the run.
+        const bool blind = action == SensingAction::kLookAtBall && !ball_seen_this_decision && !motion.holding();
+        blind_ball_looks = blind ? blind_ball_looks + 1 : 0;
+        if (!outcome && blind_ball_looks >= cfg.episode.lost_ball_after_blind_looks) {
+          outcome = Outcome::kLostBall;
+          terminal_reward = cfg.reward.lost_ball;
+        }
+        result.rewards.push_back(cfg.reward.step_cost + (outcome ? terminal_reward : 0.0));
+      }
+      result.states.push_back(s);
+      if (outcome) break;
+      action = policy.choose(s, policy_rng);
+      result.actions.push_back(action);
+      ball_seen_this_decision = false;
+      if (trace.out) {
+        nlohmann::json j = {{"decision", result.actions.size() - 1}, {"t_s", frame * dt},
+                            {"action", name_of(action)}, {"d_b", s.ball_distance_cm},
+                            {"theta_b", s.ball_bearing_rad}, {"H_r", s.robot_entropy}, {"H_b", s.ball_entropy},
+                            {"H_theta_g", s.goal_bearing_entropy}, {"theta_g", s.goal_bearing_rad}};
+        *trace.out << j.dump() << '\n';
+      }
+    }
+
+    Commands cmd;
+    const HeadCommand head = head_command(action, est, field, wp);
+    cmd.target_pan_rad = head.pan_rad;
+    cmd.tilt_rad = head.tilt_rad;
+    cmd.head_tracks_ball = head.tracks_ball;
+    motion.command(est, cmd);
+    const FrameResult fr = step(world, wp, field, cmd, world_rng);
+    motion.on_event(fr.event);
+    filter.update(fr.observation, filter_rng);
+    if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
+
+    // What the camera told the robot about the ball and the opponent.
+    bool ball_seen = false;
+    const Detection* ball_det = nullptr;
+    const Detection* opp_det = nullptr;
+    for (int k = 0; k < fr.observation.detection_count; ++k) {
+      const Detection& d = fr.observation.detections[k];
+      if (d.object == ObjectId::kBall) ball_seen = true, ball_det = &d;
+      if (d.object == ObjectId::kOpponent) opp_det = &d;
+    }
+    ball_seen_this_decision |= ball_seen;
+    since_ball_seen_s = (ball_seen || motion.holding()) ? 0.0 : since_ball_seen_s + dt;
+    const double shrink = wp.opponent_speed_cm_s * dt;
+    opp.distance_cm = std::max(0.0, opp.distance_cm - shrink);
+    opp.free_distance_cm = std::max(0.0, opp.free_distance_cm - shrink);
+    if (action == SensingAction::kLookAtBall && ball_det != nullptr) {
+      if (opp_det != nullptr) {
+        const Vec2 b = unit(ball_det->bearing_rad) * ball_det->range_cm;
+        const Vec2 o = unit(opp_det->bearing_rad) * opp_det->range_cm;
+        opp.distance_cm = std::min(cap, (o - b).norm());
+      } else {
+        // No opponent in view: every opponent is at least as far from the ball as the view's edge.
+        const double off_axis = std::abs(wrap_angle(ball_det->bearing_rad - fr.observation.pan_rad));
+        const double edge = std::max(0.0, wp.camera_hfov_rad / 2.0 - off_axis);
+        opp.free_distance_cm = std::min(cap, ball_det->range_cm * std::sin(edge));
+      }
+    }
+    if (trace.out) {
+      nlohmann::json dets = nlohmann::json::array();
+      for (int k = 0; k < fr.observation.detection_count; ++k) {
+        const Detection& d = fr.observation.detections[k];
+        dets.push_back({{"object", static_cast<int>(d.object)}, {"range_cm", d.range_cm},
+                        {"bearing_rad", d.bearing_rad}, {"false_positive", d.false_positive}});
+      }
+      const Estimate e = filter.estimate();
+      *trace.out << nlohmann::json{{"frame", frame}, {"t_s", (frame + 1) * dt},
+                                   {"true_pose", pose_json(world.robot.pose)}, {"est_pose", pose_json(e.pose)},
+                                   {"true_ball", vec_json(world.ball.position_cm)}, {"est_ball", vec_json(e.ball_cm)},
+                                   {"pan_rad", world.robot.pan_rad}, {"blurred", fr.observation.blurred},
+                                   {"detections", dets}, {"action", name_of(action)},
+                                   {"event", static_cast<int>(fr.event)}}
+                        .dump()
+                 << '\n';
+    }
+
+    switch (fr.event) {
+      case FrameEvent::kLegsTouchedBall:
+      case FrameEvent::kKickFailed:
+        outcome = Outcome::kKickFailure;
+        terminal_reward = cfg.reward.kick_failure;
+        break;
+      case FrameEvent::kKicked: {
+        const KickResult k = roll_kicked_ball(world.ball.position_cm, fr.kick_velocity_cm_s, wp);
+        outcome = k.goal ? Outcome::kGoal : Outcome::kMiss;
+        result.miss_distance_cm = k.miss_distance_cm;
+        terminal_reward = k.goal ? cfg.reward.goal : miss_reward(cfg.reward, k.miss_distance_cm);
+        break;
+      }
+      default:
+        break;
+    }
+    if (!outcome && since_ball_seen_s >= cfg.episode.lost_ball_after_s) {
+      outcome = Outcome::kLostBall;
+      terminal_reward = cfg.reward.lost_ball;
+    }
+    if (!outcome && frame + 1 >= max_frames) {
+      outcome = Outcome::kTimeLimit;
+      terminal_reward = cfg.reward.time_limit;
+    }
+    est = filter.estimate();
+    result.duration_s = (frame + 1) * dt;
+  }
+  result.outcome = *outcome;
+  if (result.outcome != Outcome::kMiss) result.miss_distance_cm = 0.0;
+  for (double r : result.rewards) result.total_return += r;
+  return result;
+}
+
+}  // namespace activesense

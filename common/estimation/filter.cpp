@@ -1,0 +1,365 @@
+// The Rao-Blackwellised particle filter; see filter.hpp for the contract.
+#include "estimation/filter.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace activesense {
+namespace {
+
+constexpr double kTwoPi = 2.0 * kPi;
+
+double gaussian(double err, double sd) { return std::exp(-0.5 * (err / sd) * (err / sd)) / sd; }
+
+}  // namespace
+
+BallPoseFilter::BallPoseFilter(const WorldParams& world, const FilterParams& params,
+                               const FieldGeometry& field)
+    : world_(world), params_(params), field_(field) {}
+
+void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng) {
+  const int n = params_.particle_count;
+  x_.assign(n, 0.0);
+  y_.assign(n, 0.0);
+  th_.assign(n, 0.0);
+  w_.assign(n, 1.0 / n);
+  ball_mean_.assign(n, Eigen::Vector4d::Zero());
+  ball_cov_.assign(n, Eigen::Matrix4d::Identity() * 1e4);
+  for (int i = 0; i < n; ++i) {
+    x_[i] = c.x_cm + params_.initial_belief_sd_cm * rng.normal();
+    y_[i] = c.y_cm + params_.initial_belief_sd_cm * rng.normal();
+    th_[i] = wrap_angle(c.theta_rad + params_.initial_belief_sd_rad * rng.normal());
+  }
+  pending_ = {};
+  pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
+  ball_held_ = false;
+  ball_rejections_ = 0;
+  if (first_ball != nullptr) {
+    reset_ball_from(*first_ball);
+  } else {
+    // No detection: the ball is somewhere on the field.
+    for (int i = 0; i < n; ++i) ball_cov_[i].diagonal() << 1e4, 1e4, 400.0, 400.0;
+  }
+  refresh_mean();
+}
+
+void BallPoseFilter::reset_ball_from(const Detection& d) {
+  const double vel_var = params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
+  const double range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
+  const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
+  for (int i = 0; i < particle_count(); ++i) {
+    const double dir = th_[i] + d.bearing_rad;
+    const double c = std::cos(dir), s = std::sin(dir);
+    ball_mean_[i] << x_[i] + d.range_cm * c, y_[i] + d.range_cm * s, 0.0, 0.0;
+    Eigen::Matrix2d rot;
+    rot << c, -s, s, c;
+    const Eigen::Matrix2d local = Eigen::Vector2d(range_var, across_sd * across_sd).asDiagonal();
+    ball_cov_[i].setZero();
+    ball_cov_[i].topLeftCorner<2, 2>() = rot * local * rot.transpose();
+    ball_cov_[i](2, 2) = ball_cov_[i](3, 3) = vel_var;
+  }
+  ball_rejections_ = 0;
+}
+
+void BallPoseFilter::apply_motion(Rng& rng) {
+  if (pending_dt_s_ <= 0.0) return;
+  const double scale = params_.motion_noise_scale;
+  const double dist_m = pending_dist_cm_ / 100.0;
+  const double sd_along = scale * world_.odometry_along_sd_cm_per_m * std::sqrt(dist_m);
+  const double sd_across = scale * world_.odometry_across_sd_cm_per_m * std::sqrt(dist_m);
+  const double sd_head = scale * std::hypot(world_.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
+                                            world_.odometry_turn_sd_per_rad * std::sqrt(pending_turn_rad_));
+  const double len = std::hypot(pending_.x_cm, pending_.y_cm);
+  const double dx = len > 1e-12 ? pending_.x_cm / len : 1.0;
+  const double dy = len > 1e-12 ? pending_.y_cm / len : 0.0;
+  const bool moved = pending_dist_cm_ > 0.0 || pending_turn_rad_ > 0.0;
+  for (int i = 0; i < particle_count(); ++i) {
+    double mx = pending_.x_cm, my = pending_.y_cm, mth = pending_.theta_rad;
+    if (moved) {
+      const double a = sd_along * rng.normal(), b = sd_across * rng.normal();
+      mx += a * dx - b * dy;
+      my += a * dy + b * dx;
+      mth += sd_head * rng.normal();
+    }
+    const double c = std::cos(th_[i]), s = std::sin(th_[i]);
+    x_[i] += c * mx - s * my;
+    y_[i] += s * mx + c * my;
+    th_[i] = wrap_angle(th_[i] + mth);
+  }
+  // Ball: constant-velocity prediction with rolling friction on the mean and white-acceleration
+  // process noise on the covariance; a held ball follows each particle's grab point.
+  const double dt = pending_dt_s_;
+  if (ball_held_) {
+    for (int i = 0; i < particle_count(); ++i) {
+      ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * std::cos(th_[i]),
+          y_[i] + world_.grab_window_ahead_cm * std::sin(th_[i]), 0.0, 0.0;
+    }
+  } else {
+    Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
+    F(0, 2) = F(1, 3) = dt;
+    const double q = params_.ball_accel_sd_cm_s2 * params_.ball_accel_sd_cm_s2;
+    Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
+    Q(0, 0) = Q(1, 1) = q * dt * dt * dt * dt / 4.0;
+    Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * dt * dt * dt / 2.0;
+    Q(2, 2) = Q(3, 3) = q * dt * dt;
+    const double hx = world_.half_length_cm(), hy = world_.half_width_cm();
+    for (int i = 0; i < particle_count(); ++i) {
+      Eigen::Vector4d& m = ball_mean_[i];
+      const double speed = std::hypot(m(2), m(3));
+      if (speed > 0.0) {
+        const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
+        const double mean_factor = 0.5 * (speed + new_speed) / speed;
+        m(0) += m(2) * dt * mean_factor;
+        m(1) += m(3) * dt * mean_factor;
+        m(2) *= new_speed / speed;
+        m(3) *= new_speed / speed;
+      }
+      if (std::abs(m(0)) > hx) {
+        m(0) = std::copysign(hx, m(0));
+        m(2) = -m(2) * world_.wall_restitution;
+      }
+      if (std::abs(m(1)) > hy) {
+        m(1) = std::copysign(hy, m(1));
+        m(3) = -m(3) * world_.wall_restitution;
+      }
+      ball_cov_[i] = F * ball_cov_[i] * F.transpose() + Q;
+    }
+  }
+  pending_ = {};
+  pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
+}
+
+void BallPoseFilter::flush(Rng& rng) {
+  apply_motion(rng);
+  refresh_mean();
+}
+
+void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
+  pending_ = compose(pending_, obs.odometry);
+  pending_dist_cm_ += std::hypot(obs.odometry.x_cm, obs.odometry.y_cm);
+  pending_turn_rad_ += std::abs(obs.odometry.theta_rad);
+  pending_dt_s_ += world_.frame_dt_s();
+  bool useful = false;
+  for (int k = 0; k < obs.detection_count; ++k) useful |= obs.detections[k].object != ObjectId::kOpponent;
+  if (!useful) return;
+  apply_motion(rng);
+  for (int k = 0; k < obs.detection_count; ++k) {
+    const Detection& d = obs.detections[k];
+    if (d.object == ObjectId::kBall) {
+      if (!ball_held_) ball_update(d);
+    } else if (is_landmark(d.object)) {
+      landmark_update(d);
+    }
+  }
+  normalise_and_maybe_resample(rng);
+  refresh_mean();
+}
+
+void BallPoseFilter::ball_update(const Detection& d) {
+  const int n = particle_count();
+  const double range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
+  const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
+  const double across_var = across_sd * across_sd;
+  if (static_cast<int>(scratch_w_.size()) < 3 * n) scratch_w_.resize(3 * n);
+  double* d2 = scratch_w_.data();
+  double* lik = d2 + n;
+  double mean_d2 = 0.0;
+  // Innovation per particle; the measurement covariance is built at the predicted bearing.
+  scratch_innov_.resize(n);
+  scratch_S_.resize(n);
+  auto& innov = scratch_innov_;
+  auto& S = scratch_S_;
+  for (int i = 0; i < n; ++i) {
+    const double c = std::cos(th_[i] + d.bearing_rad), s = std::sin(th_[i] + d.bearing_rad);
+    const Eigen::Vector2d z(x_[i] + d.range_cm * c, y_[i] + d.range_cm * s);
+    const Eigen::Vector4d& m = ball_mean_[i];
+    const double pred_dir = std::atan2(m(1) - y_[i], m(0) - x_[i]);
+    const double pc = std::cos(pred_dir), ps = std::sin(pred_dir);
+    Eigen::Matrix2d R;
+    R(0, 0) = pc * pc * range_var + ps * ps * across_var;
+    R(1, 1) = ps * ps * range_var + pc * pc * across_var;
+    R(0, 1) = R(1, 0) = pc * ps * (range_var - across_var);
+    S[i] = ball_cov_[i].topLeftCorner<2, 2>() + R;
+    innov[i] = z - m.head<2>();
+    const double det = S[i].determinant();
+    const Eigen::Matrix2d Sinv = Eigen::Matrix2d{{S[i](1, 1), -S[i](0, 1)}, {-S[i](1, 0), S[i](0, 0)}} / det;
+    d2[i] = innov[i].dot(Sinv * innov[i]);
+    lik[i] = std::exp(-0.5 * d2[i]) / std::sqrt(det);
+    mean_d2 += w_[i] * d2[i];
+  }
+  if (mean_d2 > params_.ball_gate_chi2) {
+    // An outlier, or the ball moved (an opponent's kick): after repeated rejections re-acquire.
+    if (++ball_rejections_ >= params_.ball_reacquire_after_rejections) reset_ball_from(d);
+    return;
+  }
+  ball_rejections_ = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Matrix<double, 4, 2> PHt = ball_cov_[i].leftCols<2>();
+    const Eigen::Matrix<double, 4, 2> K = PHt * S[i].inverse();  // 2x2 closed form
+    ball_mean_[i] += K * innov[i];
+    ball_cov_[i] -= K * PHt.transpose();
+    ball_cov_[i] = 0.5 * (ball_cov_[i] + ball_cov_[i].transpose());
+    w_[i] *= lik[i] + 1e-300;
+  }
+}
+
+void BallPoseFilter::landmark_update(const Detection& d) {
+  const int idx = landmark_index(d.object);
+  const bool goal = idx >= 6;
+  const double range_sd = goal ? world_.goal_range_sd_cm : world_.marker_range_sd_cm;
+  const double bearing_sd = goal ? world_.goal_bearing_sd_rad : world_.marker_bearing_sd_rad;
+  const Vec2 at = field_.landmark_cm[idx];
+  const double eps = params_.landmark_outlier_probability;
+  // The outlier density is uniform over the range span and the camera's bearing span.
+  const double outlier = eps / (world_.max_range_cm * world_.camera_hfov_rad);
+  for (int i = 0; i < particle_count(); ++i) {
+    const double ex = at.x - x_[i], ey = at.y - y_[i];
+    const double range = std::hypot(ex, ey);
+    const double bearing = wrap_angle(std::atan2(ey, ex) - th_[i]);
+    const double g = gaussian(d.range_cm - range, range_sd) *
+                     gaussian(wrap_angle(d.bearing_rad - bearing), bearing_sd) / kTwoPi;
+    w_[i] *= (1.0 - eps) * g + outlier;
+  }
+}
+
+void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
+  const int n = particle_count();
+  double sum = 0.0;
+  for (double w : w_) sum += w;
+  if (!(sum > 0.0) || !std::isfinite(sum)) {
+    std::fill(w_.begin(), w_.end(), 1.0 / n);
+    return;
+  }
+  double sum2 = 0.0;
+  for (double& w : w_) {
+    w /= sum;
+    sum2 += w * w;
+  }
+  if (1.0 / sum2 >= params_.resample_ess_fraction * n) return;
+  // Low-variance resampling.
+  scratch_idx_.resize(n);
+  const double step = 1.0 / n;
+  double u = rng.uniform() * step, c = w_[0];
+  for (int i = 0, j = 0; i < n; ++i) {
+    while (u > c && j < n - 1) c += w_[++j];
+    scratch_idx_[i] = j;
+    u += step;
+  }
+  const auto gather = [&](auto& v) {
+    auto copy = v;
+    for (int i = 0; i < n; ++i) v[i] = copy[scratch_idx_[i]];
+  };
+  gather(x_);
+  gather(y_);
+  gather(th_);
+  gather(ball_mean_);
+  gather(ball_cov_);
+  std::fill(w_.begin(), w_.end(), step);
+  refresh_mean();
+  // A few particles scattered around the mean for recovery from a wrong belief.
+  const int randoms = static_cast<int>(std::lround(params_.random_particle_fraction * n));
+  for (int k = 0; k < randoms; ++k) {
+    const int i = static_cast<int>(rng.below(n));
+    x_[i] = mean_pose_.x_cm + params_.random_particle_sd_cm * rng.normal();
+    y_[i] = mean_pose_.y_cm + params_.random_particle_sd_cm * rng.normal();
+    th_[i] = wrap_angle(mean_pose_.theta_rad + params_.random_particle_sd_rad * rng.normal());
+  }
+}
+
+void BallPoseFilter::refresh_mean() {
+  double mx = 0, my = 0, mc = 0, ms = 0;
+  double bx = 0, by = 0, bvx = 0, bvy = 0;
+  for (int i = 0; i < particle_count(); ++i) {
+    const double w = w_[i];
+    mx += w * x_[i];
+    my += w * y_[i];
+    mc += w * std::cos(th_[i]);
+    ms += w * std::sin(th_[i]);
+    bx += w * ball_mean_[i](0);
+    by += w * ball_mean_[i](1);
+    bvx += w * ball_mean_[i](2);
+    bvy += w * ball_mean_[i](3);
+  }
+  mean_pose_ = {mx, my, std::atan2(ms, mc)};
+  mean_ball_ = {bx, by};
+  mean_ball_velocity_ = {bvx, bvy};
+}
+
+void BallPoseFilter::on_grabbed(Rng& rng) {
+  apply_motion(rng);
+  ball_held_ = true;
+  for (int i = 0; i < particle_count(); ++i) {
+    ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * std::cos(th_[i]),
+        y_[i] + world_.grab_window_ahead_cm * std::sin(th_[i]), 0.0, 0.0;
+    ball_cov_[i] = Eigen::Vector4d(1.0, 1.0, 1.0, 1.0).asDiagonal();
+  }
+  refresh_mean();
+}
+
+void BallPoseFilter::on_released() { ball_held_ = false; }
+
+Estimate BallPoseFilter::estimate() const {
+  Estimate e;
+  e.pose = compose(mean_pose_, pending_);
+  e.ball_held = ball_held_;
+  if (ball_held_) {
+    e.ball_cm = to_field_frame(e.pose, {world_.grab_window_ahead_cm, 0.0});
+  } else {
+    e.ball_cm = mean_ball_ + mean_ball_velocity_ * pending_dt_s_;
+    e.ball_velocity_cm_s = mean_ball_velocity_;
+  }
+  e.ball_relative_cm = to_robot_frame(e.pose, e.ball_cm);
+  const Vec2 goal = to_robot_frame(e.pose, field_.target_goal_centre_cm());
+  e.goal_bearing_rad = goal.angle();
+  return e;
+}
+
+Entropies BallPoseFilter::entropies(Rng& rng) {
+  flush(rng);
+  const int n = particle_count();
+  Entropies h;
+  const auto entropy_of_bins = [&](auto key_of) {
+    scratch_keys_.resize(n);
+    scratch_idx_.resize(n);
+    for (int i = 0; i < n; ++i) scratch_keys_[i] = key_of(i);
+    std::iota(scratch_idx_.begin(), scratch_idx_.end(), 0);
+    std::sort(scratch_idx_.begin(), scratch_idx_.end(),
+              [&](int a, int b) { return scratch_keys_[a] < scratch_keys_[b]; });
+    double total = 0.0, acc = 0.0;
+    for (int k = 0; k < n; ++k) {
+      acc += w_[scratch_idx_[k]];
+      if (k + 1 == n || scratch_keys_[scratch_idx_[k + 1]] != scratch_keys_[scratch_idx_[k]]) {
+        if (acc > 0.0) total -= acc * std::log(acc);
+        acc = 0.0;
+      }
+    }
+    return total;
+  };
+  const auto bin = [](double v, double size) {
+    return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v / size)) + (1 << 20));
+  };
+  h.robot = entropy_of_bins([&](int i) {
+    return (bin(x_[i], params_.pose_entropy_cell_cm) << 42) |
+           (bin(y_[i], params_.pose_entropy_cell_cm) << 21) | bin(th_[i], params_.pose_entropy_cell_rad);
+  });
+  const Vec2 goal = field_.target_goal_centre_cm();
+  const double gbin = params_.goal_bearing_entropy_bin_rad;
+  h.goal_bearing = entropy_of_bins([&](int i) {
+    const double bearing = wrap_angle(std::atan2(goal.y - y_[i], goal.x - x_[i]) - th_[i]);
+    // Bins centred on 0 so that no edge sits at the bearing of a kick.
+    return bin(bearing + 0.5 * gbin, gbin);
+  });
+  // H_b: the moment-matched Gaussian of the ball position over particles.
+  Eigen::Vector2d mu = Eigen::Vector2d::Zero();
+  for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean_[i].head<2>();
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector2d d = ball_mean_[i].head<2>() - mu;
+    cov += w_[i] * (ball_cov_[i].topLeftCorner<2, 2>() + d * d.transpose());
+  }
+  h.ball = std::log(kTwoPi * std::exp(1.0)) + 0.5 * std::log(std::max(cov.determinant(), 1e-12));
+  return h;
+}
+
+}  // namespace activesense

@@ -1,0 +1,50 @@
+// Sensing policies behind one small interface: each decision (every 0.5 s) maps the augmented state
+// to one of the nine sensing actions. The hand-tuned strategies of the paper (panning, pointing),
+// the trivial ones (random, always-ball) and the learned linear-Q policy with ε-greedy exploration.
+// A policy may keep per-episode state (a panning sweep); clone() gives each thread its own copy.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "policy/augmented_state.hpp"
+#include "policy/basis.hpp"
+#include "random/rng.hpp"
+
+namespace activesense {
+
+class SensingPolicy {
+ public:
+  virtual ~SensingPolicy() = default;
+  virtual std::string name() const = 0;
+  virtual void begin_episode() {}
+  virtual SensingAction choose(const AugmentedState& state, Rng& rng) = 0;
+  virtual std::unique_ptr<SensingPolicy> clone() const = 0;
+};
+
+std::unique_ptr<SensingPolicy> make_random_policy();
+std::unique_ptr<SensingPolicy> make_always_policy(SensingAction action);
+
+struct ThresholdParams {
+  double goal_bearing_entropy_threshold = 1.0;  // nats; tuned by a sweep
+  double always_ball_within_cm = 30.0;
+  double pan_limit_rad = 1.5358897;  // landmarks beyond the pan range are not "in view"
+};
+// Panning: look at the ball; when H_θg exceeds the threshold, sweep the head over all landmarks in
+// pan range, one per decision, from the side nearest the current pan.
+std::unique_ptr<SensingPolicy> make_panning_policy(const ThresholdParams& params);
+// Pointing: look at the ball; when H_θg exceeds the threshold, look at the landmark closest in
+// angle, alternating with the second closest.
+std::unique_ptr<SensingPolicy> make_pointing_policy(const ThresholdParams& params);
+
+struct LinearPolicyData {
+  Basis basis;
+  std::vector<double> weights;
+  double epsilon = 0.0;  // probability of a uniformly random action
+};
+// argmax_a φ(s, a)·w with ties to the lowest action index; ε-greedy when epsilon > 0.
+std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData data);
+SensingAction greedy_action(const Basis& basis, const std::vector<double>& weights, const AugmentedState& s);
+
+}  // namespace activesense

@@ -1,0 +1,366 @@
+// The world step: head, walking with biased noisy odometry, ball physics and contacts, opponent,
+// camera. Decisions the spec leaves open are commented where they are made.
+#include "sim/world.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace activesense {
+namespace {
+
+constexpr double kOpponentBodyRadiusCm = 12.0;  // occlusion disc of the opponent's body
+
+double clamp_abs(double v, double limit) { return std::clamp(v, -limit, limit); }
+
+double approach(double current, double target, double max_change) {
+  return current + std::clamp(target - current, -max_change, max_change);
+}
+
+bool inside_square(Vec2 p, Vec2 centre, double half) {
+  return std::abs(p.x - centre.x) <= half && std::abs(p.y - centre.y) <= half;
+}
+
+// Does the segment from `from` to `to` pass through the disc before reaching `to`?
+bool segment_hits_disc(Vec2 from, Vec2 to, Vec2 centre, double radius) {
+  const Vec2 d = to - from;
+  const double len2 = d.squared_norm();
+  if (len2 <= 0.0) return false;
+  const double t = std::clamp(((centre - from).x * d.x + (centre - from).y * d.y) / len2, 0.0, 1.0);
+  if (t >= 1.0) return false;
+  const Vec2 closest = from + d * t;
+  return (centre - closest).norm() < radius;
+}
+
+void move_robot(World& w, const WorldParams& p, const Commands& c, Rng& rng, Pose& odometry) {
+  const double dt = p.frame_dt_s();
+  RobotState& r = w.robot;
+  // Velocity commands are clamped to the walking limits and reached with bounded acceleration.
+  const double vx = clamp_abs(c.walk_velocity.x_cm, p.max_forward_cm_s);
+  const double vy = clamp_abs(c.walk_velocity.y_cm, p.max_sideways_cm_s);
+  const double om = clamp_abs(c.walk_velocity.theta_rad, p.max_turn_rad_s);
+  r.velocity.x_cm = approach(r.velocity.x_cm, vx, p.max_linear_accel_cm_s2 * dt);
+  r.velocity.y_cm = approach(r.velocity.y_cm, vy, p.max_linear_accel_cm_s2 * dt);
+  r.velocity.theta_rad = approach(r.velocity.theta_rad, om, p.max_turn_accel_rad_s2 * dt);
+
+  odometry = {r.velocity.x_cm * dt, r.velocity.y_cm * dt, r.velocity.theta_rad * dt};
+  const double dist_cm = std::hypot(odometry.x_cm, odometry.y_cm);
+  const double dist_m = dist_cm / 100.0;
+  const double turn = std::abs(odometry.theta_rad);
+  // Random-walk noise: variance linear in distance walked and angle turned.
+  const double along = rng.normal() * p.odometry_along_sd_cm_per_m * std::sqrt(dist_m);
+  const double across = rng.normal() * p.odometry_across_sd_cm_per_m * std::sqrt(dist_m);
+  const double heading = rng.normal() * p.odometry_heading_sd_rad_per_m * std::sqrt(dist_m) +
+                         rng.normal() * p.odometry_turn_sd_per_rad * std::sqrt(turn);
+  Vec2 dir = dist_cm > 1e-12 ? Vec2{odometry.x_cm / dist_cm, odometry.y_cm / dist_cm} : Vec2{1, 0};
+  Pose truth;
+  truth.x_cm = odometry.x_cm * w.bias.translation_scale + along * dir.x - across * dir.y;
+  truth.y_cm = odometry.y_cm * w.bias.translation_scale + along * dir.y + across * dir.x;
+  truth.theta_rad = odometry.theta_rad * w.bias.turn_scale +
+                    w.bias.heading_drift_rad_per_m * dist_m + heading;
+  r.pose = compose(r.pose, truth);
+  // The walls stop the body; the legs still report the commanded motion.
+  const double mx = p.half_length_cm() - p.body_width_cm / 2.0;
+  const double my = p.half_width_cm() - p.body_width_cm / 2.0;
+  r.pose.x_cm = std::clamp(r.pose.x_cm, -mx, mx);
+  r.pose.y_cm = std::clamp(r.pose.y_cm, -my, my);
+}
+
+void move_head(World& w, const WorldParams& p, const Commands& c) {
+  const double dt = p.frame_dt_s();
+  const double target = clamp_abs(c.target_pan_rad, p.pan_limit_rad);
+  const double next = approach(w.robot.pan_rad, target, p.max_pan_speed_rad_s * dt);
+  w.robot.pan_velocity_rad_s = (next - w.robot.pan_rad) / dt;
+  w.robot.pan_rad = next;
+  w.robot.tilt_rad = c.tilt_rad;
+}
+
+Vec2 grab_point(const RobotState& r, const WorldParams& p) {
+  return to_field_frame(r.pose, {p.grab_window_ahead_cm, 0.0});
+}
+
+// Ball against the robot body. Returns kLegsTouchedBall when the ball centre enters a front-leg
+// square: the squares are the legs' contact zones for the ball centre (ball radius included).
+FrameEvent ball_contacts(World& w, const WorldParams& p) {
+  BallState& b = w.ball;
+  if (b.held) return FrameEvent::kNone;
+  const RobotState& r = w.robot;
+  const Vec2 rel = to_robot_frame(r.pose, b.position_cm);
+  const double leg_half = p.leg_size_cm / 2.0;
+  for (double side : {1.0, -1.0}) {
+    if (inside_square(rel, {p.leg_ahead_cm, side * p.leg_lateral_cm}, leg_half))
+      return FrameEvent::kLegsTouchedBall;
+  }
+  const double inner = p.leg_lateral_cm - leg_half;
+  Vec2 pushed = rel;
+  if (std::abs(rel.y) < inner && rel.x < p.grab_window_ahead_cm &&
+      rel.x > -p.body_length_cm / 2.0) {
+    // The chest between the legs: the ball rests against it at the grab window's centre depth.
+    pushed.x = p.grab_window_ahead_cm;
+  } else {
+    const double hx = p.body_length_cm / 2.0 + p.ball_radius_cm;
+    const double hy = p.body_width_cm / 2.0 + p.ball_radius_cm;
+    const bool behind_legs = rel.x < p.leg_ahead_cm - leg_half;
+    if (behind_legs && std::abs(rel.x) < hx && std::abs(rel.y) < hy) {
+      // Push the ball out through the nearest side of the body.
+      const double out_y = hy - std::abs(rel.y), out_x = hx - std::abs(rel.x);
+      if (out_y < out_x)
+        pushed.y = std::copysign(hy, rel.y);
+      else
+        pushed.x = std::copysign(hx, rel.x);
+    }
+  }
+  if (pushed.x != rel.x || pushed.y != rel.y) {
+    b.position_cm = to_field_frame(r.pose, pushed);
+    // The ball leaves with the body's velocity at the contact.
+    const Vec2 v = rotate({r.velocity.x_cm, r.velocity.y_cm}, r.pose.theta_rad);
+    b.velocity_cm_s = v * 1.1;
+  }
+  return FrameEvent::kNone;
+}
+
+FrameEvent handle_request(World& w, const WorldParams& p, const Commands& c, Rng& rng,
+                          Vec2& kick_velocity) {
+  BallState& b = w.ball;
+  const RobotState& r = w.robot;
+  switch (c.request) {
+    case MotionRequest::kNone:
+      return FrameEvent::kNone;
+    case MotionRequest::kGrab: {
+      if (b.held) return FrameEvent::kGrabbed;
+      const Vec2 rel = to_robot_frame(r.pose, b.position_cm);
+      if (inside_square(rel, {p.grab_window_ahead_cm, 0.0}, p.grab_window_size_cm / 2.0)) {
+        b.held = true;
+        b.velocity_cm_s = {};
+        return FrameEvent::kGrabbed;
+      }
+      // A grab that closes on nothing nudges a ball lying in front of the chin forward.
+      if (rel.x > 0 && rel.x < p.grab_window_ahead_cm + 10.0 && std::abs(rel.y) < 10.0)
+        b.velocity_cm_s = unit(r.pose.theta_rad) * 20.0;
+      return FrameEvent::kGrabMissed;
+    }
+    case MotionRequest::kKickStraight:
+    case MotionRequest::kKickLeft:
+    case MotionRequest::kKickRight: {
+      if (!b.held) return FrameEvent::kNone;
+      b.held = false;
+      if (rng.bernoulli(p.kick_failure_probability)) return FrameEvent::kKickFailed;
+      const bool straight = c.request == MotionRequest::kKickStraight;
+      const double offset = straight ? 0.0 : (c.request == MotionRequest::kKickLeft ? kPi / 2 : -kPi / 2);
+      const double nominal = straight ? p.straight_kick_speed_cm_s : p.head_kick_speed_cm_s;
+      const double speed = nominal * (1.0 + p.kick_speed_relative_sd * rng.normal());
+      const double dir = r.pose.theta_rad + offset + p.kick_direction_sd_rad * rng.normal();
+      kick_velocity = unit(dir) * std::max(0.0, speed);
+      b.position_cm = grab_point(r, p);
+      b.velocity_cm_s = kick_velocity;
+      return FrameEvent::kKicked;
+    }
+  }
+  return FrameEvent::kNone;
+}
+
+void move_opponent(World& w, const WorldParams& p, Rng& rng) {
+  OpponentState& o = w.opponent;
+  if (!o.present) return;
+  const double dt = p.frame_dt_s();
+  o.kick_cooldown_s = std::max(0.0, o.kick_cooldown_s - dt);
+  const Vec2 nose = to_field_frame(o.pose, {p.grab_window_ahead_cm, 0.0});
+  const Vec2 to_ball = w.ball.position_cm - nose;
+  if (!w.ball.held && to_ball.norm() <= p.opponent_reach_cm && o.kick_cooldown_s <= 0.0) {
+    // The opponent kicks in a uniformly random direction as soon as it reaches the ball.
+    w.ball.velocity_cm_s = unit(rng.uniform(-kPi, kPi)) * p.opponent_kick_speed_cm_s;
+    o.kick_cooldown_s = 1.0;
+    return;
+  }
+  const Vec2 rel = w.ball.position_cm - o.pose.position();
+  o.pose.theta_rad = rel.angle();
+  const double step = std::min(p.opponent_speed_cm_s * dt,
+                               std::max(0.0, rel.norm() - p.grab_window_ahead_cm));
+  o.pose.x_cm += std::cos(o.pose.theta_rad) * step;
+  o.pose.y_cm += std::sin(o.pose.theta_rad) * step;
+}
+
+void add_detection(FrameObservation& obs, const Detection& d) {
+  if (obs.detection_count < static_cast<int>(obs.detections.size()))
+    obs.detections[obs.detection_count++] = d;
+}
+
+void observe(const World& w, const WorldParams& p, const FieldGeometry& field, const Commands& c,
+             Rng& rng, FrameObservation& obs) {
+  const RobotState& r = w.robot;
+  obs.pan_rad = r.pan_rad;
+  obs.blurred = std::abs(r.pan_velocity_rad_s) > p.motion_blur_pan_speed_rad_s;
+  if (obs.blurred) return;
+  const Vec2 eye = r.pose.position();
+  const auto occluded = [&](Vec2 target) {
+    return w.opponent.present &&
+           segment_hits_disc(eye, target, w.opponent.pose.position(), kOpponentBodyRadiusCm);
+  };
+  const auto measure = [&](ObjectId id, Vec2 target, double range_sd, double bearing_sd) {
+    const Vec2 rel = to_robot_frame(r.pose, target);
+    const double range = std::clamp(rel.norm() + range_sd * rng.normal(), p.min_range_cm, p.max_range_cm);
+    add_detection(obs, {id, range, wrap_angle(rel.angle() + bearing_sd * rng.normal()), false});
+  };
+
+  // Ball (on the floor: its contact point must be inside the vertical field of view).
+  if (!w.ball.held && object_in_view(w, p, w.ball.position_cm, 0.0, 0.0) && !occluded(w.ball.position_cm)) {
+    const double d_cm = (w.ball.position_cm - eye).norm();
+    const double pd = std::max(p.ball_detection_probability_min,
+                               p.ball_detection_probability_at_0m -
+                                   p.ball_detection_probability_loss_per_m * d_cm / 100.0);
+    if (rng.bernoulli(pd)) {
+      const double range_sd = std::sqrt(p.ball_range_variance_cm2 + p.ball_range_variance_per_cm * d_cm);
+      measure(ObjectId::kBall, w.ball.position_cm, range_sd, p.ball_bearing_sd_rad);
+    }
+  }
+  const bool landmarks_hidden =
+      c.head_tracks_ball &&
+      (w.ball.position_cm - eye).norm() < p.landmarks_hidden_when_tracking_ball_within_cm;
+  if (!landmarks_hidden) {
+    for (int i = 0; i < kLandmarkCount; ++i) {
+      const bool goal = i >= 6;
+      const double low = goal ? 0.0 : p.marker_band_low_cm;
+      const double high = goal ? p.goal_height_cm : p.marker_band_high_cm;
+      const Vec2 at = field.landmark_cm[i];
+      if (!object_in_view(w, p, at, low, high) || occluded(at)) continue;
+      if (!rng.bernoulli(p.landmark_detection_probability)) continue;
+      measure(landmark_object(i), at, goal ? p.goal_range_sd_cm : p.marker_range_sd_cm,
+              goal ? p.goal_bearing_sd_rad : p.marker_bearing_sd_rad);
+    }
+  }
+  if (w.opponent.present && object_in_view(w, p, w.opponent.pose.position(), 0.0, 25.0) &&
+      rng.bernoulli(p.opponent_detection_probability)) {
+    measure(ObjectId::kOpponent, w.opponent.pose.position(), p.marker_range_sd_cm, p.marker_bearing_sd_rad);
+  }
+  // A false positive: a random object reported somewhere inside the field of view.
+  if (rng.bernoulli(p.false_positive_probability)) {
+    const auto id = static_cast<ObjectId>(rng.below(kLandmarkCount + 1));
+    const double bearing = r.pan_rad + rng.uniform(-0.5, 0.5) * p.camera_hfov_rad;
+    add_detection(obs, {id, rng.uniform(p.min_range_cm, 400.0), wrap_angle(bearing), true});
+  }
+}
+
+}  // namespace
+
+FieldGeometry make_field_geometry(const WorldParams& p) {
+  FieldGeometry g;
+  const double hx = p.half_length_cm(), hy = p.half_width_cm();
+  g.landmark_cm = {Vec2{-hx, hy}, Vec2{0, hy}, Vec2{hx, hy}, Vec2{-hx, -hy}, Vec2{0, -hy},
+                   Vec2{hx, -hy}, Vec2{hx, 0}, Vec2{-hx, 0}};
+  return g;
+}
+
+World make_start_world(const WorldParams& p, bool with_opponent, Rng& rng) {
+  World w;
+  const double hx = p.half_length_cm(), hy = p.half_width_cm();
+  const auto uniform_point = [&](double margin) {
+    return Vec2{rng.uniform(-hx + margin, hx - margin), rng.uniform(-hy + margin, hy - margin)};
+  };
+  const Vec2 rp = uniform_point(p.start_min_wall_distance_cm);
+  w.robot.pose = {rp.x, rp.y, rng.uniform(-kPi, kPi)};
+  do {
+    w.ball.position_cm = uniform_point(p.ball_start_min_wall_distance_cm);
+  } while ((w.ball.position_cm - rp).norm() < p.ball_start_min_robot_distance_cm);
+  w.bias.heading_drift_rad_per_m = p.bias_heading_drift_sd_rad_per_m * rng.normal();
+  w.bias.translation_scale = 1.0 + p.bias_translation_scale_sd * rng.normal();
+  w.bias.turn_scale = 1.0 + p.bias_turn_scale_sd * rng.normal();
+  if (with_opponent) {
+    w.opponent.present = true;
+    Vec2 op;
+    do {
+      op = uniform_point(p.start_min_wall_distance_cm);
+    } while ((op - w.ball.position_cm).norm() < p.ball_start_min_robot_distance_cm ||
+             (op - rp).norm() < p.body_length_cm);
+    w.opponent.pose = {op.x, op.y, rng.uniform(-kPi, kPi)};
+  }
+  return w;
+}
+
+bool object_in_view(const World& w, const WorldParams& p, Vec2 object_cm, double low_cm, double high_cm) {
+  const RobotState& r = w.robot;
+  const Vec2 rel = to_robot_frame(r.pose, object_cm);
+  const double d = rel.norm();
+  if (d < 1e-6) return false;
+  if (std::abs(wrap_angle(rel.angle() - r.pan_rad)) > p.camera_hfov_rad / 2.0) return false;
+  const double lo = std::atan2(low_cm - p.camera_height_cm, d);
+  const double hi = std::atan2(high_cm - p.camera_height_cm, d);
+  const double half_v = p.camera_vfov_rad / 2.0;
+  return hi >= r.tilt_rad - half_v && lo <= r.tilt_rad + half_v;
+}
+
+int roll_ball(BallState& b, const WorldParams& p, double dt) {
+  if (b.held) return 0;
+  const double speed = b.velocity_cm_s.norm();
+  if (speed <= 0.0) return 0;
+  const double new_speed = std::max(0.0, speed - p.ball_deceleration_cm_s2 * dt);
+  const Vec2 v_mean = b.velocity_cm_s * (0.5 * (speed + new_speed) / speed);
+  b.position_cm += v_mean * dt;
+  b.velocity_cm_s = b.velocity_cm_s * (new_speed / speed);
+  const double hx = p.half_length_cm() - p.ball_radius_cm;
+  const double hy = p.half_width_cm() - p.ball_radius_cm;
+  if (std::abs(b.position_cm.x) > hx) {
+    const double goal_half = p.goal_width_cm / 2.0 - p.ball_radius_cm;
+    if (std::abs(b.position_cm.y) < goal_half) {
+      const int which = b.position_cm.x > 0 ? 1 : -1;
+      b.velocity_cm_s = {};
+      return which;
+    }
+    b.position_cm.x = std::copysign(2 * hx, b.position_cm.x) - b.position_cm.x;
+    b.velocity_cm_s.x = -b.velocity_cm_s.x * p.wall_restitution;
+    b.velocity_cm_s.y *= p.wall_restitution;
+  }
+  if (std::abs(b.position_cm.y) > hy) {
+    b.position_cm.y = std::copysign(2 * hy, b.position_cm.y) - b.position_cm.y;
+    b.velocity_cm_s.y = -b.velocity_cm_s.y * p.wall_restitution;
+    b.velocity_cm_s.x *= p.wall_restitution;
+  }
+  return 0;
+}
+
+KickResult roll_kicked_ball(Vec2 position, Vec2 velocity, const WorldParams& p) {
+  KickResult result;
+  BallState b{position, velocity, false};
+  const double dt = p.frame_dt_s();
+  const double line_x = p.half_length_cm();
+  bool reached_line = false;
+  for (int i = 0; i < 100000 && b.velocity_cm_s.squared_norm() > 0.0; ++i) {
+    const double vx_before = b.velocity_cm_s.x;
+    const int goal = roll_ball(b, p, dt);
+    if (goal == 1) {
+      result.goal = true;
+      result.miss_distance_cm = 0.0;
+      return result;
+    }
+    if (goal == -1) return result;  // own goal: a miss that never reached the target line
+    // Bouncing back off the target end wall means the ball reached the goal line.
+    if (vx_before > 0.0 && b.velocity_cm_s.x < 0.0 && b.position_cm.x > 0.0) reached_line = true;
+  }
+  if (reached_line && velocity.x > 0.0) {
+    // Miss distance along the goal line, from the straight-line path of the kick.
+    const double y = position.y + velocity.y * (line_x - position.x) / velocity.x;
+    result.miss_distance_cm = std::max(0.0, std::abs(y) - p.goal_width_cm / 2.0);
+  }
+  return result;
+}
+
+FrameResult step(World& w, const WorldParams& p, const FieldGeometry& field, const Commands& c, Rng& rng) {
+  FrameResult out;
+  move_head(w, p, c);
+  out.event = handle_request(w, p, c, rng, out.kick_velocity_cm_s);
+  if (out.event == FrameEvent::kKickFailed) return out;
+  move_robot(w, p, c, rng, out.observation.odometry);
+  if (w.ball.held) {
+    w.ball.position_cm = grab_point(w.robot, p);
+  } else {
+    roll_ball(w.ball, p, p.frame_dt_s());
+  }
+  move_opponent(w, p, rng);
+  if (out.event == FrameEvent::kNone || out.event == FrameEvent::kGrabMissed) {
+    const FrameEvent contact = ball_contacts(w, p);
+    if (contact != FrameEvent::kNone) out.event = contact;
+  }
+  observe(w, p, field, c, rng, out.observation);
+  ++w.frame;
+  return out;
+}
+
+}  // namespace activesense

@@ -1,0 +1,2 @@
+# One folder per process; each a thin main over common/.
+add_subdirectory(cli)

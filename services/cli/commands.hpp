@@ -1,0 +1,12 @@
+// The subcommands of the `activesense` command line tool; each returns the process exit code
+// (0 success, 1 failure while running, 2 bad usage or configuration).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace activesense::cli {
+
+int simulate_command(const std::vector<std::string>& args);
+
+}  // namespace activesense::cli

@@ -1,0 +1,174 @@
+// `activesense simulate`: runs episodes with one sensing policy and prints the paper's Table 1
+// columns plus lost balls, time limits and the mean return.
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include "commands.hpp"
+#include "config/experiment_config.hpp"
+#include "episode/batch.hpp"
+#include "flags.hpp"
+#include "policy/policy_file.hpp"
+
+namespace activesense::cli {
+namespace {
+
+constexpr const char* kHelp = R"(usage: activesense simulate [FLAGS]
+
+Runs episodes of the goal-scoring task with one sensing policy and prints a summary.
+
+  --policy P       random | ball | panning | pointing | PATH.json (a learned policy file)
+                   (default: ball)
+  --episodes N     number of episodes (default 100)
+  --seed S         experiment seed; episode i is seeded from (S, i) (default: the config's, 1)
+  --first I        index of the first episode (default 0)
+  --opponent       add the opponent robot
+  --threshold H    H_θg threshold in nats for panning or pointing (default: the config's, 1.0)
+  --config FILE    experiment configuration (JSON); flags override it
+  --threads T      worker threads (default: all cores); results do not depend on T
+  --json           print the summary as JSON instead of a table
+  --trace FILE     also write the first episode frame by frame as JSON lines to FILE
+  --help           this text
+)";
+
+Result<std::unique_ptr<SensingPolicy>> make_policy(const std::string& spec, const ExperimentConfig& c) {
+  using R = Result<std::unique_ptr<SensingPolicy>>;
+  if (spec == "random") return R(make_random_policy());
+  if (spec == "ball") return R(make_always_policy(SensingAction::kLookAtBall));
+  if (spec == "panning") return R(make_panning_policy(c.panning));
+  if (spec == "pointing") return R(make_pointing_policy(c.pointing));
+  if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : "")) return R(make_always_policy(*a));
+  if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
+    auto file = read_policy_file(spec);
+    if (!file) return R::failure(file.error());
+    if (file->policy.basis.opponent != c.episode.opponent)
+      std::cerr << "simulate: note: policy basis " << file->policy.basis.id() << " used "
+                << (c.episode.opponent ? "with" : "without") << " an opponent\n";
+    return R(make_linear_policy(std::move(file.value().policy)));
+  }
+  return R::failure("--policy must be random, ball, panning, pointing, always-ACTION or a .json policy file, got '" +
+                    spec + "'");
+}
+
+}  // namespace
+
+nlohmann::json summary_json(const Summary& s) {
+  return {{"episodes", s.episodes},
+          {"goals", s.goals},
+          {"misses", s.misses},
+          {"misses_short", s.misses_short},
+          {"miss_distance_mean_cm", s.miss_distance_mean_cm},
+          {"miss_distance_sd_cm", s.miss_distance_sd_cm},
+          {"kick_failures", s.kick_failures},
+          {"lost_balls", s.lost_balls},
+          {"time_limits", s.time_limits},
+          {"success_ratio", s.success_ratio()},
+          {"success_ci95", s.success_ci95()},
+          {"return_mean", s.return_mean},
+          {"return_sd", s.return_sd},
+          {"return_ci95", s.return_ci95()},
+          {"duration_mean_s", s.duration_mean_s},
+          {"transitions", s.transitions}};
+}
+
+void print_summary_header(std::ostream& out) {
+  out << std::left << std::setw(22) << "policy" << std::right << std::setw(9) << "episodes" << std::setw(7)
+      << "goals" << std::setw(8) << "misses" << std::setw(16) << "miss dist cm" << std::setw(7) << "kickF"
+      << std::setw(7) << "lost" << std::setw(7) << "limit" << std::setw(18) << "mean return" << '\n';
+}
+
+void print_summary_row(std::ostream& out, const std::string& name, const Summary& s) {
+  std::ostringstream miss, ret;
+  miss << std::fixed << std::setprecision(1) << s.miss_distance_mean_cm << " ± " << s.miss_distance_sd_cm;
+  ret << std::fixed << std::setprecision(2) << s.return_mean << " ± " << s.return_ci95();
+  out << std::left << std::setw(22) << name << std::right << std::setw(9) << s.episodes << std::setw(7) << s.goals
+      << std::setw(8) << s.misses << std::setw(18) << miss.str() << std::setw(7) << s.kick_failures << std::setw(7)
+      << s.lost_balls << std::setw(7) << s.time_limits << std::setw(18) << ret.str() << '\n';
+}
+
+int simulate_command(const std::vector<std::string>& args) {
+  auto flags = parse_flags(args,
+                           {"policy", "episodes", "seed", "first", "threshold", "config", "threads", "trace"},
+                           {"opponent", "json", "help"});
+  if (!flags) {
+    std::cerr << "simulate: " << flags.error() << '\n';
+    return 2;
+  }
+  if (flags->has("help")) {
+    std::cout << kHelp;
+    return 0;
+  }
+  ExperimentConfig config;
+  if (auto path = flags->get("config")) {
+    auto c = read_config_file(*path);
+    if (!c) {
+      std::cerr << "simulate: " << c.error() << '\n';
+      return 2;
+    }
+    config = c.value();
+  }
+  int episodes = 100, threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::uint64_t first = 0;
+  const auto fail = [](const std::string& m) {
+    std::cerr << "simulate: " << m << '\n';
+    return 2;
+  };
+  if (auto v = flags->get("episodes")) {
+    auto n = parse_number<int>("episodes", *v, 1, 10'000'000);
+    if (!n) return fail(n.error());
+    episodes = n.value();
+  }
+  if (auto v = flags->get("threads")) {
+    auto n = parse_number<int>("threads", *v, 1, 1024);
+    if (!n) return fail(n.error());
+    threads = n.value();
+  }
+  if (auto v = flags->get("seed")) {
+    auto n = parse_number<std::uint64_t>("seed", *v, 0, UINT64_MAX);
+    if (!n) return fail(n.error());
+    config.seed = n.value();
+  }
+  if (auto v = flags->get("first")) {
+    auto n = parse_number<std::uint64_t>("first", *v, 0, UINT64_MAX / 2);
+    if (!n) return fail(n.error());
+    first = n.value();
+  }
+  if (auto v = flags->get("threshold")) {
+    auto n = parse_number<double>("threshold", *v, 0.0, 100.0);
+    if (!n) return fail(n.error());
+    config.panning.goal_bearing_entropy_threshold = config.pointing.goal_bearing_entropy_threshold = n.value();
+  }
+  if (flags->has("opponent")) config.episode.opponent = true;
+  const std::string spec = flags->get("policy").value_or("ball");
+  auto policy = make_policy(spec, config);
+  if (!policy) return fail(policy.error());
+
+  if (auto path = flags->get("trace")) {
+    std::ofstream trace(*path);
+    if (!trace) return fail("cannot write trace file " + *path);
+    auto own = policy.value()->clone();
+    run_episode(config.episode, *own, episode_seed(config.seed, first), TraceOptions{&trace});
+  }
+  const auto results = run_episodes(config.episode, *policy.value(), config.seed, first, episodes, threads,
+                                    [](int done, int total) {
+                                      if (done % 50 == 0 || done == total)
+                                        std::cerr << "\rsimulate: " << done << "/" << total << " episodes"
+                                                  << (done == total ? "\n" : "") << std::flush;
+                                    });
+  const Summary s = summarise(results);
+  if (flags->has("json")) {
+    nlohmann::json j = summary_json(s);
+    j["policy"] = spec;
+    j["seed"] = config.seed;
+    j["opponent"] = config.episode.opponent;
+    std::cout << j.dump(2) << '\n';
+  } else {
+    print_summary_header(std::cout);
+    print_summary_row(std::cout, spec, s);
+  }
+  return 0;
+}
+
+}  // namespace activesense::cli
