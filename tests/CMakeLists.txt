@@ -1,1 +1,22 @@
+# Tests mirror common/ and services/. Statistical tests over hundreds of episodes carry the label
+# "slow" (they run in the release build only).
+include(GoogleTest)
 
+function(activesense_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    ACTIVESENSE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    ACTIVESENSE_CLI="$<TARGET_FILE:activesense>")
+  gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
+activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
+activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
+activesense_test(test_episode SOURCES episode/episode_test.cpp LIBS as_config)
+activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config LABELS slow)
+activesense_test(test_config SOURCES config/config_test.cpp LIBS as_config)
+activesense_test(test_cli SOURCES cli/cli_test.cpp LIBS as_base)
+add_dependencies(test_cli activesense)

@@ -1,0 +1,157 @@
+// The estimator: pose error bounded with marker views and growing without; entropies fall after
+// looking at the matching objects and rise when looking away; the ball Kalman filter is consistent.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+
+#include "control/controllers.hpp"
+#include "estimation/filter.hpp"
+
+namespace activesense {
+namespace {
+
+struct Drive {
+  WorldParams world;
+  FilterParams filter;
+  FieldGeometry field = make_field_geometry(world);
+  World w;
+  Rng world_rng, filter_rng;
+  BallPoseFilter pf;
+  explicit Drive(std::uint64_t seed, FilterParams fp = {})
+      : filter(fp), world_rng(seed), filter_rng(seed + 1000), pf(world, filter, field) {
+    w.robot.pose = {-100, -40, 0.3};
+    w.ball.position_cm = {60, 30};
+    const Detection ball{ObjectId::kBall, (w.ball.position_cm - w.robot.pose.position()).norm(),
+                         wrap_angle((w.ball.position_cm - w.robot.pose.position()).angle() - w.robot.pose.theta_rad)};
+    pf.reset(w.robot.pose, &ball, filter_rng);
+  }
+  // Walks a circle for `seconds`, pointing the head as `action` says at every frame.
+  void walk(double seconds, const std::function<SensingAction()>& action, bool blind = false) {
+    for (int i = 0; i < static_cast<int>(seconds * 30); ++i) {
+      const Estimate e = pf.estimate();
+      const HeadCommand h = head_command(action(), e, field, world);
+      Commands c;
+      c.walk_velocity = {15, 0, 0.25};
+      c.target_pan_rad = h.pan_rad;
+      c.tilt_rad = h.tilt_rad;
+      c.head_tracks_ball = h.tracks_ball;
+      FrameResult r = step(w, world, field, c, world_rng);
+      if (blind) r.observation.detection_count = 0;
+      pf.update(r.observation, filter_rng);
+    }
+  }
+  double pose_error() const { return (pf.estimate().pose.position() - w.robot.pose.position()).norm(); }
+  // The landmark closest in angle to the robot's heading, under the estimate.
+  SensingAction nearest_landmark() const {
+    const auto pans = target_pans(pf.estimate(), field, world);
+    int best = 1;
+    for (int a = 1; a < kSensingActionCount; ++a)
+      if (std::abs(pans[a]) < std::abs(pans[best])) best = a;
+    return action_at(best);
+  }
+};
+
+TEST(ParticleFilter, PoseErrorBoundedWithMarkersAndGrowsWithout) {
+  double with_markers = 0, without = 0;
+  const int runs = 12;
+  for (int s = 0; s < runs; ++s) {
+    Drive a(10 + s);
+    a.walk(40, [&] { return a.nearest_landmark(); });
+    with_markers += a.pose_error();
+    Drive b(10 + s);
+    b.walk(40, [&] { return b.nearest_landmark(); }, /*blind=*/true);
+    without += b.pose_error();
+  }
+  with_markers /= runs;
+  without /= runs;
+  EXPECT_LT(with_markers, 30.0);
+  EXPECT_GT(without, 2.0 * with_markers);
+}
+
+TEST(ParticleFilter, EntropiesFallWhenLookingAtTheirObjectsAndRiseWhenLookingAway) {
+  double hr_look = 0, hr_away = 0, hg_look = 0, hg_away = 0, hb_look = 0, hb_away = 0;
+  const int runs = 8;
+  for (int s = 0; s < runs; ++s) {
+    FilterParams fp;
+    fp.initial_belief_sd_cm = 40;
+    Drive markers(50 + s, fp);
+    markers.walk(6, [&] { return markers.nearest_landmark(); });
+    const Entropies hm = markers.pf.entropies(markers.filter_rng);
+    Drive ball(50 + s, fp);
+    ball.walk(6, [] { return SensingAction::kLookAtBall; });
+    const Entropies hb = ball.pf.entropies(ball.filter_rng);
+    hr_look += hm.robot, hr_away += hb.robot;
+    hg_look += hm.goal_bearing, hg_away += hb.goal_bearing;
+    hb_look += hb.ball, hb_away += hm.ball;
+  }
+  EXPECT_LT(hr_look, hr_away);
+  EXPECT_LT(hg_look, hg_away);
+  EXPECT_LT(hb_look, hb_away);
+}
+
+TEST(ParticleFilter, EntropyRisesWhileLookingAway) {
+  Drive r(77);
+  r.walk(8, [&] { return r.nearest_landmark(); });
+  const Entropies before = r.pf.entropies(r.filter_rng);
+  r.walk(8, [&] { return r.nearest_landmark(); }, /*blind=*/true);
+  const Entropies after = r.pf.entropies(r.filter_rng);
+  EXPECT_GT(after.robot, before.robot);
+  EXPECT_GT(after.goal_bearing, before.goal_bearing);
+  EXPECT_GT(after.ball, before.ball);
+}
+
+TEST(BallKalmanFilter, NormalisedEstimationErrorWithinChiSquareBounds) {
+  // Known robot pose and a ball at rest: the filter's model matches the truth, so the average NEES
+  // over M runs (2 dof) must lie in the two-sided 95 % chi-square interval of 2M dof, divided by M.
+  const int runs = 300;
+  double nees_sum = 0.0;
+  WorldParams world;
+  world.false_positive_probability = 0.0;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = 0.0;
+  fp.initial_belief_sd_rad = 0.0;
+  fp.motion_noise_scale = 0.0;
+  fp.ball_accel_sd_cm_s2 = 1e-3;
+  fp.ball_initial_velocity_sd_cm_s = 1e-3;
+  const FieldGeometry field = make_field_geometry(world);
+  for (int s = 0; s < runs; ++s) {
+    Rng rng(900 + s);
+    World w;
+    w.robot.pose = {-100, 0, 0};
+    w.ball.position_cm = {rng.uniform(0, 100), rng.uniform(-60, 60)};
+    BallPoseFilter pf(world, fp, field);
+    pf.reset(w.robot.pose, nullptr, rng);
+    bool first = true;
+    for (int i = 0; i < 20; ++i) {
+      Commands c;
+      const Vec2 rel = to_robot_frame(w.robot.pose, w.ball.position_cm);
+      c.target_pan_rad = rel.angle();
+      c.tilt_rad = -std::atan2(world.camera_height_cm, rel.norm());
+      w.robot.pan_rad = rel.angle();
+      FrameResult r = step(w, world, field, c, rng);
+      w.robot.pose = {-100, 0, 0};
+      if (first) {
+        for (int k = 0; k < r.observation.detection_count; ++k)
+          if (r.observation.detections[k].object == ObjectId::kBall) {
+            pf.reset(w.robot.pose, &r.observation.detections[k], rng);
+            first = false;
+          }
+        continue;
+      }
+      pf.update(r.observation, rng);
+    }
+    ASSERT_FALSE(first);
+    const Eigen::Vector2d err = pf.ball_mean(0).head<2>() - Eigen::Vector2d(w.ball.position_cm.x, w.ball.position_cm.y);
+    const Eigen::Matrix2d P = pf.ball_cov(0).topLeftCorner<2, 2>();
+    nees_sum += err.dot(P.ldlt().solve(err));
+  }
+  const double mean = nees_sum / runs;
+  // chi2(600) 2.5 % and 97.5 % quantiles: 533.2 and 670.6.
+  EXPECT_GT(mean, 533.2 / runs);
+  EXPECT_LT(mean, 670.6 / runs);
+}
+
+}  // namespace
+}  // namespace activesense

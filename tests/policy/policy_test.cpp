@@ -1,0 +1,159 @@
+// The basis (324 and 486 features, the two tilings), greedy ties, the baselines' choices and the
+// policy file round trip and its rejections.
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "policy/basis.hpp"
+#include "policy/policy_file.hpp"
+#include "policy/sensing_policy.hpp"
+
+namespace activesense {
+namespace {
+
+AugmentedState state_at(double d_cm) {
+  AugmentedState s;
+  s.ball_distance_cm = d_cm;
+  s.ball_bearing_rad = -0.5;
+  s.robot_entropy = 2.0;
+  s.ball_entropy = 8.0;
+  s.goal_bearing_entropy = 1.5;
+  s.pan_rad = 0.2;
+  for (int a = 0; a < kSensingActionCount; ++a) s.target_pan_rad[a] = -1.2 + 0.3 * a;
+  return s;
+}
+
+TEST(Basis, HasThePapersFeatureCounts) {
+  EXPECT_EQ(Basis{}.size(), 324);
+  Basis o;
+  o.opponent = true;
+  EXPECT_EQ(o.size(), 486);
+}
+
+TEST(Basis, TwoOffsetTilingsGiveOneOrTwoActiveIntervals) {
+  const Basis b;
+  int idx[kMaxActiveFeatures];
+  double val[kMaxActiveFeatures];
+  // 22 cm: tiling one says interval 1 (20-30), tiling two interval 0 (< 25): two blocks, 1/2 each.
+  int n = b.features(state_at(22), SensingAction::kLookAtMarker2, idx, val);
+  ASSERT_EQ(n, 12);
+  EXPECT_EQ(idx[0], (3 * 6 + 0) * 6);
+  EXPECT_EQ(idx[6], (3 * 6 + 1) * 6);
+  EXPECT_DOUBLE_EQ(val[5], 0.5);
+  EXPECT_DOUBLE_EQ(val[11], 0.5);
+  // 10 cm and 100 cm: both tilings agree (first and last interval): one block with weight 1.
+  n = b.features(state_at(10), SensingAction::kLookAtBall, idx, val);
+  ASSERT_EQ(n, 6);
+  EXPECT_DOUBLE_EQ(val[5], 1.0);
+  n = b.features(state_at(100), SensingAction::kLookAtOwnGoal, idx, val);
+  ASSERT_EQ(n, 6);
+  EXPECT_EQ(idx[0], (8 * 6 + 5) * 6);
+  // |θ_n| is the pan distance of the action.
+  EXPECT_DOUBLE_EQ(val[4], std::abs(state_at(100).target_pan_rad[8] - 0.2) * b.pan_distance_scale);
+}
+
+TEST(Basis, EveryFeatureIsReachable) {
+  Basis b;
+  b.opponent = true;
+  std::set<int> seen;
+  int idx[kMaxActiveFeatures];
+  double val[kMaxActiveFeatures];
+  for (double d = 0; d < 100; d += 1)
+    for (int a = 0; a < kSensingActionCount; ++a) {
+      const int n = b.features(state_at(d), action_at(a), idx, val);
+      seen.insert(idx, idx + n);
+    }
+  EXPECT_EQ(static_cast<int>(seen.size()), b.size());
+  EXPECT_EQ(*seen.rbegin(), b.size() - 1);
+}
+
+TEST(LinearPolicy, GreedyTiesGoToTheLowestAction) {
+  const Basis b;
+  std::vector<double> w(b.size(), 0.0);
+  EXPECT_EQ(greedy_action(b, w, state_at(50)), SensingAction::kLookAtBall);
+  // Make marker3 and target_goal equally best.
+  for (int k = 0; k < 6; ++k) w[(4 * 6 + k) * 6 + 5] = w[(7 * 6 + k) * 6 + 5] = 1.0;
+  EXPECT_EQ(greedy_action(b, w, state_at(50)), SensingAction::kLookAtMarker3);
+}
+
+TEST(Baselines, LookAtTheBallWhenNearOrCertain) {
+  ThresholdParams t;
+  t.goal_bearing_entropy_threshold = 1.0;
+  Rng rng(1);
+  for (auto make : {make_panning_policy, make_pointing_policy}) {
+    auto p = make(t);
+    p->begin_episode();
+    AugmentedState s = state_at(25);  // within 30 cm
+    EXPECT_EQ(p->choose(s, rng), SensingAction::kLookAtBall);
+    s = state_at(100);
+    s.goal_bearing_entropy = 0.5;  // below threshold
+    EXPECT_EQ(p->choose(s, rng), SensingAction::kLookAtBall);
+    s.goal_bearing_entropy = 2.0;
+    EXPECT_NE(p->choose(s, rng), SensingAction::kLookAtBall);
+  }
+}
+
+TEST(Baselines, PointingAlternatesBetweenTheTwoClosestLandmarks) {
+  auto p = make_pointing_policy(ThresholdParams{0.5});
+  Rng rng(1);
+  AugmentedState s = state_at(100);
+  for (int a = 0; a < kSensingActionCount; ++a) s.target_pan_rad[a] = 1.0;
+  s.target_pan_rad[5] = 0.1;
+  s.target_pan_rad[2] = -0.2;
+  EXPECT_EQ(p->choose(s, rng), SensingAction::kLookAtMarker4);
+  EXPECT_EQ(p->choose(s, rng), SensingAction::kLookAtMarker1);
+  EXPECT_EQ(p->choose(s, rng), SensingAction::kLookAtMarker4);
+}
+
+TEST(Baselines, PanningSweepsEveryLandmarkInPanRangeOnce) {
+  ThresholdParams t{0.5};
+  auto p = make_panning_policy(t);
+  Rng rng(1);
+  AugmentedState s = state_at(100);
+  s.pan_rad = -1.0;
+  std::vector<int> order;
+  for (int i = 0; i < 8; ++i) {
+    const auto a = p->choose(s, rng);
+    if (a == SensingAction::kLookAtBall) break;
+    order.push_back(index_of(a));
+  }
+  // Target pans -1.2 + 0.3a: landmarks 1..8 at -0.9 .. 1.2, all within ±88°; from the left side.
+  ASSERT_EQ(order.size(), 8u);
+  for (std::size_t i = 0; i < order.size(); ++i) EXPECT_EQ(order[i], static_cast<int>(i) + 1);
+}
+
+TEST(PolicyFile, RoundTripsAndActsIdentically) {
+  PolicyFile f;
+  f.experiment = "exp-1";
+  f.policy_version = 7;
+  Rng rng(4);
+  for (int i = 0; i < f.policy.basis.size(); ++i) f.policy.weights.push_back(rng.normal());
+  auto back = policy_from_json(nlohmann::json::parse(policy_to_json(f).dump()));
+  ASSERT_TRUE(back) << back.error();
+  EXPECT_EQ(back->experiment, "exp-1");
+  EXPECT_EQ(back->policy_version, 7);
+  EXPECT_EQ(back->policy.weights, f.policy.weights);
+  for (double d : {5.0, 27.0, 44.0, 90.0})
+    EXPECT_EQ(greedy_action(f.policy.basis, f.policy.weights, state_at(d)),
+              greedy_action(back->policy.basis, back->policy.weights, state_at(d)));
+}
+
+TEST(PolicyFile, RejectsWrongSizesVersionsAndGarbage) {
+  PolicyFile f;
+  f.policy.weights.assign(f.policy.basis.size(), 0.0);
+  nlohmann::json j = policy_to_json(f);
+  j["weights"].push_back(1.0);
+  auto r = policy_from_json(j);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("325 weights"), std::string::npos) << r.error();
+  j = policy_to_json(f);
+  j["format_version"] = 99;
+  EXPECT_FALSE(policy_from_json(j));
+  EXPECT_FALSE(policy_from_json(nlohmann::json::parse("[1,2]")));
+  j = policy_to_json(f);
+  j["basis"].erase("scales");
+  EXPECT_FALSE(policy_from_json(j));
+}
+
+}  // namespace
+}  // namespace activesense
