@@ -10,7 +10,12 @@ namespace {
 
 constexpr double kTwoPi = 2.0 * kPi;
 
-double gaussian(double err, double sd) { return std::exp(-0.5 * (err / sd) * (err / sd)) / sd; }
+// cos and sin of a small angle by their Taylor series (exact to 1e-12 below 0.05 rad).
+void small_sincos(double a, double& c, double& s) {
+  const double a2 = a * a;
+  c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 / 720.0));
+  s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
+}
 
 }  // namespace
 
@@ -23,13 +28,15 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
   x_.assign(n, 0.0);
   y_.assign(n, 0.0);
   th_.assign(n, 0.0);
+  cos_th_.assign(n, 1.0);
+  sin_th_.assign(n, 0.0);
   w_.assign(n, 1.0 / n);
   ball_mean_.assign(n, Eigen::Vector4d::Zero());
   ball_cov_.assign(n, Eigen::Matrix4d::Identity() * 1e4);
   for (int i = 0; i < n; ++i) {
     x_[i] = c.x_cm + params_.initial_belief_sd_cm * rng.normal();
     y_[i] = c.y_cm + params_.initial_belief_sd_cm * rng.normal();
-    th_[i] = wrap_angle(c.theta_rad + params_.initial_belief_sd_rad * rng.normal());
+    set_heading(i, wrap_angle(c.theta_rad + params_.initial_belief_sd_rad * rng.normal()));
   }
   pending_ = {};
   pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
@@ -49,8 +56,7 @@ void BallPoseFilter::reset_ball_from(const Detection& d) {
   const double range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   for (int i = 0; i < particle_count(); ++i) {
-    const double dir = th_[i] + d.bearing_rad;
-    const double c = std::cos(dir), s = std::sin(dir);
+    const double c = std::cos(th_[i] + d.bearing_rad), s = std::sin(th_[i] + d.bearing_rad);
     ball_mean_[i] << x_[i] + d.range_cm * c, y_[i] + d.range_cm * s, 0.0, 0.0;
     Eigen::Matrix2d rot;
     rot << c, -s, s, c;
@@ -82,18 +88,30 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       my += a * dy + b * dx;
       mth += sd_head * rng.normal();
     }
-    const double c = std::cos(th_[i]), s = std::sin(th_[i]);
+    const double c = cos_th_[i], s = sin_th_[i];
     x_[i] += c * mx - s * my;
     y_[i] += s * mx + c * my;
-    th_[i] = wrap_angle(th_[i] + mth);
+    if (std::abs(mth) < 0.05) {
+      // Rotate the cached cos/sin instead of recomputing them, with one Newton step back onto the
+      // unit circle so rounding cannot accumulate.
+      double dc, ds;
+      small_sincos(mth, dc, ds);
+      double nc = c * dc - s * ds, ns = s * dc + c * ds;
+      const double k = 0.5 * (3.0 - (nc * nc + ns * ns));
+      th_[i] = wrap_angle(th_[i] + mth);
+      cos_th_[i] = nc * k;
+      sin_th_[i] = ns * k;
+    } else {
+      set_heading(i, wrap_angle(th_[i] + mth));
+    }
   }
   // Ball: constant-velocity prediction with rolling friction on the mean and white-acceleration
   // process noise on the covariance; a held ball follows each particle's grab point.
   const double dt = pending_dt_s_;
   if (ball_held_) {
     for (int i = 0; i < particle_count(); ++i) {
-      ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * std::cos(th_[i]),
-          y_[i] + world_.grab_window_ahead_cm * std::sin(th_[i]), 0.0, 0.0;
+      ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
+          y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
     }
   } else {
     Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
@@ -170,12 +188,15 @@ void BallPoseFilter::ball_update(const Detection& d) {
   scratch_S_.resize(n);
   auto& innov = scratch_innov_;
   auto& S = scratch_S_;
+  const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
   for (int i = 0; i < n; ++i) {
-    const double c = std::cos(th_[i] + d.bearing_rad), s = std::sin(th_[i] + d.bearing_rad);
+    const double c = cos_th_[i] * cb - sin_th_[i] * sb, s = sin_th_[i] * cb + cos_th_[i] * sb;
     const Eigen::Vector2d z(x_[i] + d.range_cm * c, y_[i] + d.range_cm * s);
     const Eigen::Vector4d& m = ball_mean_[i];
-    const double pred_dir = std::atan2(m(1) - y_[i], m(0) - x_[i]);
-    const double pc = std::cos(pred_dir), ps = std::sin(pred_dir);
+    // Direction of the predicted ball from the particle (the measured one when they coincide).
+    const double px = m(0) - x_[i], py = m(1) - y_[i];
+    const double pn = std::sqrt(px * px + py * py);
+    const double pc = pn > 1e-9 ? px / pn : c, ps = pn > 1e-9 ? py / pn : s;
     Eigen::Matrix2d R;
     R(0, 0) = pc * pc * range_var + ps * ps * across_var;
     R(1, 1) = ps * ps * range_var + pc * pc * across_var;
@@ -213,12 +234,16 @@ void BallPoseFilter::landmark_update(const Detection& d) {
   const double eps = params_.landmark_outlier_probability;
   // The outlier density is uniform over the range span and the camera's bearing span.
   const double outlier = eps / (world_.max_range_cm * world_.camera_hfov_rad);
+  const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
+  const double norm = 1.0 / (kTwoPi * range_sd * bearing_sd);
   for (int i = 0; i < particle_count(); ++i) {
     const double ex = at.x - x_[i], ey = at.y - y_[i];
-    const double range = std::hypot(ex, ey);
-    const double bearing = wrap_angle(std::atan2(ey, ex) - th_[i]);
-    const double g = gaussian(d.range_cm - range, range_sd) *
-                     gaussian(wrap_angle(d.bearing_rad - bearing), bearing_sd) / kTwoPi;
+    const double range = std::sqrt(ex * ex + ey * ey);
+    // Bearing error: the angle between the expected direction and the measured one in the field.
+    const double mx = cos_th_[i] * cb - sin_th_[i] * sb, my = sin_th_[i] * cb + cos_th_[i] * sb;
+    const double bearing_err = std::atan2(mx * ey - my * ex, mx * ex + my * ey);
+    const double zr = (d.range_cm - range) / range_sd, zb = bearing_err / bearing_sd;
+    const double g = norm * std::exp(-0.5 * (zr * zr + zb * zb));
     w_[i] *= (1.0 - eps) * g + outlier;
   }
 }
@@ -253,6 +278,8 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
   gather(x_);
   gather(y_);
   gather(th_);
+  gather(cos_th_);
+  gather(sin_th_);
   gather(ball_mean_);
   gather(ball_cov_);
   std::fill(w_.begin(), w_.end(), step);
@@ -263,7 +290,7 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
     const int i = static_cast<int>(rng.below(n));
     x_[i] = mean_pose_.x_cm + params_.random_particle_sd_cm * rng.normal();
     y_[i] = mean_pose_.y_cm + params_.random_particle_sd_cm * rng.normal();
-    th_[i] = wrap_angle(mean_pose_.theta_rad + params_.random_particle_sd_rad * rng.normal());
+    set_heading(i, wrap_angle(mean_pose_.theta_rad + params_.random_particle_sd_rad * rng.normal()));
   }
 }
 
@@ -274,8 +301,8 @@ void BallPoseFilter::refresh_mean() {
     const double w = w_[i];
     mx += w * x_[i];
     my += w * y_[i];
-    mc += w * std::cos(th_[i]);
-    ms += w * std::sin(th_[i]);
+    mc += w * cos_th_[i];
+    ms += w * sin_th_[i];
     bx += w * ball_mean_[i](0);
     by += w * ball_mean_[i](1);
     bvx += w * ball_mean_[i](2);
@@ -290,11 +317,17 @@ void BallPoseFilter::on_grabbed(Rng& rng) {
   apply_motion(rng);
   ball_held_ = true;
   for (int i = 0; i < particle_count(); ++i) {
-    ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * std::cos(th_[i]),
-        y_[i] + world_.grab_window_ahead_cm * std::sin(th_[i]), 0.0, 0.0;
+    ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
+        y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
     ball_cov_[i] = Eigen::Vector4d(1.0, 1.0, 1.0, 1.0).asDiagonal();
   }
   refresh_mean();
+}
+
+void BallPoseFilter::set_heading(int i, double theta_rad) {
+  th_[i] = theta_rad;
+  cos_th_[i] = std::cos(theta_rad);
+  sin_th_[i] = std::sin(theta_rad);
 }
 
 void BallPoseFilter::on_released() { ball_held_ = false; }

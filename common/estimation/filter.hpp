@@ -102,11 +102,13 @@ class BallPoseFilter {
   void normalise_and_maybe_resample(Rng& rng);
   void reset_ball_from(const Detection& d);
   void refresh_mean();
+  void set_heading(int i, double theta_rad);
 
   const WorldParams& world_;
   FilterParams params_;
   FieldGeometry field_;
   std::vector<double> x_, y_, th_, w_;
+  std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
   std::vector<Eigen::Vector4d> ball_mean_;
   std::vector<Eigen::Matrix4d> ball_cov_;
   // Deferred motion since the last flush.

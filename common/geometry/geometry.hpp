@@ -11,8 +11,12 @@ inline constexpr double kPi = std::numbers::pi;
 inline constexpr double deg_to_rad(double deg) { return deg * kPi / 180.0; }
 inline constexpr double rad_to_deg(double rad) { return rad * 180.0 / kPi; }
 
-// Wraps an angle into (-pi, pi].
+// Wraps an angle into (-pi, pi]. The branches cover the common case of a small step past ±pi
+// without the cost of std::remainder (a hot spot of the particle filter).
 inline double wrap_angle(double a) {
+  if (a > -kPi && a <= kPi) return a;
+  if (a > kPi && a <= 3.0 * kPi) return a - 2.0 * kPi;
+  if (a <= -kPi && a > -3.0 * kPi) return a + 2.0 * kPi;
   a = std::remainder(a, 2.0 * kPi);
   return a <= -kPi ? a + 2.0 * kPi : a;
 }
