@@ -1,3 +1,7 @@
 # Benchmarks: plain harnesses that print measured figures; never run as tests.
 add_executable(bench_episode episode_bench.cpp)
 target_link_libraries(bench_episode PRIVATE as_config)
+
+add_executable(bench_lstdq lstdq_bench.cpp)
+target_link_libraries(bench_lstdq PRIVATE as_test_support)
+target_compile_definitions(bench_lstdq PRIVATE ACTIVESENSE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")

@@ -20,3 +20,6 @@ target_link_libraries(as_episode PUBLIC as_control Threads::Threads nlohmann_jso
 
 add_library(as_config config/experiment_config.cpp)
 target_link_libraries(as_config PUBLIC as_episode)
+
+add_library(as_lspi lspi/lspi.cpp)
+target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)

@@ -20,3 +20,9 @@ activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config 
 activesense_test(test_config SOURCES config/config_test.cpp LIBS as_config)
 activesense_test(test_cli SOURCES cli/cli_test.cpp LIBS as_base)
 add_dependencies(test_cli activesense)
+
+find_package(ZLIB REQUIRED)
+add_library(as_test_support support/lstdq_synthetic.cpp)
+target_include_directories(as_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(as_test_support PUBLIC as_lspi ZLIB::ZLIB)
+activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)

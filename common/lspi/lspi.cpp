@@ -1,0 +1,207 @@
+// LSTDQ / LSPI; see lspi.hpp.
+#include "lspi/lspi.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <thread>
+
+namespace activesense::lspi {
+namespace {
+
+// Rows are dealt to threads in stripes of this many, so the busy rows of a basis spread evenly.
+constexpr int kRowStripe = 8;
+
+int owner_of_row(int row, int threads) { return (row / kRowStripe) % threads; }
+
+template <class F>
+void parallel(int threads, F&& f) {
+  if (threads <= 1) {
+    f(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back([&, t] { f(t); });
+  f(0);
+  for (auto& th : pool) th.join();
+}
+
+// φ(s′, π(s′)) of every non-absorbing sample, in CSR form.
+struct NextPhi {
+  std::vector<std::int64_t> offset;
+  std::vector<int> index;
+  std::vector<double> value;
+};
+
+NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int threads) {
+  const std::size_t n = p.size();
+  const int m = p.max_next_nonzeros;
+  // Pass 1: the greedy action of every next state and its nonzero count.
+  std::vector<std::uint8_t> best_action(n, 0);
+  std::vector<int> counts(n, 0);
+  parallel(threads, [&](int t) {
+    std::vector<int> idx(m);
+    std::vector<double> val(m);
+    for (std::size_t s = t; s < n; s += threads) {
+      if (p.absorbing[s]) continue;
+      double best_q = -INFINITY;
+      for (int a = 0; a < p.action_count; ++a) {
+        const int c = p.next_features(p.next_state[s], a, idx.data(), val.data());
+        double q = 0.0;
+        for (int j = 0; j < c; ++j) q += w[idx[j]] * val[j];
+        if (q > best_q) {  // strict: ties stay with the lowest action
+          best_q = q;
+          best_action[s] = static_cast<std::uint8_t>(a);
+          counts[s] = c;
+        }
+      }
+    }
+  });
+  NextPhi out;
+  out.offset.assign(n + 1, 0);
+  for (std::size_t s = 0; s < n; ++s) out.offset[s + 1] = out.offset[s] + counts[s];
+  out.index.resize(out.offset[n]);
+  out.value.resize(out.offset[n]);
+  // Pass 2: write φ(s′, π(s′)) straight into place.
+  parallel(threads, [&](int t) {
+    for (std::size_t s = t; s < n; s += threads)
+      if (counts[s] > 0)
+        p.next_features(p.next_state[s], best_action[s], out.index.data() + out.offset[s],
+                        out.value.data() + out.offset[s]);
+  });
+  return out;
+}
+
+// M += Σ_t φ_t (ψ_t)ᵀ with row ownership per thread; M is row-major k×k.
+void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_offset, const std::vector<int>& psi_index,
+                      const std::vector<double>& psi_value, int threads, std::vector<double>& M) {
+  const int k = p.feature_count;
+  const std::size_t n = p.size();
+  parallel(threads, [&](int t) {
+    for (std::size_t s = 0; s < n; ++s) {
+      const std::int64_t q0 = psi_offset[s], q1 = psi_offset[s + 1];
+      if (q0 == q1) continue;
+      for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
+        const int i = p.phi_index[e];
+        if (threads > 1 && owner_of_row(i, threads) != t) continue;
+        const double u = p.phi_value[e];
+        double* row = M.data() + static_cast<std::size_t>(i) * k;
+        for (std::int64_t q = q0; q < q1; ++q) row[psi_index[q]] += u * psi_value[q];
+      }
+    }
+  });
+}
+
+Status validate(const Problem& p) {
+  if (p.feature_count <= 0 || p.action_count <= 0) return error_status("feature and action counts must be positive");
+  const std::size_t n = p.size();
+  if (p.phi_offset.size() != n + 1 || p.absorbing.size() != n || p.next_state.size() != n)
+    return error_status("sample arrays have inconsistent lengths");
+  if (n == 0) return error_status("no samples");
+  for (int i : p.phi_index)
+    if (i < 0 || i >= p.feature_count) return error_status("feature index " + std::to_string(i) + " out of range");
+  if (!p.next_features || p.max_next_nonzeros <= 0) return error_status("next_features callback missing");
+  return ok_status();
+}
+
+// The policy-independent part: C = ΦᵀΦ and b = Φᵀr.
+struct Fixed {
+  std::vector<double> C;
+  Eigen::VectorXd b;
+};
+
+Fixed fixed_part(const Problem& p, int threads) {
+  Fixed f;
+  const int k = p.feature_count;
+  f.C.assign(static_cast<std::size_t>(k) * k, 0.0);
+  accumulate_outer(p, p.phi_offset, p.phi_index, p.phi_value, threads, f.C);
+  f.b = Eigen::VectorXd::Zero(k);
+  for (std::size_t s = 0; s < p.size(); ++s)
+    for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
+      f.b[p.phi_index[e]] += p.phi_value[e] * p.reward[s];
+  return f;
+}
+
+Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::VectorXd& w, const Options& o,
+                          const Prior* prior) {
+  const int k = p.feature_count;
+  const NextPhi next = greedy_next_features(p, w, o.threads);
+  std::vector<double> D(static_cast<std::size_t>(k) * k, 0.0);
+  accumulate_outer(p, next.offset, next.index, next.value, o.threads, D);
+  Solution s;
+  s.A.resize(k, k);
+  for (int i = 0; i < k; ++i)
+    for (int j = 0; j < k; ++j) {
+      const std::size_t e = static_cast<std::size_t>(i) * k + j;
+      s.A(i, j) = fixed.C[e] - o.gamma * D[e];
+    }
+  s.b = fixed.b;
+  if (prior != nullptr) {
+    if (prior->A.rows() != k || prior->A.cols() != k || prior->b.size() != k)
+      return Result<Solution>::failure("prior A and b must be " + std::to_string(k) + "-dimensional");
+    s.A += prior->A;
+    s.b += prior->b;
+  }
+  Eigen::MatrixXd A = s.A;
+  A.diagonal().array() += o.ridge;
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(A);
+  // Eigen's rcond() estimate reports 1 for an exactly singular matrix, so the pivots are checked too.
+  const Eigen::VectorXd pivots = lu.matrixLU().diagonal().cwiseAbs();
+  const double rcond = pivots.maxCoeff() > 0.0 ? std::min(lu.rcond(), pivots.minCoeff() / pivots.maxCoeff()) : 0.0;
+  if (!(rcond > 1e-13))
+    return Result<Solution>::failure("A is singular (reciprocal condition number " + std::to_string(rcond) +
+                                     "): too few samples for the basis, or add a ridge term");
+  s.weights = lu.solve(s.b);
+  if (!s.weights.allFinite()) return Result<Solution>::failure("LSTDQ produced non-finite weights");
+  return s;
+}
+
+}  // namespace
+
+void Problem::add(const int* idx, const double* val, int count, double r, bool is_absorbing, std::int64_t next) {
+  phi_index.insert(phi_index.end(), idx, idx + count);
+  phi_value.insert(phi_value.end(), val, val + count);
+  phi_offset.push_back(static_cast<std::int64_t>(phi_index.size()));
+  reward.push_back(r);
+  absorbing.push_back(is_absorbing ? 1 : 0);
+  next_state.push_back(next);
+}
+
+Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options& o, const Prior* prior) {
+  if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
+  if (w.size() != p.feature_count) return Result<Solution>::failure("policy weights have the wrong dimension");
+  const Fixed fixed = fixed_part(p, std::max(1, o.threads));
+  Options opt = o;
+  opt.threads = std::max(1, o.threads);
+  auto s = evaluate(p, fixed, w, opt, prior);
+  if (s) s->iterations = 1;
+  return s;
+}
+
+Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Options& o, const Prior* prior) {
+  if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
+  if (initial.size() != p.feature_count) return Result<Solution>::failure("initial weights have the wrong dimension");
+  Options opt = o;
+  opt.threads = std::max(1, o.threads);
+  const Fixed fixed = fixed_part(p, opt.threads);
+  Eigen::VectorXd w = initial;
+  Solution last;
+  std::vector<double> changes;
+  for (int it = 1; it <= opt.max_iterations; ++it) {
+    auto s = evaluate(p, fixed, w, opt, prior);
+    if (!s) return s;
+    const double change = (s->weights - w).norm();
+    changes.push_back(change);
+    w = s->weights;
+    last = std::move(s.value());
+    last.iterations = it;
+    if (change < opt.tolerance) {
+      last.converged = true;
+      break;
+    }
+  }
+  last.weight_change = std::move(changes);
+  return last;
+}
+
+}  // namespace activesense::lspi

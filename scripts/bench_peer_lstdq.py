@@ -1,0 +1,51 @@
+#!/usr/bin/env python3
+"""The peers for the LSTDQ benchmark: the same solve with scipy.sparse (CSR) and with dense numpy
+(OpenBLAS), best of 3, timed after loading. Usage: bench_peer_lstdq.py DATA_DIR"""
+import gzip, sys, time
+import numpy as np
+import scipy.sparse as sp
+
+d = sys.argv[1] if len(sys.argv) > 1 else "../shared/data/lstdq-synthetic"
+F = np.zeros((10000, 36))
+for st, f, v in np.loadtxt(gzip.open(d + "/features.csv.gz"), delimiter=",", skiprows=1):
+    F[int(st), int(f)] = v
+S = np.loadtxt(gzip.open(d + "/samples.csv.gz"), delimiter=",", skiprows=1)
+s, a, r, sn = S[:, 0].astype(int), S[:, 1].astype(int), S[:, 2], S[:, 3].astype(int)
+w_pol = np.loadtxt(d + "/policy_weights.csv", skiprows=1)
+w_ref = np.loadtxt(d + "/reference_weights.csv", skiprows=1)
+n, k = len(r), 324
+
+def greedy(states):
+    q = (F[states] @ w_pol.reshape(9, 36).T)
+    return np.argmax(q, axis=1)
+
+def phi_sparse(states, actions):
+    rows = np.repeat(np.arange(len(states)), 36)
+    cols = (actions[:, None] * 36 + np.arange(36)[None, :]).ravel()
+    vals = F[states].ravel()
+    m = sp.csr_matrix((vals, (rows, cols)), shape=(len(states), k))
+    m.eliminate_zeros()
+    return m
+
+def run_sparse():
+    P = phi_sparse(s, a)
+    Pn = phi_sparse(sn, greedy(sn))
+    A = (P.T @ (P - 0.9 * Pn)).toarray()
+    b = P.T @ r
+    return np.linalg.solve(A, b)
+
+def run_dense():
+    P = np.zeros((n, k)); Pn = np.zeros((n, k))
+    idx = a[:, None] * 36 + np.arange(36)[None, :]
+    np.put_along_axis(P, idx, F[s], axis=1)
+    idxn = greedy(sn)[:, None] * 36 + np.arange(36)[None, :]
+    np.put_along_axis(Pn, idxn, F[sn], axis=1)
+    A = P.T @ (P - 0.9 * Pn)
+    b = P.T @ r
+    return np.linalg.solve(A, b)
+
+for name, f in (("scipy.sparse", run_sparse), ("numpy dense", run_dense)):
+    best, w = 1e30, None
+    for _ in range(3):
+        t0 = time.perf_counter(); w = f(); best = min(best, time.perf_counter() - t0)
+    print(f"peer {name}: {best:.4f} s (relative error {np.linalg.norm(w - w_ref) / np.linalg.norm(w_ref):.1e})")

@@ -1,0 +1,196 @@
+// The solver: the hand cases, the chain walks of Lagoudakis & Parr (checked against value
+// iteration on the known model), thread-count independence and the 200,000-sample synthetic set.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "lspi/lspi.hpp"
+#include "random/rng.hpp"
+#include "support/lstdq_synthetic.hpp"
+
+namespace activesense::lspi {
+namespace {
+
+// One-hot basis over (state, action): feature s * actions + a.
+Problem one_hot_problem(int states, int actions) {
+  Problem p;
+  p.feature_count = states * actions;
+  p.action_count = actions;
+  p.max_next_nonzeros = 1;
+  p.next_features = [actions](std::int64_t s, int a, int* idx, double* val) {
+    idx[0] = static_cast<int>(s) * actions + a;
+    val[0] = 1.0;
+    return 1;
+  };
+  return p;
+}
+
+void add_one_hot(Problem& p, int s, int a, double r, bool absorbing, int next) {
+  const int idx = s * p.action_count + a;
+  const double one = 1.0;
+  p.add(&idx, &one, 1, r, absorbing, next);
+}
+
+TEST(Lstdq, HandCases) {
+  Options o;
+  o.gamma = 0.9;
+  const Eigen::VectorXd w0 = Eigen::VectorXd::Zero(2);
+  {
+    Problem p = one_hot_problem(2, 1);
+    add_one_hot(p, 0, 0, 1.0, false, 0);
+    add_one_hot(p, 1, 0, -1.0, false, 1);
+    auto s = lstdq(p, w0, o);
+    ASSERT_TRUE(s) << s.error();
+    EXPECT_NEAR(s->weights[0], 10.0, 1e-12);
+    EXPECT_NEAR(s->weights[1], -10.0, 1e-12);
+  }
+  {
+    Problem p = one_hot_problem(2, 1);
+    add_one_hot(p, 0, 0, 1.0, false, 0);
+    Options ridge = o;
+    ridge.ridge = 0.1;
+    auto s = lstdq(p, w0, ridge);
+    ASSERT_TRUE(s) << s.error();
+    EXPECT_NEAR(s->weights[0], 5.0, 1e-12);
+    EXPECT_NEAR(s->weights[1], 0.0, 1e-12);
+    auto singular = lstdq(p, w0, o);
+    ASSERT_FALSE(singular);
+    EXPECT_NE(singular.error().find("singular"), std::string::npos) << singular.error();
+  }
+  {
+    Problem p = one_hot_problem(2, 1);
+    add_one_hot(p, 0, 0, 1.0, true, 0);
+    add_one_hot(p, 1, 0, -1.0, false, 1);
+    auto s = lstdq(p, w0, o);
+    ASSERT_TRUE(s) << s.error();
+    EXPECT_NEAR(s->weights[0], 1.0, 1e-12);
+    EXPECT_NEAR(s->weights[1], -10.0, 1e-12);
+  }
+}
+
+TEST(Lstdq, RejectsMalformedProblems) {
+  Problem p = one_hot_problem(2, 1);
+  EXPECT_FALSE(lstdq(p, Eigen::VectorXd::Zero(2), Options{}));  // no samples
+  const int bad = 7;
+  const double one = 1.0;
+  p.add(&bad, &one, 1, 0.0, false, 0);
+  EXPECT_FALSE(lstdq(p, Eigen::VectorXd::Zero(2), Options{}));
+}
+
+// The chain walk: actions L (0) and R (1) move one state with probability 0.9, the other way
+// otherwise; the ends bounce. Reward 1 on entering a rewarded state.
+struct Chain {
+  int n;
+  std::vector<int> rewarded;  // 0-based
+  double reward(int s) const {
+    for (int r : rewarded)
+      if (r == s) return 1.0;
+    return 0.0;
+  }
+  int move(int s, int dir) const { return std::clamp(s + dir, 0, n - 1); }
+};
+
+std::vector<int> optimal_policy(const Chain& c, double gamma) {
+  std::vector<double> v(c.n, 0.0);
+  std::vector<int> pi(c.n, 0);
+  for (int it = 0; it < 2000; ++it) {
+    std::vector<double> nv(c.n);
+    for (int s = 0; s < c.n; ++s) {
+      double best = -1e9;
+      for (int a = 0; a < 2; ++a) {
+        const int dir = a == 0 ? -1 : 1;
+        const int ok = c.move(s, dir), slip = c.move(s, -dir);
+        const double q = 0.9 * (c.reward(ok) + gamma * v[ok]) + 0.1 * (c.reward(slip) + gamma * v[slip]);
+        if (q > best + 1e-15) best = q, pi[s] = a;
+      }
+      nv[s] = best;
+    }
+    v = nv;
+  }
+  return pi;
+}
+
+std::vector<int> lspi_policy(const Chain& c, int samples, std::uint64_t seed, int threads = 1) {
+  Problem p = one_hot_problem(c.n, 2);
+  Rng rng(seed);
+  for (int k = 0; k < samples; ++k) {
+    const int s = static_cast<int>(rng.below(c.n)), a = static_cast<int>(rng.below(2));
+    const int dir = a == 0 ? -1 : 1;
+    const int next = c.move(s, rng.bernoulli(0.9) ? dir : -dir);
+    add_one_hot(p, s, a, c.reward(next), false, next);
+  }
+  Options o;
+  o.gamma = 0.9;
+  o.tolerance = 1e-9;
+  o.max_iterations = 50;
+  o.threads = threads;
+  auto sol = lspi(p, Eigen::VectorXd::Zero(p.feature_count), o);
+  EXPECT_TRUE(sol) << sol.error();
+  EXPECT_TRUE(sol->converged);
+  std::vector<int> pi(c.n);
+  for (int s = 0; s < c.n; ++s) pi[s] = sol->weights[2 * s + 1] > sol->weights[2 * s] ? 1 : 0;
+  return pi;
+}
+
+TEST(Lspi, FourStateChainEndsAtRRLL) {
+  const Chain c{4, {1, 2}};
+  const auto opt = optimal_policy(c, 0.9);
+  EXPECT_EQ(opt, (std::vector<int>{1, 1, 0, 0}));
+  EXPECT_EQ(lspi_policy(c, 2000, 1), opt);
+}
+
+TEST(Lspi, TwentyStateChainEndsAtLeftHalfLRightHalfR) {
+  const Chain c{20, {0, 19}};
+  const auto opt = optimal_policy(c, 0.9);
+  for (int s = 0; s < 20; ++s) EXPECT_EQ(opt[s], s < 10 ? 0 : 1) << s;
+  EXPECT_EQ(lspi_policy(c, 20000, 2), opt);
+}
+
+TEST(Lspi, ResultsDoNotDependOnTheThreadCount) {
+  const Chain c{20, {0, 19}};
+  Problem p = one_hot_problem(c.n, 2);
+  Rng rng(5);
+  for (int k = 0; k < 5000; ++k) {
+    const int s = static_cast<int>(rng.below(c.n)), a = static_cast<int>(rng.below(2));
+    const int next = c.move(s, a == 0 ? -1 : 1);
+    add_one_hot(p, s, a, c.reward(next), false, next);
+  }
+  Options o;
+  o.ridge = 1e-6;
+  auto one = lspi(p, Eigen::VectorXd::Zero(p.feature_count), o);
+  o.threads = 3;
+  auto three = lspi(p, Eigen::VectorXd::Zero(p.feature_count), o);
+  ASSERT_TRUE(one && three);
+  EXPECT_EQ(std::memcmp(one->weights.data(), three->weights.data(), sizeof(double) * p.feature_count), 0);
+  EXPECT_EQ(one->iterations, three->iterations);
+}
+
+TEST(Lspi, WarmStartFromAPriorAandB) {
+  Problem p = one_hot_problem(2, 1);
+  add_one_hot(p, 0, 0, 1.0, false, 0);
+  // Alone the sample leaves A singular; a prior carrying the second sample's A and b fixes it.
+  Prior prior{Eigen::MatrixXd::Zero(2, 2), Eigen::VectorXd::Zero(2)};
+  prior.A(1, 1) = 0.1;
+  prior.b[1] = -1.0;
+  auto s = lspi(p, Eigen::VectorXd::Zero(2), Options{}, &prior);
+  ASSERT_TRUE(s) << s.error();
+  EXPECT_NEAR(s->weights[0], 10.0, 1e-12);
+  EXPECT_NEAR(s->weights[1], -10.0, 1e-12);
+}
+
+TEST(Lstdq, SyntheticSetReproducesTheReferenceWeights) {
+  auto data = testing_support::load_synthetic_lstdq(std::string(ACTIVESENSE_SHARED_DIR) + "/data/lstdq-synthetic");
+  ASSERT_TRUE(data) << data.error();
+  ASSERT_EQ(data->problem.size(), 200000u);
+  Options o;
+  o.gamma = 0.9;
+  o.threads = 2;
+  auto s = lstdq(data->problem, data->policy_weights, o);
+  ASSERT_TRUE(s) << s.error();
+  const double rel = (s->weights - data->reference_weights).norm() / data->reference_weights.norm();
+  EXPECT_LT(rel, 1e-9) << "relative error " << rel;
+  EXPECT_NEAR(s->weights.norm(), 0.242754483732240, 1e-9);
+}
+
+}  // namespace
+}  // namespace activesense::lspi
