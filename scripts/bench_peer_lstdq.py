@@ -1,5 +1,6 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The peers for the LSTDQ benchmark: the same solve with scipy.sparse (CSR) and with dense numpy
+# Debian's python3 (not a pyenv one), so that numpy and scipy are the packages setup installs.
 (OpenBLAS), best of 3, timed after loading. Usage: bench_peer_lstdq.py DATA_DIR"""
 import gzip, sys, time
 import numpy as np
