@@ -19,8 +19,10 @@ int main(int argc, char** argv) {
       std::printf("usage: bench_episode [--episodes N] [--particles P]\n");
       return 0;
     }
-    if (a == "--episodes" && i + 1 < argc) episodes = std::atoi(argv[++i]);
-    else if (a == "--particles" && i + 1 < argc) particles = std::atoi(argv[++i]);
+    if (a == "--episodes" && i + 1 < argc)
+      episodes = std::atoi(argv[++i]);
+    else if (a == "--particles" && i + 1 < argc)
+      particles = std::atoi(argv[++i]);
     else {
       std::fprintf(stderr, "bench_episode: unknown argument %s\n", a.c_str());
       return 2;
@@ -30,21 +32,23 @@ int main(int argc, char** argv) {
   c.episode.filter.particle_count = particles;
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::printf("episode benchmark: %d episodes per row, %d particles\n", episodes, particles);
-  std::printf("%-10s %8s %12s %14s %12s %10s\n", "policy", "threads", "episodes/s", "frames/s/core", "RTF/core",
-              "RTF total");
+  std::printf("%-10s %8s %12s %14s %12s %10s\n", "policy", "threads", "episodes/s", "frames/s/core",
+              "RTF/core", "RTF total");
   for (const char* name : {"ball", "pointing", "random"}) {
-    std::unique_ptr<SensingPolicy> p = std::string(name) == "ball"       ? make_always_policy(SensingAction::kLookAtBall)
-                                       : std::string(name) == "pointing" ? make_pointing_policy(c.pointing)
-                                                                         : make_random_policy();
+    std::unique_ptr<SensingPolicy> p =
+        std::string(name) == "ball"       ? make_always_policy(SensingAction::kLookAtBall)
+        : std::string(name) == "pointing" ? make_pointing_policy(c.pointing)
+                                          : make_random_policy();
     for (int threads : {1, cores}) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto results = run_episodes(c.episode, *p, 77, 0, episodes, threads);
-      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double wall =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       double sim_s = 0;
       for (const auto& r : results) sim_s += r.duration_s;
       const double frames = sim_s * c.episode.world.frame_rate_hz;
-      std::printf("%-10s %8d %12.1f %14.0f %12.0f %10.0f\n", name, threads, episodes / wall, frames / wall / threads,
-                  sim_s / wall / threads, sim_s / wall);
+      std::printf("%-10s %8d %12.1f %14.0f %12.0f %10.0f\n", name, threads, episodes / wall,
+                  frames / wall / threads, sim_s / wall / threads, sim_s / wall);
       if (threads == cores) break;
     }
   }

@@ -16,7 +16,8 @@ double best_of(int n, F&& f) {
   for (int i = 0; i < n; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     f();
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   return best;
 }
@@ -42,7 +43,8 @@ int main(int argc, char** argv) {
       auto s = lspi::lstdq(data->problem, data->policy_weights, o);
       rel = (s->weights - data->reference_weights).norm() / data->reference_weights.norm();
     });
-    std::printf("lstdq 200000 samples, %d thread(s): %.4f s (relative error %.1e)\n", threads, t, rel);
+    std::printf("lstdq 200000 samples, %d thread(s): %.4f s (relative error %.1e)\n", threads, t,
+                rel);
     if (threads == cores) break;
   }
   // 1,000,000 samples: the same samples five times over.
@@ -58,7 +60,8 @@ int main(int argc, char** argv) {
     o.threads = threads;
     o.max_iterations = 1;
     const double t = best_of(3, [&] { (void)lspi::lspi(big, data->policy_weights, o); });
-    std::printf("lspi iteration (incl. the fixed part) 1000000 samples, %d thread(s): %.4f s\n", threads, t);
+    std::printf("lspi iteration (incl. the fixed part) 1000000 samples, %d thread(s): %.4f s\n",
+                threads, t);
     if (threads == cores) break;
   }
   return 0;

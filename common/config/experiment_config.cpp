@@ -34,8 +34,8 @@ Status read_section(const nlohmann::json& j, const char* section, P& params, For
     }
     const double x = v.get<double>();
     if (!std::isfinite(x) || x < lo || x > hi) {
-      error = where + " must be between " + format_number(lo) + " and " + format_number(hi) + ", got " +
-              format_number(x);
+      error = where + " must be between " + format_number(lo) + " and " + format_number(hi) +
+              ", got " + format_number(x);
       return;
     }
     using T = std::decay_t<decltype(field)>;
@@ -49,7 +49,8 @@ Status read_section(const nlohmann::json& j, const char* section, P& params, For
   });
   if (!error.empty()) return error_status(error);
   for (const auto& [key, value] : obj.items())
-    if (!known.count(key)) return error_status("unknown configuration key " + std::string(section) + "." + key);
+    if (!known.count(key))
+      return error_status("unknown configuration key " + std::string(section) + "." + key);
   return ok_status();
 }
 
@@ -77,8 +78,9 @@ const auto kThreshold = [](auto& p, auto&& f) {
 Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
   using R = Result<ExperimentConfig>;
   if (!j.is_object()) return R::failure("configuration must be a JSON object");
-  static const std::set<std::string> top = {"name", "seed", "opponent", "world", "filter", "control",
-                                            "reward", "episode", "training", "panning", "pointing"};
+  static const std::set<std::string> top = {"name",     "seed",    "opponent", "world",
+                                            "filter",   "control", "reward",   "episode",
+                                            "training", "panning", "pointing"};
   for (const auto& [key, value] : j.items())
     if (!top.count(key)) return R::failure("unknown configuration key " + key);
   ExperimentConfig c;
@@ -95,13 +97,14 @@ Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
     if (!j["opponent"].is_boolean()) return R::failure("opponent must be true or false");
     c.episode.opponent = j["opponent"].get<bool>();
   }
-  for (const Status& s :
-       {read_section(j, "world", c.episode.world, kWorld), read_section(j, "filter", c.episode.filter, kFilter),
-        read_section(j, "control", c.episode.control, kControl),
-        read_section(j, "reward", c.episode.reward, kReward),
-        read_section(j, "episode", c.episode.episode, kEpisode),
-        read_section(j, "training", c.training, kTraining), read_section(j, "panning", c.panning, kThreshold),
-        read_section(j, "pointing", c.pointing, kThreshold)}) {
+  for (const Status& s : {read_section(j, "world", c.episode.world, kWorld),
+                          read_section(j, "filter", c.episode.filter, kFilter),
+                          read_section(j, "control", c.episode.control, kControl),
+                          read_section(j, "reward", c.episode.reward, kReward),
+                          read_section(j, "episode", c.episode.episode, kEpisode),
+                          read_section(j, "training", c.training, kTraining),
+                          read_section(j, "panning", c.panning, kThreshold),
+                          read_section(j, "pointing", c.pointing, kThreshold)}) {
     if (!s) return R::failure(s.error());
   }
   c.panning.pan_limit_rad = c.pointing.pan_limit_rad = c.episode.world.pan_limit_rad;

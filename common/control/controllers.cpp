@@ -9,9 +9,12 @@ namespace {
 
 double kick_offset_rad(KickType k) {
   switch (k) {
-    case KickType::kStraight: return 0.0;
-    case KickType::kLeft: return kPi / 2;  // a left head kick sends the ball 90° to the left
-    case KickType::kRight: return -kPi / 2;
+    case KickType::kStraight:
+      return 0.0;
+    case KickType::kLeft:
+      return kPi / 2;  // a left head kick sends the ball 90° to the left
+    case KickType::kRight:
+      return -kPi / 2;
   }
   return 0.0;
 }
@@ -91,8 +94,8 @@ void MotionController::command(const Estimate& e, Commands& out) {
                                                 : MotionRequest::kKickRight;
       return;
     }
-    out.walk_velocity.theta_rad = std::clamp(p_.heading_gain_per_s * err, -world_.max_turn_rad_s,
-                                             world_.max_turn_rad_s);
+    out.walk_velocity.theta_rad =
+        std::clamp(p_.heading_gain_per_s * err, -world_.max_turn_rad_s, world_.max_turn_rad_s);
     return;
   }
 
@@ -101,14 +104,17 @@ void MotionController::command(const Estimate& e, Commands& out) {
   const double ball_distance = e.ball_relative_cm.norm();
   const double goal_dir = (field_.target_goal_centre_cm() - ball).angle();
   const auto dock_heading = [&](KickType k) { return wrap_angle(goal_dir - kick_offset_rad(k)); };
-  const auto dock_spot = [&](KickType k) { return ball - unit(dock_heading(k)) * world_.grab_window_ahead_cm; };
+  const auto dock_spot = [&](KickType k) {
+    return ball - unit(dock_heading(k)) * world_.grab_window_ahead_cm;
+  };
 
   if (ball_distance > p_.dock_release_beyond_cm) dock_fixed_ = false;
   if (!dock_fixed_) {
     double best_cost = 1e18;
     for (KickType k : {KickType::kStraight, KickType::kLeft, KickType::kRight}) {
-      const double cost = (dock_spot(k) - robot).norm() +
-                          p_.turn_cost_cm_per_rad * std::abs(wrap_angle(dock_heading(k) - e.pose.theta_rad));
+      const double cost =
+          (dock_spot(k) - robot).norm() +
+          p_.turn_cost_cm_per_rad * std::abs(wrap_angle(dock_heading(k) - e.pose.theta_rad));
       if (cost < best_cost) best_cost = cost, dock_ = k;
     }
     if (ball_distance < p_.dock_fix_within_cm) dock_fixed_ = true;
@@ -120,13 +126,14 @@ void MotionController::command(const Estimate& e, Commands& out) {
     // Final approach on the ball itself: centre it laterally, creep forward only when centred.
     const Vec2 rel = e.ball_relative_cm;
     const double forward_err = rel.x - world_.grab_window_ahead_cm;
-    out.walk_velocity.y_cm = std::clamp(p_.position_gain_per_s * 2.0 * rel.y, -world_.max_sideways_cm_s,
-                                        world_.max_sideways_cm_s);
+    out.walk_velocity.y_cm = std::clamp(p_.position_gain_per_s * 2.0 * rel.y,
+                                        -world_.max_sideways_cm_s, world_.max_sideways_cm_s);
     if (std::abs(rel.y) <= p_.max_lateral_offset_for_forward_cm)
-      out.walk_velocity.x_cm = std::clamp(p_.position_gain_per_s * 2.0 * forward_err, -p_.slow_speed_cm_s,
-                                          p_.slow_speed_cm_s);
+      out.walk_velocity.x_cm = std::clamp(p_.position_gain_per_s * 2.0 * forward_err,
+                                          -p_.slow_speed_cm_s, p_.slow_speed_cm_s);
     else if (forward_err < 2.0)
-      out.walk_velocity.x_cm = -p_.slow_speed_cm_s / 2.0;  // back off rather than sweep a leg into it
+      out.walk_velocity.x_cm =
+          -p_.slow_speed_cm_s / 2.0;  // back off rather than sweep a leg into it
     out.walk_velocity.theta_rad =
         std::clamp(p_.heading_gain_per_s * wrap_angle(heading - e.pose.theta_rad), -0.5, 0.5);
     const double off = std::hypot(rel.x - world_.grab_window_ahead_cm, rel.y);
@@ -144,7 +151,8 @@ void MotionController::command(const Estimate& e, Commands& out) {
   Vec2 waypoint = behind ? spot : standoff;
   const Vec2 to_wp = waypoint - robot;
   const double len2 = std::max(to_wp.squared_norm(), 1e-9);
-  const double t = std::clamp(((ball - robot).x * to_wp.x + (ball - robot).y * to_wp.y) / len2, 0.0, 1.0);
+  const double t =
+      std::clamp(((ball - robot).x * to_wp.x + (ball - robot).y * to_wp.y) / len2, 0.0, 1.0);
   const Vec2 closest = robot + to_wp * t;
   if ((ball - closest).norm() < p_.ball_clearance_cm && t > 0.0 && t < 1.0) {
     const Vec2 side = closest - ball;
@@ -160,8 +168,9 @@ void MotionController::command(const Estimate& e, Commands& out) {
   out.walk_velocity.y_cm = std::clamp(v.y, -world_.max_sideways_cm_s, world_.max_sideways_cm_s);
   // Face the direction of travel while far, the docking heading when close.
   const double desired = dist > 40.0 ? e.pose.theta_rad + rel.angle() : heading;
-  out.walk_velocity.theta_rad = std::clamp(p_.heading_gain_per_s * wrap_angle(desired - e.pose.theta_rad),
-                                           -world_.max_turn_rad_s, world_.max_turn_rad_s);
+  out.walk_velocity.theta_rad =
+      std::clamp(p_.heading_gain_per_s * wrap_angle(desired - e.pose.theta_rad),
+                 -world_.max_turn_rad_s, world_.max_turn_rad_s);
   if (std::abs(wrap_angle(desired - e.pose.theta_rad)) > 1.0) out.walk_velocity.x_cm *= 0.3;
 }
 

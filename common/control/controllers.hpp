@@ -22,7 +22,7 @@ struct ControlParams {
   double grab_tolerance_cm = 1.5;
   int grab_settle_frames = 10;
   double kick_aim_tolerance_rad = 0.08726646;  // 5 deg
-  double max_hold_s = 3.0;  // the league's ball-holding limit
+  double max_hold_s = 3.0;                     // the league's ball-holding limit
   double turn_cost_cm_per_rad = 30.0;
   double approach_standoff_cm = 20.0;
   double ball_clearance_cm = 25.0;
@@ -64,7 +64,8 @@ HeadCommand head_command(SensingAction action, const Estimate& e, const FieldGeo
 
 class MotionController {
  public:
-  MotionController(const WorldParams& world, const ControlParams& params, const FieldGeometry& field);
+  MotionController(const WorldParams& world, const ControlParams& params,
+                   const FieldGeometry& field);
   void reset();
   // One frame: the walk velocity and a grab or kick request.
   void command(const Estimate& e, Commands& out);

@@ -13,8 +13,9 @@ std::uint64_t episode_seed(std::uint64_t experiment_seed, std::uint64_t episode_
 }
 
 std::vector<EpisodeResult> run_episodes(const EpisodeConfig& config, const SensingPolicy& policy,
-                                        std::uint64_t experiment_seed, std::uint64_t first, int count,
-                                        int threads, const std::function<void(int, int)>& progress) {
+                                        std::uint64_t experiment_seed, std::uint64_t first,
+                                        int count, int threads,
+                                        const std::function<void(int, int)>& progress) {
   std::vector<EpisodeResult> results(count);
   std::atomic<int> next{0};
   std::atomic<int> done{0};
@@ -38,7 +39,9 @@ std::vector<EpisodeResult> run_episodes(const EpisodeConfig& config, const Sensi
   return results;
 }
 
-double Summary::return_ci95() const { return episodes > 1 ? 1.96 * return_sd / std::sqrt(episodes) : 0.0; }
+double Summary::return_ci95() const {
+  return episodes > 1 ? 1.96 * return_sd / std::sqrt(episodes) : 0.0;
+}
 double Summary::success_ci95() const {
   const double p = success_ratio();
   return episodes > 0 ? 1.96 * std::sqrt(p * (1 - p) / episodes) : 0.0;
@@ -51,7 +54,9 @@ Summary summarise(const std::vector<EpisodeResult>& results) {
   int miss_n = 0;
   for (const auto& r : results) {
     switch (r.outcome) {
-      case Outcome::kGoal: ++s.goals; break;
+      case Outcome::kGoal:
+        ++s.goals;
+        break;
       case Outcome::kMiss:
         ++s.misses;
         if (std::isfinite(r.miss_distance_cm)) {
@@ -62,9 +67,15 @@ Summary summarise(const std::vector<EpisodeResult>& results) {
           ++s.misses_short;
         }
         break;
-      case Outcome::kKickFailure: ++s.kick_failures; break;
-      case Outcome::kLostBall: ++s.lost_balls; break;
-      case Outcome::kTimeLimit: ++s.time_limits; break;
+      case Outcome::kKickFailure:
+        ++s.kick_failures;
+        break;
+      case Outcome::kLostBall:
+        ++s.lost_balls;
+        break;
+      case Outcome::kTimeLimit:
+        ++s.time_limits;
+        break;
     }
     ret_sum += r.total_return;
     ret_sq += r.total_return * r.total_return;

@@ -15,8 +15,9 @@ std::uint64_t episode_seed(std::uint64_t experiment_seed, std::uint64_t episode_
 
 // progress(done, total) is called from worker threads, serialised.
 std::vector<EpisodeResult> run_episodes(const EpisodeConfig& config, const SensingPolicy& policy,
-                                        std::uint64_t experiment_seed, std::uint64_t first, int count,
-                                        int threads, const std::function<void(int, int)>& progress = {});
+                                        std::uint64_t experiment_seed, std::uint64_t first,
+                                        int count, int threads,
+                                        const std::function<void(int, int)>& progress = {});
 
 struct Summary {
   int episodes = 0;
@@ -27,7 +28,7 @@ struct Summary {
   int time_limits = 0;
   double miss_distance_mean_cm = 0.0;  // over misses that reached the goal line
   double miss_distance_sd_cm = 0.0;
-  int misses_short = 0;                // misses that never reached the goal line
+  int misses_short = 0;  // misses that never reached the goal line
   double return_mean = 0.0;
   double return_sd = 0.0;
   double duration_mean_s = 0.0;

@@ -5,18 +5,20 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
-
-#include <nlohmann/json.hpp>
 
 namespace activesense {
 namespace {
 
 nlohmann::json pose_json(const Pose& p) {
-  return {std::round(p.x_cm * 100) / 100, std::round(p.y_cm * 100) / 100, std::round(p.theta_rad * 1e4) / 1e4};
+  return {std::round(p.x_cm * 100) / 100, std::round(p.y_cm * 100) / 100,
+          std::round(p.theta_rad * 1e4) / 1e4};
 }
-nlohmann::json vec_json(Vec2 v) { return {std::round(v.x * 100) / 100, std::round(v.y * 100) / 100}; }
+nlohmann::json vec_json(Vec2 v) {
+  return {std::round(v.x * 100) / 100, std::round(v.y * 100) / 100};
+}
 
 // Tracks o_d and o_u (the opponent scenario's positive and negative information).
 struct OpponentInformation {
@@ -28,18 +30,24 @@ struct OpponentInformation {
 
 std::string_view outcome_name(Outcome o) {
   switch (o) {
-    case Outcome::kGoal: return "goal";
-    case Outcome::kMiss: return "miss";
-    case Outcome::kKickFailure: return "kick_failure";
-    case Outcome::kLostBall: return "lost_ball";
-    case Outcome::kTimeLimit: return "time_limit";
+    case Outcome::kGoal:
+      return "goal";
+    case Outcome::kMiss:
+      return "miss";
+    case Outcome::kKickFailure:
+      return "kick_failure";
+    case Outcome::kLostBall:
+      return "lost_ball";
+    case Outcome::kTimeLimit:
+      return "time_limit";
   }
   return "unknown";
 }
 
 double miss_reward(const RewardParams& r, double m) {
   if (!(m < r.miss_far_distance_cm)) return r.miss_far;
-  return r.miss_at_post + (r.miss_far - r.miss_at_post) * (std::max(0.0, m) / r.miss_far_distance_cm);
+  return r.miss_at_post +
+         (r.miss_far - r.miss_at_post) * (std::max(0.0, m) / r.miss_far_distance_cm);
 }
 
 EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::uint64_t seed,
@@ -54,15 +62,17 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
   World world = make_start_world(wp, cfg.opponent, start_rng);
   // The initial belief is offset from the truth by a typical error, then spread around that centre.
   const Pose& truth = world.robot.pose;
-  const Pose centre{truth.x_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
-                    truth.y_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
-                    wrap_angle(truth.theta_rad + cfg.filter.initial_belief_sd_rad * start_rng.normal())};
+  const Pose centre{
+      truth.x_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
+      truth.y_cm + cfg.filter.initial_belief_sd_cm * start_rng.normal(),
+      wrap_angle(truth.theta_rad + cfg.filter.initial_belief_sd_rad * start_rng.normal())};
   const Vec2 ball_rel = to_robot_frame(truth, world.ball.position_cm);
   const double d0 = ball_rel.norm();
   const Detection first_ball{
       ObjectId::kBall,
-      std::max(wp.min_range_cm, d0 + std::sqrt(wp.ball_range_variance_cm2 + wp.ball_range_variance_per_cm * d0) *
-                                         start_rng.normal()),
+      std::max(wp.min_range_cm,
+               d0 + std::sqrt(wp.ball_range_variance_cm2 + wp.ball_range_variance_per_cm * d0) *
+                        start_rng.normal()),
       wrap_angle(ball_rel.angle() + wp.ball_bearing_sd_rad * start_rng.normal()), false};
   BallPoseFilter filter(wp, cfg.filter, field);
   filter.reset(centre, &first_ball, filter_rng);
@@ -108,7 +118,8 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
       if (!result.actions.empty()) {
         // Close the previous sample. Looking at the ball for a whole decision without seeing it
         // counts toward the blind-look rule; anything else breaks the run.
-        const bool blind = action == SensingAction::kLookAtBall && !ball_seen_this_decision && !motion.holding();
+        const bool blind =
+            action == SensingAction::kLookAtBall && !ball_seen_this_decision && !motion.holding();
         blind_ball_looks = blind ? blind_ball_looks + 1 : 0;
         if (!outcome && blind_ball_looks >= cfg.episode.lost_ball_after_blind_looks) {
           outcome = Outcome::kLostBall;
@@ -122,10 +133,15 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
       result.actions.push_back(action);
       ball_seen_this_decision = false;
       if (trace.out) {
-        nlohmann::json j = {{"decision", result.actions.size() - 1}, {"t_s", frame * dt},
-                            {"action", name_of(action)}, {"d_b", s.ball_distance_cm},
-                            {"theta_b", s.ball_bearing_rad}, {"H_r", s.robot_entropy}, {"H_b", s.ball_entropy},
-                            {"H_theta_g", s.goal_bearing_entropy}, {"theta_g", s.goal_bearing_rad}};
+        nlohmann::json j = {{"decision", result.actions.size() - 1},
+                            {"t_s", frame * dt},
+                            {"action", name_of(action)},
+                            {"d_b", s.ball_distance_cm},
+                            {"theta_b", s.ball_bearing_rad},
+                            {"H_r", s.robot_entropy},
+                            {"H_b", s.ball_entropy},
+                            {"H_theta_g", s.goal_bearing_entropy},
+                            {"theta_g", s.goal_bearing_rad}};
         *trace.out << j.dump() << '\n';
       }
     }
@@ -162,7 +178,8 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
         opp.distance_cm = std::min(cap, (o - b).norm());
       } else {
         // No opponent in view: every opponent is at least as far from the ball as the view's edge.
-        const double off_axis = std::abs(wrap_angle(ball_det->bearing_rad - fr.observation.pan_rad));
+        const double off_axis =
+            std::abs(wrap_angle(ball_det->bearing_rad - fr.observation.pan_rad));
         const double edge = std::max(0.0, wp.camera_hfov_rad / 2.0 - off_axis);
         opp.free_distance_cm = std::min(cap, ball_det->range_cm * std::sin(edge));
       }
@@ -171,15 +188,22 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
       nlohmann::json dets = nlohmann::json::array();
       for (int k = 0; k < fr.observation.detection_count; ++k) {
         const Detection& d = fr.observation.detections[k];
-        dets.push_back({{"object", static_cast<int>(d.object)}, {"range_cm", d.range_cm},
-                        {"bearing_rad", d.bearing_rad}, {"false_positive", d.false_positive}});
+        dets.push_back({{"object", static_cast<int>(d.object)},
+                        {"range_cm", d.range_cm},
+                        {"bearing_rad", d.bearing_rad},
+                        {"false_positive", d.false_positive}});
       }
       const Estimate e = filter.estimate();
-      *trace.out << nlohmann::json{{"frame", frame}, {"t_s", (frame + 1) * dt},
-                                   {"true_pose", pose_json(world.robot.pose)}, {"est_pose", pose_json(e.pose)},
-                                   {"true_ball", vec_json(world.ball.position_cm)}, {"est_ball", vec_json(e.ball_cm)},
-                                   {"pan_rad", world.robot.pan_rad}, {"blurred", fr.observation.blurred},
-                                   {"detections", dets}, {"action", name_of(action)},
+      *trace.out << nlohmann::json{{"frame", frame},
+                                   {"t_s", (frame + 1) * dt},
+                                   {"true_pose", pose_json(world.robot.pose)},
+                                   {"est_pose", pose_json(e.pose)},
+                                   {"true_ball", vec_json(world.ball.position_cm)},
+                                   {"est_ball", vec_json(e.ball_cm)},
+                                   {"pan_rad", world.robot.pan_rad},
+                                   {"blurred", fr.observation.blurred},
+                                   {"detections", dets},
+                                   {"action", name_of(action)},
                                    {"event", static_cast<int>(fr.event)}}
                         .dump()
                  << '\n';

@@ -52,8 +52,10 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
 }
 
 void BallPoseFilter::reset_ball_from(const Detection& d) {
-  const double vel_var = params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
-  const double range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
+  const double vel_var =
+      params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
+  const double range_var =
+      world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   for (int i = 0; i < particle_count(); ++i) {
     const double c = std::cos(th_[i] + d.bearing_rad), s = std::sin(th_[i] + d.bearing_rad);
@@ -74,8 +76,9 @@ void BallPoseFilter::apply_motion(Rng& rng) {
   const double dist_m = pending_dist_cm_ / 100.0;
   const double sd_along = scale * world_.odometry_along_sd_cm_per_m * std::sqrt(dist_m);
   const double sd_across = scale * world_.odometry_across_sd_cm_per_m * std::sqrt(dist_m);
-  const double sd_head = scale * std::hypot(world_.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
-                                            world_.odometry_turn_sd_per_rad * std::sqrt(pending_turn_rad_));
+  const double sd_head =
+      scale * std::hypot(world_.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
+                         world_.odometry_turn_sd_per_rad * std::sqrt(pending_turn_rad_));
   const double len = std::hypot(pending_.x_cm, pending_.y_cm);
   const double dx = len > 1e-12 ? pending_.x_cm / len : 1.0;
   const double dy = len > 1e-12 ? pending_.y_cm / len : 0.0;
@@ -159,7 +162,8 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
   pending_turn_rad_ += std::abs(obs.odometry.theta_rad);
   pending_dt_s_ += world_.frame_dt_s();
   bool useful = false;
-  for (int k = 0; k < obs.detection_count; ++k) useful |= obs.detections[k].object != ObjectId::kOpponent;
+  for (int k = 0; k < obs.detection_count; ++k)
+    useful |= obs.detections[k].object != ObjectId::kOpponent;
   if (!useful) return;
   apply_motion(rng);
   for (int k = 0; k < obs.detection_count; ++k) {
@@ -176,7 +180,8 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
 
 void BallPoseFilter::ball_update(const Detection& d) {
   const int n = particle_count();
-  const double range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
+  const double range_var =
+      world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   const double across_var = across_sd * across_sd;
   if (static_cast<int>(scratch_w_.size()) < 3 * n) scratch_w_.resize(3 * n);
@@ -204,7 +209,8 @@ void BallPoseFilter::ball_update(const Detection& d) {
     S[i] = ball_cov_[i].topLeftCorner<2, 2>() + R;
     innov[i] = z - m.head<2>();
     const double det = S[i].determinant();
-    const Eigen::Matrix2d Sinv = Eigen::Matrix2d{{S[i](1, 1), -S[i](0, 1)}, {-S[i](1, 0), S[i](0, 0)}} / det;
+    const Eigen::Matrix2d Sinv =
+        Eigen::Matrix2d{{S[i](1, 1), -S[i](0, 1)}, {-S[i](1, 0), S[i](0, 0)}} / det;
     d2[i] = innov[i].dot(Sinv * innov[i]);
     lik[i] = std::exp(-0.5 * d2[i]) / std::sqrt(det);
     mean_d2 += w_[i] * d2[i];
@@ -290,7 +296,8 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
     const int i = static_cast<int>(rng.below(n));
     x_[i] = mean_pose_.x_cm + params_.random_particle_sd_cm * rng.normal();
     y_[i] = mean_pose_.y_cm + params_.random_particle_sd_cm * rng.normal();
-    set_heading(i, wrap_angle(mean_pose_.theta_rad + params_.random_particle_sd_rad * rng.normal()));
+    set_heading(i,
+                wrap_angle(mean_pose_.theta_rad + params_.random_particle_sd_rad * rng.normal()));
   }
 }
 
@@ -374,7 +381,8 @@ Entropies BallPoseFilter::entropies(Rng& rng) {
   };
   h.robot = entropy_of_bins([&](int i) {
     return (bin(x_[i], params_.pose_entropy_cell_cm) << 42) |
-           (bin(y_[i], params_.pose_entropy_cell_cm) << 21) | bin(th_[i], params_.pose_entropy_cell_rad);
+           (bin(y_[i], params_.pose_entropy_cell_cm) << 21) |
+           bin(th_[i], params_.pose_entropy_cell_rad);
   });
   const Vec2 goal = field_.target_goal_centre_cm();
   const double gbin = params_.goal_bearing_entropy_bin_rad;

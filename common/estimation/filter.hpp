@@ -34,7 +34,7 @@ struct FilterParams {
   int ball_reacquire_after_rejections = 3;
   double landmark_outlier_probability = 0.05;
   double pose_entropy_cell_cm = 20.0;
-  double pose_entropy_cell_rad = 0.34906585;      // 20 deg
+  double pose_entropy_cell_rad = 0.34906585;         // 20 deg
   double goal_bearing_entropy_bin_rad = 0.08726646;  // 5 deg
 };
 
@@ -65,10 +65,10 @@ struct Entropies {
 };
 
 struct Estimate {
-  Pose pose;                   // weighted mean robot pose
-  Vec2 ball_cm;                // mean ball, field coordinates
-  Vec2 ball_velocity_cm_s;     // mean ball velocity, field coordinates
-  Vec2 ball_relative_cm;       // mean ball in the robot frame of the mean pose
+  Pose pose;                      // weighted mean robot pose
+  Vec2 ball_cm;                   // mean ball, field coordinates
+  Vec2 ball_velocity_cm_s;        // mean ball velocity, field coordinates
+  Vec2 ball_relative_cm;          // mean ball in the robot frame of the mean pose
   double goal_bearing_rad = 0.0;  // bearing of the target goal centre from the mean pose
   bool ball_held = false;
 };

@@ -73,8 +73,9 @@ NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int thr
 }
 
 // M += Σ_t φ_t (ψ_t)ᵀ with row ownership per thread; M is row-major k×k.
-void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_offset, const std::vector<int>& psi_index,
-                      const std::vector<double>& psi_value, int threads, std::vector<double>& M) {
+void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_offset,
+                      const std::vector<int>& psi_index, const std::vector<double>& psi_value,
+                      int threads, std::vector<double>& M) {
   const int k = p.feature_count;
   const std::size_t n = p.size();
   parallel(threads, [&](int t) {
@@ -93,14 +94,17 @@ void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_off
 }
 
 Status validate(const Problem& p) {
-  if (p.feature_count <= 0 || p.action_count <= 0) return error_status("feature and action counts must be positive");
+  if (p.feature_count <= 0 || p.action_count <= 0)
+    return error_status("feature and action counts must be positive");
   const std::size_t n = p.size();
   if (p.phi_offset.size() != n + 1 || p.absorbing.size() != n || p.next_state.size() != n)
     return error_status("sample arrays have inconsistent lengths");
   if (n == 0) return error_status("no samples");
   for (int i : p.phi_index)
-    if (i < 0 || i >= p.feature_count) return error_status("feature index " + std::to_string(i) + " out of range");
-  if (!p.next_features || p.max_next_nonzeros <= 0) return error_status("next_features callback missing");
+    if (i < 0 || i >= p.feature_count)
+      return error_status("feature index " + std::to_string(i) + " out of range");
+  if (!p.next_features || p.max_next_nonzeros <= 0)
+    return error_status("next_features callback missing");
   return ok_status();
 }
 
@@ -122,8 +126,8 @@ Fixed fixed_part(const Problem& p, int threads) {
   return f;
 }
 
-Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::VectorXd& w, const Options& o,
-                          const Prior* prior) {
+Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::VectorXd& w,
+                          const Options& o, const Prior* prior) {
   const int k = p.feature_count;
   const NextPhi next = greedy_next_features(p, w, o.threads);
   std::vector<double> D(static_cast<std::size_t>(k) * k, 0.0);
@@ -138,18 +142,22 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
   s.b = fixed.b;
   if (prior != nullptr) {
     if (prior->A.rows() != k || prior->A.cols() != k || prior->b.size() != k)
-      return Result<Solution>::failure("prior A and b must be " + std::to_string(k) + "-dimensional");
+      return Result<Solution>::failure("prior A and b must be " + std::to_string(k) +
+                                       "-dimensional");
     s.A += prior->A;
     s.b += prior->b;
   }
   Eigen::MatrixXd A = s.A;
   A.diagonal().array() += o.ridge;
   const Eigen::PartialPivLU<Eigen::MatrixXd> lu(A);
-  // Eigen's rcond() estimate reports 1 for an exactly singular matrix, so the pivots are checked too.
+  // Eigen's rcond() estimate reports 1 for an exactly singular matrix, so the pivots are checked
+  // too.
   const Eigen::VectorXd pivots = lu.matrixLU().diagonal().cwiseAbs();
-  const double rcond = pivots.maxCoeff() > 0.0 ? std::min(lu.rcond(), pivots.minCoeff() / pivots.maxCoeff()) : 0.0;
+  const double rcond =
+      pivots.maxCoeff() > 0.0 ? std::min(lu.rcond(), pivots.minCoeff() / pivots.maxCoeff()) : 0.0;
   if (!(rcond > 1e-13))
-    return Result<Solution>::failure("A is singular (reciprocal condition number " + std::to_string(rcond) +
+    return Result<Solution>::failure("A is singular (reciprocal condition number " +
+                                     std::to_string(rcond) +
                                      "): too few samples for the basis, or add a ridge term");
   s.weights = lu.solve(s.b);
   if (!s.weights.allFinite()) return Result<Solution>::failure("LSTDQ produced non-finite weights");
@@ -158,7 +166,8 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
 
 }  // namespace
 
-void Problem::add(const int* idx, const double* val, int count, double r, bool is_absorbing, std::int64_t next) {
+void Problem::add(const int* idx, const double* val, int count, double r, bool is_absorbing,
+                  std::int64_t next) {
   phi_index.insert(phi_index.end(), idx, idx + count);
   phi_value.insert(phi_value.end(), val, val + count);
   phi_offset.push_back(static_cast<std::int64_t>(phi_index.size()));
@@ -167,9 +176,11 @@ void Problem::add(const int* idx, const double* val, int count, double r, bool i
   next_state.push_back(next);
 }
 
-Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options& o, const Prior* prior) {
+Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options& o,
+                       const Prior* prior) {
   if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
-  if (w.size() != p.feature_count) return Result<Solution>::failure("policy weights have the wrong dimension");
+  if (w.size() != p.feature_count)
+    return Result<Solution>::failure("policy weights have the wrong dimension");
   const Fixed fixed = fixed_part(p, std::max(1, o.threads));
   Options opt = o;
   opt.threads = std::max(1, o.threads);
@@ -178,9 +189,11 @@ Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options
   return s;
 }
 
-Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Options& o, const Prior* prior) {
+Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Options& o,
+                      const Prior* prior) {
   if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
-  if (initial.size() != p.feature_count) return Result<Solution>::failure("initial weights have the wrong dimension");
+  if (initial.size() != p.feature_count)
+    return Result<Solution>::failure("initial weights have the wrong dimension");
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   const Fixed fixed = fixed_part(p, opt.threads);

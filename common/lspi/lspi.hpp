@@ -1,7 +1,7 @@
 // LSTDQ and LSPI (Lagoudakis & Parr 2003; the paper's section III) over sparse features. Knows
-// nothing of RoboCup. The caller gives, per sample, the sparse φ(s, a), the reward, an absorbing flag
-// and the id of the next state; a callback yields φ(s′, a′) for any next state and action. Returns
-// the weights, A and b, the iteration count and the weight change ‖Δw‖₂ of every iteration.
+// nothing of RoboCup. The caller gives, per sample, the sparse φ(s, a), the reward, an absorbing
+// flag and the id of the next state; a callback yields φ(s′, a′) for any next state and action.
+// Returns the weights, A and b, the iteration count and the weight change ‖Δw‖₂ of every iteration.
 //  - A = Σ φ(s,a)(φ(s,a) − γ φ(s′, π(s′)))ᵀ (+ ridge·I, + a prior A), b = Σ φ(s,a) r (+ a prior b),
 //    accumulated sparsely; ΦᵀΦ and b are computed once per call since they do not depend on π.
 //  - Solved with an LU decomposition (never an explicit inverse); a singular A is an error.
@@ -36,7 +36,8 @@ struct Problem {
 
   std::size_t size() const { return reward.size(); }
   // Appends one sample; φ(s, a) given as parallel index/value arrays.
-  void add(const int* idx, const double* val, int count, double r, bool is_absorbing, std::int64_t next);
+  void add(const int* idx, const double* val, int count, double r, bool is_absorbing,
+           std::int64_t next);
 };
 
 struct Options {
@@ -62,11 +63,11 @@ struct Solution {
 };
 
 // One policy evaluation of the greedy policy of `policy_weights`.
-Result<Solution> lstdq(const Problem& problem, const Eigen::VectorXd& policy_weights, const Options& options,
-                       const Prior* prior = nullptr);
+Result<Solution> lstdq(const Problem& problem, const Eigen::VectorXd& policy_weights,
+                       const Options& options, const Prior* prior = nullptr);
 
 // Policy iteration from `initial_weights` until ‖Δw‖₂ < tolerance or max_iterations.
-Result<Solution> lspi(const Problem& problem, const Eigen::VectorXd& initial_weights, const Options& options,
-                      const Prior* prior = nullptr);
+Result<Solution> lspi(const Problem& problem, const Eigen::VectorXd& initial_weights,
+                      const Options& options, const Prior* prior = nullptr);
 
 }  // namespace activesense::lspi

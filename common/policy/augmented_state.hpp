@@ -24,7 +24,8 @@ enum class SensingAction : std::uint8_t {
 inline constexpr int kSensingActionCount = 9;
 
 inline constexpr std::array<std::string_view, kSensingActionCount> kSensingActionNames = {
-    "ball", "marker0", "marker1", "marker2", "marker3", "marker4", "marker5", "target_goal", "own_goal"};
+    "ball",    "marker0", "marker1",     "marker2", "marker3",
+    "marker4", "marker5", "target_goal", "own_goal"};
 
 inline int index_of(SensingAction a) { return static_cast<int>(a); }
 inline SensingAction action_at(int index) { return static_cast<SensingAction>(index); }
@@ -36,18 +37,18 @@ inline std::optional<SensingAction> action_named(std::string_view name) {
 }
 
 struct AugmentedState {
-  double ball_distance_cm = 0.0;        // d_b
-  double ball_bearing_rad = 0.0;        // θ_b (features use |θ_b|)
-  double goal_bearing_rad = 0.0;        // θ_g
-  double robot_entropy = 0.0;           // H_r, nats
-  double ball_entropy = 0.0;            // H_b, nats
-  double goal_bearing_entropy = 0.0;    // H_θg, nats
-  double pan_rad = 0.0;                 // current head pan
+  double ball_distance_cm = 0.0;                             // d_b
+  double ball_bearing_rad = 0.0;                             // θ_b (features use |θ_b|)
+  double goal_bearing_rad = 0.0;                             // θ_g
+  double robot_entropy = 0.0;                                // H_r, nats
+  double ball_entropy = 0.0;                                 // H_b, nats
+  double goal_bearing_entropy = 0.0;                         // H_θg, nats
+  double pan_rad = 0.0;                                      // current head pan
   std::array<double, kSensingActionCount> target_pan_rad{};  // where each action would point
   // Opponent scenario.
-  double ball_speed_cm_s = 0.0;              // v_b
-  double opponent_distance_cm = 0.0;         // o_d
-  double opponent_free_distance_cm = 0.0;    // o_u
+  double ball_speed_cm_s = 0.0;            // v_b
+  double opponent_distance_cm = 0.0;       // o_d
+  double opponent_free_distance_cm = 0.0;  // o_u
 };
 
 }  // namespace activesense

@@ -12,9 +12,10 @@ int distance_interval(const std::array<double, kDistanceIntervals - 1>& edges, d
 }
 
 std::vector<std::string> Basis::feature_names() const {
-  std::vector<std::string> names = {"abs_ball_bearing", "robot_entropy", "ball_entropy",
+  std::vector<std::string> names = {"abs_ball_bearing",     "robot_entropy",    "ball_entropy",
                                     "goal_bearing_entropy", "abs_pan_distance", "constant"};
-  if (opponent) names.insert(names.end(), {"ball_speed", "opponent_distance", "opponent_free_distance"});
+  if (opponent)
+    names.insert(names.end(), {"ball_speed", "opponent_distance", "opponent_free_distance"});
   return names;
 }
 
@@ -52,7 +53,8 @@ int Basis::features(const AugmentedState& s, SensingAction a, int* index, double
   return n;
 }
 
-std::array<double, kSensingActionCount> Basis::q_values(const AugmentedState& s, const double* w) const {
+std::array<double, kSensingActionCount> Basis::q_values(const AugmentedState& s,
+                                                        const double* w) const {
   std::array<double, kSensingActionCount> q{};
   int idx[kMaxActiveFeatures];
   double val[kMaxActiveFeatures];

@@ -42,6 +42,7 @@ struct Basis {
 };
 
 // The interval (0..5) a tiling puts a distance in.
-int distance_interval(const std::array<double, kDistanceIntervals - 1>& edges_cm, double distance_cm);
+int distance_interval(const std::array<double, kDistanceIntervals - 1>& edges_cm,
+                      double distance_cm);
 
 }  // namespace activesense

@@ -44,11 +44,13 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
   using R = Result<PolicyFile>;
   try {
     if (!j.is_object() || j.value("format", "") != "activesense-policy")
-      return R::failure("not an activesense policy file (missing \"format\": \"activesense-policy\")");
+      return R::failure(
+          "not an activesense policy file (missing \"format\": \"activesense-policy\")");
     const int version = j.at("format_version").get<int>();
     if (version != kPolicyFormatVersion)
-      return R::failure("policy format_version " + std::to_string(version) + " is not supported (expected " +
-                        std::to_string(kPolicyFormatVersion) + ")");
+      return R::failure("policy format_version " + std::to_string(version) +
+                        " is not supported (expected " + std::to_string(kPolicyFormatVersion) +
+                        ")");
     PolicyFile f;
     f.experiment = j.value("experiment", "");
     f.policy_version = j.value("policy_version", std::int64_t{0});
@@ -59,7 +61,8 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
     if (actions.size() != kSensingActionCount) return R::failure("policy must name 9 actions");
     for (int i = 0; i < kSensingActionCount; ++i)
       if (actions[i].get<std::string>() != kSensingActionNames[i])
-        return R::failure("action " + std::to_string(i) + " must be " + std::string(kSensingActionNames[i]));
+        return R::failure("action " + std::to_string(i) + " must be " +
+                          std::string(kSensingActionNames[i]));
     const auto& jb = j.at("basis");
     Basis& b = f.policy.basis;
     b.opponent = jb.at("opponent").get<bool>();
@@ -78,8 +81,8 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
       return R::failure("basis block_features do not match basis " + b.id());
     f.policy.weights = j.at("weights").get<std::vector<double>>();
     if (static_cast<int>(f.policy.weights.size()) != b.size())
-      return R::failure("policy has " + std::to_string(f.policy.weights.size()) + " weights, basis " + b.id() +
-                        " needs " + std::to_string(b.size()));
+      return R::failure("policy has " + std::to_string(f.policy.weights.size()) +
+                        " weights, basis " + b.id() + " needs " + std::to_string(b.size()));
     for (double w : f.policy.weights)
       if (!std::isfinite(w)) return R::failure("policy weights must be finite");
     return f;

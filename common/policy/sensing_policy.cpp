@@ -14,15 +14,21 @@ class RandomPolicy final : public SensingPolicy {
   SensingAction choose(const AugmentedState&, Rng& rng) override {
     return action_at(static_cast<int>(rng.below(kSensingActionCount)));
   }
-  std::unique_ptr<SensingPolicy> clone() const override { return std::make_unique<RandomPolicy>(*this); }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<RandomPolicy>(*this);
+  }
 };
 
 class AlwaysPolicy final : public SensingPolicy {
  public:
   explicit AlwaysPolicy(SensingAction a) : action_(a) {}
-  std::string name() const override { return std::string("always-") + std::string(name_of(action_)); }
+  std::string name() const override {
+    return std::string("always-") + std::string(name_of(action_));
+  }
   SensingAction choose(const AugmentedState&, Rng&) override { return action_; }
-  std::unique_ptr<SensingPolicy> clone() const override { return std::make_unique<AlwaysPolicy>(*this); }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<AlwaysPolicy>(*this);
+  }
 
  private:
   SensingAction action_;
@@ -49,9 +55,8 @@ class PanningPolicy final : public SensingPolicy {
     if (sweep_.empty() && s.goal_bearing_entropy > p_.goal_bearing_entropy_threshold) {
       sweep_ = landmarks_in_view(s, p_.pan_limit_rad);
       // Sweep from the side of the current pan to the other side.
-      std::sort(sweep_.begin(), sweep_.end(), [&](int a, int b) {
-        return s.target_pan_rad[a] < s.target_pan_rad[b];
-      });
+      std::sort(sweep_.begin(), sweep_.end(),
+                [&](int a, int b) { return s.target_pan_rad[a] < s.target_pan_rad[b]; });
       if (s.pan_rad > 0) std::reverse(sweep_.begin(), sweep_.end());
       std::reverse(sweep_.begin(), sweep_.end());  // consumed from the back
     }
@@ -62,7 +67,9 @@ class PanningPolicy final : public SensingPolicy {
     }
     return SensingAction::kLookAtBall;
   }
-  std::unique_ptr<SensingPolicy> clone() const override { return std::make_unique<PanningPolicy>(*this); }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<PanningPolicy>(*this);
+  }
 
  private:
   ThresholdParams p_;
@@ -88,7 +95,9 @@ class PointingPolicy final : public SensingPolicy {
     second_ = !second_;
     return action_at(in_view[use_second ? 1 : 0]);
   }
-  std::unique_ptr<SensingPolicy> clone() const override { return std::make_unique<PointingPolicy>(*this); }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<PointingPolicy>(*this);
+  }
 
  private:
   ThresholdParams p_;
@@ -106,7 +115,9 @@ class LinearPolicy final : public SensingPolicy {
     if (u < d_.epsilon) return random_action;
     return greedy_action(d_.basis, d_.weights, s);
   }
-  std::unique_ptr<SensingPolicy> clone() const override { return std::make_unique<LinearPolicy>(*this); }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<LinearPolicy>(*this);
+  }
 
  private:
   LinearPolicyData d_;
@@ -115,7 +126,9 @@ class LinearPolicy final : public SensingPolicy {
 }  // namespace
 
 std::unique_ptr<SensingPolicy> make_random_policy() { return std::make_unique<RandomPolicy>(); }
-std::unique_ptr<SensingPolicy> make_always_policy(SensingAction a) { return std::make_unique<AlwaysPolicy>(a); }
+std::unique_ptr<SensingPolicy> make_always_policy(SensingAction a) {
+  return std::make_unique<AlwaysPolicy>(a);
+}
 std::unique_ptr<SensingPolicy> make_panning_policy(const ThresholdParams& p) {
   return std::make_unique<PanningPolicy>(p);
 }
@@ -126,7 +139,8 @@ std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData d) {
   return std::make_unique<LinearPolicy>(std::move(d));
 }
 
-SensingAction greedy_action(const Basis& basis, const std::vector<double>& w, const AugmentedState& s) {
+SensingAction greedy_action(const Basis& basis, const std::vector<double>& w,
+                            const AugmentedState& s) {
   const auto q = basis.q_values(s, w.data());
   int best = 0;
   for (int a = 1; a < kSensingActionCount; ++a)

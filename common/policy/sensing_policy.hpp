@@ -45,6 +45,7 @@ struct LinearPolicyData {
 };
 // argmax_a φ(s, a)·w with ties to the lowest action index; ε-greedy when epsilon > 0.
 std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData data);
-SensingAction greedy_action(const Basis& basis, const std::vector<double>& weights, const AugmentedState& s);
+SensingAction greedy_action(const Basis& basis, const std::vector<double>& weights,
+                            const AugmentedState& s);
 
 }  // namespace activesense

@@ -19,7 +19,8 @@ inline std::uint64_t splitmix64(std::uint64_t& state) {
 
 // A seed for stream `stream` of item `index` under `seed`: episode i of an experiment, and within
 // it the world, filter and policy streams, never share random numbers.
-inline std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t index, std::uint64_t stream = 0) {
+inline std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t index,
+                                 std::uint64_t stream = 0) {
   std::uint64_t s = seed ^ (0xD1B54A32D192ED03ULL * (index + 1));
   std::uint64_t a = splitmix64(s);
   s = a ^ (0x8CB92BA72F3D8DD7ULL * (stream + 1));

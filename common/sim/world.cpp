@@ -55,8 +55,8 @@ void move_robot(World& w, const WorldParams& p, const Commands& c, Rng& rng, Pos
   Pose truth;
   truth.x_cm = odometry.x_cm * w.bias.translation_scale + along * dir.x - across * dir.y;
   truth.y_cm = odometry.y_cm * w.bias.translation_scale + along * dir.y + across * dir.x;
-  truth.theta_rad = odometry.theta_rad * w.bias.turn_scale +
-                    w.bias.heading_drift_rad_per_m * dist_m + heading;
+  truth.theta_rad =
+      odometry.theta_rad * w.bias.turn_scale + w.bias.heading_drift_rad_per_m * dist_m + heading;
   r.pose = compose(r.pose, truth);
   // The walls stop the body; the legs still report the commanded motion.
   const double mx = p.half_length_cm() - p.body_width_cm / 2.0;
@@ -145,7 +145,8 @@ FrameEvent handle_request(World& w, const WorldParams& p, const Commands& c, Rng
       b.held = false;
       if (rng.bernoulli(p.kick_failure_probability)) return FrameEvent::kKickFailed;
       const bool straight = c.request == MotionRequest::kKickStraight;
-      const double offset = straight ? 0.0 : (c.request == MotionRequest::kKickLeft ? kPi / 2 : -kPi / 2);
+      const double offset =
+          straight ? 0.0 : (c.request == MotionRequest::kKickLeft ? kPi / 2 : -kPi / 2);
       const double nominal = straight ? p.straight_kick_speed_cm_s : p.head_kick_speed_cm_s;
       const double speed = nominal * (1.0 + p.kick_speed_relative_sd * rng.normal());
       const double dir = r.pose.theta_rad + offset + p.kick_direction_sd_rad * rng.normal();
@@ -173,8 +174,8 @@ void move_opponent(World& w, const WorldParams& p, Rng& rng) {
   }
   const Vec2 rel = w.ball.position_cm - o.pose.position();
   o.pose.theta_rad = rel.angle();
-  const double step = std::min(p.opponent_speed_cm_s * dt,
-                               std::max(0.0, rel.norm() - p.grab_window_ahead_cm));
+  const double step =
+      std::min(p.opponent_speed_cm_s * dt, std::max(0.0, rel.norm() - p.grab_window_ahead_cm));
   o.pose.x_cm += std::cos(o.pose.theta_rad) * step;
   o.pose.y_cm += std::sin(o.pose.theta_rad) * step;
 }
@@ -197,18 +198,21 @@ void observe(const World& w, const WorldParams& p, const FieldGeometry& field, c
   };
   const auto measure = [&](ObjectId id, Vec2 target, double range_sd, double bearing_sd) {
     const Vec2 rel = to_robot_frame(r.pose, target);
-    const double range = std::clamp(rel.norm() + range_sd * rng.normal(), p.min_range_cm, p.max_range_cm);
+    const double range =
+        std::clamp(rel.norm() + range_sd * rng.normal(), p.min_range_cm, p.max_range_cm);
     add_detection(obs, {id, range, wrap_angle(rel.angle() + bearing_sd * rng.normal()), false});
   };
 
   // Ball (on the floor: its contact point must be inside the vertical field of view).
-  if (!w.ball.held && object_in_view(w, p, w.ball.position_cm, 0.0, 0.0) && !occluded(w.ball.position_cm)) {
+  if (!w.ball.held && object_in_view(w, p, w.ball.position_cm, 0.0, 0.0) &&
+      !occluded(w.ball.position_cm)) {
     const double d_cm = (w.ball.position_cm - eye).norm();
     const double pd = std::max(p.ball_detection_probability_min,
                                p.ball_detection_probability_at_0m -
                                    p.ball_detection_probability_loss_per_m * d_cm / 100.0);
     if (rng.bernoulli(pd)) {
-      const double range_sd = std::sqrt(p.ball_range_variance_cm2 + p.ball_range_variance_per_cm * d_cm);
+      const double range_sd =
+          std::sqrt(p.ball_range_variance_cm2 + p.ball_range_variance_per_cm * d_cm);
       measure(ObjectId::kBall, w.ball.position_cm, range_sd, p.ball_bearing_sd_rad);
     }
   }
@@ -229,7 +233,8 @@ void observe(const World& w, const WorldParams& p, const FieldGeometry& field, c
   }
   if (w.opponent.present && object_in_view(w, p, w.opponent.pose.position(), 0.0, 25.0) &&
       rng.bernoulli(p.opponent_detection_probability)) {
-    measure(ObjectId::kOpponent, w.opponent.pose.position(), p.marker_range_sd_cm, p.marker_bearing_sd_rad);
+    measure(ObjectId::kOpponent, w.opponent.pose.position(), p.marker_range_sd_cm,
+            p.marker_bearing_sd_rad);
   }
   // A false positive: a random object reported somewhere inside the field of view.
   if (rng.bernoulli(p.false_positive_probability)) {
@@ -244,8 +249,8 @@ void observe(const World& w, const WorldParams& p, const FieldGeometry& field, c
 FieldGeometry make_field_geometry(const WorldParams& p) {
   FieldGeometry g;
   const double hx = p.half_length_cm(), hy = p.half_width_cm();
-  g.landmark_cm = {Vec2{-hx, hy}, Vec2{0, hy}, Vec2{hx, hy}, Vec2{-hx, -hy}, Vec2{0, -hy},
-                   Vec2{hx, -hy}, Vec2{hx, 0}, Vec2{-hx, 0}};
+  g.landmark_cm = {Vec2{-hx, hy}, Vec2{0, hy},   Vec2{hx, hy}, Vec2{-hx, -hy},
+                   Vec2{0, -hy},  Vec2{hx, -hy}, Vec2{hx, 0},  Vec2{-hx, 0}};
   return g;
 }
 
@@ -275,7 +280,8 @@ World make_start_world(const WorldParams& p, bool with_opponent, Rng& rng) {
   return w;
 }
 
-bool object_in_view(const World& w, const WorldParams& p, Vec2 object_cm, double low_cm, double high_cm) {
+bool object_in_view(const World& w, const WorldParams& p, Vec2 object_cm, double low_cm,
+                    double high_cm) {
   const RobotState& r = w.robot;
   const Vec2 rel = to_robot_frame(r.pose, object_cm);
   const double d = rel.norm();
@@ -342,7 +348,8 @@ KickResult roll_kicked_ball(Vec2 position, Vec2 velocity, const WorldParams& p) 
   return result;
 }
 
-FrameResult step(World& w, const WorldParams& p, const FieldGeometry& field, const Commands& c, Rng& rng) {
+FrameResult step(World& w, const WorldParams& p, const FieldGeometry& field, const Commands& c,
+                 Rng& rng) {
   FrameResult out;
   move_head(w, p, c);
   out.event = handle_request(w, p, c, rng, out.kick_velocity_cm_s);

@@ -1,7 +1,8 @@
 // The simulated RoboCup world of ../shared/design/simulator.md: plain state structs, the field
 // geometry, and one step(World&, Commands, Rng&) per 30 Hz camera frame that moves the robot (with
 // biased, noisy odometry), its head, the ball and the opponent, and returns what the camera saw.
-// Knows nothing of estimation or control. Not thread-safe per World; separate Worlds are independent.
+// Knows nothing of estimation or control. Not thread-safe per World; separate Worlds are
+// independent.
 #pragma once
 
 #include <array>
@@ -17,7 +18,12 @@ namespace activesense {
 // Things the camera can report. Markers are numbered as the sensing actions 1..6 number them.
 enum class ObjectId : std::uint8_t {
   kBall = 0,
-  kMarker0, kMarker1, kMarker2, kMarker3, kMarker4, kMarker5,
+  kMarker0,
+  kMarker1,
+  kMarker2,
+  kMarker3,
+  kMarker4,
+  kMarker5,
   kTargetGoal,
   kOwnGoal,
   kOpponent,
@@ -81,7 +87,7 @@ struct Commands {
 struct Detection {
   ObjectId object = ObjectId::kBall;
   double range_cm = 0.0;
-  double bearing_rad = 0.0;  // relative to the robot's body heading (the pan is known)
+  double bearing_rad = 0.0;     // relative to the robot's body heading (the pan is known)
   bool false_positive = false;  // ground truth for tests and traces; the estimator ignores it
 };
 

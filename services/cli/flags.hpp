@@ -26,7 +26,8 @@ struct Flags {
 };
 
 // `with_value` names the flags that take a value, `switches` those that do not.
-inline Result<Flags> parse_flags(const std::vector<std::string>& args, const std::set<std::string>& with_value,
+inline Result<Flags> parse_flags(const std::vector<std::string>& args,
+                                 const std::set<std::string>& with_value,
                                  const std::set<std::string>& switches) {
   Flags f;
   for (std::size_t i = 0; i < args.size(); ++i) {

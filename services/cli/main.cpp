@@ -7,7 +7,8 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(activesense: learned sensing strategies for a RoboCup goal-scoring robot
+constexpr const char* kUsage =
+    R"(activesense: learned sensing strategies for a RoboCup goal-scoring robot
 
 usage: activesense COMMAND [FLAGS]
 

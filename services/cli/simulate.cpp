@@ -33,13 +33,15 @@ Runs episodes of the goal-scoring task with one sensing policy and prints a summ
   --help           this text
 )";
 
-Result<std::unique_ptr<SensingPolicy>> make_policy(const std::string& spec, const ExperimentConfig& c) {
+Result<std::unique_ptr<SensingPolicy>> make_policy(const std::string& spec,
+                                                   const ExperimentConfig& c) {
   using R = Result<std::unique_ptr<SensingPolicy>>;
   if (spec == "random") return R(make_random_policy());
   if (spec == "ball") return R(make_always_policy(SensingAction::kLookAtBall));
   if (spec == "panning") return R(make_panning_policy(c.panning));
   if (spec == "pointing") return R(make_pointing_policy(c.pointing));
-  if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : "")) return R(make_always_policy(*a));
+  if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : ""))
+    return R(make_always_policy(*a));
   if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
     auto file = read_policy_file(spec);
     if (!file) return R::failure(file.error());
@@ -48,8 +50,10 @@ Result<std::unique_ptr<SensingPolicy>> make_policy(const std::string& spec, cons
                 << (c.episode.opponent ? "with" : "without") << " an opponent\n";
     return R(make_linear_policy(std::move(file.value().policy)));
   }
-  return R::failure("--policy must be random, ball, panning, pointing, always-ACTION or a .json policy file, got '" +
-                    spec + "'");
+  return R::failure(
+      "--policy must be random, ball, panning, pointing, always-ACTION or a .json policy file, got "
+      "'" +
+      spec + "'");
 }
 
 }  // namespace
@@ -74,24 +78,27 @@ nlohmann::json summary_json(const Summary& s) {
 }
 
 void print_summary_header(std::ostream& out) {
-  out << std::left << std::setw(22) << "policy" << std::right << std::setw(9) << "episodes" << std::setw(7)
-      << "goals" << std::setw(8) << "misses" << std::setw(16) << "miss dist cm" << std::setw(7) << "kickF"
-      << std::setw(7) << "lost" << std::setw(7) << "limit" << std::setw(18) << "mean return" << '\n';
+  out << std::left << std::setw(22) << "policy" << std::right << std::setw(9) << "episodes"
+      << std::setw(7) << "goals" << std::setw(8) << "misses" << std::setw(16) << "miss dist cm"
+      << std::setw(7) << "kickF" << std::setw(7) << "lost" << std::setw(7) << "limit"
+      << std::setw(18) << "mean return" << '\n';
 }
 
 void print_summary_row(std::ostream& out, const std::string& name, const Summary& s) {
   std::ostringstream miss, ret;
-  miss << std::fixed << std::setprecision(1) << s.miss_distance_mean_cm << " ± " << s.miss_distance_sd_cm;
+  miss << std::fixed << std::setprecision(1) << s.miss_distance_mean_cm << " ± "
+       << s.miss_distance_sd_cm;
   ret << std::fixed << std::setprecision(2) << s.return_mean << " ± " << s.return_ci95();
-  out << std::left << std::setw(22) << name << std::right << std::setw(9) << s.episodes << std::setw(7) << s.goals
-      << std::setw(8) << s.misses << std::setw(18) << miss.str() << std::setw(7) << s.kick_failures << std::setw(7)
-      << s.lost_balls << std::setw(7) << s.time_limits << std::setw(18) << ret.str() << '\n';
+  out << std::left << std::setw(22) << name << std::right << std::setw(9) << s.episodes
+      << std::setw(7) << s.goals << std::setw(8) << s.misses << std::setw(18) << miss.str()
+      << std::setw(7) << s.kick_failures << std::setw(7) << s.lost_balls << std::setw(7)
+      << s.time_limits << std::setw(18) << ret.str() << '\n';
 }
 
 int simulate_command(const std::vector<std::string>& args) {
-  auto flags = parse_flags(args,
-                           {"policy", "episodes", "seed", "first", "threshold", "config", "threads", "trace"},
-                           {"opponent", "json", "help"});
+  auto flags = parse_flags(
+      args, {"policy", "episodes", "seed", "first", "threshold", "config", "threads", "trace"},
+      {"opponent", "json", "help"});
   if (!flags) {
     std::cerr << "simulate: " << flags.error() << '\n';
     return 2;
@@ -138,7 +145,8 @@ int simulate_command(const std::vector<std::string>& args) {
   if (auto v = flags->get("threshold")) {
     auto n = parse_number<double>("threshold", *v, 0.0, 100.0);
     if (!n) return fail(n.error());
-    config.panning.goal_bearing_entropy_threshold = config.pointing.goal_bearing_entropy_threshold = n.value();
+    config.panning.goal_bearing_entropy_threshold = config.pointing.goal_bearing_entropy_threshold =
+        n.value();
   }
   if (flags->has("opponent")) config.episode.opponent = true;
   const std::string spec = flags->get("policy").value_or("ball");
@@ -151,11 +159,12 @@ int simulate_command(const std::vector<std::string>& args) {
     auto own = policy.value()->clone();
     run_episode(config.episode, *own, episode_seed(config.seed, first), TraceOptions{&trace});
   }
-  const auto results = run_episodes(config.episode, *policy.value(), config.seed, first, episodes, threads,
-                                    [](int done, int total) {
+  const auto results = run_episodes(config.episode, *policy.value(), config.seed, first, episodes,
+                                    threads, [](int done, int total) {
                                       if (done % 50 == 0 || done == total)
-                                        std::cerr << "\rsimulate: " << done << "/" << total << " episodes"
-                                                  << (done == total ? "\n" : "") << std::flush;
+                                        std::cerr << "\rsimulate: " << done << "/" << total
+                                                  << " episodes" << (done == total ? "\n" : "")
+                                                  << std::flush;
                                     });
   const Summary s = summarise(results);
   if (flags->has("json")) {

@@ -1,13 +1,12 @@
 // The command line through a real process: --help, exit code 2 with a message on bad input, and a
 // JSON summary whose counts add up.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
-#include <string>
-#include <sys/wait.h>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace {
 
@@ -32,14 +31,15 @@ TEST(Cli, HelpExplainsEveryCommand) {
   EXPECT_NE(o.out.find("simulate"), std::string::npos);
   const Output s = run("simulate --help");
   EXPECT_EQ(s.code, 0);
-  for (const char* flag : {"--policy", "--episodes", "--seed", "--opponent", "--threads", "--json", "--trace"})
+  for (const char* flag :
+       {"--policy", "--episodes", "--seed", "--opponent", "--threads", "--json", "--trace"})
     EXPECT_NE(s.out.find(flag), std::string::npos) << flag;
 }
 
 TEST(Cli, BadInputExitsWithCode2AndAMessage) {
   for (const char* args : {"simulate --bogus", "simulate --episodes zero", "simulate --episodes 0",
-                           "simulate --policy nonsense", "simulate --config /nonexistent.json", "frobnicate",
-                           "simulate --policy /nonexistent.json"}) {
+                           "simulate --policy nonsense", "simulate --config /nonexistent.json",
+                           "frobnicate", "simulate --policy /nonexistent.json"}) {
     const Output o = run(args);
     EXPECT_EQ(o.code, 2) << args << ": " << o.out;
     EXPECT_FALSE(o.out.empty()) << args;

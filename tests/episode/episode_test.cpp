@@ -22,11 +22,21 @@ void expect_rewards_as_specified(const EpisodeResult& r, const RewardParams& rp)
   }
   double terminal = 0;
   switch (r.outcome) {
-    case Outcome::kGoal: terminal = rp.goal; break;
-    case Outcome::kMiss: terminal = miss_reward(rp, r.miss_distance_cm); break;
-    case Outcome::kKickFailure: terminal = rp.kick_failure; break;
-    case Outcome::kLostBall: terminal = rp.lost_ball; break;
-    case Outcome::kTimeLimit: terminal = rp.time_limit; break;
+    case Outcome::kGoal:
+      terminal = rp.goal;
+      break;
+    case Outcome::kMiss:
+      terminal = miss_reward(rp, r.miss_distance_cm);
+      break;
+    case Outcome::kKickFailure:
+      terminal = rp.kick_failure;
+      break;
+    case Outcome::kLostBall:
+      terminal = rp.lost_ball;
+      break;
+    case Outcome::kTimeLimit:
+      terminal = rp.time_limit;
+      break;
   }
   EXPECT_DOUBLE_EQ(r.rewards.back(), rp.step_cost + terminal);
   sum += r.rewards.back();
@@ -43,7 +53,8 @@ TEST(Rewards, MissRewardIsLinearFromThePostTo50cm) {
 }
 
 // Runs episodes until one ends with `want`; returns it.
-std::optional<EpisodeResult> find_outcome(const EpisodeConfig& c, const SensingPolicy& p, Outcome want, int max) {
+std::optional<EpisodeResult> find_outcome(const EpisodeConfig& c, const SensingPolicy& p,
+                                          Outcome want, int max) {
   const auto results = run_episodes(c, p, 42, 0, max, 2);
   for (const auto& r : results)
     if (r.outcome == want) return r;
@@ -80,10 +91,13 @@ TEST(Outcomes, EveryOutcomeIsReachableWithItsReward) {
 }
 
 bool same_bits(const EpisodeResult& a, const EpisodeResult& b) {
-  if (a.outcome != b.outcome || a.states.size() != b.states.size() || a.actions != b.actions) return false;
-  if (std::memcmp(a.rewards.data(), b.rewards.data(), a.rewards.size() * sizeof(double)) != 0) return false;
+  if (a.outcome != b.outcome || a.states.size() != b.states.size() || a.actions != b.actions)
+    return false;
+  if (std::memcmp(a.rewards.data(), b.rewards.data(), a.rewards.size() * sizeof(double)) != 0)
+    return false;
   if (std::memcmp(&a.miss_distance_cm, &b.miss_distance_cm, sizeof(double)) != 0) return false;
-  return std::memcmp(a.states.data(), b.states.data(), a.states.size() * sizeof(AugmentedState)) == 0;
+  return std::memcmp(a.states.data(), b.states.data(), a.states.size() * sizeof(AugmentedState)) ==
+         0;
 }
 
 TEST(Determinism, SameSeedSameEpisodeBitForBitWhateverTheThreads) {

@@ -1,12 +1,13 @@
 // The estimator: pose error bounded with marker views and growing without; entropies fall after
 // looking at the matching objects and rise when looking away; the ball Kalman filter is consistent.
+#include "estimation/filter.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <functional>
 
 #include "control/controllers.hpp"
-#include "estimation/filter.hpp"
 
 namespace activesense {
 namespace {
@@ -23,7 +24,8 @@ struct Drive {
     w.robot.pose = {-100, -40, 0.3};
     w.ball.position_cm = {60, 30};
     const Detection ball{ObjectId::kBall, (w.ball.position_cm - w.robot.pose.position()).norm(),
-                         wrap_angle((w.ball.position_cm - w.robot.pose.position()).angle() - w.robot.pose.theta_rad)};
+                         wrap_angle((w.ball.position_cm - w.robot.pose.position()).angle() -
+                                    w.robot.pose.theta_rad)};
     pf.reset(w.robot.pose, &ball, filter_rng);
   }
   // Walks a circle for `seconds`, pointing the head as `action` says at every frame.
@@ -41,7 +43,9 @@ struct Drive {
       pf.update(r.observation, filter_rng);
     }
   }
-  double pose_error() const { return (pf.estimate().pose.position() - w.robot.pose.position()).norm(); }
+  double pose_error() const {
+    return (pf.estimate().pose.position() - w.robot.pose.position()).norm();
+  }
   // The landmark closest in angle to the robot's heading, under the estimate.
   SensingAction nearest_landmark() const {
     const auto pans = target_pans(pf.estimate(), field, world);
@@ -60,7 +64,8 @@ TEST(ParticleFilter, PoseErrorBoundedWithMarkersAndGrowsWithout) {
     a.walk(40, [&] { return a.nearest_landmark(); });
     with_markers += a.pose_error();
     Drive b(10 + s);
-    b.walk(40, [&] { return b.nearest_landmark(); }, /*blind=*/true);
+    b.walk(
+        40, [&] { return b.nearest_landmark(); }, /*blind=*/true);
     without += b.pose_error();
   }
   with_markers /= runs;
@@ -94,7 +99,8 @@ TEST(ParticleFilter, EntropyRisesWhileLookingAway) {
   Drive r(77);
   r.walk(8, [&] { return r.nearest_landmark(); });
   const Entropies before = r.pf.entropies(r.filter_rng);
-  r.walk(8, [&] { return r.nearest_landmark(); }, /*blind=*/true);
+  r.walk(
+      8, [&] { return r.nearest_landmark(); }, /*blind=*/true);
   const Entropies after = r.pf.entropies(r.filter_rng);
   EXPECT_GT(after.robot, before.robot);
   EXPECT_GT(after.goal_bearing, before.goal_bearing);
@@ -143,7 +149,8 @@ TEST(BallKalmanFilter, NormalisedEstimationErrorWithinChiSquareBounds) {
       pf.update(r.observation, rng);
     }
     ASSERT_FALSE(first);
-    const Eigen::Vector2d err = pf.ball_mean(0).head<2>() - Eigen::Vector2d(w.ball.position_cm.x, w.ball.position_cm.y);
+    const Eigen::Vector2d err =
+        pf.ball_mean(0).head<2>() - Eigen::Vector2d(w.ball.position_cm.x, w.ball.position_cm.y);
     const Eigen::Matrix2d P = pf.ball_cov(0).topLeftCorner<2, 2>();
     nees_sum += err.dot(P.ldlt().solve(err));
   }

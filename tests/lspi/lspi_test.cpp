@@ -1,10 +1,11 @@
 // The solver: the hand cases, the chain walks of Lagoudakis & Parr (checked against value
 // iteration on the known model), thread-count independence and the 200,000-sample synthetic set.
+#include "lspi/lspi.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
 
-#include "lspi/lspi.hpp"
 #include "random/rng.hpp"
 #include "support/lstdq_synthetic.hpp"
 
@@ -100,7 +101,8 @@ std::vector<int> optimal_policy(const Chain& c, double gamma) {
       for (int a = 0; a < 2; ++a) {
         const int dir = a == 0 ? -1 : 1;
         const int ok = c.move(s, dir), slip = c.move(s, -dir);
-        const double q = 0.9 * (c.reward(ok) + gamma * v[ok]) + 0.1 * (c.reward(slip) + gamma * v[slip]);
+        const double q =
+            0.9 * (c.reward(ok) + gamma * v[ok]) + 0.1 * (c.reward(slip) + gamma * v[slip]);
         if (q > best + 1e-15) best = q, pi[s] = a;
       }
       nv[s] = best;
@@ -161,7 +163,8 @@ TEST(Lspi, ResultsDoNotDependOnTheThreadCount) {
   o.threads = 3;
   auto three = lspi(p, Eigen::VectorXd::Zero(p.feature_count), o);
   ASSERT_TRUE(one && three);
-  EXPECT_EQ(std::memcmp(one->weights.data(), three->weights.data(), sizeof(double) * p.feature_count), 0);
+  EXPECT_EQ(
+      std::memcmp(one->weights.data(), three->weights.data(), sizeof(double) * p.feature_count), 0);
   EXPECT_EQ(one->iterations, three->iterations);
 }
 
@@ -179,7 +182,8 @@ TEST(Lspi, WarmStartFromAPriorAandB) {
 }
 
 TEST(Lstdq, SyntheticSetReproducesTheReferenceWeights) {
-  auto data = testing_support::load_synthetic_lstdq(std::string(ACTIVESENSE_SHARED_DIR) + "/data/lstdq-synthetic");
+  auto data = testing_support::load_synthetic_lstdq(std::string(ACTIVESENSE_SHARED_DIR) +
+                                                    "/data/lstdq-synthetic");
   ASSERT_TRUE(data) << data.error();
   ASSERT_EQ(data->problem.size(), 200000u);
   Options o;

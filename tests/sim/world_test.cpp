@@ -1,10 +1,10 @@
 // The world: visibility (field of view, pan range, vertical view, the ball-tracking rule),
 // measurement noise statistics, odometry drift, contacts and kicks.
+#include "sim/world.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
-
-#include "sim/world.hpp"
 
 namespace activesense {
 namespace {
@@ -147,7 +147,8 @@ TEST(Measurement, BallDetectionProbabilityFallsWithDistance) {
     int seen = 0, frames = 5000;
     for (int i = 0; i < frames; ++i) {
       const auto r = step(w, p, f, c, rng);
-      for (int k = 0; k < r.observation.detection_count; ++k) seen += r.observation.detections[k].object == ObjectId::kBall;
+      for (int k = 0; k < r.observation.detection_count; ++k)
+        seen += r.observation.detections[k].object == ObjectId::kBall;
     }
     const double expected = std::max(0.2, 0.95 - 0.15 * d / 100.0);
     EXPECT_NEAR(static_cast<double>(seen) / frames, expected, 0.03) << d;

@@ -39,7 +39,8 @@ Result<Eigen::VectorXd> read_column(const std::string& path) {
   std::vector<double> v;
   while (std::getline(in, line))
     if (!line.empty()) v.push_back(std::strtod(line.c_str(), nullptr));
-  return Eigen::VectorXd(Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())));
+  return Eigen::VectorXd(
+      Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())));
 }
 
 }  // namespace
@@ -76,7 +77,8 @@ Result<SyntheticLstdq> load_synthetic_lstdq(const std::string& dir) {
         const long next = std::strtol(end + 1, &end, 10);
         const auto& idx = (*nz_index)[st];
         int shifted[kBlock];
-        for (std::size_t j = 0; j < idx.size(); ++j) shifted[j] = idx[j] + kBlock * static_cast<int>(a);
+        for (std::size_t j = 0; j < idx.size(); ++j)
+          shifted[j] = idx[j] + kBlock * static_cast<int>(a);
         p.add(shifted, (*nz_value)[st].data(), static_cast<int>(idx.size()), r, false, next);
       }))
     return R::failure("cannot read " + dir + "/samples.csv.gz");
