@@ -9,10 +9,9 @@
 namespace activesense::lspi {
 namespace {
 
-// Rows are dealt to threads in stripes of this many, so the busy rows of a basis spread evenly.
-constexpr int kRowStripe = 8;
-
-int owner_of_row(int row, int threads) { return (row / kRowStripe) % threads; }
+// Samples are split into this many chunks (independent of the thread count, for bit-identical
+// results); it bounds the useful number of solver threads.
+constexpr int kSampleChunks = 8;
 
 template <class F>
 void parallel(int threads, F&& f) {
@@ -78,18 +77,30 @@ void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_off
                       int threads, std::vector<double>& M) {
   const int k = p.feature_count;
   const std::size_t n = p.size();
+  const std::size_t kk = static_cast<std::size_t>(k) * k;
+  // A fixed number of sample chunks, each summed into its own matrix, then the chunks added in
+  // order: the same floating-point operations whatever the thread count.
+  std::vector<std::vector<double>> partial(kSampleChunks);
   parallel(threads, [&](int t) {
-    for (std::size_t s = 0; s < n; ++s) {
-      const std::int64_t q0 = psi_offset[s], q1 = psi_offset[s + 1];
-      if (q0 == q1) continue;
-      for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
-        const int i = p.phi_index[e];
-        if (threads > 1 && owner_of_row(i, threads) != t) continue;
-        const double u = p.phi_value[e];
-        double* row = M.data() + static_cast<std::size_t>(i) * k;
-        for (std::int64_t q = q0; q < q1; ++q) row[psi_index[q]] += u * psi_value[q];
+    for (int c = t; c < kSampleChunks; c += threads) {
+      std::vector<double>& P = partial[c];
+      P.assign(kk, 0.0);
+      const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
+      for (std::size_t s = s0; s < s1; ++s) {
+        const std::int64_t q0 = psi_offset[s], q1 = psi_offset[s + 1];
+        if (q0 == q1) continue;
+        for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
+          const double u = p.phi_value[e];
+          double* row = P.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
+          for (std::int64_t q = q0; q < q1; ++q) row[psi_index[q]] += u * psi_value[q];
+        }
       }
     }
+  });
+  parallel(threads, [&](int t) {
+    const std::size_t e0 = kk * t / threads, e1 = kk * (t + 1) / threads;
+    for (int c = 0; c < kSampleChunks; ++c)
+      for (std::size_t e = e0; e < e1; ++e) M[e] += partial[c][e];
   });
 }
 
