@@ -54,11 +54,13 @@ class PanningPolicy final : public SensingPolicy {
     }
     if (sweep_.empty() && s.goal_bearing_entropy > p_.goal_bearing_entropy_threshold) {
       sweep_ = landmarks_in_view(s, p_.pan_limit_rad);
-      // Sweep from the side of the current pan to the other side.
-      std::sort(sweep_.begin(), sweep_.end(),
-                [&](int a, int b) { return s.target_pan_rad[a] < s.target_pan_rad[b]; });
-      if (s.pan_rad > 0) std::reverse(sweep_.begin(), sweep_.end());
-      std::reverse(sweep_.begin(), sweep_.end());  // consumed from the back
+      // Sweep from the side of the current pan to the other side. The list is consumed from the
+      // back, so the landmark nearest the current side sorts last.
+      const bool from_left = s.pan_rad > 0;
+      std::sort(sweep_.begin(), sweep_.end(), [&](int a, int b) {
+        return from_left ? s.target_pan_rad[a] < s.target_pan_rad[b]
+                         : s.target_pan_rad[a] > s.target_pan_rad[b];
+      });
     }
     if (!sweep_.empty()) {
       const int a = sweep_.back();

@@ -9,17 +9,16 @@
 namespace activesense {
 namespace {
 
-World still_world(const WorldParams& p) {
+World still_world() {
   World w;
   w.robot.pose = {0, 0, 0};
   w.ball.position_cm = {150, 0};
-  (void)p;
   return w;
 }
 
 TEST(Visibility, ObjectOnlyInsideHorizontalFieldOfView) {
   WorldParams p;
-  World w = still_world(p);
+  World w = still_world();
   const double half = p.camera_hfov_rad / 2;
   for (double bearing = -kPi; bearing < kPi; bearing += 0.01) {
     const Vec2 at = unit(bearing) * 150.0;
@@ -37,7 +36,7 @@ TEST(Visibility, ObjectOnlyInsideHorizontalFieldOfView) {
 TEST(Visibility, PanMovesTheViewAndIsLimitedAndSpeedLimited) {
   WorldParams p;
   const FieldGeometry f = make_field_geometry(p);
-  World w = still_world(p);
+  World w = still_world();
   Rng rng(3);
   Commands c;
   c.target_pan_rad = 3.0;  // beyond the pan limit
@@ -54,7 +53,7 @@ TEST(Visibility, PanMovesTheViewAndIsLimitedAndSpeedLimited) {
 
 TEST(Visibility, LevelCameraMissesNearBallTiltedCameraSeesIt) {
   WorldParams p;
-  World w = still_world(p);
+  World w = still_world();
   w.robot.tilt_rad = 0.0;
   EXPECT_FALSE(object_in_view(w, p, {40, 0}, 0, 0));
   EXPECT_TRUE(object_in_view(w, p, {60, 0}, 0, 0));
@@ -93,7 +92,7 @@ TEST(Visibility, LandmarksHiddenWhileTrackingNearBall) {
 TEST(Visibility, FastPanBlursTheFrame) {
   WorldParams p;
   const FieldGeometry f = make_field_geometry(p);
-  World w = still_world(p);
+  World w = still_world();
   Rng rng(1);
   Commands c;
   c.target_pan_rad = 1.0;
