@@ -1,9 +1,11 @@
 # The libraries under common/, one room each. Dependencies run one way:
-# geometry/random -> sim -> estimation -> control -> episode -> config; policy stands alone.
+# geometry/random -> sim -> estimation -> control -> episode -> config -> training (with lspi);
+# policy stands alone.
 add_library(as_base INTERFACE)
 target_include_directories(as_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
-add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_file.cpp)
+add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_file.cpp
+                      policy/state_json.cpp)
 target_link_libraries(as_policy PUBLIC as_base nlohmann_json::nlohmann_json)
 
 add_library(as_sim sim/world.cpp)
@@ -23,3 +25,7 @@ target_link_libraries(as_config PUBLIC as_episode)
 
 add_library(as_lspi lspi/lspi.cpp)
 target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)
+
+# The learning protocol (samples from episodes, batches, LSPI): shared by the CLI and the learner.
+add_library(as_training training/samples.cpp training/trainer.cpp)
+target_link_libraries(as_training PUBLIC as_config as_lspi)

@@ -1,2 +1,2 @@
-add_executable(activesense main.cpp simulate.cpp)
-target_link_libraries(activesense PRIVATE as_config as_policy)
+add_executable(activesense main.cpp simulate.cpp train.cpp)
+target_link_libraries(activesense PRIVATE as_training as_policy)

@@ -8,5 +8,6 @@
 namespace activesense::cli {
 
 int simulate_command(const std::vector<std::string>& args);
+int train_command(const std::vector<std::string>& args);
 
 }  // namespace activesense::cli

@@ -14,6 +14,7 @@ usage: activesense COMMAND [FLAGS]
 
 commands:
   simulate   run episodes with a sensing policy and print a Table-1 style summary
+  train      learn a sensing policy with the paper's protocol (batches of episodes + LSPI)
 
 Run 'activesense COMMAND --help' for the flags of a command.
 )";
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
   const std::string command = args[0];
   args.erase(args.begin());
   if (command == "simulate") return activesense::cli::simulate_command(args);
+  if (command == "train") return activesense::cli::train_command(args);
   std::cerr << "activesense: unknown command '" << command << "'\n" << kUsage;
   return 2;
 }

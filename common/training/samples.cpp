@@ -1,0 +1,102 @@
+// Sample storage and the logged-sample format; see samples.hpp.
+#include "training/samples.hpp"
+
+#include <cmath>
+#include <istream>
+#include <ostream>
+
+#include "policy/state_json.hpp"
+
+namespace activesense {
+
+SampleSet::SampleSet(Basis basis) : basis_(basis) {
+  problem_.feature_count = basis_.size();
+  problem_.action_count = kSensingActionCount;
+  problem_.max_next_nonzeros = kMaxActiveFeatures;
+  problem_.next_features = [this](std::int64_t next, int action, int* idx, double* val) {
+    return basis_.features(next_states_[static_cast<std::size_t>(next)], action_at(action), idx,
+                           val);
+  };
+}
+
+void SampleSet::add(const AugmentedState& s, SensingAction a, double reward, bool absorbing,
+                    const AugmentedState& next) {
+  int idx[kMaxActiveFeatures];
+  double val[kMaxActiveFeatures];
+  const int n = basis_.features(s, a, idx, val);
+  problem_.add(idx, val, n, reward, absorbing, static_cast<std::int64_t>(next_states_.size()));
+  next_states_.push_back(next);
+  actions_.push_back(a);
+}
+
+void SampleSet::truncate(std::size_t transitions, std::size_t episodes) {
+  if (transitions >= size()) return;
+  lspi::Problem& p = problem_;
+  p.phi_index.resize(static_cast<std::size_t>(p.phi_offset[transitions]));
+  p.phi_value.resize(p.phi_index.size());
+  p.phi_offset.resize(transitions + 1);
+  p.reward.resize(transitions);
+  p.absorbing.resize(transitions);
+  p.next_state.resize(transitions);
+  next_states_.resize(transitions);
+  actions_.resize(transitions);
+  episodes_ = episodes;
+}
+
+void SampleSet::add_episode(const EpisodeResult& e) {
+  const int n = e.transition_count();
+  for (int t = 0; t < n; ++t)
+    add(e.states[t], e.actions[t], e.rewards[t], t + 1 == n, e.states[t + 1]);
+  ++episodes_;
+}
+
+void write_sample_lines(std::ostream& out, const EpisodeResult& e) {
+  const int n = e.transition_count();
+  for (int t = 0; t < n; ++t) {
+    nlohmann::json j = {{"s", state_to_json(e.states[t])},
+                        {"a", std::string(name_of(e.actions[t]))},
+                        {"r", e.rewards[t]},
+                        {"absorbing", t + 1 == n},
+                        {"s_next", state_to_json(e.states[t + 1])}};
+    out << j.dump() << '\n';
+  }
+}
+
+Status read_sample_lines(std::istream& in, SampleSet& samples) {
+  std::string line;
+  long number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto fail = [&](const std::string& m) {
+      return error_status("sample line " + std::to_string(number) + ": " + m);
+    };
+    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return fail("not a JSON object");
+    if (!j.contains("s") || !j.contains("a") || !j.contains("r"))
+      return fail("needs \"s\", \"a\" and \"r\"");
+    auto s = state_from_json(j["s"]);
+    if (!s) return fail(s.error());
+    if (!j["a"].is_string()) return fail("\"a\" must be an action name");
+    const auto a = action_named(j["a"].get<std::string>());
+    if (!a) return fail("unknown action \"" + j["a"].get<std::string>() + "\"");
+    if (!j["r"].is_number() || !std::isfinite(j["r"].get<double>()))
+      return fail("\"r\" must be a finite number");
+    if (j.contains("absorbing") && !j["absorbing"].is_boolean())
+      return fail("\"absorbing\" must be true or false");
+    const bool absorbing = j.contains("absorbing") && j["absorbing"].get<bool>();
+    AugmentedState next = s.value();
+    if (j.contains("s_next")) {
+      auto sn = state_from_json(j["s_next"]);
+      if (!sn) return fail("s_next: " + sn.error());
+      next = sn.value();
+    } else if (!absorbing) {
+      return fail("a sample that is not absorbing needs \"s_next\"");
+    }
+    samples.add(s.value(), *a, j["r"].get<double>(), absorbing, next);
+  }
+  if (in.bad()) return error_status("error reading samples");
+  return ok_status();
+}
+
+}  // namespace activesense
