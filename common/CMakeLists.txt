@@ -17,7 +17,7 @@ target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
 add_library(as_control control/controllers.cpp)
 target_link_libraries(as_control PUBLIC as_estimation as_policy)
 
-add_library(as_episode episode/episode.cpp episode/batch.cpp)
+add_library(as_episode episode/episode.cpp episode/batch.cpp episode/entropy_prediction.cpp)
 target_link_libraries(as_episode PUBLIC as_control Threads::Threads nlohmann_json::nlohmann_json)
 
 add_library(as_config config/experiment_config.cpp)
@@ -29,3 +29,7 @@ target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)
 # The learning protocol (samples from episodes, batches, LSPI): shared by the CLI and the learner.
 add_library(as_training training/samples.cpp training/trainer.cpp)
 target_link_libraries(as_training PUBLIC as_config as_lspi)
+
+# Strategy comparisons and baseline sweeps (the paper's section V).
+add_library(as_evaluation evaluation/evaluation.cpp)
+target_link_libraries(as_evaluation PUBLIC as_config)

@@ -73,6 +73,12 @@ const auto kThreshold = [](auto& p, auto&& f) {
   f("always_ball_within_cm", p.always_ball_within_cm, 0.0, 1000.0);
 };
 
+const auto kGreedy = [](auto& p, auto&& f) {
+  f("robot_weight", p.robot_weight, 0.0, 1000.0);
+  f("ball_weight", p.ball_weight, 0.0, 1000.0);
+  f("goal_bearing_weight", p.goal_bearing_weight, 0.0, 1000.0);
+};
+
 }  // namespace
 
 Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
@@ -80,7 +86,7 @@ Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
   if (!j.is_object()) return R::failure("configuration must be a JSON object");
   static const std::set<std::string> top = {"name",     "seed",    "opponent", "world",
                                             "filter",   "control", "reward",   "episode",
-                                            "training", "panning", "pointing"};
+                                            "training", "panning", "pointing", "greedy"};
   for (const auto& [key, value] : j.items())
     if (!top.count(key)) return R::failure("unknown configuration key " + key);
   ExperimentConfig c;
@@ -104,7 +110,8 @@ Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
                           read_section(j, "episode", c.episode.episode, kEpisode),
                           read_section(j, "training", c.training, kTraining),
                           read_section(j, "panning", c.panning, kThreshold),
-                          read_section(j, "pointing", c.pointing, kThreshold)}) {
+                          read_section(j, "pointing", c.pointing, kThreshold),
+                          read_section(j, "greedy", c.greedy, kGreedy)}) {
     if (!s) return R::failure(s.error());
   }
   c.panning.pan_limit_rad = c.pointing.pan_limit_rad = c.episode.world.pan_limit_rad;
@@ -132,7 +139,8 @@ nlohmann::json config_to_json(const ExperimentConfig& c) {
           {"episode", write_section(c.episode.episode, kEpisode)},
           {"training", write_section(c.training, kTraining)},
           {"panning", write_section(c.panning, kThreshold)},
-          {"pointing", write_section(c.pointing, kThreshold)}};
+          {"pointing", write_section(c.pointing, kThreshold)},
+          {"greedy", write_section(c.greedy, kGreedy)}};
 }
 
 }  // namespace activesense

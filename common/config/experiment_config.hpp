@@ -20,7 +20,10 @@ struct TrainingParams {
   double gamma = 0.9;
   double tolerance = 0.01;
   int max_iterations = 30;
-  double ridge = 0.0;
+  // Not in the paper (which has no regulariser): the random first batch leaves some (action,
+  // ball-distance interval) blocks unvisited, so A is singular without it. Small next to the
+  // thousands of samples a visited block gets; it holds unvisited weights at 0.
+  double ridge = 0.01;
 };
 
 template <class P, class F>
@@ -41,6 +44,7 @@ struct ExperimentConfig {
   TrainingParams training;
   ThresholdParams panning{1.0};
   ThresholdParams pointing{1.0};
+  GreedyParams greedy;
 };
 
 Result<ExperimentConfig> config_from_json(const nlohmann::json& j);

@@ -19,12 +19,12 @@ double kick_offset_rad(KickType k) {
   return 0.0;
 }
 
+}  // namespace
+
 Vec2 object_position(SensingAction a, const Estimate& e, const FieldGeometry& field) {
   if (a == SensingAction::kLookAtBall) return e.ball_cm;
   return field.landmark_cm[index_of(a) - 1];
 }
-
-}  // namespace
 
 std::array<double, kSensingActionCount> target_pans(const Estimate& e, const FieldGeometry& field,
                                                     const WorldParams& world) {

@@ -56,6 +56,9 @@ struct HeadCommand {
   bool tracks_ball = false;
 };
 
+// Where the object of a sensing action is, field coordinates: the estimated ball or a landmark.
+Vec2 object_position(SensingAction action, const Estimate& e, const FieldGeometry& field);
+
 // Where each of the nine sensing actions would point the head (clamped to the pan range).
 std::array<double, kSensingActionCount> target_pans(const Estimate& e, const FieldGeometry& field,
                                                     const WorldParams& world);

@@ -97,4 +97,24 @@ Summary summarise(const std::vector<EpisodeResult>& results) {
   return s;
 }
 
+nlohmann::json summary_to_json(const Summary& s) {
+  return {{"episodes", s.episodes},
+          {"goals", s.goals},
+          {"misses", s.misses},
+          {"misses_short", s.misses_short},
+          {"miss_distance_mean_cm", s.miss_distance_mean_cm},
+          {"miss_distance_sd_cm", s.miss_distance_sd_cm},
+          {"kick_failures", s.kick_failures},
+          {"lost_balls", s.lost_balls},
+          {"lost_ball_fraction", s.episodes ? double(s.lost_balls) / s.episodes : 0.0},
+          {"time_limits", s.time_limits},
+          {"success_ratio", s.success_ratio()},
+          {"success_ci95", s.success_ci95()},
+          {"return_mean", s.return_mean},
+          {"return_sd", s.return_sd},
+          {"return_ci95", s.return_ci95()},
+          {"duration_mean_s", s.duration_mean_s},
+          {"transitions", s.transitions}};
+}
+
 }  // namespace activesense

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "episode/episode.hpp"
@@ -40,5 +41,6 @@ struct Summary {
 };
 
 Summary summarise(const std::vector<EpisodeResult>& results);
+nlohmann::json summary_to_json(const Summary& s);
 
 }  // namespace activesense

@@ -2,6 +2,8 @@
 // current estimate, one world step, the estimator update, then the end conditions.
 #include "episode/episode.hpp"
 
+#include "episode/entropy_prediction.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -58,8 +60,11 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
   Rng world_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kWorld)));
   Rng filter_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kFilter)));
   Rng policy_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPolicy)));
+  Rng prediction_rng(
+      derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPrediction)));
 
-  World world = make_start_world(wp, cfg.opponent, start_rng);
+  World world =
+      make_start_world(wp, cfg.opponent, start_rng, cfg.placement ? &*cfg.placement : nullptr);
   // The initial belief is offset from the truth by a typical error, then spread around that centre.
   const Pose& truth = world.robot.pose;
   const Pose centre{
@@ -129,6 +134,10 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
       }
       result.states.push_back(s);
       if (outcome) break;
+      if (policy.wants_entropy_predictions())
+        policy.set_entropy_predictions(predict_entropies(
+            filter, {s.robot_entropy, s.ball_entropy, s.goal_bearing_entropy}, field, wp,
+            prediction_rng));
       action = policy.choose(s, policy_rng);
       result.actions.push_back(action);
       ball_seen_this_decision = false;

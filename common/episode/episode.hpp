@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <iosfwd>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -64,6 +65,7 @@ struct EpisodeConfig {
   RewardParams reward;
   EpisodeParams episode;
   bool opponent = false;
+  std::optional<StartPlacement> placement;  // robot and ball placed by hand instead of drawn
 };
 
 enum class Outcome : std::uint8_t { kGoal, kMiss, kKickFailure, kLostBall, kTimeLimit };
@@ -96,6 +98,7 @@ EpisodeResult run_episode(const EpisodeConfig& config, SensingPolicy& policy, st
                           const TraceOptions& trace = {});
 
 // Random-number streams of one episode, derived from its seed.
-enum class EpisodeStream : std::uint64_t { kStart = 0, kWorld = 1, kFilter = 2, kPolicy = 3 };
+enum class EpisodeStream : std::uint64_t { kStart = 0, kWorld = 1, kFilter = 2, kPolicy = 3,
+                                          kPrediction = 4 };
 
 }  // namespace activesense

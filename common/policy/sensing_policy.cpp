@@ -106,6 +106,39 @@ class PointingPolicy final : public SensingPolicy {
   bool second_ = false;
 };
 
+class GreedyEntropyPolicy final : public SensingPolicy {
+ public:
+  explicit GreedyEntropyPolicy(const GreedyParams& p) : params_(p) {}
+  std::string name() const override { return "greedy"; }
+  bool wants_entropy_predictions() const override { return true; }
+  void set_entropy_predictions(const EntropyPredictions& p) override {
+    predictions_ = p;
+    have_predictions_ = true;
+  }
+  SensingAction choose(const AugmentedState& s, Rng&) override {
+    if (!have_predictions_) return SensingAction::kLookAtBall;
+    have_predictions_ = false;  // a prediction is good for one decision only
+    int best = 0;
+    double best_gain = -1e300;
+    for (int a = 0; a < kSensingActionCount; ++a) {
+      const EntropyPrediction& h = predictions_[a];
+      const double gain = params_.robot_weight * (s.robot_entropy - h.robot) +
+                          params_.ball_weight * (s.ball_entropy - h.ball) +
+                          params_.goal_bearing_weight * (s.goal_bearing_entropy - h.goal_bearing);
+      if (gain > best_gain) best_gain = gain, best = a;
+    }
+    return action_at(best);
+  }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<GreedyEntropyPolicy>(params_);
+  }
+
+ private:
+  GreedyParams params_;
+  EntropyPredictions predictions_{};
+  bool have_predictions_ = false;
+};
+
 class LinearPolicy final : public SensingPolicy {
  public:
   explicit LinearPolicy(LinearPolicyData d) : d_(std::move(d)) {}
@@ -137,6 +170,10 @@ std::unique_ptr<SensingPolicy> make_panning_policy(const ThresholdParams& p) {
 std::unique_ptr<SensingPolicy> make_pointing_policy(const ThresholdParams& p) {
   return std::make_unique<PointingPolicy>(p);
 }
+std::unique_ptr<SensingPolicy> make_greedy_entropy_policy(const GreedyParams& params) {
+  return std::make_unique<GreedyEntropyPolicy>(params);
+}
+
 std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData d) {
   return std::make_unique<LinearPolicy>(std::move(d));
 }

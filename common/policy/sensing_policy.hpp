@@ -4,6 +4,7 @@
 // A policy may keep per-episode state (a panning sweep); clone() gives each thread its own copy.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -14,11 +15,23 @@
 
 namespace activesense {
 
+// The entropies (nats) an estimator predicts it would have after one decision of each action.
+struct EntropyPrediction {
+  double robot = 0.0;
+  double ball = 0.0;
+  double goal_bearing = 0.0;
+};
+using EntropyPredictions = std::array<EntropyPrediction, kSensingActionCount>;
+
 class SensingPolicy {
  public:
   virtual ~SensingPolicy() = default;
   virtual std::string name() const = 0;
   virtual void begin_episode() {}
+  // A policy that ranks actions by predicted uncertainty says so; its caller then hands it the
+  // predictions (from the filter, or a robot's own estimator) before every choose().
+  virtual bool wants_entropy_predictions() const { return false; }
+  virtual void set_entropy_predictions(const EntropyPredictions&) {}
   virtual SensingAction choose(const AugmentedState& state, Rng& rng) = 0;
   virtual std::unique_ptr<SensingPolicy> clone() const = 0;
 };
@@ -37,6 +50,16 @@ std::unique_ptr<SensingPolicy> make_panning_policy(const ThresholdParams& params
 // Pointing: look at the ball; when H_θg exceeds the threshold, look at the landmark closest in
 // angle, alternating with the second closest.
 std::unique_ptr<SensingPolicy> make_pointing_policy(const ThresholdParams& params);
+
+// The classic greedy active sensing the paper argues against (its section II): the action with the
+// largest predicted one-step reduction of w_r·H_r + w_b·H_b + w_θg·H_θg (ties to the lowest action).
+// The weights are tuned by a sweep like the thresholds.
+struct GreedyParams {
+  double robot_weight = 1.0;
+  double ball_weight = 1.0;
+  double goal_bearing_weight = 1.0;
+};
+std::unique_ptr<SensingPolicy> make_greedy_entropy_policy(const GreedyParams& params);
 
 struct LinearPolicyData {
   Basis basis;

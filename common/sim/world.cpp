@@ -254,17 +254,23 @@ FieldGeometry make_field_geometry(const WorldParams& p) {
   return g;
 }
 
-World make_start_world(const WorldParams& p, bool with_opponent, Rng& rng) {
+World make_start_world(const WorldParams& p, bool with_opponent, Rng& rng,
+                       const StartPlacement* placement) {
   World w;
   const double hx = p.half_length_cm(), hy = p.half_width_cm();
   const auto uniform_point = [&](double margin) {
     return Vec2{rng.uniform(-hx + margin, hx - margin), rng.uniform(-hy + margin, hy - margin)};
   };
-  const Vec2 rp = uniform_point(p.start_min_wall_distance_cm);
+  Vec2 rp = uniform_point(p.start_min_wall_distance_cm);
   w.robot.pose = {rp.x, rp.y, rng.uniform(-kPi, kPi)};
   do {
     w.ball.position_cm = uniform_point(p.ball_start_min_wall_distance_cm);
   } while ((w.ball.position_cm - rp).norm() < p.ball_start_min_robot_distance_cm);
+  if (placement != nullptr) {
+    w.robot.pose = placement->robot;
+    w.ball.position_cm = placement->ball_cm;
+    rp = {placement->robot.x_cm, placement->robot.y_cm};
+  }
   w.bias.heading_drift_rad_per_m = p.bias_heading_drift_sd_rad_per_m * rng.normal();
   w.bias.translation_scale = 1.0 + p.bias_translation_scale_sd * rng.normal();
   w.bias.turn_scale = 1.0 + p.bias_turn_scale_sd * rng.normal();

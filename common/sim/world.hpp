@@ -114,8 +114,17 @@ struct FrameResult {
   Vec2 kick_velocity_cm_s;  // with kKicked
 };
 
+// A chosen start (the paper's real-robot protocol places robot and ball by hand).
+struct StartPlacement {
+  Pose robot;
+  Vec2 ball_cm;
+};
+
 // Draws a start state as the spec says: robot and ball uniform with clearances, bias per episode.
-World make_start_world(const WorldParams& params, bool with_opponent, Rng& rng);
+// With a placement, robot and ball are put there instead; everything else (odometry bias, the
+// opponent) is drawn as usual, from the same random numbers.
+World make_start_world(const WorldParams& params, bool with_opponent, Rng& rng,
+                       const StartPlacement* placement = nullptr);
 
 // Advances the world by one camera frame.
 FrameResult step(World& world, const WorldParams& params, const FieldGeometry& field,

@@ -13,21 +13,6 @@ Basis basis_for(const ExperimentConfig& c) {
   return b;
 }
 
-nlohmann::json summary_to_json(const Summary& s) {
-  return {{"episodes", s.episodes},
-          {"goals", s.goals},
-          {"misses", s.misses},
-          {"kick_failures", s.kick_failures},
-          {"lost_balls", s.lost_balls},
-          {"time_limits", s.time_limits},
-          {"success_ratio", s.success_ratio()},
-          {"lost_ball_fraction", s.episodes ? double(s.lost_balls) / s.episodes : 0.0},
-          {"return_mean", s.return_mean},
-          {"return_ci95", s.return_ci95()},
-          {"duration_mean_s", s.duration_mean_s},
-          {"transitions", s.transitions}};
-}
-
 }  // namespace
 
 nlohmann::json batch_report_to_json(const BatchReport& r) {

@@ -9,5 +9,8 @@ namespace activesense::cli {
 
 int simulate_command(const std::vector<std::string>& args);
 int train_command(const std::vector<std::string>& args);
+int lspi_command(const std::vector<std::string>& args);
+int evaluate_command(const std::vector<std::string>& args);
+int tune_baseline_command(const std::vector<std::string>& args);
 
 }  // namespace activesense::cli

@@ -14,6 +14,10 @@ usage: activesense COMMAND [FLAGS]
 
 commands:
   simulate   run episodes with a sensing policy and print a Table-1 style summary
+  evaluate   compare policies on the same seeds (Table 1 columns, 95 % intervals, action profile)
+  tune-baseline
+             sweep the threshold (or greedy weights) of a baseline for its best mean return
+  lspi       run LSPI offline on logged samples (augmented states or generic features)
   train      learn a sensing policy with the paper's protocol (batches of episodes + LSPI)
 
 Run 'activesense COMMAND --help' for the flags of a command.
@@ -30,6 +34,9 @@ int main(int argc, char** argv) {
   const std::string command = args[0];
   args.erase(args.begin());
   if (command == "simulate") return activesense::cli::simulate_command(args);
+  if (command == "evaluate") return activesense::cli::evaluate_command(args);
+  if (command == "tune-baseline") return activesense::cli::tune_baseline_command(args);
+  if (command == "lspi") return activesense::cli::lspi_command(args);
   if (command == "train") return activesense::cli::train_command(args);
   std::cerr << "activesense: unknown command '" << command << "'\n" << kUsage;
   return 2;

@@ -10,7 +10,8 @@
 #include "config/experiment_config.hpp"
 #include "episode/batch.hpp"
 #include "flags.hpp"
-#include "policy/policy_file.hpp"
+#include "table.hpp"
+#include "evaluation/evaluation.hpp"
 
 namespace activesense::cli {
 namespace {
@@ -19,7 +20,8 @@ constexpr const char* kHelp = R"(usage: activesense simulate [FLAGS]
 
 Runs episodes of the goal-scoring task with one sensing policy and prints a summary.
 
-  --policy P       random | ball | panning | pointing | PATH.json (a learned policy file)
+  --policy P       random | ball | panning | pointing | greedy | always-ACTION |
+                   PATH.json (a learned policy file)
                    (default: ball)
   --episodes N     number of episodes (default 100)
   --seed S         experiment seed; episode i is seeded from (S, i) (default: the config's, 1)
@@ -33,49 +35,7 @@ Runs episodes of the goal-scoring task with one sensing policy and prints a summ
   --help           this text
 )";
 
-Result<std::unique_ptr<SensingPolicy>> make_policy(const std::string& spec,
-                                                   const ExperimentConfig& c) {
-  using R = Result<std::unique_ptr<SensingPolicy>>;
-  if (spec == "random") return R(make_random_policy());
-  if (spec == "ball") return R(make_always_policy(SensingAction::kLookAtBall));
-  if (spec == "panning") return R(make_panning_policy(c.panning));
-  if (spec == "pointing") return R(make_pointing_policy(c.pointing));
-  if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : ""))
-    return R(make_always_policy(*a));
-  if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
-    auto file = read_policy_file(spec);
-    if (!file) return R::failure(file.error());
-    if (file->policy.basis.opponent != c.episode.opponent)
-      std::cerr << "simulate: note: policy basis " << file->policy.basis.id() << " used "
-                << (c.episode.opponent ? "with" : "without") << " an opponent\n";
-    return R(make_linear_policy(std::move(file.value().policy)));
-  }
-  return R::failure(
-      "--policy must be random, ball, panning, pointing, always-ACTION or a .json policy file, got "
-      "'" +
-      spec + "'");
-}
-
 }  // namespace
-
-nlohmann::json summary_json(const Summary& s) {
-  return {{"episodes", s.episodes},
-          {"goals", s.goals},
-          {"misses", s.misses},
-          {"misses_short", s.misses_short},
-          {"miss_distance_mean_cm", s.miss_distance_mean_cm},
-          {"miss_distance_sd_cm", s.miss_distance_sd_cm},
-          {"kick_failures", s.kick_failures},
-          {"lost_balls", s.lost_balls},
-          {"time_limits", s.time_limits},
-          {"success_ratio", s.success_ratio()},
-          {"success_ci95", s.success_ci95()},
-          {"return_mean", s.return_mean},
-          {"return_sd", s.return_sd},
-          {"return_ci95", s.return_ci95()},
-          {"duration_mean_s", s.duration_mean_s},
-          {"transitions", s.transitions}};
-}
 
 void print_summary_header(std::ostream& out) {
   out << std::left << std::setw(22) << "policy" << std::right << std::setw(9) << "episodes"
@@ -150,7 +110,7 @@ int simulate_command(const std::vector<std::string>& args) {
   }
   if (flags->has("opponent")) config.episode.opponent = true;
   const std::string spec = flags->get("policy").value_or("ball");
-  auto policy = make_policy(spec, config);
+  auto policy = make_policy_from_spec(spec, config);
   if (!policy) return fail(policy.error());
 
   if (auto path = flags->get("trace")) {
@@ -168,7 +128,7 @@ int simulate_command(const std::vector<std::string>& args) {
                                     });
   const Summary s = summarise(results);
   if (flags->has("json")) {
-    nlohmann::json j = summary_json(s);
+    nlohmann::json j = summary_to_json(s);
     j["policy"] = spec;
     j["seed"] = config.seed;
     j["opponent"] = config.episode.opponent;

@@ -1,0 +1,136 @@
+// Strategy comparisons and baseline sweeps; see evaluation.hpp.
+#include "evaluation/evaluation.hpp"
+
+#include <iostream>
+
+#include "policy/policy_file.hpp"
+
+namespace activesense {
+
+Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& spec,
+                                                            const ExperimentConfig& c) {
+  using R = Result<std::unique_ptr<SensingPolicy>>;
+  if (spec == "random") return R(make_random_policy());
+  if (spec == "ball") return R(make_always_policy(SensingAction::kLookAtBall));
+  if (spec == "panning") return R(make_panning_policy(c.panning));
+  if (spec == "pointing") return R(make_pointing_policy(c.pointing));
+  if (spec == "greedy") return R(make_greedy_entropy_policy(c.greedy));
+  if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : ""))
+    return R(make_always_policy(*a));
+  if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
+    auto file = read_policy_file(spec);
+    if (!file) return R::failure(file.error());
+    if (file->policy.basis.opponent != c.episode.opponent)
+      std::cerr << "note: policy basis " << file->policy.basis.id() << " used "
+                << (c.episode.opponent ? "with" : "without") << " an opponent\n";
+    return R(make_linear_policy(std::move(file.value().policy)));
+  }
+  return R::failure(
+      "a policy must be random, ball, panning, pointing, greedy, always-ACTION or a .json policy "
+      "file, got '" +
+      spec + "'");
+}
+
+Result<Protocol> protocol_named(const std::string& name) {
+  if (name == "random") return Protocol::kRandomStarts;
+  if (name == "robot") return Protocol::kRobot;
+  return Result<Protocol>::failure("protocol must be random or robot, got '" + name + "'");
+}
+
+// Field frame: x toward the target goal (goal line at +220 cm), y to the left. Robot starts face
+// across or along the field so that the goal is rarely in view at the start.
+std::vector<Pose> robot_protocol_robot_starts() {
+  return {{60.0, 100.0, -1.5707963}, {60.0, -100.0, 1.5707963}, {20.0, 0.0, 0.0}};
+}
+std::vector<Vec2> robot_protocol_ball_positions() {
+  return {{150.0, 0.0}, {120.0, 60.0}, {120.0, -60.0}, {80.0, 30.0}, {170.0, -40.0}};
+}
+
+void ActionProfile::add(const EpisodeResult& e) {
+  for (int t = 0; t < e.transition_count(); ++t) {
+    std::size_t bin = 0;
+    while (bin < kProfileEdgesCm.size() && e.states[t].ball_distance_cm >= kProfileEdgesCm[bin])
+      ++bin;
+    ++counts[bin][index_of(e.actions[t])];
+  }
+}
+
+Evaluation evaluate(const EpisodeConfig& config, const SensingPolicy& policy,
+                    const std::string& name, Protocol protocol, std::uint64_t seed, int episodes,
+                    int threads, const std::function<void(int, int)>& progress) {
+  std::vector<EpisodeResult> results;
+  if (protocol == Protocol::kRandomStarts) {
+    results = run_episodes(config, policy, seed, 0, episodes, threads, progress);
+  } else {
+    // Episode index = (start × balls + ball) × runs + run: each placement gets its own seeds.
+    const auto starts = robot_protocol_robot_starts();
+    const auto balls = robot_protocol_ball_positions();
+    const int total = static_cast<int>(starts.size() * balls.size()) * kRobotProtocolRuns;
+    int done = 0;
+    for (std::size_t i = 0; i < starts.size(); ++i)
+      for (std::size_t j = 0; j < balls.size(); ++j) {
+        EpisodeConfig placed = config;
+        placed.placement = StartPlacement{starts[i], balls[j]};
+        const auto first = static_cast<std::uint64_t>(i * balls.size() + j) * kRobotProtocolRuns;
+        auto part = run_episodes(placed, policy, seed, first, kRobotProtocolRuns, threads);
+        results.insert(results.end(), part.begin(), part.end());
+        done += kRobotProtocolRuns;
+        if (progress) progress(done, total);
+      }
+  }
+  Evaluation e;
+  e.policy = name;
+  e.summary = summarise(results);
+  for (const auto& r : results) e.profile.add(r);
+  return e;
+}
+
+nlohmann::json evaluation_to_json(const Evaluation& e) {
+  nlohmann::json profile = nlohmann::json::array();
+  for (std::size_t bin = 0; bin < e.profile.counts.size(); ++bin) {
+    nlohmann::json row = {{"from_cm", bin == 0 ? 0.0 : kProfileEdgesCm[bin - 1]}};
+    row["to_cm"] = bin < kProfileEdgesCm.size() ? nlohmann::json(kProfileEdgesCm[bin])
+                                                : nlohmann::json(nullptr);
+    nlohmann::json counts = nlohmann::json::object();
+    for (int a = 0; a < kSensingActionCount; ++a)
+      counts[std::string(kSensingActionNames[a])] = e.profile.counts[bin][a];
+    row["actions"] = counts;
+    profile.push_back(row);
+  }
+  return {{"policy", e.policy}, {"summary", summary_to_json(e.summary)}, {"profile", profile}};
+}
+
+Result<std::vector<nlohmann::json>> tune_candidates(const std::string& strategy,
+                                                    const std::vector<double>& values) {
+  using R = Result<std::vector<nlohmann::json>>;
+  std::vector<nlohmann::json> out;
+  if (strategy == "panning" || strategy == "pointing") {
+    std::vector<double> thresholds = values;
+    if (thresholds.empty())
+      for (int i = 0; i <= 12; ++i) thresholds.push_back(0.25 * i);
+    for (double t : thresholds)
+      out.push_back({{strategy, {{"goal_bearing_entropy_threshold", t}}}});
+    return out;
+  }
+  if (strategy == "greedy") {
+    // Only ratios matter, so the ball weight is held at 1 (plus the ball-blind corner).
+    for (double wr : {0.0, 0.5, 1.0, 2.0, 4.0})
+      for (double wg : {0.0, 0.5, 1.0, 2.0, 4.0, 8.0})
+        out.push_back(
+            {{"greedy", {{"robot_weight", wr}, {"ball_weight", 1.0}, {"goal_bearing_weight", wg}}}});
+    return out;
+  }
+  return R::failure("--strategy must be panning, pointing or greedy, got '" + strategy + "'");
+}
+
+Status apply_tuned(ExperimentConfig& config, const nlohmann::json& fragment) {
+  if (!fragment.is_object()) return error_status("a tuned setting must be a JSON object");
+  nlohmann::json j = config_to_json(config);
+  j.merge_patch(fragment);
+  auto c = config_from_json(j);
+  if (!c) return error_status(c.error());
+  config = c.value();
+  return ok_status();
+}
+
+}  // namespace activesense
