@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdio>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -75,6 +76,126 @@ TEST(Cli, TraceWritesOneEpisodeFrameByFrame) {
   fclose(f);
   EXPECT_GT(frames, 15);
   EXPECT_GT(decisions, 1);
+}
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+std::string write_file(const std::string& name, const std::string& text) {
+  const std::string path = testing::TempDir() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(Cli, EveryCommandHasHelp) {
+  for (const char* c : {"train", "lspi", "evaluate", "tune-baseline"}) {
+    const Output o = run(std::string(c) + " --help");
+    EXPECT_EQ(o.code, 0) << c;
+    EXPECT_NE(o.out.find("usage: activesense"), std::string::npos) << c;
+  }
+}
+
+TEST(Cli, NewCommandsRejectBadInputWithCode2) {
+  const std::string bad_config = write_file("bad.json", R"({"training": {"epsilon": 2}})");
+  for (const std::string& args : std::vector<std::string>{"train", "train --out /tmp/x --batches 0", "train --out /tmp/x --config " + bad_config,
+        "train --out /tmp/x --warm-start /nonexistent.json", "lspi --samples /nonexistent",
+        "lspi --samples x --out y --format csv", "lspi --samples x --out y --format features",
+        "evaluate --policies nonsense", "evaluate --protocol moon", "tune-baseline",
+        "tune-baseline --strategy telepathy", "tune-baseline --strategy greedy --values 1"}) {
+    const Output o = run(args);
+    EXPECT_EQ(o.code, 2) << args << ": " << o.out;
+    EXPECT_FALSE(o.out.empty()) << args;
+  }
+}
+
+TEST(Cli, LspiOnFeaturizedSamplesGivesTheHandCase) {
+  // 2 states, 1 action, γ 0.9, one-hot: (s=0, r=1, s'=0) and (s=1, r=-1, s'=1) -> [10, -10].
+  const std::string samples = write_file("hand.jsonl",
+                                         "{\"phi\": [[0, 1]], \"r\": 1, \"absorbing\": false, "
+                                         "\"next\": [[[0, 1]]]}\n"
+                                         "{\"phi\": [[1, 1]], \"r\": -1, \"next\": [[[1, 1]]]}\n");
+  const std::string out = testing::TempDir() + "/hand-out.json";
+  const Output o = run("lspi --format features --features 2 --actions 1 --samples " + samples +
+                       " --out " + out);
+  ASSERT_EQ(o.code, 0) << o.out;
+  const auto j = read_json(out);
+  ASSERT_EQ(j["weights"].size(), 2u);
+  EXPECT_NEAR(j["weights"][0].get<double>(), 10.0, 1e-9);
+  EXPECT_NEAR(j["weights"][1].get<double>(), -10.0, 1e-9);
+  EXPECT_TRUE(j["converged"].get<bool>());
+  EXPECT_FALSE(j["weight_change"].empty());
+
+  const std::string bad = write_file("bad.jsonl", "{\"phi\": [[5, 1]], \"r\": 1, \"absorbing\": true}\n");
+  const Output e = run("lspi --format features --features 2 --actions 1 --samples " + bad +
+                       " --out " + out);
+  EXPECT_EQ(e.code, 2);
+  EXPECT_NE(e.out.find("line 1"), std::string::npos) << e.out;
+}
+
+TEST(Cli, TrainWritesAResultsFolderThatLspiAndEvaluateRead) {
+  const std::string dir = testing::TempDir() + "/train-results";
+  const std::string config = write_file(
+      "small.json", R"({"seed": 4, "training": {"episodes_per_batch": 5, "max_batches": 2,
+                        "max_iterations": 6}})");
+  const Output o = run("train --out " + dir + " --overwrite --save-samples --threads 2 --config " +
+                       config);
+  ASSERT_EQ(o.code, 0) << o.out;
+  const auto policy = read_json(dir + "/policy.json");
+  EXPECT_EQ(policy["format"], "activesense-policy");
+  EXPECT_EQ(policy["policy_version"], 2);
+  EXPECT_EQ(policy["weights"].size(), 324u);
+  EXPECT_EQ(read_json(dir + "/config.json")["seed"], 4);
+  EXPECT_EQ(read_json(dir + "/policies/policy-v1.json")["policy_version"], 1);
+  std::ifstream curve(dir + "/learning_curve.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(curve, line)) ++rows;
+  EXPECT_EQ(rows, 3);  // header + two batches
+  const auto warm = read_json(dir + "/warm_start.json");
+  EXPECT_EQ(warm["feature_count"], 324);
+
+  // Refuses to overwrite results by accident.
+  EXPECT_EQ(run("train --out " + dir + " --config " + config).code, 2);
+
+  // The saved samples learn offline.
+  const std::string offline = dir + "/offline.json";
+  const Output l = run("lspi --samples " + dir + "/samples.jsonl --ridge 0.01 --out " + offline);
+  ASSERT_EQ(l.code, 0) << l.out;
+  const auto off = read_json(offline);
+  EXPECT_EQ(off["weights"].size(), 324u);
+  EXPECT_GT(off["lspi"]["samples"].get<int>(), 10);
+
+  // The learned policy evaluates beside a baseline, under the robot protocol.
+  const std::string eval = dir + "/eval.json";
+  const Output e = run("evaluate --protocol robot --policies ball," + dir +
+                       "/policy.json --profile --json " + eval);
+  ASSERT_EQ(e.code, 0) << e.out;
+  const auto ej = read_json(eval);
+  ASSERT_EQ(ej["results"].size(), 2u);
+  EXPECT_EQ(ej["results"][1]["summary"]["episodes"], 45);
+
+  // The opponent run warm-starts from it.
+  const Output w = run("train --out " + dir + "-opp --overwrite --opponent --batches 1 --config " +
+                       config + " --warm-start " + dir + "/warm_start.json");
+  ASSERT_EQ(w.code, 0) << w.out;
+  EXPECT_EQ(read_json(dir + "-opp/policy.json")["weights"].size(), 486u);
+}
+
+TEST(Cli, TuneBaselineKeepsTheBestSetting) {
+  const std::string out = testing::TempDir() + "/tune.json";
+  const Output o =
+      run("tune-baseline --strategy pointing --values 0.5,1.5 --episodes 20 --out " + out);
+  ASSERT_EQ(o.code, 0) << o.out;
+  const auto j = read_json(out);
+  ASSERT_EQ(j["points"].size(), 2u);
+  const double r0 = j["points"][0]["summary"]["return_mean"].get<double>();
+  const double r1 = j["points"][1]["summary"]["return_mean"].get<double>();
+  EXPECT_EQ(j["tuned"]["pointing"]["goal_bearing_entropy_threshold"].get<double>(),
+            r1 > r0 ? 1.5 : 0.5);
+  const Output e = run("evaluate --policies pointing --episodes 20 --seed 1001 --tuned " + out);
+  ASSERT_EQ(e.code, 0) << e.out;
 }
 
 }  // namespace
