@@ -1,0 +1,215 @@
+#!/usr/bin/python3
+"""Writes docs/results.md and its figures from the folder scripts/results filled.
+
+Usage: results_report.py RESULTS_DIR DOCS_DIR WALL_SECONDS QUICK
+Only the standard library and gnuplot; every number comes from the files, none is typed in.
+"""
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+
+res, docs, wall, quick = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4] == "1"
+img = os.path.join(docs, "img")
+os.makedirs(img, exist_ok=True)
+
+
+def load(name):
+    with open(os.path.join(res, name)) as f:
+        return json.load(f)
+
+
+def curve(name):
+    with open(os.path.join(res, name, "learning_curve.csv")) as f:
+        return list(csv.DictReader(f))
+
+
+def short(p):
+    p = p["policy"]
+    if p.endswith(".json"):
+        return os.path.basename(os.path.dirname(p))
+    return p
+
+
+ev = load("eval-random.json")
+robot = load("eval-robot.json")
+opp = load("eval-opponent.json")
+learned = curve("learned")
+warm = curve("opponent-warm")
+scratch = curve("opponent-scratch")
+tuned = {s: load("tuned-%s.json" % s) for s in ("pointing", "panning", "greedy")}
+per_batch = int(learned[0]["episodes"])
+
+
+def by_name(evaluation):
+    return {short(r): r["summary"] for r in evaluation["results"]}
+
+
+rand = by_name(ev)
+
+# Figures like the paper's Fig. 3.
+dat = os.path.join(img, "curves.dat")
+with open(dat, "w") as f:
+    f.write("# episodes learned_return learned_success warm_lost scratch_lost warm_return scratch_return\n")
+    for i in range(max(len(learned), len(warm), len(scratch))):
+        row = [str((i + 1) * per_batch)]
+        for c, key in ((learned, "return_mean"), (learned, "success_ratio"), (warm, "lost_ball_fraction"),
+                       (scratch, "lost_ball_fraction"), (warm, "return_mean"), (scratch, "return_mean")):
+            row.append(c[i][key] if i < len(c) else "NaN")
+        f.write(" ".join(row) + "\n")
+
+
+def hline(value, title, style):
+    return "%r with lines dt %d lw 1 title '%s'" % (value, style, title)
+
+
+plots = {
+    "fig3a.png": ("mean return per batch", "return", 2, "return_mean"),
+    "fig3b.png": ("success ratio per batch", "goals / episodes", 3, "success_ratio"),
+}
+gp = ["set terminal pngcairo size 800,480 font ',10'", "set key outside right", "set grid",
+      "set xlabel 'episodes'"]
+for fname, (title, ylabel, col, key) in plots.items():
+    lines = ["'%s' using 1:%d with linespoints lw 2 pt 7 ps 0.5 title 'learned (behaviour, eps-greedy)'" % (dat, col)]
+    for i, s in enumerate(("pointing", "panning", "greedy", "ball")):
+        lines.append(hline(rand[s][key], "%s (tuned)" % s if s != "ball" else "always ball", i + 2))
+    lines.append(hline(rand["learned"][key], "learned (final, greedy)", 1))
+    gp += ["set output '%s'" % os.path.join(img, fname), "set title '%s'" % title,
+           "set ylabel '%s'" % ylabel, "plot " + ", ".join(lines)]
+oppn = by_name(opp)
+gp += ["set output '%s'" % os.path.join(img, "fig3c.png"),
+       "set title 'lost-ball fraction with the opponent'", "set ylabel 'lost balls / episodes'",
+       "plot '%s' using 1:4 with linespoints lw 2 pt 7 ps 0.5 title 'adapted (warm start)', "
+       "'%s' using 1:5 with linespoints lw 2 pt 5 ps 0.5 title 'from scratch', %s"
+       % (dat, dat, hline(oppn["learned"]["lost_ball_fraction"], "no-opponent policy", 2))]
+gp += ["set output '%s'" % os.path.join(img, "fig3d.png"),
+       "set title 'mean return with the opponent'", "set ylabel 'return'",
+       "plot '%s' using 1:6 with linespoints lw 2 pt 7 ps 0.5 title 'adapted (warm start)', "
+       "'%s' using 1:7 with linespoints lw 2 pt 5 ps 0.5 title 'from scratch'" % (dat, dat)]
+subprocess.run(["gnuplot"], input="\n".join(gp) + "\n", text=True, check=True)
+
+
+def row(name, s):
+    md = "%.1f ± %.1f" % (s["miss_distance_mean_cm"], s["miss_distance_sd_cm"])
+    return "| %s | %d | %d | %d (%d short) | %s | %d | %d | %d | %.3f ± %.3f | %.2f ± %.2f |" % (
+        name, s["episodes"], s["goals"], s["misses"], s["misses_short"], md, s["kick_failures"],
+        s["lost_balls"], s["time_limits"], s["success_ratio"], s["success_ci95"], s["return_mean"],
+        s["return_ci95"])
+
+
+HEAD = ("| policy | episodes | goals | misses | miss distance cm (mean ± sd) | kick failures | lost balls "
+        "| time limits | success ratio (95 %) | mean return (95 %) |\n|---|---|---|---|---|---|---|---|---|---|")
+
+
+def table(evaluation):
+    return "\n".join([HEAD] + [row(short(r), r["summary"]) for r in evaluation["results"]])
+
+
+def beats(a, b, key, ci):
+    return a[key] - a[ci] > b[key] + b[ci]
+
+
+L = rand["learned"]
+claims = []
+for s in ("pointing", "panning", "greedy"):
+    b = rand[s]
+    claims.append("| learned vs %s | %s | %s |" % (
+        s, "yes" if beats(L, b, "success_ratio", "success_ci95") else "**no**",
+        "yes" if beats(L, b, "return_mean", "return_ci95") else "**no**"))
+no_opp_lost = oppn["learned"]["lost_ball_fraction"]
+warm_lost = oppn["opponent-warm"]["lost_ball_fraction"]
+scratch_final = sum(float(r["return_mean"]) for r in scratch[-3:]) / min(3, len(scratch))
+reach = None
+for i in range(len(warm)):
+    window = warm[max(0, i - 2):i + 1]
+    if sum(float(r["return_mean"]) for r in window) / len(window) >= scratch_final:
+        reach = (i + 1) * per_batch
+        break
+
+
+def profile(evaluation, name):
+    for r in evaluation["results"]:
+        if short(r) == name:
+            out = ["| ball distance | " + " | ".join(r["profile"][0]["actions"].keys()) + " | decisions |",
+                   "|---" * (len(r["profile"][0]["actions"]) + 2) + "|"]
+            for b in r["profile"]:
+                total = sum(b["actions"].values())
+                label = "%d–%s cm" % (b["from_cm"], "" if b["to_cm"] is None else "%d" % b["to_cm"])
+                out.append("| %s | " % label + " | ".join(
+                    "%.0f %%" % (100.0 * v / total if total else 0) for v in b["actions"].values())
+                    + " | %d |" % total)
+            return "\n".join(out)
+    return ""
+
+
+last = learned[-1]
+md = """# Results: the paper's experiments, reproduced
+
+Generated by `scripts/results%s` (%d s on this machine); every number below comes from its output
+files in `results/paper/`. %s
+
+Seeds are kept apart: training uses the experiment seed (1), the baseline sweeps seed 1001, every
+evaluation seed 2001, and all strategies of one table run on the same episode seeds.
+
+## Tuned baselines (sweeps on the tuning seed, %d episodes per setting)
+
+| strategy | best setting | mean return at the best setting |
+|---|---|---|
+%s
+
+## Learned vs tuned baselines, %d random starts
+
+%s
+
+| claim (outside the 95 %% intervals) | success ratio | mean return |
+|---|---|---|
+%s
+
+## The paper's real-robot protocol (3 robot starts × 5 ball positions within 2 m of the goal, 3 runs)
+
+%s
+
+## Learning curves (Fig. 3)
+
+Training: %d batches of %d episodes, %d samples, LSPI %s iterations in the last batch; the thick
+line is the batch's own ε-greedy episodes, the thin lines the tuned baselines on the evaluation
+seeds.
+
+![mean return](img/fig3a.png)
+![success ratio](img/fig3b.png)
+
+## Opponent (Fig. 3c)
+
+%s
+
+- The no-opponent policy with an opponent loses the ball in %.1f %% of the episodes; the adapted
+  policy (warm start from its A and b) in %.1f %% — %.0f %% as many (claim: at most 60 %%): **%s**.
+- Warm start reaches the scratch run's final return (%.2f, mean of its last three batches) %s.
+
+![lost balls with the opponent](img/fig3c.png)
+![return with the opponent](img/fig3d.png)
+
+## What the learned policy looks at (share of decisions by estimated ball distance)
+
+%s
+
+For comparison, tuned pointing:
+
+%s
+""" % (
+    " --quick" if quick else "", wall,
+    "**Quick smoke run: counts too small to report.**" if quick else "",
+    tuned["pointing"]["episodes"],
+    "\n".join("| %s | `%s` | %.3f ± %.3f |" % (s, json.dumps(t["tuned"][s]), t["best"]["return_mean"],
+                                              t["best"]["return_ci95"]) for s, t in tuned.items()),
+    L["episodes"], table(ev), "\n".join(claims), table(robot),
+    len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
+    100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
+    "holds" if no_opp_lost and warm_lost <= 0.6 * no_opp_lost else "does not hold",
+    scratch_final,
+    ("after %d episodes (scratch: %d)" % (reach, len(scratch) * per_batch)) if reach else "**never** within the run",
+    profile(ev, "learned"), profile(ev, "pointing"))
+with open(os.path.join(docs, "results.md"), "w") as f:
+    f.write(md)
