@@ -14,6 +14,7 @@ endfunction()
 
 activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
+activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
 activesense_test(test_episode SOURCES episode/episode_test.cpp LIBS as_config)
 activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config LABELS slow)

@@ -24,6 +24,7 @@ struct TrainingParams {
   // ball-distance interval) blocks unvisited, so A is singular without it. Small next to the
   // thousands of samples a visited block gets; it holds unvisited weights at 0.
   double ridge = 0.01;
+  int ball_held_block = 0;  // 1: the basis beyond the paper with a block for the held ball
 };
 
 template <class P, class F>
@@ -35,6 +36,7 @@ void for_each_training_param(P& p, F&& f) {
   f("tolerance", p.tolerance, 0.0, 1e6);
   f("max_iterations", p.max_iterations, 1, 10000);
   f("ridge", p.ridge, 0.0, 1e9);
+  f("ball_held_block", p.ball_held_block, 0, 1);
 }
 
 struct ExperimentConfig {

@@ -59,6 +59,9 @@ void MotionController::reset() {
   settled_frames_ = 0;
   holding_ = false;
   hold_frames_ = 0;
+  turn_sign_ = 0;
+  detour_side_ = 0;
+  back_off_frames_ = 0;
 }
 
 void MotionController::on_event(FrameEvent event) {
@@ -67,6 +70,8 @@ void MotionController::on_event(FrameEvent event) {
     hold_frames_ = 0;
   } else if (event == FrameEvent::kGrabMissed) {
     settled_frames_ = 0;
+    back_off_frames_ =
+        static_cast<int>(std::lround(p_.back_off_after_grab_miss_s / world_.frame_dt_s()));
   } else if (event == FrameEvent::kKicked || event == FrameEvent::kKickFailed) {
     holding_ = false;
   }
@@ -96,6 +101,13 @@ void MotionController::command(const Estimate& e, Commands& out) {
     }
     out.walk_velocity.theta_rad =
         std::clamp(p_.heading_gain_per_s * err, -world_.max_turn_rad_s, world_.max_turn_rad_s);
+    return;
+  }
+
+  if (back_off_frames_ > 0) {
+    --back_off_frames_;
+    out.walk_velocity.x_cm = -2.0 * p_.slow_speed_cm_s;
+    settled_frames_ = 0;
     return;
   }
 
@@ -155,10 +167,15 @@ void MotionController::command(const Estimate& e, Commands& out) {
       std::clamp(((ball - robot).x * to_wp.x + (ball - robot).y * to_wp.y) / len2, 0.0, 1.0);
   const Vec2 closest = robot + to_wp * t;
   if ((ball - closest).norm() < p_.ball_clearance_cm && t > 0.0 && t < 1.0) {
-    const Vec2 side = closest - ball;
-    const double n = side.norm();
-    const Vec2 dir = n > 1e-6 ? side * (1.0 / n) : rotate(unit(heading), kPi / 2);
-    waypoint = ball + dir * (p_.ball_clearance_cm + 15.0);
+    // Pass the ball on one side, chosen once: the side the path already leans to.
+    const Vec2 left = rotate(unit(to_wp.angle()), kPi / 2);
+    if (detour_side_ == 0) {
+      const Vec2 side = closest - ball;
+      detour_side_ = side.x * left.x + side.y * left.y >= 0.0 ? 1 : -1;
+    }
+    waypoint = ball + left * (detour_side_ * (p_.ball_clearance_cm + 15.0));
+  } else {
+    detour_side_ = 0;
   }
   const Vec2 rel = to_robot_frame(e.pose, waypoint);
   const double dist = rel.norm();
@@ -168,10 +185,16 @@ void MotionController::command(const Estimate& e, Commands& out) {
   out.walk_velocity.y_cm = std::clamp(v.y, -world_.max_sideways_cm_s, world_.max_sideways_cm_s);
   // Face the direction of travel while far, the docking heading when close.
   const double desired = dist > 40.0 ? e.pose.theta_rad + rel.angle() : heading;
-  out.walk_velocity.theta_rad =
-      std::clamp(p_.heading_gain_per_s * wrap_angle(desired - e.pose.theta_rad),
-                 -world_.max_turn_rad_s, world_.max_turn_rad_s);
-  if (std::abs(wrap_angle(desired - e.pose.theta_rad)) > 1.0) out.walk_velocity.x_cm *= 0.3;
+  double heading_err = wrap_angle(desired - e.pose.theta_rad);
+  if (std::abs(heading_err) > p_.turn_commit_beyond_rad) {
+    if (turn_sign_ == 0) turn_sign_ = heading_err >= 0.0 ? 1 : -1;
+    heading_err = turn_sign_ * std::abs(heading_err);
+  } else {
+    turn_sign_ = 0;
+  }
+  out.walk_velocity.theta_rad = std::clamp(p_.heading_gain_per_s * heading_err,
+                                           -world_.max_turn_rad_s, world_.max_turn_rad_s);
+  if (std::abs(heading_err) > 1.0) out.walk_velocity.x_cm *= 0.3;
 }
 
 }  // namespace activesense

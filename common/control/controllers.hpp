@@ -28,6 +28,14 @@ struct ControlParams {
   double ball_clearance_cm = 25.0;
   double position_gain_per_s = 1.5;
   double heading_gain_per_s = 2.5;
+  // Beyond this heading error the turn direction, once chosen, is kept: with the target nearly
+  // behind, the sign of the error flips with every small estimate change and the robot dithered
+  // in place until it lost the ball (seen in traces).
+  double turn_commit_beyond_rad = 2.5;
+  // After a grab that closed on nothing the robot steps back for this long: the ball estimate
+  // was wrong, and from the grab distance a camera tilted at the believed ball sees too little
+  // floor to find it (traces showed robots waiting at an empty spot until the ball was lost).
+  double back_off_after_grab_miss_s = 1.0;
 };
 
 template <class P, class F>
@@ -46,6 +54,8 @@ void for_each_control_param(P& p, F&& f) {
   f("ball_clearance_cm", p.ball_clearance_cm, 0.0, 500.0);
   f("position_gain_per_s", p.position_gain_per_s, 0.0, 100.0);
   f("heading_gain_per_s", p.heading_gain_per_s, 0.0, 100.0);
+  f("turn_commit_beyond_rad", p.turn_commit_beyond_rad, 0.0, 3.1416);
+  f("back_off_after_grab_miss_s", p.back_off_after_grab_miss_s, 0.0, 10.0);
 }
 
 enum class KickType : std::uint8_t { kStraight, kLeft, kRight };
@@ -85,6 +95,9 @@ class MotionController {
   int settled_frames_ = 0;
   bool holding_ = false;
   int hold_frames_ = 0;
+  int turn_sign_ = 0;    // committed turn direction while the heading error is large
+  int detour_side_ = 0;  // committed side for walking around the ball (+1 left of the path)
+  int back_off_frames_ = 0;
 };
 
 }  // namespace activesense

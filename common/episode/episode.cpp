@@ -2,14 +2,14 @@
 // current estimate, one world step, the estimator update, then the end conditions.
 #include "episode/episode.hpp"
 
-#include "episode/entropy_prediction.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
+
+#include "episode/entropy_prediction.hpp"
 
 namespace activesense {
 namespace {
@@ -60,8 +60,7 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
   Rng world_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kWorld)));
   Rng filter_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kFilter)));
   Rng policy_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPolicy)));
-  Rng prediction_rng(
-      derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPrediction)));
+  Rng prediction_rng(derive_seed(seed, 0, static_cast<std::uint64_t>(EpisodeStream::kPrediction)));
 
   World world =
       make_start_world(wp, cfg.opponent, start_rng, cfg.placement ? &*cfg.placement : nullptr);
@@ -112,6 +111,7 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
     s.ball_speed_cm_s = est.ball_velocity_cm_s.norm();
     s.opponent_distance_cm = opp.distance_cm;
     s.opponent_free_distance_cm = opp.free_distance_cm;
+    s.ball_held = est.ball_held;
     return s;
   };
 
@@ -135,9 +135,9 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
       result.states.push_back(s);
       if (outcome) break;
       if (policy.wants_entropy_predictions())
-        policy.set_entropy_predictions(predict_entropies(
-            filter, {s.robot_entropy, s.ball_entropy, s.goal_bearing_entropy}, field, wp,
-            prediction_rng));
+        policy.set_entropy_predictions(
+            predict_entropies(filter, {s.robot_entropy, s.ball_entropy, s.goal_bearing_entropy},
+                              field, wp, prediction_rng));
       action = policy.choose(s, policy_rng);
       result.actions.push_back(action);
       ball_seen_this_decision = false;
@@ -165,6 +165,7 @@ EpisodeResult run_episode(const EpisodeConfig& cfg, SensingPolicy& policy, std::
     motion.on_event(fr.event);
     filter.update(fr.observation, filter_rng);
     if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
+    if (fr.event == FrameEvent::kGrabMissed) filter.on_grab_missed();
 
     // What the camera told the robot about the ball and the opponent.
     bool ball_seen = false;

@@ -98,7 +98,12 @@ EpisodeResult run_episode(const EpisodeConfig& config, SensingPolicy& policy, st
                           const TraceOptions& trace = {});
 
 // Random-number streams of one episode, derived from its seed.
-enum class EpisodeStream : std::uint64_t { kStart = 0, kWorld = 1, kFilter = 2, kPolicy = 3,
-                                          kPrediction = 4 };
+enum class EpisodeStream : std::uint64_t {
+  kStart = 0,
+  kWorld = 1,
+  kFilter = 2,
+  kPolicy = 3,
+  kPrediction = 4
+};
 
 }  // namespace activesense

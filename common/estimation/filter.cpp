@@ -339,6 +339,14 @@ void BallPoseFilter::set_heading(int i, double theta_rad) {
 
 void BallPoseFilter::on_released() { ball_held_ = false; }
 
+void BallPoseFilter::on_grab_missed() {
+  const double v = params_.ball_grab_missed_sd_cm * params_.ball_grab_missed_sd_cm;
+  for (auto& cov : ball_cov_) {
+    cov(0, 0) += v;
+    cov(1, 1) += v;
+  }
+}
+
 Estimate BallPoseFilter::estimate() const {
   Estimate e;
   e.pose = compose(mean_pose_, pending_);

@@ -32,6 +32,7 @@ struct FilterParams {
   double ball_initial_velocity_sd_cm_s = 20.0;
   double ball_gate_chi2 = 13.8;  // 99.9 % of a 2-dof chi-square
   int ball_reacquire_after_rejections = 3;
+  double ball_grab_missed_sd_cm = 20.0;
   double landmark_outlier_probability = 0.05;
   double pose_entropy_cell_cm = 20.0;
   double pose_entropy_cell_rad = 0.34906585;         // 20 deg
@@ -52,6 +53,7 @@ void for_each_filter_param(P& p, F&& f) {
   f("ball_initial_velocity_sd_cm_s", p.ball_initial_velocity_sd_cm_s, 0.0, 10000.0);
   f("ball_gate_chi2", p.ball_gate_chi2, 0.1, 1e6);
   f("ball_reacquire_after_rejections", p.ball_reacquire_after_rejections, 1, 1000);
+  f("ball_grab_missed_sd_cm", p.ball_grab_missed_sd_cm, 0.0, 1000.0);
   f("landmark_outlier_probability", p.landmark_outlier_probability, 0.0, 1.0);
   f("pose_entropy_cell_cm", p.pose_entropy_cell_cm, 0.1, 1000.0);
   f("pose_entropy_cell_rad", p.pose_entropy_cell_rad, 0.001, 6.3);
@@ -83,6 +85,9 @@ class BallPoseFilter {
   void update(const FrameObservation& obs, Rng& rng);
   void on_grabbed(Rng& rng);
   void on_released();
+  // The grab closed on nothing: the ball is not where the estimate put it. Widens the ball's
+  // position uncertainty so that the next detection is accepted wherever it is.
+  void on_grab_missed();
 
   Estimate estimate() const;
   Entropies entropies(Rng& rng);

@@ -8,7 +8,7 @@
 namespace activesense {
 
 Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& spec,
-                                                            const ExperimentConfig& c) {
+                                                             const ExperimentConfig& c) {
   using R = Result<std::unique_ptr<SensingPolicy>>;
   if (spec == "random") return R(make_random_policy());
   if (spec == "ball") return R(make_always_policy(SensingAction::kLookAtBall));
@@ -117,7 +117,8 @@ Result<std::vector<nlohmann::json>> tune_candidates(const std::string& strategy,
     for (double wr : {0.0, 0.5, 1.0, 2.0, 4.0})
       for (double wg : {0.0, 0.5, 1.0, 2.0, 4.0, 8.0})
         out.push_back(
-            {{"greedy", {{"robot_weight", wr}, {"ball_weight", 1.0}, {"goal_bearing_weight", wg}}}});
+            {{"greedy",
+              {{"robot_weight", wr}, {"ball_weight", 1.0}, {"goal_bearing_weight", wg}}}});
     return out;
   }
   return R::failure("--strategy must be panning, pointing or greedy, got '" + strategy + "'");

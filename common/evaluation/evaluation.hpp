@@ -20,7 +20,7 @@ namespace activesense {
 
 // random | ball | panning | pointing | greedy | always-ACTION | PATH.json (a policy file).
 Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& spec,
-                                                            const ExperimentConfig& config);
+                                                             const ExperimentConfig& config);
 
 enum class Protocol { kRandomStarts, kRobot };
 Result<Protocol> protocol_named(const std::string& name);

@@ -49,6 +49,9 @@ struct AugmentedState {
   double ball_speed_cm_s = 0.0;            // v_b
   double opponent_distance_cm = 0.0;       // o_d
   double opponent_free_distance_cm = 0.0;  // o_u
+  // Beyond the paper: whether the robot holds the ball (it knows: it ran the grab). Only the
+  // basis with held_block uses it.
+  bool ball_held = false;
 };
 
 }  // namespace activesense

@@ -37,14 +37,16 @@ int Basis::features(const AugmentedState& s, SensingAction a, int* index, double
   const int k2 = distance_interval(tiling_two_edges_cm, s.ball_distance_cm);
   int n = 0;
   const auto emit = [&](int interval, double weight) {
-    const int base = (index_of(a) * kDistanceIntervals + interval) * block;
+    const int base = (index_of(a) * interval_count() + interval) * block;
     for (int j = 0; j < block; ++j) {
       index[n] = base + j;
       value[n] = weight * f[j];
       ++n;
     }
   };
-  if (k1 == k2) {
+  if (held_block && s.ball_held) {
+    emit(kDistanceIntervals, 1.0);
+  } else if (k1 == k2) {
     emit(k1, 2.0 * tiling_weight);
   } else {
     emit(std::min(k1, k2), tiling_weight);

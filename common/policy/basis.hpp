@@ -18,6 +18,9 @@ inline constexpr int kMaxActiveFeatures = 2 * 9;  // two intervals × the larges
 
 struct Basis {
   bool opponent = false;
+  // Beyond the paper: states with the ball held get a block of their own (a seventh "interval")
+  // instead of sharing the nearest interval with the approach: 9 × 7 × 6 = 378 features.
+  bool held_block = false;
   std::array<double, kDistanceIntervals - 1> tiling_one_edges_cm{20, 30, 40, 50, 60};
   std::array<double, kDistanceIntervals - 1> tiling_two_edges_cm{25, 35, 45, 55, 65};
   double tiling_weight = 0.5;
@@ -30,9 +33,13 @@ struct Basis {
   double ball_speed_scale = 1.0 / 200.0;
   double opponent_distance_scale = 1.0 / 300.0;
 
-  std::string id() const { return opponent ? "kwok-fox-2004-opponent" : "kwok-fox-2004"; }
+  std::string id() const {
+    return std::string(opponent ? "kwok-fox-2004-opponent" : "kwok-fox-2004") +
+           (held_block ? "+held" : "");
+  }
   int block_size() const { return opponent ? 9 : 6; }
-  int size() const { return kSensingActionCount * kDistanceIntervals * block_size(); }
+  int interval_count() const { return kDistanceIntervals + (held_block ? 1 : 0); }
+  int size() const { return kSensingActionCount * interval_count() * block_size(); }
   std::vector<std::string> feature_names() const;
 
   // Writes the nonzero features of φ(s, a) (at most kMaxActiveFeatures) and returns their count.

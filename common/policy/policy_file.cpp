@@ -20,13 +20,15 @@ nlohmann::json policy_to_json(const PolicyFile& f) {
       {"basis",
        {{"id", b.id()},
         {"opponent", b.opponent},
+        {"held_block", b.held_block},
         {"distance_intervals", kDistanceIntervals},
         {"tiling_one_edges_cm", b.tiling_one_edges_cm},
         {"tiling_two_edges_cm", b.tiling_two_edges_cm},
         {"tiling_weight", b.tiling_weight},
         {"block_features", b.feature_names()},
         {"feature_order",
-         "index = (action * distance_intervals + interval) * block_size + block_feature"},
+         "index = (action * intervals + interval) * block_size + block_feature; intervals = "
+         "distance_intervals, plus one (the last, for states with the ball held) with held_block"},
         {"scales",
          {{"abs_ball_bearing", b.ball_bearing_scale},
           {"robot_entropy", b.robot_entropy_scale},
@@ -66,6 +68,7 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
     const auto& jb = j.at("basis");
     Basis& b = f.policy.basis;
     b.opponent = jb.at("opponent").get<bool>();
+    b.held_block = jb.value("held_block", false);
     b.tiling_one_edges_cm = jb.at("tiling_one_edges_cm").get<decltype(b.tiling_one_edges_cm)>();
     b.tiling_two_edges_cm = jb.at("tiling_two_edges_cm").get<decltype(b.tiling_two_edges_cm)>();
     b.tiling_weight = jb.at("tiling_weight").get<double>();

@@ -52,8 +52,8 @@ std::unique_ptr<SensingPolicy> make_panning_policy(const ThresholdParams& params
 std::unique_ptr<SensingPolicy> make_pointing_policy(const ThresholdParams& params);
 
 // The classic greedy active sensing the paper argues against (its section II): the action with the
-// largest predicted one-step reduction of w_r·H_r + w_b·H_b + w_θg·H_θg (ties to the lowest action).
-// The weights are tuned by a sweep like the thresholds.
+// largest predicted one-step reduction of w_r·H_r + w_b·H_b + w_θg·H_θg (ties to the lowest
+// action). The weights are tuned by a sweep like the thresholds.
 struct GreedyParams {
   double robot_weight = 1.0;
   double ball_weight = 1.0;

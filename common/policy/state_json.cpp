@@ -27,6 +27,7 @@ nlohmann::json state_to_json(const AugmentedState& s) {
   nlohmann::json j = nlohmann::json::object();
   for_each_scalar(s, [&](const char* name, const double& v, bool) { j[name] = v; });
   j["target_pan_rad"] = s.target_pan_rad;
+  j["ball_held"] = s.ball_held;
   return j;
 }
 
@@ -59,8 +60,12 @@ Result<AugmentedState> state_from_json(const nlohmann::json& j) {
       return R::failure("state field \"target_pan_rad\" must hold 9 finite numbers");
     s.target_pan_rad[i] = v.get<double>();
   }
+  if (const auto h = j.find("ball_held"); h != j.end()) {
+    if (!h->is_boolean()) return R::failure("state field \"ball_held\" must be true or false");
+    s.ball_held = h->get<bool>();
+  }
   for (const auto& [key, value] : j.items()) {
-    bool known = key == "target_pan_rad";
+    bool known = key == "target_pan_rad" || key == "ball_held";
     for_each_scalar(s, [&](const char* name, double&, bool) { known = known || key == name; });
     if (!known) return R::failure("state has an unknown field \"" + key + "\"");
   }

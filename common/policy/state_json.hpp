@@ -1,7 +1,7 @@
 // Augmented states as JSON objects with named fields, the unit of the logged-sample format that
 // `activesense lspi` learns from. A robot's software can write the same objects from its own
 // estimator, so real and simulated experience mix. Values must be finite; every field is required
-// except the three opponent fields (default 0).
+// except the three opponent fields (default 0) and ball_held (default false).
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -10,6 +10,7 @@ namespace {
 Basis basis_for(const ExperimentConfig& c) {
   Basis b;
   b.opponent = c.episode.opponent;
+  b.held_block = c.training.ball_held_block != 0;
   return b;
 }
 
@@ -37,6 +38,7 @@ nlohmann::json warm_start_to_json(const WarmStart& w) {
           {"format_version", 1},
           {"basis", w.basis.id()},
           {"opponent", w.basis.opponent},
+          {"held_block", w.basis.held_block},
           {"feature_count", k},
           {"A_column_major", a},
           {"b", b},
@@ -52,10 +54,11 @@ Result<WarmStart> warm_start_from_json(const nlohmann::json& j) {
       return R::failure("unsupported warm-start format_version");
     WarmStart w;
     w.basis.opponent = j.at("opponent").get<bool>();
+    w.basis.held_block = j.value("held_block", false);
     const int k = j.at("feature_count").get<int>();
     if (k != w.basis.size())
-      return R::failure("warm start has " + std::to_string(k) + " features, basis " +
-                        w.basis.id() + " has " + std::to_string(w.basis.size()));
+      return R::failure("warm start has " + std::to_string(k) + " features, basis " + w.basis.id() +
+                        " has " + std::to_string(w.basis.size()));
     const auto a = j.at("A_column_major").get<std::vector<double>>();
     const auto b = j.at("b").get<std::vector<double>>();
     w.weights = j.at("weights").get<std::vector<double>>();
@@ -79,7 +82,9 @@ Result<WarmStart> embed_warm_start(const WarmStart& from, const Basis& to) {
     return R::failure("a warm start needs the same distance tilings");
   if (from.basis.opponent && !to.opponent)
     return R::failure("an opponent warm start cannot seed a basis without the opponent");
-  const int blocks = kSensingActionCount * kDistanceIntervals;
+  if (from.basis.held_block != to.held_block)
+    return R::failure("a warm start needs the same held-ball block setting");
+  const int blocks = kSensingActionCount * to.interval_count();
   const int bf = from.basis.block_size(), bt = to.block_size();
   const auto map = [&](int i) { return (i / bf) * bt + i % bf; };
   WarmStart w;

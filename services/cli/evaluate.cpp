@@ -107,7 +107,8 @@ Status apply_tuned_files(ExperimentConfig& config, const std::string& list) {
     const auto j = nlohmann::json::parse(in, nullptr, false);
     if (j.is_discarded() || !j.is_object() || !j.contains("tuned"))
       return error_status(path + " is not a tune-baseline output (no \"tuned\")");
-    if (Status s = apply_tuned(config, j["tuned"]); !s) return error_status(path + ": " + s.error());
+    if (Status s = apply_tuned(config, j["tuned"]); !s)
+      return error_status(path + ": " + s.error());
   }
   return ok_status();
 }
@@ -126,8 +127,8 @@ void print_profile(std::ostream& out, const Evaluation& e) {
     for (long c : e.profile.counts[bin]) total += c;
     out << std::setw(12) << label.str();
     for (long c : e.profile.counts[bin])
-      out << std::setw(8) << std::fixed << std::setprecision(1)
-          << (total ? 100.0 * c / total : 0.0) << '%';
+      out << std::setw(8) << std::fixed << std::setprecision(1) << (total ? 100.0 * c / total : 0.0)
+          << '%';
     out << std::setw(9) << total << '\n';
   }
 }
@@ -169,8 +170,7 @@ int evaluate_command(const std::vector<std::string>& args) {
                                [&](int done, int total) {
                                  if (done % 100 == 0 || done == total)
                                    std::cerr << "\revaluate: " << specs[i] << " " << done << "/"
-                                             << total << (done == total ? "\n" : "")
-                                             << std::flush;
+                                             << total << (done == total ? "\n" : "") << std::flush;
                                }));
   }
   print_summary_header(std::cout);
@@ -183,18 +183,19 @@ int evaluate_command(const std::vector<std::string>& args) {
   if (flags->has("profile"))
     for (const auto& e : results) print_profile(std::cout, e);
   if (auto path = flags->get("json")) {
-    nlohmann::json j = {{"protocol", flags->get("protocol").value_or("random")},
-                        {"seed", common->seed},
-                        {"opponent", config.episode.opponent},
-                        {"panning", {{"goal_bearing_entropy_threshold",
-                                      config.panning.goal_bearing_entropy_threshold}}},
-                        {"pointing", {{"goal_bearing_entropy_threshold",
-                                       config.pointing.goal_bearing_entropy_threshold}}},
-                        {"greedy",
-                         {{"robot_weight", config.greedy.robot_weight},
-                          {"ball_weight", config.greedy.ball_weight},
-                          {"goal_bearing_weight", config.greedy.goal_bearing_weight}}},
-                        {"results", nlohmann::json::array()}};
+    nlohmann::json j = {
+        {"protocol", flags->get("protocol").value_or("random")},
+        {"seed", common->seed},
+        {"opponent", config.episode.opponent},
+        {"panning",
+         {{"goal_bearing_entropy_threshold", config.panning.goal_bearing_entropy_threshold}}},
+        {"pointing",
+         {{"goal_bearing_entropy_threshold", config.pointing.goal_bearing_entropy_threshold}}},
+        {"greedy",
+         {{"robot_weight", config.greedy.robot_weight},
+          {"ball_weight", config.greedy.ball_weight},
+          {"goal_bearing_weight", config.greedy.goal_bearing_weight}}},
+        {"results", nlohmann::json::array()}};
     for (const auto& e : results) j["results"].push_back(evaluation_to_json(e));
     std::ofstream out(*path);
     if (!out) return fail("cannot write " + *path, 1);
@@ -204,9 +205,9 @@ int evaluate_command(const std::vector<std::string>& args) {
 }
 
 int tune_baseline_command(const std::vector<std::string>& args) {
-  auto flags = parse_flags(
-      args, {"strategy", "values", "episodes", "seed", "config", "threads", "out"},
-      {"opponent", "help"});
+  auto flags =
+      parse_flags(args, {"strategy", "values", "episodes", "seed", "config", "threads", "out"},
+                  {"opponent", "help"});
   const auto fail = [](const std::string& m, int code = 2) {
     std::cerr << "tune-baseline: " << m << '\n';
     return code;
@@ -241,9 +242,9 @@ int tune_baseline_command(const std::vector<std::string>& args) {
     if (Status s = apply_tuned(config, params); !s) return fail(s.error());
     auto policy = make_policy_from_spec(*strategy, config);
     if (!policy) return fail(policy.error());
-    const Evaluation e = evaluate(config.episode, *policy.value(), *strategy,
-                                  Protocol::kRandomStarts, common->seed, common->episodes,
-                                  common->threads);
+    const Evaluation e =
+        evaluate(config.episode, *policy.value(), *strategy, Protocol::kRandomStarts, common->seed,
+                 common->episodes, common->threads);
     sweep.points.push_back({params, e.summary});
     if (sweep.best < 0 || e.summary.return_mean > sweep.points[sweep.best].summary.return_mean)
       sweep.best = static_cast<int>(i);

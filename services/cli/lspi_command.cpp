@@ -36,6 +36,7 @@ Runs LSPI offline on logged samples, from zero weights.
   --features K        feature count (features format)
   --actions M         action count (features format)
   --opponent          states format: use the 486-feature opponent basis
+  --held-block        states format: the basis beyond the paper with a block for the held ball
   --gamma G           discount (default 0.9)
   --tolerance E       stop when the weight change falls below E (default 0.01)
   --max-iterations N  iteration cap (default 30)
@@ -108,8 +109,8 @@ Status read_feature_samples(std::istream& in, int features, int actions, Feature
       if (has_next && !absorbing) {
         idx.clear();
         val.clear();
-        if (Status s = parse_sparse(j["next"][a], features, idx, val,
-                                    "next[" + std::to_string(a) + "]");
+        if (Status s =
+                parse_sparse(j["next"][a], features, idx, val, "next[" + std::to_string(a) + "]");
             !s)
           return fail(s.error());
         out.next_index.insert(out.next_index.end(), idx.begin(), idx.end());
@@ -142,9 +143,9 @@ nlohmann::json trace_json(const lspi::Solution& s, std::size_t samples) {
 
 int lspi_command(const std::vector<std::string>& args) {
   auto flags = parse_flags(args,
-                           {"samples", "out", "format", "features", "actions", "gamma",
-                            "tolerance", "max-iterations", "ridge", "threads"},
-                           {"opponent", "help"});
+                           {"samples", "out", "format", "features", "actions", "gamma", "tolerance",
+                            "max-iterations", "ridge", "threads"},
+                           {"opponent", "held-block", "help"});
   const auto fail = [](const std::string& m, int code = 2) {
     std::cerr << "lspi: " << m << '\n';
     return code;
@@ -208,8 +209,7 @@ int lspi_command(const std::vector<std::string>& args) {
       return fail(*samples_path + ": " + s.error());
     std::cerr << "lspi: " << samples.problem.size() << " samples, " << k.value() << " features, "
               << m.value() << " actions\n";
-    auto solution =
-        lspi::lspi(samples.problem, Eigen::VectorXd::Zero(k.value()), options, nullptr);
+    auto solution = lspi::lspi(samples.problem, Eigen::VectorXd::Zero(k.value()), options, nullptr);
     if (!solution) return fail(solution.error(), 1);
     result = trace_json(solution.value(), samples.problem.size());
     result["weights"] = std::vector<double>(solution->weights.data(),
@@ -217,6 +217,7 @@ int lspi_command(const std::vector<std::string>& args) {
   } else {
     Basis basis;
     basis.opponent = flags->has("opponent");
+    basis.held_block = flags->has("held-block");
     SampleSet samples(basis);
     if (Status s = read_sample_lines(in, samples); !s)
       return fail(*samples_path + ": " + s.error());

@@ -4,14 +4,15 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <thread>
 
 #include "commands.hpp"
 #include "config/experiment_config.hpp"
 #include "episode/batch.hpp"
+#include "evaluation/evaluation.hpp"
 #include "flags.hpp"
 #include "table.hpp"
-#include "evaluation/evaluation.hpp"
 
 namespace activesense::cli {
 namespace {
@@ -32,6 +33,8 @@ Runs episodes of the goal-scoring task with one sensing policy and prints a summ
   --threads T      worker threads (default: all cores); results do not depend on T
   --json           print the summary as JSON instead of a table
   --trace FILE     also write the first episode frame by frame as JSON lines to FILE
+  --trace-episodes N
+                   trace the first N episodes instead of one (each line has its "episode")
   --help           this text
 )";
 
@@ -56,9 +59,10 @@ void print_summary_row(std::ostream& out, const std::string& name, const Summary
 }
 
 int simulate_command(const std::vector<std::string>& args) {
-  auto flags = parse_flags(
-      args, {"policy", "episodes", "seed", "first", "threshold", "config", "threads", "trace"},
-      {"opponent", "json", "help"});
+  auto flags = parse_flags(args,
+                           {"policy", "episodes", "seed", "first", "threshold", "config", "threads",
+                            "trace", "trace-episodes"},
+                           {"opponent", "json", "help"});
   if (!flags) {
     std::cerr << "simulate: " << flags.error() << '\n';
     return 2;
@@ -116,8 +120,27 @@ int simulate_command(const std::vector<std::string>& args) {
   if (auto path = flags->get("trace")) {
     std::ofstream trace(*path);
     if (!trace) return fail("cannot write trace file " + *path);
+    int traced = 1;
+    if (auto v = flags->get("trace-episodes")) {
+      auto n = parse_number<int>("trace-episodes", *v, 1, 100000);
+      if (!n) return fail(n.error());
+      traced = n.value();
+    }
     auto own = policy.value()->clone();
-    run_episode(config.episode, *own, episode_seed(config.seed, first), TraceOptions{&trace});
+    for (int i = 0; i < traced; ++i) {
+      std::ostringstream lines;
+      const auto r = run_episode(config.episode, *own, episode_seed(config.seed, first + i),
+                                 TraceOptions{&lines});
+      std::istringstream in(lines.str());
+      for (std::string line; std::getline(in, line);)
+        trace << R"({"episode":)" << first + i << ',' << line.substr(1) << '\n';
+      trace << nlohmann::json{{"episode", first + i},
+                              {"outcome", outcome_name(r.outcome)},
+                              {"return", r.total_return},
+                              {"duration_s", r.duration_s}}
+                   .dump()
+            << '\n';
+    }
   }
   const auto results = run_episodes(config.episode, *policy.value(), config.seed, first, episodes,
                                     threads, [](int done, int total) {

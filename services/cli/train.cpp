@@ -1,6 +1,7 @@
 // `activesense train`: the paper's learning protocol in one process. Runs batches of episodes on
 // all cores, LSPI after each, and writes a results folder: the configuration, the learning curve
-// (CSV and JSON lines), the policy after every batch, the final policy and the A/b warm-start state.
+// (CSV and JSON lines), the policy after every batch, the final policy and the A/b warm-start
+// state.
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -47,10 +48,10 @@ Status write_json(const std::filesystem::path& path, const nlohmann::json& j, in
 
 void write_curve_row(std::ostream& out, const BatchReport& r) {
   const Summary& s = r.summary;
-  out << r.batch << ',' << r.first_episode << ',' << r.behaviour_policy_version << ','
-      << s.episodes << ',' << std::setprecision(10) << s.return_mean << ',' << s.return_ci95()
-      << ',' << s.success_ratio() << ',' << (s.episodes ? double(s.lost_balls) / s.episodes : 0.0)
-      << ',' << s.goals << ',' << s.misses << ',' << s.kick_failures << ',' << s.lost_balls << ','
+  out << r.batch << ',' << r.first_episode << ',' << r.behaviour_policy_version << ',' << s.episodes
+      << ',' << std::setprecision(10) << s.return_mean << ',' << s.return_ci95() << ','
+      << s.success_ratio() << ',' << (s.episodes ? double(s.lost_balls) / s.episodes : 0.0) << ','
+      << s.goals << ',' << s.misses << ',' << s.kick_failures << ',' << s.lost_balls << ','
       << s.time_limits << ',' << r.lspi_iterations << ','
       << (r.weight_change.empty() ? 0.0 : r.weight_change.back()) << ',' << r.converged << ','
       << r.samples << ',' << r.episodes_wall_s << ',' << r.lspi_wall_s << '\n';
@@ -159,15 +160,14 @@ int train_command(const std::vector<std::string>& args) {
     curve_csv.flush();
     curve_jsonl.flush();
     const PolicyFile policy_file = trainer.policy_file();
-    if (Status s = write_json(out / "policies" /
-                                  ("policy-v" + std::to_string(policy_file.policy_version) +
-                                   ".json"),
-                              policy_to_json(policy_file));
+    if (Status s = write_json(
+            out / "policies" / ("policy-v" + std::to_string(policy_file.policy_version) + ".json"),
+            policy_to_json(policy_file));
         !s)
       return fail(s.error(), 1);
     std::ostringstream note;
-    note << "batch " << batch + 1 << "/" << config.training.max_batches << ": return "
-         << std::fixed << std::setprecision(2) << report->summary.return_mean << ", goals "
+    note << "batch " << batch + 1 << "/" << config.training.max_batches << ": return " << std::fixed
+         << std::setprecision(2) << report->summary.return_mean << ", goals "
          << std::setprecision(0) << 100.0 * report->summary.success_ratio() << " %, LSPI "
          << report->lspi_iterations << " it";
     bar.set_note(note.str());

@@ -99,11 +99,12 @@ TEST(Cli, EveryCommandHasHelp) {
 
 TEST(Cli, NewCommandsRejectBadInputWithCode2) {
   const std::string bad_config = write_file("bad.json", R"({"training": {"epsilon": 2}})");
-  for (const std::string& args : std::vector<std::string>{"train", "train --out /tmp/x --batches 0", "train --out /tmp/x --config " + bad_config,
-        "train --out /tmp/x --warm-start /nonexistent.json", "lspi --samples /nonexistent",
-        "lspi --samples x --out y --format csv", "lspi --samples x --out y --format features",
-        "evaluate --policies nonsense", "evaluate --protocol moon", "tune-baseline",
-        "tune-baseline --strategy telepathy", "tune-baseline --strategy greedy --values 1"}) {
+  for (const std::string& args : std::vector<std::string>{
+           "train", "train --out /tmp/x --batches 0", "train --out /tmp/x --config " + bad_config,
+           "train --out /tmp/x --warm-start /nonexistent.json", "lspi --samples /nonexistent",
+           "lspi --samples x --out y --format csv", "lspi --samples x --out y --format features",
+           "evaluate --policies nonsense", "evaluate --protocol moon", "tune-baseline",
+           "tune-baseline --strategy telepathy", "tune-baseline --strategy greedy --values 1"}) {
     const Output o = run(args);
     EXPECT_EQ(o.code, 2) << args << ": " << o.out;
     EXPECT_FALSE(o.out.empty()) << args;
@@ -117,8 +118,8 @@ TEST(Cli, LspiOnFeaturizedSamplesGivesTheHandCase) {
                                          "\"next\": [[[0, 1]]]}\n"
                                          "{\"phi\": [[1, 1]], \"r\": -1, \"next\": [[[1, 1]]]}\n");
   const std::string out = testing::TempDir() + "/hand-out.json";
-  const Output o = run("lspi --format features --features 2 --actions 1 --samples " + samples +
-                       " --out " + out);
+  const Output o =
+      run("lspi --format features --features 2 --actions 1 --samples " + samples + " --out " + out);
   ASSERT_EQ(o.code, 0) << o.out;
   const auto j = read_json(out);
   ASSERT_EQ(j["weights"].size(), 2u);
@@ -127,9 +128,10 @@ TEST(Cli, LspiOnFeaturizedSamplesGivesTheHandCase) {
   EXPECT_TRUE(j["converged"].get<bool>());
   EXPECT_FALSE(j["weight_change"].empty());
 
-  const std::string bad = write_file("bad.jsonl", "{\"phi\": [[5, 1]], \"r\": 1, \"absorbing\": true}\n");
-  const Output e = run("lspi --format features --features 2 --actions 1 --samples " + bad +
-                       " --out " + out);
+  const std::string bad =
+      write_file("bad.jsonl", "{\"phi\": [[5, 1]], \"r\": 1, \"absorbing\": true}\n");
+  const Output e =
+      run("lspi --format features --features 2 --actions 1 --samples " + bad + " --out " + out);
   EXPECT_EQ(e.code, 2);
   EXPECT_NE(e.out.find("line 1"), std::string::npos) << e.out;
 }
@@ -139,8 +141,8 @@ TEST(Cli, TrainWritesAResultsFolderThatLspiAndEvaluateRead) {
   const std::string config = write_file(
       "small.json", R"({"seed": 4, "training": {"episodes_per_batch": 5, "max_batches": 2,
                         "max_iterations": 6}})");
-  const Output o = run("train --out " + dir + " --overwrite --save-samples --threads 2 --config " +
-                       config);
+  const Output o =
+      run("train --out " + dir + " --overwrite --save-samples --threads 2 --config " + config);
   ASSERT_EQ(o.code, 0) << o.out;
   const auto policy = read_json(dir + "/policy.json");
   EXPECT_EQ(policy["format"], "activesense-policy");

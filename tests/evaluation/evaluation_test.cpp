@@ -1,8 +1,8 @@
 // Strategy comparison: placed starts, the robot protocol's 45 episodes, the action profile, the
 // tuned settings and the policy specs.
-#include <gtest/gtest.h>
-
 #include "evaluation/evaluation.hpp"
+
+#include <gtest/gtest.h>
 
 namespace activesense {
 namespace {

@@ -115,13 +115,12 @@ TEST(SampleSet, TheSampleFileRoundTripsToTheSameProblem) {
 
 TEST(SampleSet, BadSampleLinesNameTheLine) {
   SampleSet s{Basis{}};
-  std::stringstream in(
-      "\n{\"s\": {}, \"a\": \"ball\", \"r\": 0}\n");
+  std::stringstream in("\n{\"s\": {}, \"a\": \"ball\", \"r\": 0}\n");
   const Status st = read_sample_lines(in, s);
   ASSERT_FALSE(st);
   EXPECT_NE(st.error().find("line 2"), std::string::npos) << st.error();
-  std::stringstream bad_action(
-      "{\"s\": " + state_to_json({}).dump() + ", \"a\": \"sky\", \"r\": 0, \"absorbing\": true}\n");
+  std::stringstream bad_action("{\"s\": " + state_to_json({}).dump() +
+                               ", \"a\": \"sky\", \"r\": 0, \"absorbing\": true}\n");
   EXPECT_FALSE(read_sample_lines(bad_action, s));
   EXPECT_EQ(s.size(), 0u);
 }
@@ -203,7 +202,8 @@ TEST(WarmStart, EmbedsTheNoOpponentStateIntoTheOpponentBasis) {
       if (j < 6) {
         EXPECT_EQ(w, plain.weights[block * 6 + j]);
         EXPECT_EQ(embedded->prior.b[block * 9 + j], plain.prior.b[block * 6 + j]);
-        EXPECT_EQ(embedded->prior.A(block * 9 + j, 4 * 9 + 1), plain.prior.A(block * 6 + j, 4 * 6 + 1));
+        EXPECT_EQ(embedded->prior.A(block * 9 + j, 4 * 9 + 1),
+                  plain.prior.A(block * 6 + j, 4 * 6 + 1));
       } else {
         EXPECT_EQ(w, 0.0);
         EXPECT_EQ(embedded->prior.A.row(block * 9 + j).norm(), 0.0);
