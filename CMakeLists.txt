@@ -41,6 +41,7 @@ if(ACTIVESENSE_BUILD_BENCH)
   find_package(benchmark REQUIRED)
 endif()
 
+add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(services)
 if(ACTIVESENSE_BUILD_TESTS)

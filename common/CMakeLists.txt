@@ -33,3 +33,7 @@ target_link_libraries(as_training PUBLIC as_config as_lspi)
 # Strategy comparisons and baseline sweeps (the paper's section V).
 add_library(as_evaluation evaluation/evaluation.cpp)
 target_link_libraries(as_evaluation PUBLIC as_config)
+
+# The DDS door (wrapper, QoS presets, message conversions and validation) for the services.
+add_library(as_dds dds/dds.cpp dds/messages.cpp)
+target_link_libraries(as_dds PUBLIC as_episode as_proto CycloneDDS::ddsc)

@@ -1,2 +1,5 @@
-# One folder per process; each a thin main over common/.
+# One folder per process; each a thin main over common/. services/shared holds the flag parsing,
+# progress bar and service flags they share.
 add_subdirectory(cli)
+add_subdirectory(learner)
+add_subdirectory(worker)

@@ -12,5 +12,6 @@ int train_command(const std::vector<std::string>& args);
 int lspi_command(const std::vector<std::string>& args);
 int evaluate_command(const std::vector<std::string>& args);
 int tune_baseline_command(const std::vector<std::string>& args);
+int submit_dds_command(const std::vector<std::string>& args);
 
 }  // namespace activesense::cli

@@ -17,6 +17,7 @@ commands:
   evaluate   compare policies on the same seeds (Table 1 columns, 95 % intervals, action profile)
   tune-baseline
              sweep the threshold (or greedy weights) of a baseline for its best mean return
+  submit-dds publish an experiment on DDS for activesense-learner (and follow it with --wait)
   lspi       run LSPI offline on logged samples (augmented states or generic features)
   train      learn a sensing policy with the paper's protocol (batches of episodes + LSPI)
 
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
   if (command == "simulate") return activesense::cli::simulate_command(args);
   if (command == "evaluate") return activesense::cli::evaluate_command(args);
   if (command == "tune-baseline") return activesense::cli::tune_baseline_command(args);
+  if (command == "submit-dds") return activesense::cli::submit_dds_command(args);
   if (command == "lspi") return activesense::cli::lspi_command(args);
   if (command == "train") return activesense::cli::train_command(args);
   std::cerr << "activesense: unknown command '" << command << "'\n" << kUsage;

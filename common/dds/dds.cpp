@@ -1,0 +1,100 @@
+// The Cyclone DDS wrapper; see dds.hpp.
+#include "dds/dds.hpp"
+
+#include <sstream>
+
+namespace activesense::dds {
+
+std::string error_text(dds_return_t rc) { return dds_strretcode(rc); }
+
+std::string cyclone_config(const DomainOptions& o) {
+  std::ostringstream x;
+  x << "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\""
+    << o.interface << "\"/></Interfaces>";
+  if (!o.peers.empty()) x << "<AllowMulticast>false</AllowMulticast>";
+  x << "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    << "<MaxAutoParticipantIndex>" << o.max_participants_per_host << "</MaxAutoParticipantIndex>";
+  if (!o.peers.empty()) {
+    x << "<Peers>";
+    for (const auto& p : o.peers) x << "<Peer address=\"" << p << "\"/>";
+    x << "</Peers>";
+  }
+  x << "</Discovery></Domain></CycloneDDS>";
+  return x.str();
+}
+
+Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o) {
+  using R = Result<std::unique_ptr<Participant>>;
+  std::unique_ptr<Participant> p(new Participant);
+  const std::string xml = cyclone_config(o);
+  const dds_entity_t domain = dds_create_domain(o.domain_id, xml.c_str());
+  // An existing domain of this id in the process (a second participant) is fine.
+  if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET)
+    return R::failure("cannot create DDS domain " + std::to_string(o.domain_id) + " on interface " +
+                      o.interface + ": " + error_text(domain));
+  if (domain > 0) p->domain_ = Handle(domain);
+  const dds_entity_t participant = dds_create_participant(o.domain_id, nullptr, nullptr);
+  if (participant < 0)
+    return R::failure("cannot create DDS participant: " + error_text(participant));
+  p->participant_ = Handle(participant);
+  return R(std::move(p));
+}
+
+namespace {
+
+dds_qos_t* make_qos(QosPreset preset) {
+  dds_qos_t* q = dds_create_qos();
+  switch (preset) {
+    case QosPreset::kLatestState:
+      dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+      dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
+      dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+      break;
+    case QosPreset::kReliableAll:
+      dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+      dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
+      break;
+    case QosPreset::kLiveness:
+      dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+      dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+      break;
+  }
+  return q;
+}
+
+}  // namespace
+
+Result<dds_entity_t> Participant::topic(const dds_topic_descriptor_t* d, const std::string& name,
+                                        QosPreset preset) {
+  if (auto it = topics_.find(name); it != topics_.end()) return it->second;
+  dds_qos_t* q = make_qos(preset);
+  const dds_entity_t t = dds_create_topic(participant_.get(), d, name.c_str(), q, nullptr);
+  dds_delete_qos(q);
+  if (t < 0) return Result<dds_entity_t>::failure("cannot create topic " + name + ": " + error_text(t));
+  topics_[name] = t;  // owned by the participant
+  return t;
+}
+
+Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
+                           QosPreset preset) {
+  auto t = p.topic(d, name, preset);
+  if (!t) return Result<Handle>::failure(t.error());
+  dds_qos_t* q = make_qos(preset);
+  const dds_entity_t w = dds_create_writer(p.get(), t.value(), q, nullptr);
+  dds_delete_qos(q);
+  if (w < 0) return Result<Handle>::failure("cannot create writer for " + name + ": " + error_text(w));
+  return Handle(w);
+}
+
+Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
+                           QosPreset preset) {
+  auto t = p.topic(d, name, preset);
+  if (!t) return Result<Handle>::failure(t.error());
+  dds_qos_t* q = make_qos(preset);
+  const dds_entity_t r = dds_create_reader(p.get(), t.value(), q, nullptr);
+  dds_delete_qos(q);
+  if (r < 0) return Result<Handle>::failure("cannot create reader for " + name + ": " + error_text(r));
+  return Handle(r);
+}
+
+}  // namespace activesense::dds

@@ -1,0 +1,169 @@
+// The only door to Cyclone DDS (C API): a domain configured from flags (network interface, unicast
+// peers, participant cap), RAII handles, typed writers and readers over idlc-generated types, and
+// QoS presets named for their use. Services never call dds_* themselves.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "status/result.hpp"
+
+namespace activesense::dds {
+
+struct DomainOptions {
+  std::uint32_t domain_id = 0;
+  std::string interface = "lo";     // network interface to bind (always set: see platform notes)
+  std::vector<std::string> peers;   // unicast peers; empty: multicast discovery (or lo's unicast)
+  int max_participants_per_host = 64;
+};
+
+// The Cyclone XML configuration these options stand for.
+std::string cyclone_config(const DomainOptions& options);
+
+// An owned DDS entity, deleted (with its children) when dropped.
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(dds_entity_t h) : h_(h) {}
+  Handle(Handle&& o) noexcept : h_(o.h_) { o.h_ = 0; }
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) reset(), h_ = o.h_, o.h_ = 0;
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  ~Handle() { reset(); }
+  dds_entity_t get() const { return h_; }
+  void reset() {
+    if (h_ > 0) dds_delete(h_);
+    h_ = 0;
+  }
+
+ private:
+  dds_entity_t h_ = 0;
+};
+
+enum class QosPreset {
+  kLatestState,  // reliable, transient-local, keep last 1 per key: policies, statuses, experiments
+  kReliableAll,  // reliable, keep all, writers block briefly when readers lag: episodes, orders
+  kLiveness,     // best effort, keep last 1 per key: heartbeats
+};
+
+class Participant {
+ public:
+  static Result<std::unique_ptr<Participant>> create(const DomainOptions& options);
+  dds_entity_t get() const { return participant_.get(); }
+  // The topic of that name and type (created once per participant).
+  Result<dds_entity_t> topic(const dds_topic_descriptor_t* descriptor, const std::string& name,
+                             QosPreset qos);
+
+ private:
+  Participant() = default;
+  Handle domain_;
+  Handle participant_;
+  std::map<std::string, dds_entity_t> topics_;
+};
+
+Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
+                           QosPreset qos);
+Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
+                           QosPreset qos);
+
+std::string error_text(dds_return_t rc);
+
+// A writer of one generated type T.
+template <class T>
+class Writer {
+ public:
+  static Result<Writer> create(Participant& p, const dds_topic_descriptor_t* d,
+                               const std::string& name, QosPreset qos) {
+    auto h = make_writer(p, d, name, qos);
+    if (!h) return Result<Writer>::failure(h.error());
+    Writer w;
+    w.h_ = std::move(h.value());
+    return w;
+  }
+  Status write(const T& sample) const {
+    const dds_return_t rc = dds_write(h_.get(), &sample);
+    return rc < 0 ? error_status("dds_write: " + error_text(rc)) : ok_status();
+  }
+  // Removes the instance of this key (readers see it disposed).
+  Status dispose(const T& key_sample) const {
+    const dds_return_t rc = dds_dispose(h_.get(), &key_sample);
+    return rc < 0 ? error_status("dds_dispose: " + error_text(rc)) : ok_status();
+  }
+  int matched_readers() const {
+    dds_publication_matched_status_t s{};
+    return dds_get_publication_matched_status(h_.get(), &s) < 0 ? 0
+                                                                : static_cast<int>(s.current_count);
+  }
+  Status wait_for_acks(double seconds) const {
+    const dds_return_t rc = dds_wait_for_acks(h_.get(), static_cast<dds_duration_t>(seconds * 1e9));
+    return rc < 0 ? error_status("dds_wait_for_acks: " + error_text(rc)) : ok_status();
+  }
+  dds_entity_t get() const { return h_.get(); }
+
+ private:
+  Handle h_;
+};
+
+// A reader of one generated type T; take() hands every valid sample to a callback while the
+// loan is held, so the callback copies what it keeps.
+template <class T>
+class Reader {
+ public:
+  static Result<Reader> create(Participant& p, const dds_topic_descriptor_t* d,
+                               const std::string& name, QosPreset qos) {
+    auto h = make_reader(p, d, name, qos);
+    if (!h) return Result<Reader>::failure(h.error());
+    Reader r;
+    r.h_ = std::move(h.value());
+    return r;
+  }
+  // Returns the number of valid samples taken (or a negative DDS error code).
+  int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
+    constexpr int kMax = 256;
+    if (max > kMax) max = kMax;
+    void* buf[kMax] = {nullptr};
+    dds_sample_info_t info[kMax];
+    const dds_return_t n = dds_take(h_.get(), buf, info, static_cast<size_t>(max),
+                                    static_cast<uint32_t>(max));
+    if (n < 0) return n;
+    int valid = 0;
+    for (int i = 0; i < n; ++i)
+      if (info[i].valid_data) {
+        on_sample(*static_cast<const T*>(buf[i]));
+        ++valid;
+      }
+    dds_return_loan(h_.get(), buf, n);
+    return valid;
+  }
+  int matched_writers() const {
+    dds_subscription_matched_status_t s{};
+    return dds_get_subscription_matched_status(h_.get(), &s) < 0 ? 0
+                                                                 : static_cast<int>(s.current_count);
+  }
+  dds_entity_t get() const { return h_.get(); }
+
+ private:
+  Handle h_;
+};
+
+// Points a generated sequence at existing memory for writing (nothing is copied or freed).
+template <class Seq, class V>
+Seq borrow_sequence(const std::vector<V>& v) {
+  Seq s{};
+  s._length = s._maximum = static_cast<std::uint32_t>(v.size());
+  s._buffer = const_cast<V*>(v.data());
+  s._release = false;
+  return s;
+}
+inline char* borrow_string(const std::string& s) { return const_cast<char*>(s.c_str()); }
+
+}  // namespace activesense::dds

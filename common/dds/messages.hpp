@@ -1,0 +1,53 @@
+// Conversions between this project's types and the generated DDS messages, with the validation
+// every incoming sample gets (dimensions, finite values, ranges): a bad message is an error value
+// the receiver counts, never a crash. Topic names live here so every service spells them alike.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "activesense.h"
+#include "episode/episode.hpp"
+#include "policy/sensing_policy.hpp"
+#include "status/result.hpp"
+
+namespace activesense::dds {
+
+inline constexpr const char* kExperimentTopic = "activesense_Experiment";
+inline constexpr const char* kWorkOrderTopic = "activesense_WorkOrder";
+inline constexpr const char* kPolicyTopic = "activesense_Policy";
+inline constexpr const char* kEpisodeTopic = "activesense_EpisodeResult";
+inline constexpr const char* kBatchReportTopic = "activesense_BatchReport";
+inline constexpr const char* kStatusTopic = "activesense_ExperimentStatus";
+inline constexpr const char* kHeartbeatTopic = "activesense_Heartbeat";
+
+// The augmented state flattened: 7 scalars, 9 target pans, 3 opponent scalars, ball_held (0/1).
+inline constexpr int kStateWidth = 20;
+void flatten_state(const AugmentedState& s, double* out);
+AugmentedState unflatten_state(const double* in);
+
+// An episode ready to write: owns the flat arrays the message points into.
+struct EpisodeMessage {
+  std::string experiment_id, worker_id;
+  std::vector<double> states, rewards;
+  std::vector<std::uint8_t> actions;
+  activesense_msg_EpisodeResult msg{};
+};
+void encode_episode(const std::string& experiment_id, std::uint64_t episode_index,
+                    const std::string& worker_id, std::int64_t policy_version,
+                    const EpisodeResult& e, EpisodeMessage& out);
+
+// Checks and converts a received episode (its states, actions and rewards).
+Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m);
+
+// The policy a worker acts with for a Policy message (version 0: random).
+struct PolicyMessage {
+  std::string experiment_id, basis_id;
+  std::vector<double> weights;
+  activesense_msg_Policy msg{};
+};
+void encode_policy(const std::string& experiment_id, std::int64_t version,
+                   const LinearPolicyData* policy, PolicyMessage& out);
+Result<std::unique_ptr<SensingPolicy>> decode_policy(const activesense_msg_Policy& m);
+
+}  // namespace activesense::dds

@@ -1,0 +1,426 @@
+// The learner's loop; see learner.hpp.
+#include "learner.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+namespace activesense::learner {
+namespace {
+
+void log(const std::string& m) { std::cerr << "activesense-learner: " << m << '\n'; }
+
+Status write_text(const std::filesystem::path& p, const std::string& text) {
+  const auto tmp = p.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    if (!out) return error_status("cannot write " + tmp);
+    out << text << '\n';
+    if (!out) return error_status("error writing " + tmp);
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, p, ec);  // whole file or nothing
+  return ec ? error_status("cannot rename " + tmp + ": " + ec.message()) : ok_status();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
+  using R = Result<std::unique_ptr<Learner>>;
+  std::unique_ptr<Learner> l(new Learner(o));
+  std::error_code ec;
+  std::filesystem::create_directories(o.state_dir, ec);
+  if (ec) return R::failure("cannot create state directory " + o.state_dir + ": " + ec.message());
+  auto store = Store::open((std::filesystem::path(o.state_dir) / "samples.sqlite").string());
+  if (!store) return R::failure(store.error());
+  l->store_ = std::move(store.value());
+  auto p = dds::Participant::create(o.domain);
+  if (!p) return R::failure(p.error());
+  l->participant_ = std::move(p.value());
+  auto& P = *l->participant_;
+  using dds::QosPreset;
+  auto e = dds::Reader<activesense_msg_Experiment>::create(P, &activesense_msg_Experiment_desc,
+                                                           dds::kExperimentTopic,
+                                                           QosPreset::kLatestState);
+  auto ep = dds::Reader<activesense_msg_EpisodeResult>::create(
+      P, &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic, QosPreset::kReliableAll);
+  auto hb = dds::Reader<activesense_msg_Heartbeat>::create(P, &activesense_msg_Heartbeat_desc,
+                                                           dds::kHeartbeatTopic,
+                                                           QosPreset::kLiveness);
+  auto wo = dds::Writer<activesense_msg_WorkOrder>::create(P, &activesense_msg_WorkOrder_desc,
+                                                           dds::kWorkOrderTopic,
+                                                           QosPreset::kReliableAll);
+  auto po = dds::Writer<activesense_msg_Policy>::create(P, &activesense_msg_Policy_desc,
+                                                        dds::kPolicyTopic, QosPreset::kLatestState);
+  auto br = dds::Writer<activesense_msg_BatchReport>::create(
+      P, &activesense_msg_BatchReport_desc, dds::kBatchReportTopic, QosPreset::kLatestState);
+  auto st = dds::Writer<activesense_msg_ExperimentStatus>::create(
+      P, &activesense_msg_ExperimentStatus_desc, dds::kStatusTopic, QosPreset::kLatestState);
+  auto hbo = dds::Writer<activesense_msg_Heartbeat>::create(P, &activesense_msg_Heartbeat_desc,
+                                                            dds::kHeartbeatTopic,
+                                                            QosPreset::kLiveness);
+  for (const std::string* err : {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(),
+                                 hb ? nullptr : &hb.error(), wo ? nullptr : &wo.error(),
+                                 po ? nullptr : &po.error(), br ? nullptr : &br.error(),
+                                 st ? nullptr : &st.error(), hbo ? nullptr : &hbo.error()})
+    if (err) return R::failure(*err);
+  l->experiments_in_ = std::move(e.value());
+  l->episodes_in_ = std::move(ep.value());
+  l->heartbeats_in_ = std::move(hb.value());
+  l->orders_out_ = std::move(wo.value());
+  l->policies_out_ = std::move(po.value());
+  l->reports_out_ = std::move(br.value());
+  l->status_out_ = std::move(st.value());
+  l->heartbeat_out_ = std::move(hbo.value());
+  // Order ids must not repeat across restarts: workers skip orders they have seen.
+  l->next_order_id_ = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::microseconds>(
+          std::chrono::system_clock::now().time_since_epoch())
+          .count());
+
+  auto stored = l->store_->experiments();
+  if (!stored) return R::failure(stored.error());
+  for (const auto& s : stored.value()) {
+    if (s.state != "running") continue;
+    log("resuming experiment '" + s.id + "' from the store");
+    if (Status r = l->start_run(s, true); !r) log("cannot resume '" + s.id + "': " + r.error());
+  }
+  for (const auto& path : o.experiment_files) {
+    std::ifstream in(path);
+    if (!in) return R::failure("cannot open experiment file " + path);
+    const std::string text((std::istreambuf_iterator<char>(in)), {});
+    const auto j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return R::failure(path + " is not a JSON object");
+    const std::string id = j.value("name", std::filesystem::path(path).stem().string());
+    if (Status s = l->accept_experiment(id, text, ""); !s) return R::failure(path + ": " + s.error());
+  }
+  return R(std::move(l));
+}
+
+Status Learner::accept_experiment(const std::string& id, const std::string& config_json,
+                                  const std::string& warm_start_json) {
+  if (id.empty()) return error_status("an experiment needs an id");
+  if (runs_.count(id)) return ok_status();  // already running: a re-sent Experiment
+  StoredExperiment s{id, config_json, warm_start_json, "running", "", 0};
+  auto added = store_->add_experiment(s);
+  if (!added) return error_status(added.error());
+  if (!added.value()) {
+    // Known from an earlier run of this learner: done, failed, or resumed already.
+    auto all = store_->experiments();
+    if (all)
+      for (const auto& e : all.value())
+        if (e.id == id) log("experiment '" + id + "' is already " + e.state + "; ignored");
+    return ok_status();
+  }
+  log("accepted experiment '" + id + "'");
+  return start_run(s, false);
+}
+
+Status Learner::start_run(const StoredExperiment& stored, bool replay) {
+  Run run;
+  run.stored = stored;
+  const auto j = nlohmann::json::parse(stored.config_json, nullptr, false);
+  auto config = j.is_discarded() ? Result<ExperimentConfig>::failure("config is not valid JSON")
+                                 : config_from_json(j);
+  Run& r = runs_[stored.id] = std::move(run);
+  if (!config) {
+    fail_run(r, config.error());
+    return error_status(config.error());
+  }
+  r.config = config.value();
+  r.trainer = std::make_unique<Trainer>(r.config, options_.solver_threads);
+  if (!stored.warm_start_json.empty()) {
+    const auto w = nlohmann::json::parse(stored.warm_start_json, nullptr, false);
+    auto ws = w.is_discarded() ? Result<WarmStart>::failure("warm start is not valid JSON")
+                               : warm_start_from_json(w);
+    if (ws) ws = embed_warm_start(ws.value(), r.trainer->basis());
+    if (!ws) {
+      fail_run(r, "warm start: " + ws.error());
+      return error_status(ws.error());
+    }
+    if (Status s = r.trainer->set_warm_start(ws.value()); !s) {
+      fail_run(r, s.error());
+      return s;
+    }
+  }
+  if (replay) {
+    // Replays every complete stored batch: LSPI is deterministic, so this lands on the weights
+    // the interrupted run had.
+    while (!r.trainer->finished()) {
+      const auto first = r.trainer->first_episode_of(r.trainer->next_batch());
+      const auto n = static_cast<std::uint64_t>(r.trainer->episodes_per_batch());
+      auto eps = store_->episodes(stored.id, first, n);
+      if (!eps) return error_status(eps.error());
+      if (eps->size() < n) {
+        for (const auto& e : eps.value()) {
+          r.stored_in_batch.insert(e.index);
+          ++r.versions_in_batch[e.policy_version];
+        }
+        break;
+      }
+      std::vector<EpisodeResult> batch;
+      for (auto& e : eps.value()) batch.push_back(std::move(e.episode));
+      auto rep = r.trainer->complete_batch(batch);
+      if (!rep) {
+        fail_run(r, rep.error());
+        return error_status(rep.error());
+      }
+    }
+    log("experiment '" + stored.id + "': replayed " + std::to_string(r.trainer->next_batch()) +
+        " batches, policy version " + std::to_string(r.trainer->policy_version()));
+  }
+  publish_policy(r);
+  publish_status(r);
+  return ok_status();
+}
+
+void Learner::publish_policy(Run& r) {
+  const auto version = r.trainer->policy_version();
+  if (version == 0) {
+    dds::encode_policy(r.stored.id, 0, nullptr, r.policy);
+  } else {
+    const LinearPolicyData d{r.trainer->basis(), r.trainer->weights(), r.config.training.epsilon};
+    dds::encode_policy(r.stored.id, version, &d, r.policy);
+  }
+  if (Status s = policies_out_.write(r.policy.msg); !s) log(s.error());
+}
+
+void Learner::publish_status(const Run& r) {
+  activesense_msg_ExperimentStatus m{};
+  const std::string id = r.stored.id, state = r.stored.state, error = r.stored.error;
+  m.experiment_id = dds::borrow_string(id);
+  m.state = dds::borrow_string(state);
+  m.error = dds::borrow_string(error);
+  m.batches_done = r.trainer ? r.trainer->next_batch() : 0;
+  m.batches_total = r.config.training.max_batches;
+  m.policy_version = r.trainer ? r.trainer->policy_version() : 0;
+  m.episodes_stored = r.trainer ? r.trainer->samples().episodes() + r.stored_in_batch.size() : 0;
+  m.rejected_samples = r.stored.rejected;
+  if (Status s = status_out_.write(m); !s) log(s.error());
+  // The same as a file for operators and tests.
+  const nlohmann::json j = {{"experiment", id},
+                            {"state", state},
+                            {"error", error},
+                            {"batches_done", m.batches_done},
+                            {"batches_total", m.batches_total},
+                            {"policy_version", m.policy_version},
+                            {"episodes_stored", m.episodes_stored},
+                            {"rejected_samples", m.rejected_samples},
+                            {"rejected_unknown_experiment", rejected_unknown_}};
+  const auto dir = std::filesystem::path(options_.state_dir) / "experiments" / id;
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (Status s = write_text(dir / "status.json", j.dump(2)); !s) log(s.error());
+}
+
+void Learner::fail_run(Run& r, const std::string& error) {
+  log("experiment '" + r.stored.id + "' failed: " + error);
+  r.stored.state = "failed";
+  r.stored.error = error;
+  if (Status s = store_->set_state(r.stored.id, "failed", error); !s) log(s.error());
+  publish_status(r);
+}
+
+void Learner::reject(Run* run, const std::string& why) {
+  if (run == nullptr) {
+    ++rejected_unknown_;
+    log("rejected a sample: " + why);
+    return;
+  }
+  ++run->stored.rejected;
+  log("experiment '" + run->stored.id + "': rejected a sample: " + why);
+  if (Status s = store_->set_rejected(run->stored.id, run->stored.rejected); !s) log(s.error());
+  publish_status(*run);
+}
+
+void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
+  const std::string id = m.experiment_id ? m.experiment_id : "";
+  auto it = runs_.find(id);
+  if (it == runs_.end()) return reject(nullptr, "unknown experiment '" + id + "'");
+  Run& r = it->second;
+  if (r.stored.state != "running") return;  // late arrivals after the end change nothing
+  Trainer& t = *r.trainer;
+  const std::uint64_t first = t.first_episode_of(t.next_batch());
+  const std::uint64_t end = first + static_cast<std::uint64_t>(t.episodes_per_batch());
+  if (m.episode_index < first) return;  // a duplicate of an episode already learned from
+  if (m.episode_index >= end)
+    return reject(&r, "episode index " + std::to_string(m.episode_index) +
+                          " is outside the current batch");
+  if (m.policy_version > t.policy_version() || m.policy_version < 0)
+    return reject(&r, "policy version " + std::to_string(m.policy_version) + " does not exist");
+  auto e = dds::decode_episode(m);
+  if (!e) return reject(&r, e.error());
+  if (e->seed != episode_seed(r.config.seed, m.episode_index))
+    return reject(&r, "episode seed does not match its index");
+  StoredEpisode se{m.episode_index, m.policy_version, m.worker_id ? m.worker_id : "",
+                   std::move(e.value())};
+  auto added = store_->add_episode(id, se);
+  if (!added) {
+    log(added.error());
+    return;
+  }
+  if (!added.value()) return;  // duplicate: dropped
+  r.stored_in_batch.insert(m.episode_index);
+  ++r.versions_in_batch[m.policy_version];
+  if (auto l = r.leases.find(m.episode_index); l != r.leases.end()) {
+    const std::uint64_t order = l->second.order_id;
+    const std::string worker = l->second.worker;
+    r.leases.erase(l);
+    bool open = false;
+    for (const auto& [i, lease] : r.leases) open = open || lease.order_id == order;
+    if (!open && busy_.count(worker) && busy_[worker] == order) busy_.erase(worker);
+  }
+}
+
+Status Learner::maybe_complete_batch(Run& r) {
+  Trainer& t = *r.trainer;
+  if (static_cast<int>(r.stored_in_batch.size()) < t.episodes_per_batch()) return ok_status();
+  const auto first = t.first_episode_of(t.next_batch());
+  const auto t0 = Clock::now();
+  auto eps = store_->episodes(r.stored.id, first, static_cast<std::uint64_t>(t.episodes_per_batch()));
+  if (!eps) return error_status(eps.error());
+  std::vector<EpisodeResult> batch;
+  for (auto& e : eps.value()) batch.push_back(std::move(e.episode));
+  const std::int64_t behaviour = t.policy_version();
+  auto rep = t.complete_batch(batch);
+  if (!rep) {
+    fail_run(r, rep.error());
+    return ok_status();
+  }
+  nlohmann::json j = batch_report_to_json(rep.value());
+  int stale = 0;
+  nlohmann::json per_version = nlohmann::json::object();
+  for (const auto& [v, n] : r.versions_in_batch) {
+    per_version[std::to_string(v)] = n;
+    if (v != behaviour) stale += n;
+  }
+  j["episodes_per_policy_version"] = per_version;
+  j["stale_episodes"] = stale;
+  r.stored_in_batch.clear();
+  r.versions_in_batch.clear();
+  r.leases.clear();
+  if (Status s = store_->add_batch_report(r.stored.id, rep->batch, j.dump()); !s) log(s.error());
+  publish_policy(r);
+  const std::string id = r.stored.id, text = j.dump();
+  activesense_msg_BatchReport m{};
+  m.experiment_id = dds::borrow_string(id);
+  m.batch = rep->batch;
+  m.report_json = dds::borrow_string(text);
+  if (Status s = reports_out_.write(m); !s) log(s.error());
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  log("experiment '" + id + "': batch " + std::to_string(rep->batch + 1) + "/" +
+      std::to_string(r.config.training.max_batches) + " return " +
+      std::to_string(rep->summary.return_mean) + ", LSPI " +
+      std::to_string(rep->lspi_iterations) + " it, " + std::to_string(rep->samples) +
+      " samples, " + std::to_string(stale) + " stale, " + std::to_string(ms) + " ms");
+  const auto dir = std::filesystem::path(options_.state_dir) / "experiments" / id;
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (Status s = write_text(dir / "policy.json", policy_to_json(t.policy_file()).dump(2)); !s)
+    log(s.error());
+  if (t.finished()) {
+    r.stored.state = "done";
+    if (Status s = store_->set_state(id, "done", ""); !s) log(s.error());
+    if (Status s = write_text(dir / "warm_start.json", warm_start_to_json(t.warm_start()).dump());
+        !s)
+      log(s.error());
+    log("experiment '" + id + "' done");
+  }
+  publish_status(r);
+  return ok_status();
+}
+
+void Learner::assign_work(Run& r, Clock::time_point now) {
+  Trainer& t = *r.trainer;
+  // Release leases of workers that went silent or ran out of time.
+  for (auto it = r.leases.begin(); it != r.leases.end();) {
+    const auto w = workers_.find(it->second.worker);
+    const bool alive = w != workers_.end() &&
+                       now - w->second < std::chrono::duration<double>(options_.worker_timeout_s);
+    if (!alive || now > it->second.deadline) {
+      if (busy_.count(it->second.worker) && busy_[it->second.worker] == it->second.order_id)
+        busy_.erase(it->second.worker);
+      it = r.leases.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  const std::uint64_t first = t.first_episode_of(t.next_batch());
+  std::vector<std::uint64_t> open;
+  for (std::uint64_t i = first; i < first + static_cast<std::uint64_t>(t.episodes_per_batch()); ++i)
+    if (!r.stored_in_batch.count(i) && !r.leases.count(i)) open.push_back(i);
+  std::size_t next = 0;
+  for (const auto& [worker, seen] : workers_) {
+    if (next >= open.size()) break;
+    if (now - seen >= std::chrono::duration<double>(options_.worker_timeout_s)) continue;
+    if (busy_.count(worker)) continue;
+    std::vector<std::uint64_t> indices;
+    while (next < open.size() && static_cast<int>(indices.size()) < options_.episodes_per_order)
+      indices.push_back(open[next++]);
+    const std::uint64_t order = next_order_id_++;
+    activesense_msg_WorkOrder m{};
+    const std::string id = r.stored.id, config = r.stored.config_json;
+    m.experiment_id = dds::borrow_string(id);
+    m.worker_id = dds::borrow_string(worker);
+    m.order_id = order;
+    m.policy_version = t.policy_version();
+    m.config_json = dds::borrow_string(config);
+    m.episode_indices = dds::borrow_sequence<dds_sequence_unsigned_long_long>(indices);
+    if (Status s = orders_out_.write(m); !s) {
+      log(s.error());
+      continue;
+    }
+    busy_[worker] = order;
+    const auto deadline = now + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(options_.lease_s));
+    for (auto i : indices) r.leases[i] = {worker, order, deadline};
+  }
+}
+
+Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
+  log("state directory " + options_.state_dir + ", DDS domain " +
+      std::to_string(options_.domain.domain_id) + " on " + options_.domain.interface);
+  auto last_beat = Clock::now() - std::chrono::seconds(1);
+  std::uint64_t beat = 0;
+  while (!stop.load()) {
+    const auto now = Clock::now();
+    experiments_in_.take([&](const activesense_msg_Experiment& m) {
+      const std::string id = m.experiment_id ? m.experiment_id : "";
+      if (Status s = accept_experiment(id, m.config_json ? m.config_json : "",
+                                       m.warm_start_json ? m.warm_start_json : "");
+          !s)
+        log("experiment '" + id + "': " + s.error());
+    });
+    heartbeats_in_.take([&](const activesense_msg_Heartbeat& m) {
+      if (m.role && std::string(m.role) == "worker" && m.process_id) workers_[m.process_id] = now;
+    });
+    int got = 0;
+    do {
+      got = episodes_in_.take([&](const activesense_msg_EpisodeResult& m) { handle_episode(m); },
+                              64);
+    } while (got > 0);
+    bool all_ended = !runs_.empty();
+    for (auto& [id, r] : runs_) {
+      if (r.stored.state != "running") continue;
+      all_ended = false;
+      if (Status s = maybe_complete_batch(r); !s) log(s.error());
+      if (r.stored.state == "running") assign_work(r, now);
+    }
+    if (now - last_beat > std::chrono::milliseconds(500)) {
+      activesense_msg_Heartbeat hb{};
+      const std::string role = "learner";
+      hb.process_id = dds::borrow_string(options_.learner_id);
+      hb.role = dds::borrow_string(role);
+      hb.sequence_number = ++beat;
+      heartbeat_out_.write(hb);
+      last_beat = now;
+    }
+    if (exit_when_done && all_ended) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  log("stopping");
+  return ok_status();
+}
+
+}  // namespace activesense::learner

@@ -1,0 +1,87 @@
+// activesense-learner: claims experiments that arrive on DDS, hands out episode indices to the live
+// workers under leases, validates and stores every episode (once), and after each complete batch
+// runs the paper's protocol step (common/training) over the stored episodes in index order, then
+// publishes the next policy, a batch report and the status. Restarted, it rebuilds every
+// experiment from its store by replaying the stored batches, so it ends with the same weights.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "dds/dds.hpp"
+#include "dds/messages.hpp"
+#include "store.hpp"
+#include "training/trainer.hpp"
+
+namespace activesense::learner {
+
+struct Options {
+  dds::DomainOptions domain;
+  std::string state_dir = "learner-state";
+  std::string learner_id = "learner";
+  double worker_timeout_s = 3.0;  // a worker silent this long is gone; its leases are re-issued
+  double lease_s = 60.0;          // an order not finished within this is re-issued
+  int episodes_per_order = 2;
+  int solver_threads = 1;
+  std::vector<std::string> experiment_files;  // submitted at start, as if by submit-dds
+};
+
+class Learner {
+ public:
+  static Result<std::unique_ptr<Learner>> create(const Options& options);
+  // Runs until `stop` is set (SIGTERM) or, with exit_when_done, until every experiment ended.
+  Status run(const std::atomic<bool>& stop, bool exit_when_done);
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  struct Lease {
+    std::string worker;
+    std::uint64_t order_id = 0;
+    Clock::time_point deadline;
+  };
+  struct Run {
+    StoredExperiment stored;
+    ExperimentConfig config;
+    std::unique_ptr<Trainer> trainer;
+    std::set<std::uint64_t> stored_in_batch;  // indices of the current batch already stored
+    std::map<std::uint64_t, Lease> leases;    // index -> who runs it
+    std::map<std::int64_t, int> versions_in_batch;
+    dds::PolicyMessage policy;
+  };
+
+  explicit Learner(Options o) : options_(std::move(o)) {}
+  Status accept_experiment(const std::string& id, const std::string& config_json,
+                           const std::string& warm_start_json);
+  Status start_run(const StoredExperiment& stored, bool replay);
+  void handle_episode(const activesense_msg_EpisodeResult& m);
+  void reject(Run* run, const std::string& why);
+  Status maybe_complete_batch(Run& run);
+  void assign_work(Run& run, Clock::time_point now);
+  void publish_policy(Run& run);
+  void publish_status(const Run& run);
+  void fail_run(Run& run, const std::string& error);
+
+  Options options_;
+  std::unique_ptr<Store> store_;
+  std::unique_ptr<dds::Participant> participant_;
+  dds::Reader<activesense_msg_Experiment> experiments_in_;
+  dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
+  dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
+  dds::Writer<activesense_msg_WorkOrder> orders_out_;
+  dds::Writer<activesense_msg_Policy> policies_out_;
+  dds::Writer<activesense_msg_BatchReport> reports_out_;
+  dds::Writer<activesense_msg_ExperimentStatus> status_out_;
+  dds::Writer<activesense_msg_Heartbeat> heartbeat_out_;
+  std::map<std::string, Run> runs_;
+  std::map<std::string, Clock::time_point> workers_;  // last heartbeat
+  std::map<std::string, std::uint64_t> busy_;          // worker -> outstanding order id
+  std::uint64_t next_order_id_ = 1;
+  std::uint64_t rejected_unknown_ = 0;
+};
+
+}  // namespace activesense::learner

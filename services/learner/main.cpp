@@ -1,0 +1,88 @@
+// activesense-learner: see learner.hpp. Flags, logging to stderr, clean shutdown on SIGTERM.
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include "learner.hpp"
+#include "service_flags.hpp"
+
+namespace {
+
+constexpr const char* kHelp = R"(usage: activesense-learner [FLAGS]
+
+Claims experiments published on DDS (activesense submit-dds, or --experiment), hands their
+episodes to the live workers, stores every episode in STATE_DIR/samples.sqlite, runs LSPI after
+each batch and publishes the next policy, batch reports and statuses. Restarted with the same
+state directory it resumes every running experiment from its store.
+
+  --state-dir DIR        where the store and per-experiment files live (default learner-state)
+  --experiment LIST      comma-separated experiment configuration files to run (id: their "name")
+  --id NAME              this learner's id in heartbeats (default learner)
+  --lease-s S            re-issue an order not finished within S seconds (default 60)
+  --worker-timeout-s S   a worker without a heartbeat for S seconds is gone (default 3)
+  --episodes-per-order N episodes in one work order (default 2)
+  --solver-threads T     LSPI threads (default: all cores); weights do not depend on T
+  --exit-when-done       exit once every experiment has ended
+)";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace activesense;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  std::set<std::string> with_value = {"state-dir",         "experiment",          "id",
+                                      "lease-s",           "worker-timeout-s",    "episodes-per-order",
+                                      "solver-threads"};
+  for (const auto& n : service::domain_flag_names()) with_value.insert(n);
+  auto flags = cli::parse_flags(args, with_value, {"exit-when-done", "help"});
+  const auto fail = [](const std::string& m) {
+    std::cerr << "activesense-learner: " << m << '\n';
+    return 2;
+  };
+  if (!flags) return fail(flags.error());
+  if (flags->has("help")) {
+    std::cout << kHelp << service::kDomainFlagsHelp << "  --help                 this text\n";
+    return 0;
+  }
+  learner::Options o;
+  auto domain = service::domain_options(flags.value());
+  if (!domain) return fail(domain.error());
+  o.domain = domain.value();
+  o.state_dir = flags->get("state-dir").value_or(o.state_dir);
+  o.learner_id = flags->get("id").value_or(o.learner_id);
+  o.solver_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  struct D {
+    const char* name;
+    double* field;
+  };
+  for (const D& d : {D{"lease-s", &o.lease_s}, D{"worker-timeout-s", &o.worker_timeout_s}})
+    if (auto v = flags->get(d.name)) {
+      auto n = cli::parse_number<double>(d.name, *v, 0.01, 1e6);
+      if (!n) return fail(n.error());
+      *d.field = n.value();
+    }
+  if (auto v = flags->get("episodes-per-order")) {
+    auto n = cli::parse_number<int>("episodes-per-order", *v, 1, 100000);
+    if (!n) return fail(n.error());
+    o.episodes_per_order = n.value();
+  }
+  if (auto v = flags->get("solver-threads")) {
+    auto n = cli::parse_number<int>("solver-threads", *v, 1, 1024);
+    if (!n) return fail(n.error());
+    o.solver_threads = n.value();
+  }
+  if (auto v = flags->get("experiment")) {
+    std::stringstream in(*v);
+    for (std::string p; std::getline(in, p, ',');)
+      if (!p.empty()) o.experiment_files.push_back(p);
+  }
+  service::install_stop_handlers();
+  auto l = learner::Learner::create(o);
+  if (!l) return fail(l.error());
+  const Status s = l.value()->run(service::stop_requested(), flags->has("exit-when-done"));
+  if (!s) {
+    std::cerr << "activesense-learner: " << s.error() << '\n';
+    return 1;
+  }
+  return 0;
+}
