@@ -103,8 +103,13 @@ HEAD = ("| policy | episodes | goals | misses | miss distance cm (mean ± sd) | 
         "| time limits | success ratio (95 %) | mean return (95 %) |\n|---|---|---|---|---|---|---|---|---|---|")
 
 
-def table(evaluation):
-    return "\n".join([HEAD] + [row(short(r), r["summary"]) for r in evaluation["results"]])
+def table(evaluation, keep=lambda name: True):
+    return "\n".join([HEAD] + [row(short(r), r["summary"]) for r in evaluation["results"]
+                               if keep(short(r))])
+
+
+def main_rows(name):
+    return not name.startswith("learned-")
 
 
 def beats(a, b, key, ci):
@@ -167,6 +172,11 @@ evaluation seed 2001, and all strategies of one table run on the same episode se
 |---|---|---|
 %s
 
+Robustness (same evaluation seeds): the same protocol trained from seeds 2 and 3, and with the
+basis beyond the paper that gives states with the ball held a block of their own (378 features):
+
+%s
+
 ## The paper's real-robot protocol (3 robot starts × 5 ball positions within 2 m of the goal, 3 runs)
 
 %s
@@ -204,7 +214,8 @@ For comparison, tuned pointing:
     tuned["pointing"]["episodes"],
     "\n".join("| %s | `%s` | %.3f ± %.3f |" % (s, json.dumps(t["tuned"][s]), t["best"]["return_mean"],
                                               t["best"]["return_ci95"]) for s, t in tuned.items()),
-    L["episodes"], table(ev), "\n".join(claims), table(robot),
+    L["episodes"], table(ev, main_rows), "\n".join(claims),
+    table(ev, lambda n: n.startswith("learned")), table(robot, main_rows),
     len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
     100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
     "holds" if no_opp_lost and warm_lost <= 0.6 * no_opp_lost else "does not hold",

@@ -8,7 +8,9 @@ function(activesense_test name)
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     ACTIVESENSE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
-    ACTIVESENSE_CLI="$<TARGET_FILE:activesense>")
+    ACTIVESENSE_CLI="$<TARGET_FILE:activesense>"
+    ACTIVESENSE_LEARNER="$<TARGET_FILE:activesense-learner>"
+    ACTIVESENSE_WORKER="$<TARGET_FILE:activesense-worker>")
   gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -29,3 +31,5 @@ target_link_libraries(as_test_support PUBLIC as_lspi ZLIB::ZLIB)
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_training SOURCES training/training_test.cpp LIBS as_training)
 activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp LIBS as_evaluation)
+activesense_test(test_distributed SOURCES services/distributed_test.cpp LIBS as_dds SQLite::SQLite3)
+add_dependencies(test_distributed activesense activesense-learner activesense-worker)

@@ -70,7 +70,8 @@ Result<dds_entity_t> Participant::topic(const dds_topic_descriptor_t* d, const s
   dds_qos_t* q = make_qos(preset);
   const dds_entity_t t = dds_create_topic(participant_.get(), d, name.c_str(), q, nullptr);
   dds_delete_qos(q);
-  if (t < 0) return Result<dds_entity_t>::failure("cannot create topic " + name + ": " + error_text(t));
+  if (t < 0)
+    return Result<dds_entity_t>::failure("cannot create topic " + name + ": " + error_text(t));
   topics_[name] = t;  // owned by the participant
   return t;
 }
@@ -82,7 +83,8 @@ Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, cons
   dds_qos_t* q = make_qos(preset);
   const dds_entity_t w = dds_create_writer(p.get(), t.value(), q, nullptr);
   dds_delete_qos(q);
-  if (w < 0) return Result<Handle>::failure("cannot create writer for " + name + ": " + error_text(w));
+  if (w < 0)
+    return Result<Handle>::failure("cannot create writer for " + name + ": " + error_text(w));
   return Handle(w);
 }
 
@@ -93,7 +95,8 @@ Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, cons
   dds_qos_t* q = make_qos(preset);
   const dds_entity_t r = dds_create_reader(p.get(), t.value(), q, nullptr);
   dds_delete_qos(q);
-  if (r < 0) return Result<Handle>::failure("cannot create reader for " + name + ": " + error_text(r));
+  if (r < 0)
+    return Result<Handle>::failure("cannot create reader for " + name + ": " + error_text(r));
   return Handle(r);
 }
 

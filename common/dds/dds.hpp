@@ -18,8 +18,8 @@ namespace activesense::dds {
 
 struct DomainOptions {
   std::uint32_t domain_id = 0;
-  std::string interface = "lo";     // network interface to bind (always set: see platform notes)
-  std::vector<std::string> peers;   // unicast peers; empty: multicast discovery (or lo's unicast)
+  std::string interface = "lo";    // network interface to bind (always set: see platform notes)
+  std::vector<std::string> peers;  // unicast peers; empty: multicast discovery (or lo's unicast)
   int max_participants_per_host = 64;
 };
 
@@ -132,8 +132,8 @@ class Reader {
     if (max > kMax) max = kMax;
     void* buf[kMax] = {nullptr};
     dds_sample_info_t info[kMax];
-    const dds_return_t n = dds_take(h_.get(), buf, info, static_cast<size_t>(max),
-                                    static_cast<uint32_t>(max));
+    const dds_return_t n =
+        dds_take(h_.get(), buf, info, static_cast<size_t>(max), static_cast<uint32_t>(max));
     if (n < 0) return n;
     int valid = 0;
     for (int i = 0; i < n; ++i)
@@ -146,8 +146,9 @@ class Reader {
   }
   int matched_writers() const {
     dds_subscription_matched_status_t s{};
-    return dds_get_subscription_matched_status(h_.get(), &s) < 0 ? 0
-                                                                 : static_cast<int>(s.current_count);
+    return dds_get_subscription_matched_status(h_.get(), &s) < 0
+               ? 0
+               : static_cast<int>(s.current_count);
   }
   dds_entity_t get() const { return h_.get(); }
 

@@ -86,7 +86,7 @@ int submit_dds_command(const std::vector<std::string>& args) {
   while (writer->matched_readers() == 0) {
     if (std::chrono::steady_clock::now() > deadline)
       return fail("no learner on DDS domain " + std::to_string(domain->domain_id) + " after " +
-                  std::to_string(timeout_s) + " s",
+                      std::to_string(timeout_s) + " s",
                   1);
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

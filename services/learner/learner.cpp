@@ -40,30 +40,26 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   l->participant_ = std::move(p.value());
   auto& P = *l->participant_;
   using dds::QosPreset;
-  auto e = dds::Reader<activesense_msg_Experiment>::create(P, &activesense_msg_Experiment_desc,
-                                                           dds::kExperimentTopic,
-                                                           QosPreset::kLatestState);
+  auto e = dds::Reader<activesense_msg_Experiment>::create(
+      P, &activesense_msg_Experiment_desc, dds::kExperimentTopic, QosPreset::kLatestState);
   auto ep = dds::Reader<activesense_msg_EpisodeResult>::create(
       P, &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic, QosPreset::kReliableAll);
-  auto hb = dds::Reader<activesense_msg_Heartbeat>::create(P, &activesense_msg_Heartbeat_desc,
-                                                           dds::kHeartbeatTopic,
-                                                           QosPreset::kLiveness);
-  auto wo = dds::Writer<activesense_msg_WorkOrder>::create(P, &activesense_msg_WorkOrder_desc,
-                                                           dds::kWorkOrderTopic,
-                                                           QosPreset::kReliableAll);
+  auto hb = dds::Reader<activesense_msg_Heartbeat>::create(
+      P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
+  auto wo = dds::Writer<activesense_msg_WorkOrder>::create(
+      P, &activesense_msg_WorkOrder_desc, dds::kWorkOrderTopic, QosPreset::kReliableAll);
   auto po = dds::Writer<activesense_msg_Policy>::create(P, &activesense_msg_Policy_desc,
                                                         dds::kPolicyTopic, QosPreset::kLatestState);
   auto br = dds::Writer<activesense_msg_BatchReport>::create(
       P, &activesense_msg_BatchReport_desc, dds::kBatchReportTopic, QosPreset::kLatestState);
   auto st = dds::Writer<activesense_msg_ExperimentStatus>::create(
       P, &activesense_msg_ExperimentStatus_desc, dds::kStatusTopic, QosPreset::kLatestState);
-  auto hbo = dds::Writer<activesense_msg_Heartbeat>::create(P, &activesense_msg_Heartbeat_desc,
-                                                            dds::kHeartbeatTopic,
-                                                            QosPreset::kLiveness);
-  for (const std::string* err : {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(),
-                                 hb ? nullptr : &hb.error(), wo ? nullptr : &wo.error(),
-                                 po ? nullptr : &po.error(), br ? nullptr : &br.error(),
-                                 st ? nullptr : &st.error(), hbo ? nullptr : &hbo.error()})
+  auto hbo = dds::Writer<activesense_msg_Heartbeat>::create(
+      P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
+  for (const std::string* err :
+       {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
+        wo ? nullptr : &wo.error(), po ? nullptr : &po.error(), br ? nullptr : &br.error(),
+        st ? nullptr : &st.error(), hbo ? nullptr : &hbo.error()})
     if (err) return R::failure(*err);
   l->experiments_in_ = std::move(e.value());
   l->episodes_in_ = std::move(ep.value());
@@ -74,10 +70,10 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   l->status_out_ = std::move(st.value());
   l->heartbeat_out_ = std::move(hbo.value());
   // Order ids must not repeat across restarts: workers skip orders they have seen.
-  l->next_order_id_ = static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::microseconds>(
-          std::chrono::system_clock::now().time_since_epoch())
-          .count());
+  l->next_order_id_ =
+      static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                     std::chrono::system_clock::now().time_since_epoch())
+                                     .count());
 
   auto stored = l->store_->experiments();
   if (!stored) return R::failure(stored.error());
@@ -93,7 +89,8 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
     const auto j = nlohmann::json::parse(text, nullptr, false);
     if (j.is_discarded() || !j.is_object()) return R::failure(path + " is not a JSON object");
     const std::string id = j.value("name", std::filesystem::path(path).stem().string());
-    if (Status s = l->accept_experiment(id, text, ""); !s) return R::failure(path + ": " + s.error());
+    if (Status s = l->accept_experiment(id, text, ""); !s)
+      return R::failure(path + ": " + s.error());
   }
   return R(std::move(l));
 }
@@ -226,6 +223,7 @@ void Learner::reject(Run* run, const std::string& why) {
   if (run == nullptr) {
     ++rejected_unknown_;
     log("rejected a sample: " + why);
+    for (const auto& [id, r] : runs_) publish_status(r);
     return;
   }
   ++run->stored.rejected;
@@ -245,8 +243,8 @@ void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
   const std::uint64_t end = first + static_cast<std::uint64_t>(t.episodes_per_batch());
   if (m.episode_index < first) return;  // a duplicate of an episode already learned from
   if (m.episode_index >= end)
-    return reject(&r, "episode index " + std::to_string(m.episode_index) +
-                          " is outside the current batch");
+    return reject(
+        &r, "episode index " + std::to_string(m.episode_index) + " is outside the current batch");
   if (m.policy_version > t.policy_version() || m.policy_version < 0)
     return reject(&r, "policy version " + std::to_string(m.policy_version) + " does not exist");
   auto e = dds::decode_episode(m);
@@ -278,7 +276,8 @@ Status Learner::maybe_complete_batch(Run& r) {
   if (static_cast<int>(r.stored_in_batch.size()) < t.episodes_per_batch()) return ok_status();
   const auto first = t.first_episode_of(t.next_batch());
   const auto t0 = Clock::now();
-  auto eps = store_->episodes(r.stored.id, first, static_cast<std::uint64_t>(t.episodes_per_batch()));
+  auto eps =
+      store_->episodes(r.stored.id, first, static_cast<std::uint64_t>(t.episodes_per_batch()));
   if (!eps) return error_status(eps.error());
   std::vector<EpisodeResult> batch;
   for (auto& e : eps.value()) batch.push_back(std::move(e.episode));
@@ -311,9 +310,9 @@ Status Learner::maybe_complete_batch(Run& r) {
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   log("experiment '" + id + "': batch " + std::to_string(rep->batch + 1) + "/" +
       std::to_string(r.config.training.max_batches) + " return " +
-      std::to_string(rep->summary.return_mean) + ", LSPI " +
-      std::to_string(rep->lspi_iterations) + " it, " + std::to_string(rep->samples) +
-      " samples, " + std::to_string(stale) + " stale, " + std::to_string(ms) + " ms");
+      std::to_string(rep->summary.return_mean) + ", LSPI " + std::to_string(rep->lspi_iterations) +
+      " it, " + std::to_string(rep->samples) + " samples, " + std::to_string(stale) + " stale, " +
+      std::to_string(ms) + " ms");
   const auto dir = std::filesystem::path(options_.state_dir) / "experiments" / id;
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -397,8 +396,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     });
     int got = 0;
     do {
-      got = episodes_in_.take([&](const activesense_msg_EpisodeResult& m) { handle_episode(m); },
-                              64);
+      got =
+          episodes_in_.take([&](const activesense_msg_EpisodeResult& m) { handle_episode(m); }, 64);
     } while (got > 0);
     bool all_ended = !runs_.empty();
     for (auto& [id, r] : runs_) {

@@ -30,8 +30,8 @@ state directory it resumes every running experiment from its store.
 int main(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
-  std::set<std::string> with_value = {"state-dir",         "experiment",          "id",
-                                      "lease-s",           "worker-timeout-s",    "episodes-per-order",
+  std::set<std::string> with_value = {"state-dir",     "experiment",       "id",
+                                      "lease-s",       "worker-timeout-s", "episodes-per-order",
                                       "solver-threads"};
   for (const auto& n : service::domain_flag_names()) with_value.insert(n);
   auto flags = cli::parse_flags(args, with_value, {"exit-when-done", "help"});

@@ -33,7 +33,9 @@ struct Stmt {
   ~Stmt() { sqlite3_finalize(s); }
   Stmt(const Stmt&) = delete;
   Stmt& operator=(const Stmt&) = delete;
-  void text(int i, const std::string& v) { sqlite3_bind_text(s, i, v.c_str(), -1, SQLITE_TRANSIENT); }
+  void text(int i, const std::string& v) {
+    sqlite3_bind_text(s, i, v.c_str(), -1, SQLITE_TRANSIENT);
+  }
   void i64(int i, std::int64_t v) { sqlite3_bind_int64(s, i, v); }
   void real(int i, double v) { sqlite3_bind_double(s, i, v); }
   void blob(int i, const void* p, std::size_t n) {
@@ -66,7 +68,8 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", newer than this learner's " + std::to_string(kSchemaVersion));
   if (version < kSchemaVersion)
-    if (Status s = st->exec(("PRAGMA user_version=" + std::to_string(kSchemaVersion) + ";").c_str());
+    if (Status s =
+            st->exec(("PRAGMA user_version=" + std::to_string(kSchemaVersion) + ";").c_str());
         !s)
       return R::failure(s.error());
   return R(std::move(st));
@@ -174,7 +177,8 @@ Result<std::vector<StoredEpisode>> Store::episodes(const std::string& experiment
     e.duration_s = sqlite3_column_double(q.s, 7);
     const auto* s = static_cast<const double*>(sqlite3_column_blob(q.s, 8));
     const std::size_t ns = sqlite3_column_bytes(q.s, 8) / sizeof(double) / dds::kStateWidth;
-    for (std::size_t t = 0; t < ns; ++t) e.states.push_back(dds::unflatten_state(s + t * dds::kStateWidth));
+    for (std::size_t t = 0; t < ns; ++t)
+      e.states.push_back(dds::unflatten_state(s + t * dds::kStateWidth));
     const auto* a = static_cast<const std::uint8_t*>(sqlite3_column_blob(q.s, 9));
     for (int t = 0; t < sqlite3_column_bytes(q.s, 9); ++t) e.actions.push_back(action_at(a[t]));
     const auto* r = static_cast<const double*>(sqlite3_column_blob(q.s, 10));
@@ -198,7 +202,8 @@ Result<std::vector<std::uint64_t>> Store::episode_indices(const std::string& exp
 }
 
 Status Store::add_batch_report(const std::string& experiment, int batch, const std::string& json) {
-  Stmt q(db_, "INSERT OR REPLACE INTO batches (experiment_id, batch, report_json) VALUES (?, ?, ?);");
+  Stmt q(db_,
+         "INSERT OR REPLACE INTO batches (experiment_id, batch, report_json) VALUES (?, ?, ?);");
   q.text(1, experiment);
   q.i64(2, batch);
   q.text(3, json);

@@ -95,10 +95,9 @@ int main(int argc, char** argv) {
       P, &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic, QosPreset::kReliableAll);
   auto beats_out = dds::Writer<activesense_msg_Heartbeat>::create(
       P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
-  for (const std::string* err : {policies_in ? nullptr : &policies_in.error(),
-                                 orders_in ? nullptr : &orders_in.error(),
-                                 episodes_out ? nullptr : &episodes_out.error(),
-                                 beats_out ? nullptr : &beats_out.error()})
+  for (const std::string* err :
+       {policies_in ? nullptr : &policies_in.error(), orders_in ? nullptr : &orders_in.error(),
+        episodes_out ? nullptr : &episodes_out.error(), beats_out ? nullptr : &beats_out.error()})
     if (err) return fail(*err);
 
   std::map<std::string, KnownPolicy> policies;
@@ -157,7 +156,8 @@ int main(int argc, char** argv) {
     auto& cfg = configs[o.experiment];
     if (cfg.first != o.config_json) {
       const auto j = nlohmann::json::parse(o.config_json, nullptr, false);
-      auto c = j.is_discarded() ? Result<ExperimentConfig>::failure("not JSON") : config_from_json(j);
+      auto c =
+          j.is_discarded() ? Result<ExperimentConfig>::failure("not JSON") : config_from_json(j);
       if (!c) {
         log(id, "order " + std::to_string(o.order_id) + " has a bad configuration: " + c.error());
         configs.erase(o.experiment);
