@@ -66,8 +66,8 @@ void encode_episode(const std::string& experiment_id, std::uint64_t index,
   m.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
 }
 
-Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m) {
-  using R = Result<EpisodeResult>;
+Status check_episode(const activesense_msg_EpisodeResult& m) {
+  using R = Status;
   if (m.state_width != kStateWidth)
     return R::failure("state width " + std::to_string(m.state_width) + ", expected " +
                       std::to_string(kStateWidth));
@@ -79,6 +79,24 @@ Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m) {
   if (m.outcome >= kOutcomeCount) return R::failure("unknown outcome");
   if (!std::isfinite(m.total_return) || !std::isfinite(m.duration_s) || m.duration_s < 0)
     return R::failure("return and duration must be finite");
+  for (std::size_t i = 0; i <= t; ++i) {
+    const double* s = m.states._buffer + i * kStateWidth;
+    for (int k = 0; k < kStateWidth; ++k)
+      if (!std::isfinite(s[k])) return R::failure("states must be finite");
+    if (s[0] < 0.0) return R::failure("ball distance must be >= 0");
+    if (s[19] != 0.0 && s[19] != 1.0) return R::failure("ball_held must be 0 or 1");
+  }
+  for (std::size_t i = 0; i < t; ++i)
+    if (m.actions._buffer[i] >= kSensingActionCount) return R::failure("unknown action index");
+  for (std::size_t i = 0; i < t; ++i)
+    if (!std::isfinite(m.rewards._buffer[i])) return R::failure("rewards must be finite");
+  return ok_status();
+}
+
+Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m) {
+  using R = Result<EpisodeResult>;
+  if (Status s = check_episode(m); !s) return R::failure(s.error());
+  const std::size_t t = m.actions._length;
   EpisodeResult e;
   e.seed = m.seed;
   e.outcome = static_cast<Outcome>(m.outcome);
@@ -86,22 +104,11 @@ Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m) {
   e.total_return = m.total_return;
   e.duration_s = m.duration_s;
   e.states.reserve(t + 1);
-  for (std::size_t i = 0; i <= t; ++i) {
-    const double* s = m.states._buffer + i * kStateWidth;
-    for (int k = 0; k < kStateWidth; ++k)
-      if (!std::isfinite(s[k])) return R::failure("states must be finite");
-    if (s[0] < 0.0) return R::failure("ball distance must be >= 0");
-    if (s[19] != 0.0 && s[19] != 1.0) return R::failure("ball_held must be 0 or 1");
-    e.states.push_back(unflatten_state(s));
-  }
+  for (std::size_t i = 0; i <= t; ++i)
+    e.states.push_back(unflatten_state(m.states._buffer + i * kStateWidth));
   e.actions.reserve(t);
-  for (std::size_t i = 0; i < t; ++i) {
-    if (m.actions._buffer[i] >= kSensingActionCount) return R::failure("unknown action index");
-    e.actions.push_back(action_at(m.actions._buffer[i]));
-  }
+  for (std::size_t i = 0; i < t; ++i) e.actions.push_back(action_at(m.actions._buffer[i]));
   e.rewards.assign(m.rewards._buffer, m.rewards._buffer + t);
-  for (double r : e.rewards)
-    if (!std::isfinite(r)) return R::failure("rewards must be finite");
   return e;
 }
 

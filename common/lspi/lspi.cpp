@@ -9,10 +9,6 @@
 namespace activesense::lspi {
 namespace {
 
-// Samples are split into this many chunks (independent of the thread count, for bit-identical
-// results); it bounds the useful number of solver threads.
-constexpr int kSampleChunks = 8;
-
 template <class F>
 void parallel(int threads, F&& f) {
   if (threads <= 1) {
@@ -41,7 +37,9 @@ NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int thr
   parallel(threads, [&](int t) {
     std::vector<int> idx(m);
     std::vector<double> val(m);
-    for (std::size_t s = t; s < n; s += threads) {
+    // Contiguous blocks: interleaved samples made the threads share cache lines of the outputs.
+    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
+    for (std::size_t s = s0; s < s1; ++s) {
       if (p.absorbing[s]) continue;
       double best_q = -INFINITY;
       for (int a = 0; a < p.action_count; ++a) {
@@ -63,7 +61,8 @@ NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int thr
   out.value.resize(out.offset[n]);
   // Pass 2: write φ(s′, π(s′)) straight into place.
   parallel(threads, [&](int t) {
-    for (std::size_t s = t; s < n; s += threads)
+    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
+    for (std::size_t s = s0; s < s1; ++s)
       if (counts[s] > 0)
         p.next_features(p.next_state[s], best_action[s], out.index.data() + out.offset[s],
                         out.value.data() + out.offset[s]);
@@ -71,19 +70,25 @@ NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int thr
   return out;
 }
 
-// M += Σ_t φ_t (ψ_t)ᵀ with row ownership per thread; M is row-major k×k.
+// Samples are summed in this many fixed chunks, each into a matrix of its own, and the chunks are
+// added in order: the bits do not depend on the thread count, and that count is useful up to the
+// chunk count. Two: this machine's cores (more chunks cost more in zeroing and adding partial
+// matrices than they save; measured with 8).
+constexpr int kSampleChunks = 2;
+
+// M = Σ_t φ_t (ψ_t)ᵀ, M row-major k×k, accumulated into `partial` (reused buffers).
 void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_offset,
                       const std::vector<int>& psi_index, const std::vector<double>& psi_value,
-                      int threads, std::vector<double>& M) {
+                      int threads, std::vector<std::vector<double>>& partial,
+                      std::vector<double>& M) {
   const int k = p.feature_count;
   const std::size_t n = p.size();
   const std::size_t kk = static_cast<std::size_t>(k) * k;
-  // A fixed number of sample chunks, each summed into its own matrix, then the chunks added in
-  // order: the same floating-point operations whatever the thread count.
-  std::vector<std::vector<double>> partial(kSampleChunks);
-  parallel(threads, [&](int t) {
-    for (int c = t; c < kSampleChunks; c += threads) {
-      std::vector<double>& P = partial[c];
+  partial.resize(kSampleChunks);
+  const int used = std::min(threads, kSampleChunks);
+  parallel(used, [&](int t) {
+    for (int c = t; c < kSampleChunks; c += used) {
+      std::vector<double>& P = c == 0 ? M : partial[c];
       P.assign(kk, 0.0);
       const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
       for (std::size_t s = s0; s < s1; ++s) {
@@ -97,11 +102,10 @@ void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_off
       }
     }
   });
-  parallel(threads, [&](int t) {
-    const std::size_t e0 = kk * t / threads, e1 = kk * (t + 1) / threads;
-    for (int c = 0; c < kSampleChunks; ++c)
-      for (std::size_t e = e0; e < e1; ++e) M[e] += partial[c][e];
-  });
+  for (int c = 1; c < kSampleChunks; ++c) {
+    const double* P = partial[c].data();
+    for (std::size_t e = 0; e < kk; ++e) M[e] += P[e];
+  }
 }
 
 Status validate(const Problem& p) {
@@ -125,12 +129,17 @@ struct Fixed {
   Eigen::VectorXd b;
 };
 
-Fixed fixed_part(const Problem& p, int threads) {
+// Buffers reused across the iterations of one LSPI call (fresh large allocations cost page
+// faults every iteration).
+struct Workspace {
+  std::vector<double> D;
+  std::vector<std::vector<double>> partial;
+};
+
+Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
   Fixed f;
-  const int k = p.feature_count;
-  f.C.assign(static_cast<std::size_t>(k) * k, 0.0);
-  accumulate_outer(p, p.phi_offset, p.phi_index, p.phi_value, threads, f.C);
-  f.b = Eigen::VectorXd::Zero(k);
+  accumulate_outer(p, p.phi_offset, p.phi_index, p.phi_value, threads, ws.partial, f.C);
+  f.b = Eigen::VectorXd::Zero(p.feature_count);
   for (std::size_t s = 0; s < p.size(); ++s)
     for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
       f.b[p.phi_index[e]] += p.phi_value[e] * p.reward[s];
@@ -138,11 +147,11 @@ Fixed fixed_part(const Problem& p, int threads) {
 }
 
 Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::VectorXd& w,
-                          const Options& o, const Prior* prior) {
+                          const Options& o, const Prior* prior, Workspace& ws) {
   const int k = p.feature_count;
   const NextPhi next = greedy_next_features(p, w, o.threads);
-  std::vector<double> D(static_cast<std::size_t>(k) * k, 0.0);
-  accumulate_outer(p, next.offset, next.index, next.value, o.threads, D);
+  std::vector<double>& D = ws.D;
+  accumulate_outer(p, next.offset, next.index, next.value, o.threads, ws.partial, D);
   Solution s;
   s.A.resize(k, k);
   for (int i = 0; i < k; ++i)
@@ -192,10 +201,11 @@ Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options
   if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
   if (w.size() != p.feature_count)
     return Result<Solution>::failure("policy weights have the wrong dimension");
-  const Fixed fixed = fixed_part(p, std::max(1, o.threads));
   Options opt = o;
   opt.threads = std::max(1, o.threads);
-  auto s = evaluate(p, fixed, w, opt, prior);
+  Workspace ws;
+  const Fixed fixed = fixed_part(p, opt.threads, ws);
+  auto s = evaluate(p, fixed, w, opt, prior, ws);
   if (s) s->iterations = 1;
   return s;
 }
@@ -207,12 +217,13 @@ Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Op
     return Result<Solution>::failure("initial weights have the wrong dimension");
   Options opt = o;
   opt.threads = std::max(1, o.threads);
-  const Fixed fixed = fixed_part(p, opt.threads);
+  Workspace ws;
+  const Fixed fixed = fixed_part(p, opt.threads, ws);
   Eigen::VectorXd w = initial;
   Solution last;
   std::vector<double> changes;
   for (int it = 1; it <= opt.max_iterations; ++it) {
-    auto s = evaluate(p, fixed, w, opt, prior);
+    auto s = evaluate(p, fixed, w, opt, prior, ws);
     if (!s) return s;
     const double change = (s->weights - w).norm();
     changes.push_back(change);

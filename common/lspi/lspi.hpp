@@ -6,8 +6,8 @@
 //    accumulated sparsely; ΦᵀΦ and b are computed once per call since they do not depend on π.
 //  - Solved with an LU decomposition (never an explicit inverse); a singular A is an error.
 //  - π(s′) = argmax_a φ(s′,a)·w with ties to the lowest action index.
-//  - Results are bit-identical for any thread count: samples are summed in fixed chunks whose
-//    partial matrices are added in chunk order.
+//  - Results are bit-identical for any thread count: samples are summed in two fixed chunks
+//    whose matrices are added in order (so at most two solver threads are useful).
 // Thread-safe for distinct Problems; a Problem is read-only during a call.
 #pragma once
 

@@ -247,13 +247,10 @@ void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
         &r, "episode index " + std::to_string(m.episode_index) + " is outside the current batch");
   if (m.policy_version > t.policy_version() || m.policy_version < 0)
     return reject(&r, "policy version " + std::to_string(m.policy_version) + " does not exist");
-  auto e = dds::decode_episode(m);
-  if (!e) return reject(&r, e.error());
-  if (e->seed != episode_seed(r.config.seed, m.episode_index))
+  if (Status s = dds::check_episode(m); !s) return reject(&r, s.error());
+  if (m.seed != episode_seed(r.config.seed, m.episode_index))
     return reject(&r, "episode seed does not match its index");
-  StoredEpisode se{m.episode_index, m.policy_version, m.worker_id ? m.worker_id : "",
-                   std::move(e.value())};
-  auto added = store_->add_episode(id, se);
+  auto added = store_->add_episode(m);
   if (!added) {
     log(added.error());
     return;
@@ -381,6 +378,7 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
   log("state directory " + options_.state_dir + ", DDS domain " +
       std::to_string(options_.domain.domain_id) + " on " + options_.domain.interface);
   auto last_beat = Clock::now() - std::chrono::seconds(1);
+  auto last_progress = Clock::now();
   std::uint64_t beat = 0;
   while (!stop.load()) {
     const auto now = Clock::now();
@@ -394,18 +392,33 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     heartbeats_in_.take([&](const activesense_msg_Heartbeat& m) {
       if (m.role && std::string(m.role) == "worker" && m.process_id) workers_[m.process_id] = now;
     });
-    int got = 0;
+    // Everything that arrived goes into the store in one transaction.
+    int got = 0, rounds = 0;
+    bool open = false;
     do {
-      got =
-          episodes_in_.take([&](const activesense_msg_EpisodeResult& m) { handle_episode(m); }, 64);
-    } while (got > 0);
+      got = episodes_in_.take(
+          [&](const activesense_msg_EpisodeResult& m) {
+            if (!open) open = static_cast<bool>(store_->begin());
+            handle_episode(m);
+          },
+          64);
+    } while (got > 0 && ++rounds < 32);
+    if (open)
+      if (Status s = store_->commit(); !s) log(s.error());
     bool all_ended = !runs_.empty();
+    const bool progress_due = now - last_progress > std::chrono::milliseconds(500);
     for (auto& [id, r] : runs_) {
       if (r.stored.state != "running") continue;
       all_ended = false;
       if (Status s = maybe_complete_batch(r); !s) log(s.error());
       if (r.stored.state == "running") assign_work(r, now);
+      // Progress inside a batch, for submit-dds --wait and operators.
+      if (progress_due && r.stored_in_batch.size() != r.reported_in_batch) {
+        r.reported_in_batch = r.stored_in_batch.size();
+        publish_status(r);
+      }
     }
+    if (progress_due) last_progress = now;
     if (now - last_beat > std::chrono::milliseconds(500)) {
       activesense_msg_Heartbeat hb{};
       const std::string role = "learner";

@@ -75,7 +75,10 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
   return R(std::move(st));
 }
 
-Store::~Store() { sqlite3_close(db_); }
+Store::~Store() {
+  sqlite3_finalize(insert_episode_);
+  sqlite3_close(db_);
+}
 
 Status Store::exec(const char* sql) {
   char* err = nullptr;
@@ -126,30 +129,35 @@ Status Store::set_rejected(const std::string& id, std::uint64_t rejected) {
   return sqlite3_step(q.s) == SQLITE_DONE ? ok_status() : error_status(db_error(db_, "store"));
 }
 
-Result<bool> Store::add_episode(const std::string& experiment, const StoredEpisode& se) {
-  const EpisodeResult& e = se.episode;
-  std::vector<double> states(e.states.size() * dds::kStateWidth);
-  for (std::size_t t = 0; t < e.states.size(); ++t)
-    dds::flatten_state(e.states[t], states.data() + t * dds::kStateWidth);
-  std::vector<std::uint8_t> actions(e.actions.size());
-  for (std::size_t t = 0; t < e.actions.size(); ++t) actions[t] = index_of(e.actions[t]);
-  Stmt q(db_,
-         "INSERT OR IGNORE INTO episodes (experiment_id, episode_index, policy_version, worker_id, "
-         "seed, outcome, miss_distance_cm, total_return, duration_s, states, actions, rewards) "
-         "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);");
-  q.text(1, experiment);
-  q.i64(2, static_cast<std::int64_t>(se.index));
-  q.i64(3, se.policy_version);
-  q.text(4, se.worker_id);
-  q.i64(5, static_cast<std::int64_t>(e.seed));
-  q.i64(6, static_cast<int>(e.outcome));
-  q.real(7, e.miss_distance_cm);  // SQLite stores infinity as a REAL
-  q.real(8, e.total_return);
-  q.real(9, e.duration_s);
-  q.blob(10, states.data(), states.size() * sizeof(double));
-  q.blob(11, actions.data(), actions.size());
-  q.blob(12, e.rewards.data(), e.rewards.size() * sizeof(double));
-  if (sqlite3_step(q.s) != SQLITE_DONE) return Result<bool>::failure(db_error(db_, "store"));
+Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
+  if (insert_episode_ == nullptr &&
+      sqlite3_prepare_v2(
+          db_,
+          "INSERT OR IGNORE INTO episodes (experiment_id, episode_index, "
+          "policy_version, worker_id, seed, outcome, miss_distance_cm, total_return, "
+          "duration_s, states, actions, rewards) "
+          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);",
+          -1, &insert_episode_, nullptr) != SQLITE_OK)
+    return Result<bool>::failure(db_error(db_, "store"));
+  sqlite3_stmt* q = insert_episode_;
+  sqlite3_reset(q);
+  sqlite3_bind_text(q, 1, m.experiment_id, -1, SQLITE_STATIC);
+  sqlite3_bind_int64(q, 2, static_cast<std::int64_t>(m.episode_index));
+  sqlite3_bind_int64(q, 3, m.policy_version);
+  sqlite3_bind_text(q, 4, m.worker_id ? m.worker_id : "", -1, SQLITE_STATIC);
+  sqlite3_bind_int64(q, 5, static_cast<std::int64_t>(m.seed));
+  sqlite3_bind_int(q, 6, m.outcome);
+  sqlite3_bind_double(q, 7, m.miss_distance_cm);  // SQLite keeps infinity as a REAL
+  sqlite3_bind_double(q, 8, m.total_return);
+  sqlite3_bind_double(q, 9, m.duration_s);
+  sqlite3_bind_blob(q, 10, m.states._buffer, static_cast<int>(m.states._length * sizeof(double)),
+                    SQLITE_STATIC);
+  sqlite3_bind_blob(q, 11, m.actions._buffer, static_cast<int>(m.actions._length), SQLITE_STATIC);
+  sqlite3_bind_blob(q, 12, m.rewards._buffer, static_cast<int>(m.rewards._length * sizeof(double)),
+                    SQLITE_STATIC);
+  const int rc = sqlite3_step(q);
+  sqlite3_clear_bindings(q);
+  if (rc != SQLITE_DONE) return Result<bool>::failure(db_error(db_, "store"));
   return sqlite3_changes(db_) > 0;
 }
 

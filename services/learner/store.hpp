@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "activesense.h"
 #include "episode/episode.hpp"
 #include "status/result.hpp"
 
@@ -45,18 +46,23 @@ class Store {
   Status set_state(const std::string& id, const std::string& state, const std::string& error);
   Status set_rejected(const std::string& id, std::uint64_t rejected);
 
-  // False when (experiment, index) is already stored: the duplicate is dropped.
-  Result<bool> add_episode(const std::string& experiment, const StoredEpisode& e);
+  // Stores a checked episode message as it came (its flat arrays become the blobs). False when
+  // (experiment, index) is already stored: the duplicate is dropped.
+  Result<bool> add_episode(const activesense_msg_EpisodeResult& m);
   // Episodes [first, first + count) that are stored, in index order.
   Result<std::vector<StoredEpisode>> episodes(const std::string& experiment, std::uint64_t first,
                                               std::uint64_t count);
   Result<std::vector<std::uint64_t>> episode_indices(const std::string& experiment);
   Status add_batch_report(const std::string& experiment, int batch, const std::string& json);
+  // Groups the writes in between into one transaction (one commit for many episodes).
+  Status begin() { return exec("BEGIN;"); }
+  Status commit() { return exec("COMMIT;"); }
 
  private:
   Store() = default;
   Status exec(const char* sql);
   sqlite3* db_ = nullptr;
+  sqlite3_stmt* insert_episode_ = nullptr;  // prepared once: ingest is the hot path
 };
 
 }  // namespace activesense::learner

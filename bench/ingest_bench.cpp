@@ -1,0 +1,69 @@
+// Learner ingest: how many transitions per second go from a publisher of episodes, over DDS on
+// loopback, through the learner's validation into its SQLite store. The learner runs as its own
+// process (started by scripts/bench) on an experiment whose batch never completes; this program
+// publishes N whole episodes (real simulated ones, re-indexed) and waits until the learner's
+// status reports them stored. Prints the message size, so ddsperf can be run with the same.
+//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "dds/dds.hpp"
+#include "dds/messages.hpp"
+#include "episode/batch.hpp"
+
+using namespace activesense;
+
+int main(int argc, char** argv) {
+  if (argc != 6) {
+    std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N\n");
+    return 2;
+  }
+  dds::DomainOptions o;
+  o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
+  const std::string status_path = argv[2], id = argv[3];
+  const std::uint64_t seed = std::stoull(argv[4]);
+  const int n = std::stoi(argv[5]);
+  // A pool of real episodes, reused under new indices (the learner checks the seed per index).
+  EpisodeConfig cfg;
+  auto policy = make_always_policy(SensingAction::kLookAtBall);
+  const auto pool = run_episodes(cfg, *policy, 99, 0, 40, 2);
+  long transitions = 0;
+  std::vector<dds::EpisodeMessage> messages(n);
+  for (int i = 0; i < n; ++i) {
+    EpisodeResult e = pool[i % pool.size()];
+    e.seed = episode_seed(seed, i);
+    dds::encode_episode(id, i, "bench", 0, e, messages[i]);
+    transitions += e.transition_count();
+  }
+  const std::size_t bytes = messages[0].states.size() * 8 + messages[0].rewards.size() * 8 +
+                            messages[0].actions.size() + 100;
+  auto p = dds::Participant::create(o);
+  if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
+  auto w = dds::Writer<activesense_msg_EpisodeResult>::create(
+      *p.value(), &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic,
+      dds::QosPreset::kReliableAll);
+  if (!w) return std::fprintf(stderr, "%s\n", w.error().c_str()), 1;
+  while (w->matched_readers() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto& m : messages)
+    if (!w->write(m.msg)) return 1;
+  double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (;;) {
+    std::ifstream in(status_path);
+    const auto j = nlohmann::json::parse(in, nullptr, false);
+    if (j.is_object() && j.value("episodes_stored", 0) >= n) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf(
+      "ingest: %d episodes, %ld transitions (%.1f per message, ~%zu bytes per message) in %.3f s "
+      "(publishing %.3f s): %.0f transitions/s, %.0f episodes/s\n",
+      n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, transitions / s,
+      n / s);
+  return 0;
+}

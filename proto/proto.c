@@ -1,0 +1,1 @@
+/* Anchor of the as_proto library: the idlc-generated activesense.c is compiled into it. */
