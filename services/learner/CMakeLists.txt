@@ -1,4 +1,8 @@
 find_package(SQLite3 REQUIRED)
-add_executable(activesense-learner main.cpp learner.cpp store.cpp)
-target_include_directories(activesense-learner PRIVATE ${CMAKE_SOURCE_DIR}/services/shared)
-target_link_libraries(activesense-learner PRIVATE as_training as_dds SQLite::SQLite3)
+# The learner as a library (its store and loop), so benchmarks time the very code it runs.
+add_library(as_learner learner.cpp store.cpp)
+target_include_directories(as_learner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                                             ${CMAKE_SOURCE_DIR}/services/shared)
+target_link_libraries(as_learner PUBLIC as_training as_dds SQLite::SQLite3)
+add_executable(activesense-learner main.cpp)
+target_link_libraries(activesense-learner PRIVATE as_learner)

@@ -264,7 +264,7 @@ void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
     r.leases.erase(l);
     bool open = false;
     for (const auto& [i, lease] : r.leases) open = open || lease.order_id == order;
-    if (!open && busy_.count(worker) && busy_[worker] == order) busy_.erase(worker);
+    if (!open) busy_[worker].erase(order);
   }
 }
 
@@ -295,6 +295,7 @@ Status Learner::maybe_complete_batch(Run& r) {
   j["stale_episodes"] = stale;
   r.stored_in_batch.clear();
   r.versions_in_batch.clear();
+  for (const auto& [index, lease] : r.leases) busy_[lease.worker].erase(lease.order_id);
   r.leases.clear();
   if (Status s = store_->add_batch_report(r.stored.id, rep->batch, j.dump()); !s) log(s.error());
   publish_policy(r);
@@ -335,13 +336,17 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
     const bool alive = w != workers_.end() &&
                        now - w->second < std::chrono::duration<double>(options_.worker_timeout_s);
     if (!alive || now > it->second.deadline) {
-      if (busy_.count(it->second.worker) && busy_[it->second.worker] == it->second.order_id)
-        busy_.erase(it->second.worker);
+      busy_[it->second.worker].erase(it->second.order_id);
       it = r.leases.erase(it);
     } else {
       ++it;
     }
   }
+  bool any_free = false;
+  for (const auto& [worker, seen] : workers_)
+    any_free = any_free || (now - seen < std::chrono::duration<double>(options_.worker_timeout_s) &&
+                            busy_[worker].size() < 2);
+  if (!any_free) return;
   const std::uint64_t first = t.first_episode_of(t.next_batch());
   std::vector<std::uint64_t> open;
   for (std::uint64_t i = first; i < first + static_cast<std::uint64_t>(t.episodes_per_batch()); ++i)
@@ -350,7 +355,8 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
   for (const auto& [worker, seen] : workers_) {
     if (next >= open.size()) break;
     if (now - seen >= std::chrono::duration<double>(options_.worker_timeout_s)) continue;
-    if (busy_.count(worker)) continue;
+    // Two orders in hand, so a worker never waits for the next one.
+    if (busy_[worker].size() >= 2) continue;
     std::vector<std::uint64_t> indices;
     while (next < open.size() && static_cast<int>(indices.size()) < options_.episodes_per_order)
       indices.push_back(open[next++]);
@@ -367,7 +373,7 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
       log(s.error());
       continue;
     }
-    busy_[worker] = order;
+    busy_[worker].insert(order);
     const auto deadline = now + std::chrono::duration_cast<Clock::duration>(
                                     std::chrono::duration<double>(options_.lease_s));
     for (auto i : indices) r.leases[i] = {worker, order, deadline};

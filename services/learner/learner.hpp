@@ -79,8 +79,8 @@ class Learner {
   dds::Writer<activesense_msg_ExperimentStatus> status_out_;
   dds::Writer<activesense_msg_Heartbeat> heartbeat_out_;
   std::map<std::string, Run> runs_;
-  std::map<std::string, Clock::time_point> workers_;  // last heartbeat
-  std::map<std::string, std::uint64_t> busy_;         // worker -> outstanding order id
+  std::map<std::string, Clock::time_point> workers_;     // last heartbeat
+  std::map<std::string, std::set<std::uint64_t>> busy_;  // worker -> outstanding order ids
   std::uint64_t next_order_id_ = 1;
   std::uint64_t rejected_unknown_ = 0;
 };
