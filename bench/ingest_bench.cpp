@@ -43,9 +43,7 @@ int main(int argc, char** argv) {
                             messages[0].actions.size() + 100;
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
-  auto w = dds::Writer<activesense_msg_EpisodeResult>::create(
-      *p.value(), &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic,
-      dds::QosPreset::kReliableAll);
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
   if (!w) return std::fprintf(stderr, "%s\n", w.error().c_str()), 1;
   while (w->matched_readers() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));

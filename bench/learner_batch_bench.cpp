@@ -42,8 +42,7 @@ int main(int argc, char** argv) {
   o.domain_id = 31;
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
-  auto policy_out = dds::Writer<activesense_msg_Policy>::create(
-      *p.value(), &activesense_msg_Policy_desc, dds::kPolicyTopic, dds::QosPreset::kLatestState);
+  auto policy_out = dds::open_writer<activesense_msg_Policy>(*p.value());
   if (!policy_out) return 1;
   Trainer trainer(config, static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   dds::EpisodeMessage m;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "activesense.h"
+#include "dds/dds.hpp"
 #include "episode/episode.hpp"
 #include "policy/sensing_policy.hpp"
 #include "status/result.hpp"
@@ -20,6 +21,34 @@ inline constexpr const char* kEpisodeTopic = "activesense_EpisodeResult";
 inline constexpr const char* kBatchReportTopic = "activesense_BatchReport";
 inline constexpr const char* kStatusTopic = "activesense_ExperimentStatus";
 inline constexpr const char* kHeartbeatTopic = "activesense_Heartbeat";
+
+// Each message type's topic: its type descriptor, name and QoS, so endpoints open by type alone.
+template <class T>
+struct Topic;
+#define ACTIVESENSE_TOPIC(TYPE, NAME, QOS)                                     \
+  template <>                                                                  \
+  struct Topic<TYPE> {                                                         \
+    static const dds_topic_descriptor_t* descriptor() { return &TYPE##_desc; } \
+    static constexpr const char* name = NAME;                                  \
+    static constexpr QosPreset qos = QOS;                                      \
+  };
+ACTIVESENSE_TOPIC(activesense_msg_Experiment, kExperimentTopic, QosPreset::kLatestState)
+ACTIVESENSE_TOPIC(activesense_msg_WorkOrder, kWorkOrderTopic, QosPreset::kReliableAll)
+ACTIVESENSE_TOPIC(activesense_msg_Policy, kPolicyTopic, QosPreset::kLatestState)
+ACTIVESENSE_TOPIC(activesense_msg_EpisodeResult, kEpisodeTopic, QosPreset::kReliableAll)
+ACTIVESENSE_TOPIC(activesense_msg_BatchReport, kBatchReportTopic, QosPreset::kLatestState)
+ACTIVESENSE_TOPIC(activesense_msg_ExperimentStatus, kStatusTopic, QosPreset::kLatestState)
+ACTIVESENSE_TOPIC(activesense_msg_Heartbeat, kHeartbeatTopic, QosPreset::kLiveness)
+#undef ACTIVESENSE_TOPIC
+
+template <class T>
+Result<Reader<T>> open_reader(Participant& p) {
+  return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos);
+}
+template <class T>
+Result<Writer<T>> open_writer(Participant& p) {
+  return Writer<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos);
+}
 
 // The augmented state flattened: 7 scalars, 9 target pans, 3 opponent scalars, ball_held (0/1).
 inline constexpr int kStateWidth = 20;

@@ -80,23 +80,14 @@ Result<Common> read_common(const Flags& flags, std::uint64_t default_seed, int d
   }
   if (flags.has("opponent")) c.config.episode.opponent = true;
   c.seed = default_seed;
-  if (auto v = flags.get("seed")) {
-    auto n = parse_number<std::uint64_t>("seed", *v, 0, UINT64_MAX);
-    if (!n) return R::failure(n.error());
-    c.seed = n.value();
-  }
+  if (Status s = read_number<std::uint64_t>(flags, "seed", c.seed, 0, UINT64_MAX); !s)
+    return R::failure(s.error());
   c.episodes = default_episodes;
-  if (auto v = flags.get("episodes")) {
-    auto n = parse_number<int>("episodes", *v, 1, 10'000'000);
-    if (!n) return R::failure(n.error());
-    c.episodes = n.value();
-  }
+  if (Status s = read_number<int>(flags, "episodes", c.episodes, 1, 10'000'000); !s)
+    return R::failure(s.error());
   c.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  if (auto v = flags.get("threads")) {
-    auto n = parse_number<int>("threads", *v, 1, 1024);
-    if (!n) return R::failure(n.error());
-    c.threads = n.value();
-  }
+  if (Status s = read_number<int>(flags, "threads", c.threads, 1, 1024); !s)
+    return R::failure(s.error());
   return c;
 }
 

@@ -178,16 +178,12 @@ int lspi_command(const std::vector<std::string>& args) {
       if (!n) return fail(n.error());
       *d.field = n.value();
     }
-  if (auto v = flags->get("max-iterations")) {
-    auto n = parse_number<int>("max-iterations", *v, 1, 100000);
-    if (!n) return fail(n.error());
-    options.max_iterations = n.value();
-  }
-  if (auto v = flags->get("threads")) {
-    auto n = parse_number<int>("threads", *v, 1, 1024);
-    if (!n) return fail(n.error());
-    options.threads = n.value();
-  }
+  if (Status s =
+          read_number<int>(flags.value(), "max-iterations", options.max_iterations, 1, 100000);
+      !s)
+    return fail(s.error());
+  if (Status s = read_number<int>(flags.value(), "threads", options.threads, 1, 1024); !s)
+    return fail(s.error());
 
   std::ifstream file;
   if (*samples_path != "-") {

@@ -86,26 +86,14 @@ int simulate_command(const std::vector<std::string>& args) {
     std::cerr << "simulate: " << m << '\n';
     return 2;
   };
-  if (auto v = flags->get("episodes")) {
-    auto n = parse_number<int>("episodes", *v, 1, 10'000'000);
-    if (!n) return fail(n.error());
-    episodes = n.value();
-  }
-  if (auto v = flags->get("threads")) {
-    auto n = parse_number<int>("threads", *v, 1, 1024);
-    if (!n) return fail(n.error());
-    threads = n.value();
-  }
-  if (auto v = flags->get("seed")) {
-    auto n = parse_number<std::uint64_t>("seed", *v, 0, UINT64_MAX);
-    if (!n) return fail(n.error());
-    config.seed = n.value();
-  }
-  if (auto v = flags->get("first")) {
-    auto n = parse_number<std::uint64_t>("first", *v, 0, UINT64_MAX / 2);
-    if (!n) return fail(n.error());
-    first = n.value();
-  }
+  if (Status s = read_number<int>(flags.value(), "episodes", episodes, 1, 10'000'000); !s)
+    return fail(s.error());
+  if (Status s = read_number<int>(flags.value(), "threads", threads, 1, 1024); !s)
+    return fail(s.error());
+  if (Status s = read_number<std::uint64_t>(flags.value(), "seed", config.seed, 0, UINT64_MAX); !s)
+    return fail(s.error());
+  if (Status s = read_number<std::uint64_t>(flags.value(), "first", first, 0, UINT64_MAX / 2); !s)
+    return fail(s.error());
   if (auto v = flags->get("threshold")) {
     auto n = parse_number<double>("threshold", *v, 0.0, 100.0);
     if (!n) return fail(n.error());
@@ -121,11 +109,8 @@ int simulate_command(const std::vector<std::string>& args) {
     std::ofstream trace(*path);
     if (!trace) return fail("cannot write trace file " + *path);
     int traced = 1;
-    if (auto v = flags->get("trace-episodes")) {
-      auto n = parse_number<int>("trace-episodes", *v, 1, 100000);
-      if (!n) return fail(n.error());
-      traced = n.value();
-    }
+    if (Status s = read_number<int>(flags.value(), "trace-episodes", traced, 1, 100000); !s)
+      return fail(s.error());
     auto own = policy.value()->clone();
     for (int i = 0; i < traced; ++i) {
       std::ostringstream lines;

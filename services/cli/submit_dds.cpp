@@ -62,22 +62,15 @@ int submit_dds_command(const std::vector<std::string>& args) {
     warm.assign((std::istreambuf_iterator<char>(w)), {});
   }
   double timeout_s = 30.0;
-  if (auto v = flags->get("timeout")) {
-    auto n = parse_number<double>("timeout", *v, 0.1, 1e6);
-    if (!n) return fail(n.error());
-    timeout_s = n.value();
-  }
+  if (Status s = read_number<double>(flags.value(), "timeout", timeout_s, 0.1, 1e6); !s)
+    return fail(s.error());
   const std::string id = flags->get("id").value_or(config->name);
   auto domain = service::domain_options(flags.value());
   if (!domain) return fail(domain.error());
   auto participant = dds::Participant::create(domain.value());
   if (!participant) return fail(participant.error(), 1);
-  auto writer = dds::Writer<activesense_msg_Experiment>::create(
-      *participant.value(), &activesense_msg_Experiment_desc, dds::kExperimentTopic,
-      dds::QosPreset::kLatestState);
-  auto status = dds::Reader<activesense_msg_ExperimentStatus>::create(
-      *participant.value(), &activesense_msg_ExperimentStatus_desc, dds::kStatusTopic,
-      dds::QosPreset::kLatestState);
+  auto writer = dds::open_writer<activesense_msg_Experiment>(*participant.value());
+  auto status = dds::open_reader<activesense_msg_ExperimentStatus>(*participant.value());
   if (!writer || !status) return fail(writer ? status.error() : writer.error(), 1);
 
   const auto deadline = std::chrono::steady_clock::now() +

@@ -82,23 +82,15 @@ int train_command(const std::vector<std::string>& args) {
     if (!c) return fail(c.error());
     config = c.value();
   }
-  if (auto v = flags->get("seed")) {
-    auto n = parse_number<std::uint64_t>("seed", *v, 0, UINT64_MAX);
-    if (!n) return fail(n.error());
-    config.seed = n.value();
-  }
-  if (auto v = flags->get("batches")) {
-    auto n = parse_number<int>("batches", *v, 1, 100000);
-    if (!n) return fail(n.error());
-    config.training.max_batches = n.value();
-  }
+  if (Status s = read_number<std::uint64_t>(flags.value(), "seed", config.seed, 0, UINT64_MAX); !s)
+    return fail(s.error());
+  if (Status s = read_number<int>(flags.value(), "batches", config.training.max_batches, 1, 100000);
+      !s)
+    return fail(s.error());
   if (flags->has("opponent")) config.episode.opponent = true;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  if (auto v = flags->get("threads")) {
-    auto n = parse_number<int>("threads", *v, 1, 1024);
-    if (!n) return fail(n.error());
-    threads = n.value();
-  }
+  if (Status s = read_number<int>(flags.value(), "threads", threads, 1, 1024); !s)
+    return fail(s.error());
   const auto out_flag = flags->get("out");
   if (!out_flag) return fail("--out DIR is required (see --help)");
   const std::filesystem::path out(*out_flag);

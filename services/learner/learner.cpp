@@ -39,23 +39,14 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   if (!p) return R::failure(p.error());
   l->participant_ = std::move(p.value());
   auto& P = *l->participant_;
-  using dds::QosPreset;
-  auto e = dds::Reader<activesense_msg_Experiment>::create(
-      P, &activesense_msg_Experiment_desc, dds::kExperimentTopic, QosPreset::kLatestState);
-  auto ep = dds::Reader<activesense_msg_EpisodeResult>::create(
-      P, &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic, QosPreset::kReliableAll);
-  auto hb = dds::Reader<activesense_msg_Heartbeat>::create(
-      P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
-  auto wo = dds::Writer<activesense_msg_WorkOrder>::create(
-      P, &activesense_msg_WorkOrder_desc, dds::kWorkOrderTopic, QosPreset::kReliableAll);
-  auto po = dds::Writer<activesense_msg_Policy>::create(P, &activesense_msg_Policy_desc,
-                                                        dds::kPolicyTopic, QosPreset::kLatestState);
-  auto br = dds::Writer<activesense_msg_BatchReport>::create(
-      P, &activesense_msg_BatchReport_desc, dds::kBatchReportTopic, QosPreset::kLatestState);
-  auto st = dds::Writer<activesense_msg_ExperimentStatus>::create(
-      P, &activesense_msg_ExperimentStatus_desc, dds::kStatusTopic, QosPreset::kLatestState);
-  auto hbo = dds::Writer<activesense_msg_Heartbeat>::create(
-      P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
+  auto e = dds::open_reader<activesense_msg_Experiment>(P);
+  auto ep = dds::open_reader<activesense_msg_EpisodeResult>(P);
+  auto hb = dds::open_reader<activesense_msg_Heartbeat>(P);
+  auto wo = dds::open_writer<activesense_msg_WorkOrder>(P);
+  auto po = dds::open_writer<activesense_msg_Policy>(P);
+  auto br = dds::open_writer<activesense_msg_BatchReport>(P);
+  auto st = dds::open_writer<activesense_msg_ExperimentStatus>(P);
+  auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P);
   for (const std::string* err :
        {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
         wo ? nullptr : &wo.error(), po ? nullptr : &po.error(), br ? nullptr : &br.error(),

@@ -61,16 +61,13 @@ int main(int argc, char** argv) {
       if (!n) return fail(n.error());
       *d.field = n.value();
     }
-  if (auto v = flags->get("episodes-per-order")) {
-    auto n = cli::parse_number<int>("episodes-per-order", *v, 1, 100000);
-    if (!n) return fail(n.error());
-    o.episodes_per_order = n.value();
-  }
-  if (auto v = flags->get("solver-threads")) {
-    auto n = cli::parse_number<int>("solver-threads", *v, 1, 1024);
-    if (!n) return fail(n.error());
-    o.solver_threads = n.value();
-  }
+  if (Status s = cli::read_number<int>(flags.value(), "episodes-per-order", o.episodes_per_order, 1,
+                                       100000);
+      !s)
+    return fail(s.error());
+  if (Status s = cli::read_number<int>(flags.value(), "solver-threads", o.solver_threads, 1, 1024);
+      !s)
+    return fail(s.error());
   if (auto v = flags->get("experiment")) {
     std::stringstream in(*v);
     for (std::string p; std::getline(in, p, ',');)

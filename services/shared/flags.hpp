@@ -65,4 +65,15 @@ Result<T> parse_number(const std::string& flag, const std::string& text, T lo, T
   return v;
 }
 
+// Sets `field` from the flag when it is given; the error names the flag and its range.
+template <class T>
+Status read_number(const Flags& flags, const std::string& name, T& field, T lo, T hi) {
+  if (auto v = flags.get(name)) {
+    auto n = parse_number<T>(name, *v, lo, hi);
+    if (!n) return error_status(n.error());
+    field = n.value();
+  }
+  return ok_status();
+}
+
 }  // namespace activesense::cli

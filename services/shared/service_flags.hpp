@@ -22,11 +22,8 @@ inline constexpr const char* kDomainFlagsHelp =
 inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
   using R = Result<dds::DomainOptions>;
   dds::DomainOptions o;
-  if (auto v = f.get("domain")) {
-    auto n = cli::parse_number<std::uint32_t>("domain", *v, 0, 230);
-    if (!n) return R::failure(n.error());
-    o.domain_id = n.value();
-  }
+  if (Status s = cli::read_number<std::uint32_t>(f, "domain", o.domain_id, 0, 230); !s)
+    return R::failure(s.error());
   if (auto v = f.get("interface")) {
     if (v->empty()) return R::failure("--interface must not be empty");
     o.interface = *v;
@@ -36,11 +33,9 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
     for (std::string p; std::getline(in, p, ',');)
       if (!p.empty()) o.peers.push_back(p);
   }
-  if (auto v = f.get("max-participants")) {
-    auto n = cli::parse_number<int>("max-participants", *v, 1, 1000);
-    if (!n) return R::failure(n.error());
-    o.max_participants_per_host = n.value();
-  }
+  if (Status s = cli::read_number<int>(f, "max-participants", o.max_participants_per_host, 1, 1000);
+      !s)
+    return R::failure(s.error());
   return o;
 }
 

@@ -70,31 +70,22 @@ int main(int argc, char** argv) {
   const std::string id =
       flags->get("id").value_or(std::string(host) + "-" + std::to_string(getpid()));
   double policy_wait_s = 30.0;
-  if (auto v = flags->get("policy-wait-s")) {
-    auto n = cli::parse_number<double>("policy-wait-s", *v, 0.01, 1e6);
-    if (!n) return fail(n.error());
-    policy_wait_s = n.value();
-  }
+  if (Status s = cli::read_number<double>(flags.value(), "policy-wait-s", policy_wait_s, 0.01, 1e6);
+      !s)
+    return fail(s.error());
   long max_episodes = -1;
-  if (auto v = flags->get("max-episodes")) {
-    auto n = cli::parse_number<long>("max-episodes", *v, 1, 1L << 40);
-    if (!n) return fail(n.error());
-    max_episodes = n.value();
-  }
+  if (Status s = cli::read_number<long>(flags.value(), "max-episodes", max_episodes, 1, 1L << 40);
+      !s)
+    return fail(s.error());
   service::install_stop_handlers();
 
   auto participant = dds::Participant::create(domain.value());
   if (!participant) return fail(participant.error());
   auto& P = *participant.value();
-  using dds::QosPreset;
-  auto policies_in = dds::Reader<activesense_msg_Policy>::create(
-      P, &activesense_msg_Policy_desc, dds::kPolicyTopic, QosPreset::kLatestState);
-  auto orders_in = dds::Reader<activesense_msg_WorkOrder>::create(
-      P, &activesense_msg_WorkOrder_desc, dds::kWorkOrderTopic, QosPreset::kReliableAll);
-  auto episodes_out = dds::Writer<activesense_msg_EpisodeResult>::create(
-      P, &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic, QosPreset::kReliableAll);
-  auto beats_out = dds::Writer<activesense_msg_Heartbeat>::create(
-      P, &activesense_msg_Heartbeat_desc, dds::kHeartbeatTopic, QosPreset::kLiveness);
+  auto policies_in = dds::open_reader<activesense_msg_Policy>(P);
+  auto orders_in = dds::open_reader<activesense_msg_WorkOrder>(P);
+  auto episodes_out = dds::open_writer<activesense_msg_EpisodeResult>(P);
+  auto beats_out = dds::open_writer<activesense_msg_Heartbeat>(P);
   for (const std::string* err :
        {policies_in ? nullptr : &policies_in.error(), orders_in ? nullptr : &orders_in.error(),
         episodes_out ? nullptr : &episodes_out.error(), beats_out ? nullptr : &beats_out.error()})

@@ -279,9 +279,7 @@ TEST(Distributed, MalformedSamplesChangeNothingButTheRejectionCounter) {
   o.domain_id = 115;
   auto p = dds::Participant::create(o);
   ASSERT_TRUE(p) << p.error();
-  auto w = dds::Writer<activesense_msg_EpisodeResult>::create(
-      *p.value(), &activesense_msg_EpisodeResult_desc, dds::kEpisodeTopic,
-      dds::QosPreset::kReliableAll);
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
   ASSERT_TRUE(w) << w.error();
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (w->matched_readers() == 0 && Clock::now() < deadline)
