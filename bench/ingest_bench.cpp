@@ -45,13 +45,20 @@ int main(int argc, char** argv) {
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
   if (!w) return std::fprintf(stderr, "%s\n", w.error().c_str()), 1;
-  while (w->matched_readers() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (w->matched_readers() == 0) {
+    if (std::chrono::steady_clock::now() > give_up)
+      return std::fprintf(stderr, "bench_ingest: no learner on domain %s\n", argv[1]), 1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto t0 = std::chrono::steady_clock::now();
   for (auto& m : messages)
     if (!w->write(m.msg)) return 1;
   double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (;;) {
+    if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120))
+      return std::fprintf(stderr, "bench_ingest: the learner did not store everything\n"), 1;
     std::ifstream in(status_path);
     const auto j = nlohmann::json::parse(in, nullptr, false);
     if (j.is_object() && j.value("episodes_stored", 0) >= n) break;

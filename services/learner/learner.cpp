@@ -403,7 +403,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     if (open)
       if (Status s = store_->commit(); !s) log(s.error());
     bool all_ended = !runs_.empty();
-    const bool progress_due = now - last_progress > std::chrono::milliseconds(500);
+    const bool progress_due =
+        now - last_progress > std::chrono::duration<double>(options_.status_interval_s);
     for (auto& [id, r] : runs_) {
       if (r.stored.state != "running") continue;
       all_ended = false;

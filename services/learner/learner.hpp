@@ -27,6 +27,7 @@ struct Options {
   double worker_timeout_s = 3.0;  // a worker silent this long is gone; its leases are re-issued
   double lease_s = 60.0;          // an order not finished within this is re-issued
   int episodes_per_order = 2;
+  double status_interval_s = 0.5;  // progress statuses inside a batch at most this often
   int solver_threads = 1;
   std::vector<std::string> experiment_files;  // submitted at start, as if by submit-dds
 };

@@ -21,6 +21,7 @@ state directory it resumes every running experiment from its store.
   --lease-s S            re-issue an order not finished within S seconds (default 60)
   --worker-timeout-s S   a worker without a heartbeat for S seconds is gone (default 3)
   --episodes-per-order N episodes in one work order (default 2)
+  --status-interval-s S  progress statuses inside a batch at most every S seconds (default 0.5)
   --solver-threads T     LSPI threads (default: all cores); weights do not depend on T
   --exit-when-done       exit once every experiment has ended
 )";
@@ -30,9 +31,9 @@ state directory it resumes every running experiment from its store.
 int main(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
-  std::set<std::string> with_value = {"state-dir",     "experiment",       "id",
-                                      "lease-s",       "worker-timeout-s", "episodes-per-order",
-                                      "solver-threads"};
+  std::set<std::string> with_value = {"state-dir",      "experiment",       "id",
+                                      "lease-s",        "worker-timeout-s", "episodes-per-order",
+                                      "solver-threads", "status-interval-s"};
   for (const auto& n : service::domain_flag_names()) with_value.insert(n);
   auto flags = cli::parse_flags(args, with_value, {"exit-when-done", "help"});
   const auto fail = [](const std::string& m) {
@@ -55,9 +56,10 @@ int main(int argc, char** argv) {
     const char* name;
     double* field;
   };
-  for (const D& d : {D{"lease-s", &o.lease_s}, D{"worker-timeout-s", &o.worker_timeout_s}})
+  for (const D& d : {D{"lease-s", &o.lease_s}, D{"worker-timeout-s", &o.worker_timeout_s},
+                     D{"status-interval-s", &o.status_interval_s}})
     if (auto v = flags->get(d.name)) {
-      auto n = cli::parse_number<double>(d.name, *v, 0.01, 1e6);
+      auto n = cli::parse_number<double>(d.name, *v, 0.001, 1e6);
       if (!n) return fail(n.error());
       *d.field = n.value();
     }
