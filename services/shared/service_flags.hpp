@@ -4,6 +4,8 @@
 
 #include <atomic>
 #include <csignal>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "dds/dds.hpp"
@@ -12,7 +14,8 @@
 namespace activesense::service {
 
 inline constexpr const char* kDomainFlagsHelp =
-    R"(  --domain N        DDS domain id (default 0)
+    R"(  --config FILE     settings as JSON, {"flag-name": value, ...}; command-line flags win
+  --domain N        DDS domain id (default 0)
   --interface NAME  network interface for DDS (default lo)
   --peers LIST      comma-separated unicast peers (no multicast); default none
   --max-participants N
@@ -40,8 +43,39 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
 }
 
 inline const std::set<std::string>& domain_flag_names() {
-  static const std::set<std::string> names = {"domain", "interface", "peers", "max-participants"};
+  static const std::set<std::string> names = {"config", "domain", "interface", "peers",
+                                              "max-participants"};
   return names;
+}
+
+// --config FILE: a JSON object whose keys are the service's flag names without "--" (values are
+// strings or numbers; true for a switch). Flags on the command line win over the file.
+inline Status merge_config_file(cli::Flags& flags, const std::set<std::string>& with_value,
+                                const std::set<std::string>& switches) {
+  const auto path = flags.get("config");
+  if (!path) return ok_status();
+  std::ifstream in(*path);
+  if (!in) return error_status("cannot open service configuration " + *path);
+  const auto j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.is_object())
+    return error_status(*path + " must be a JSON object of flag names and values");
+  for (const auto& [key, value] : j.items()) {
+    if (switches.count(key)) {
+      if (!value.is_boolean()) return error_status(*path + ": " + key + " must be true or false");
+      if (value.get<bool>()) flags.switches.insert(key);
+    } else if (with_value.count(key) && key != "config") {
+      if (flags.values.count(key)) continue;
+      if (value.is_string())
+        flags.values[key] = value.get<std::string>();
+      else if (value.is_number())
+        flags.values[key] = value.dump();
+      else
+        return error_status(*path + ": " + key + " must be a string or a number");
+    } else {
+      return error_status(*path + ": unknown setting " + key);
+    }
+  }
+  return ok_status();
 }
 
 // Set by SIGTERM or SIGINT; the service's loop polls it.

@@ -331,6 +331,12 @@ TEST(Distributed, ServicesExplainThemselvesAndRejectBadFlags) {
     EXPECT_EQ(bad.wait(20), 2);
   }
   EXPECT_NE(f.log("help.log").find("--interface"), std::string::npos);
+  const std::string bad_config = f.write("bad-service.json", R"({"domain": 116, "colour": "red"})");
+  for (const char* bin : {ACTIVESENSE_LEARNER, ACTIVESENSE_WORKER}) {
+    Process p(bin, {"--config", bad_config}, f.path("bad-config.log"));
+    EXPECT_EQ(p.wait(20), 2);
+  }
+  EXPECT_NE(f.log("bad-config.log").find("unknown setting colour"), std::string::npos);
   Process submit(ACTIVESENSE_CLI, {"submit-dds", "/nonexistent.json"}, f.path("submit.log"));
   EXPECT_EQ(submit.wait(20), 2);
 }
