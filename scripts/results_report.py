@@ -149,6 +149,57 @@ def profile(evaluation, name):
     return ""
 
 
+def share(evaluation, name, action, lo_cm, hi_cm=None):
+    """Share of decisions with the action, over the profile bins inside [lo_cm, hi_cm)."""
+    for r in evaluation["results"]:
+        if short(r) != name:
+            continue
+        hit = total = 0
+        for b in r["profile"]:
+            if b["from_cm"] < lo_cm or (hi_cm is not None and (b["to_cm"] is None or b["to_cm"] > hi_cm)):
+                continue
+            total += sum(b["actions"].values())
+            hit += sum(v for k, v in b["actions"].items() if action(k))
+        return 100.0 * hit / total if total else float("nan")
+    return float("nan")
+
+
+is_ball = lambda k: k == "ball"
+is_goal = lambda k: k.endswith("goal")
+P = rand["pointing"]
+analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball in %.0f %% of its decisions
+  (tuned pointing: %.0f %%, by construction); at 30–100 cm in %.0f %%, beyond 100 cm in %.0f %%.
+  Away from the ball it spends %.0f %% of its decisions on the two goals and the rest on markers.
+- The paper describes the same shape: first learn to keep the ball (to avoid the lost-ball and
+  docking penalties), then look at landmarks when that pays. Our policy does look away more
+  than pointing, and it is paid in goals (%d vs %d) and in miss distance (%.1f vs %.1f cm), but it
+  pays more for it in lost balls (%d vs %d) and kick failures (%d vs %d, of which about 5 %% of
+  kicks fail by the spec's chance alone). Those penalties are what keep its mean return below
+  pointing's.
+- Why LSPI does not find the better trade-off here, as far as we could tell: the six distance
+  intervals put every state beyond 65 cm into one block, and within a block Q is linear in the
+  entropies, while the risk of losing the ball rises steeply with the time since the ball was
+  seen (4 s rule) while H_b grows only logarithmically with that time (log det of a covariance
+  that grows like t³ under the filter's white-acceleration model); near the ball the approach
+  and the grab share the intervals under 30 cm. Giving the held ball its own block (the robustness
+  table) did not change this. Policies also vary from training seed to seed (mean return %.2f to
+  %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
+  iteration; the final policy is reported, not the best batch.
+- With the opponent, every strategy loses the ball in about %.0f %% of the episodes: the opponent
+  walks to the ball and kicks it away at 180 cm/s in a random direction, and after that no sensing
+  choice finds it within the 4 s of the lost-ball rule. The no-opponent policy and the adapted one
+  lose it equally often, so warm start vs scratch is a comparison between two equally bad runs.
+  The cause is in the world (the opponent as the spec defines it), not in the features we could
+  find; we report the failure rather than retune the opponent.""" % (
+    share(ev, "learned", is_ball, 0, 30), share(ev, "pointing", is_ball, 0, 30),
+    share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
+    share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
+    P["miss_distance_mean_cm"], L["lost_balls"], P["lost_balls"], L["kick_failures"],
+    P["kick_failures"],
+    min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
+    max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
+    100 * sum(r["summary"]["lost_ball_fraction"] for r in opp["results"]) / len(opp["results"]))
+
 last = learned[-1]
 md = """# Results: the paper's experiments, reproduced
 
@@ -201,6 +252,10 @@ seeds.
 ![lost balls with the opponent](img/fig3c.png)
 ![return with the opponent](img/fig3d.png)
 
+## What the learned policy does, and why the claims fail
+
+%s
+
 ## What the learned policy looks at (share of decisions by estimated ball distance)
 
 %s
@@ -221,6 +276,6 @@ For comparison, tuned pointing:
     "holds" if no_opp_lost and warm_lost <= 0.6 * no_opp_lost else "does not hold",
     scratch_final,
     ("after %d episodes (scratch: %d)" % (reach, len(scratch) * per_batch)) if reach else "**never** within the run",
-    profile(ev, "learned"), profile(ev, "pointing"))
+    analysis, profile(ev, "learned"), profile(ev, "pointing"))
 with open(os.path.join(docs, "results.md"), "w") as f:
     f.write(md)
