@@ -28,15 +28,23 @@ until a learner has received it, and with --wait follows it to the end.
 }  // namespace
 
 int submit_dds_command(const std::vector<std::string>& args) {
-  std::vector<std::string> rest;
-  std::string config_path;
-  for (const auto& a : args)
-    if (config_path.empty() && a.rfind("--", 0) != 0 && (rest.empty() || rest.back() != "--id"))
-      config_path = a;
-    else
-      rest.push_back(a);
   std::set<std::string> with_value = {"id", "warm-start", "timeout"};
   for (const auto& n : service::domain_flag_names()) with_value.insert(n);
+  // The one positional argument is the configuration; flag values are skipped over.
+  std::vector<std::string> rest;
+  std::string config_path;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.rfind("--", 0) == 0) {
+      rest.push_back(a);
+      if (a.find('=') == std::string::npos && with_value.count(a.substr(2)) && i + 1 < args.size())
+        rest.push_back(args[++i]);
+    } else if (config_path.empty()) {
+      config_path = a;
+    } else {
+      rest.push_back(a);  // parse_flags reports it
+    }
+  }
   auto flags = parse_flags(rest, with_value, {"wait", "help"});
   const auto fail = [](const std::string& m, int code = 2) {
     std::cerr << "submit-dds: " << m << '\n';

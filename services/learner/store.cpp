@@ -59,7 +59,11 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
   if (sqlite3_open(path.c_str(), &st->db_) != SQLITE_OK)
     return R::failure(db_error(st->db_, "cannot open store " + path));
   sqlite3_busy_timeout(st->db_, 5000);
-  for (const char* sql : {"PRAGMA journal_mode=WAL;", "PRAGMA synchronous=NORMAL;", kSchema})
+  // 16 KiB pages hold a whole episode (~4 KiB of states) without overflow chains; the page size
+  // must be set before WAL mode fixes it. WAL with synchronous=NORMAL survives a killed process
+  // (what a learner must survive); only a power loss may drop the last commits.
+  for (const char* sql : {"PRAGMA page_size=16384;", "PRAGMA journal_mode=WAL;",
+                          "PRAGMA synchronous=NORMAL;", kSchema})
     if (Status s = st->exec(sql); !s) return R::failure(s.error());
   Stmt v(st->db_, "PRAGMA user_version;");
   int version = 0;

@@ -339,6 +339,12 @@ TEST(Distributed, ServicesExplainThemselvesAndRejectBadFlags) {
   EXPECT_NE(f.log("bad-config.log").find("unknown setting colour"), std::string::npos);
   Process submit(ACTIVESENSE_CLI, {"submit-dds", "/nonexistent.json"}, f.path("submit.log"));
   EXPECT_EQ(submit.wait(20), 2);
+  // Flags may come before the configuration; with no learner on the domain it gives up clearly.
+  const std::string config = f.write("small.json", kSmall);
+  Process lonely(ACTIVESENSE_CLI, {"submit-dds", "--domain", "116", "--timeout", "0.5", config},
+                 f.path("lonely.log"));
+  EXPECT_EQ(lonely.wait(30), 1);
+  EXPECT_NE(f.log("lonely.log").find("no learner"), std::string::npos) << f.log("lonely.log");
 }
 
 }  // namespace
