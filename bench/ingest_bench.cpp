@@ -39,8 +39,10 @@ int main(int argc, char** argv) {
     dds::encode_episode(id, i, "bench", 0, e, messages[i]);
     transitions += e.transition_count();
   }
-  const std::size_t bytes = messages[0].states.size() * 8 + messages[0].rewards.size() * 8 +
-                            messages[0].actions.size() + 100;
+  std::size_t payload = 0;  // the flat arrays; the strings and scalars add about 100 bytes
+  for (const auto& m : messages)
+    payload += m.states.size() * 8 + m.rewards.size() * 8 + m.actions.size() + 100;
+  const std::size_t bytes = payload / messages.size();
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
@@ -66,7 +68,7 @@ int main(int argc, char** argv) {
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
-      "ingest: %d episodes, %ld transitions (%.1f per message, ~%zu bytes per message) in %.3f s "
+      "ingest: %d episodes, %ld transitions (%.1f per message, %zu bytes per message on average) in %.3f s "
       "(publishing %.3f s): %.0f transitions/s, %.0f episodes/s\n",
       n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, transitions / s,
       n / s);

@@ -156,6 +156,32 @@ class Reader {
   Handle h_;
 };
 
+// Blocks until one of the attached readers holds data (or the timeout), so an idle service sleeps
+// instead of polling.
+class WaitSet {
+ public:
+  static Result<WaitSet> create(Participant& p) {
+    const dds_entity_t ws = dds_create_waitset(p.get());
+    if (ws < 0) return Result<WaitSet>::failure("cannot create waitset: " + error_text(ws));
+    WaitSet w;
+    w.ws_ = Handle(ws);
+    return w;
+  }
+  Status attach(dds_entity_t reader) {
+    const dds_entity_t c = dds_create_readcondition(reader, DDS_ANY_STATE);
+    if (c < 0) return error_status("cannot create read condition: " + error_text(c));
+    const dds_return_t rc = dds_waitset_attach(ws_.get(), c, 0);
+    if (rc < 0) return error_status("cannot attach to waitset: " + error_text(rc));
+    return ok_status();
+  }
+  void wait(double seconds) const {
+    dds_waitset_wait(ws_.get(), nullptr, 0, static_cast<dds_duration_t>(seconds * 1e9));
+  }
+
+ private:
+  Handle ws_;  // read conditions belong to their readers
+};
+
 // Points a generated sequence at existing memory for writing (nothing is copied or freed).
 template <class Seq, class V>
 Seq borrow_sequence(const std::vector<V>& v) {

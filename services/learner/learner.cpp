@@ -60,6 +60,11 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   l->reports_out_ = std::move(br.value());
   l->status_out_ = std::move(st.value());
   l->heartbeat_out_ = std::move(hbo.value());
+  auto ws = dds::WaitSet::create(P);
+  if (!ws) return R::failure(ws.error());
+  l->waitset_ = std::move(ws.value());
+  for (dds_entity_t r : {l->experiments_in_.get(), l->episodes_in_.get(), l->heartbeats_in_.get()})
+    if (Status s = l->waitset_.attach(r); !s) return R::failure(s.error());
   // Order ids must not repeat across restarts: workers skip orders they have seen.
   l->next_order_id_ =
       static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
@@ -427,7 +432,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       last_beat = now;
     }
     if (exit_when_done && all_ended) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    // Sleep until something arrives; the timeout bounds lease checks and heartbeats.
+    waitset_.wait(0.02);
   }
   log("stopping");
   return ok_status();

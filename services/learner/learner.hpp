@@ -79,6 +79,7 @@ class Learner {
   dds::Writer<activesense_msg_BatchReport> reports_out_;
   dds::Writer<activesense_msg_ExperimentStatus> status_out_;
   dds::Writer<activesense_msg_Heartbeat> heartbeat_out_;
+  dds::WaitSet waitset_;
   std::map<std::string, Run> runs_;
   std::map<std::string, Clock::time_point> workers_;     // last heartbeat
   std::map<std::string, std::set<std::uint64_t>> busy_;  // worker -> outstanding order ids

@@ -94,6 +94,11 @@ int main(int argc, char** argv) {
         episodes_out ? nullptr : &episodes_out.error(), beats_out ? nullptr : &beats_out.error()})
     if (err) return fail(*err);
 
+  auto waitset = dds::WaitSet::create(P);
+  if (!waitset) return fail(waitset.error());
+  for (dds_entity_t r : {policies_in->get(), orders_in->get()})
+    if (Status s = waitset->attach(r); !s) return fail(s.error());
+
   std::map<std::string, KnownPolicy> policies;
   std::map<std::string, std::pair<std::string, ExperimentConfig>> configs;  // id -> (json, parsed)
   std::deque<Order> orders;
@@ -142,7 +147,7 @@ int main(int argc, char** argv) {
     heartbeat(false);
     poll();
     if (orders.empty()) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      waitset->wait(0.05);  // until an order or a policy arrives
       continue;
     }
     Order o = std::move(orders.front());
@@ -166,7 +171,7 @@ int main(int argc, char** argv) {
            !service::stop_requested().load()) {
       heartbeat(false);
       poll();
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      waitset->wait(0.02);
     }
     const KnownPolicy& k = policies[o.experiment];
     if (k.version != o.policy_version) {
