@@ -31,19 +31,16 @@ state directory it resumes every running experiment from its store.
 int main(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
-  std::set<std::string> with_value = {"state-dir",      "experiment",       "id",
-                                      "lease-s",        "worker-timeout-s", "episodes-per-order",
-                                      "solver-threads", "status-interval-s"};
-  for (const auto& n : service::domain_flag_names()) with_value.insert(n);
-  const std::set<std::string> switches = {"exit-when-done", "help"};
-  auto flags = cli::parse_flags(args, with_value, switches);
+  const std::set<std::string> with_value = {
+      "state-dir",      "experiment",       "id",
+      "lease-s",        "worker-timeout-s", "episodes-per-order",
+      "solver-threads", "status-interval-s"};
+  auto flags = service::parse_service_flags(args, with_value, {"exit-when-done"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-learner: " << m << '\n';
     return 2;
   };
   if (!flags) return fail(flags.error());
-  if (Status s = service::merge_config_file(flags.value(), with_value, switches); !s)
-    return fail(s.error());
   if (flags->has("help")) {
     std::cout << kHelp << service::kDomainFlagsHelp << "  --help                 this text\n";
     return 0;

@@ -78,6 +78,19 @@ inline Status merge_config_file(cli::Flags& flags, const std::set<std::string>& 
   return ok_status();
 }
 
+// A service's flags: its own plus the domain flags, then --config FILE merged under them.
+inline Result<cli::Flags> parse_service_flags(const std::vector<std::string>& args,
+                                              std::set<std::string> with_value,
+                                              std::set<std::string> switches) {
+  for (const auto& n : domain_flag_names()) with_value.insert(n);
+  switches.insert("help");
+  auto flags = cli::parse_flags(args, with_value, switches);
+  if (!flags) return flags;
+  if (Status s = merge_config_file(flags.value(), with_value, switches); !s)
+    return Result<cli::Flags>::failure(s.error());
+  return flags;
+}
+
 // Set by SIGTERM or SIGINT; the service's loop polls it.
 inline std::atomic<bool>& stop_requested() {
   static std::atomic<bool> flag{false};

@@ -51,17 +51,13 @@ struct KnownPolicy {
 
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
-  std::set<std::string> with_value = {"id", "policy-wait-s", "max-episodes"};
-  for (const auto& n : service::domain_flag_names()) with_value.insert(n);
-  const std::set<std::string> switches = {"help"};
-  auto flags = cli::parse_flags(args, with_value, switches);
+  const std::set<std::string> with_value = {"id", "policy-wait-s", "max-episodes"};
+  auto flags = service::parse_service_flags(args, with_value, {});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-worker: " << m << '\n';
     return 2;
   };
   if (!flags) return fail(flags.error());
-  if (Status s = service::merge_config_file(flags.value(), with_value, switches); !s)
-    return fail(s.error());
   if (flags->has("help")) {
     std::cout << kHelp << service::kDomainFlagsHelp << "  --help               this text\n";
     return 0;
