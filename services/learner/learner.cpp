@@ -219,13 +219,13 @@ void Learner::reject(Run* run, const std::string& why) {
   if (run == nullptr) {
     ++rejected_unknown_;
     log("rejected a sample: " + why);
-    for (const auto& [id, r] : runs_) publish_status(r);
     return;
   }
   ++run->stored.rejected;
   log("experiment '" + run->stored.id + "': rejected a sample: " + why);
   if (Status s = store_->set_rejected(run->stored.id, run->stored.rejected); !s) log(s.error());
-  publish_status(*run);
+  // The status follows with the next progress report: a flood of bad samples costs no file
+  // write each.
 }
 
 void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
@@ -416,8 +416,11 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       if (Status s = maybe_complete_batch(r); !s) log(s.error());
       if (r.stored.state == "running") assign_work(r, now);
       // Progress inside a batch, for submit-dds --wait and operators.
-      if (progress_due && r.stored_in_batch.size() != r.reported_in_batch) {
+      const std::uint64_t rejected = r.stored.rejected + rejected_unknown_;
+      if (progress_due &&
+          (r.stored_in_batch.size() != r.reported_in_batch || rejected != r.reported_rejected)) {
         r.reported_in_batch = r.stored_in_batch.size();
+        r.reported_rejected = rejected;
         publish_status(r);
       }
     }

@@ -52,7 +52,8 @@ class Learner {
     std::set<std::uint64_t> stored_in_batch;  // indices of the current batch already stored
     std::map<std::uint64_t, Lease> leases;    // index -> who runs it
     std::map<std::int64_t, int> versions_in_batch;
-    std::size_t reported_in_batch = 0;
+    std::size_t reported_in_batch = 0;  // what the last progress status said
+    std::uint64_t reported_rejected = 0;
     dds::PolicyMessage policy;
   };
 
