@@ -100,10 +100,17 @@ Status Learner::accept_experiment(const std::string& id, const std::string& conf
   if (!added) return error_status(added.error());
   if (!added.value()) {
     // Known from an earlier run of this learner: done, failed, or resumed already.
+    // Say so on the status topic too, so a submitter waiting for it is not left hanging.
     auto all = store_->experiments();
     if (all)
       for (const auto& e : all.value())
-        if (e.id == id) log("experiment '" + id + "' is already " + e.state + "; ignored");
+        if (e.id == id) {
+          log("experiment '" + id + "' is already " + e.state + "; ignored");
+          Run known;
+          known.stored = e;
+          if (e.state == "done") known.stored.error = "already done earlier; see the state directory";
+          publish_status(known);
+        }
     return ok_status();
   }
   log("accepted experiment '" + id + "'");
