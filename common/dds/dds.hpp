@@ -93,11 +93,6 @@ class Writer {
     const dds_return_t rc = dds_write(h_.get(), &sample);
     return rc < 0 ? error_status("dds_write: " + error_text(rc)) : ok_status();
   }
-  // Removes the instance of this key (readers see it disposed).
-  Status dispose(const T& key_sample) const {
-    const dds_return_t rc = dds_dispose(h_.get(), &key_sample);
-    return rc < 0 ? error_status("dds_dispose: " + error_text(rc)) : ok_status();
-  }
   int matched_readers() const {
     dds_publication_matched_status_t s{};
     return dds_get_publication_matched_status(h_.get(), &s) < 0 ? 0
@@ -143,12 +138,6 @@ class Reader {
       }
     dds_return_loan(h_.get(), buf, n);
     return valid;
-  }
-  int matched_writers() const {
-    dds_subscription_matched_status_t s{};
-    return dds_get_subscription_matched_status(h_.get(), &s) < 0
-               ? 0
-               : static_cast<int>(s.current_count);
   }
   dds_entity_t get() const { return h_.get(); }
 

@@ -93,25 +93,6 @@ Status check_episode(const activesense_msg_EpisodeResult& m) {
   return ok_status();
 }
 
-Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m) {
-  using R = Result<EpisodeResult>;
-  if (Status s = check_episode(m); !s) return R::failure(s.error());
-  const std::size_t t = m.actions._length;
-  EpisodeResult e;
-  e.seed = m.seed;
-  e.outcome = static_cast<Outcome>(m.outcome);
-  e.miss_distance_cm = m.miss_distance_cm;  // may be infinite (never reached the line)
-  e.total_return = m.total_return;
-  e.duration_s = m.duration_s;
-  e.states.reserve(t + 1);
-  for (std::size_t i = 0; i <= t; ++i)
-    e.states.push_back(unflatten_state(m.states._buffer + i * kStateWidth));
-  e.actions.reserve(t);
-  for (std::size_t i = 0; i < t; ++i) e.actions.push_back(action_at(m.actions._buffer[i]));
-  e.rewards.assign(m.rewards._buffer, m.rewards._buffer + t);
-  return e;
-}
-
 void encode_policy(const std::string& experiment_id, std::int64_t version,
                    const LinearPolicyData* policy, PolicyMessage& out) {
   out.experiment_id = experiment_id;

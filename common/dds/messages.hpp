@@ -66,10 +66,8 @@ void encode_episode(const std::string& experiment_id, std::uint64_t episode_inde
                     const std::string& worker_id, std::int64_t policy_version,
                     const EpisodeResult& e, EpisodeMessage& out);
 
-// Checks a received episode (dimensions, finite values, ranges) without converting it.
+// Checks a received episode (dimensions, finite values, ranges); the learner stores it as it came.
 Status check_episode(const activesense_msg_EpisodeResult& m);
-// Checks and converts a received episode (its states, actions and rewards).
-Result<EpisodeResult> decode_episode(const activesense_msg_EpisodeResult& m);
 
 // The policy a worker acts with for a Policy message (version 0: random).
 struct PolicyMessage {

@@ -26,7 +26,6 @@ void SampleSet::add(const AugmentedState& s, SensingAction a, double reward, boo
   const int n = basis_.features(s, a, idx, val);
   problem_.add(idx, val, n, reward, absorbing, static_cast<std::int64_t>(next_states_.size()));
   next_states_.push_back(next);
-  actions_.push_back(a);
 }
 
 void SampleSet::truncate(std::size_t transitions, std::size_t episodes) {
@@ -39,7 +38,6 @@ void SampleSet::truncate(std::size_t transitions, std::size_t episodes) {
   p.absorbing.resize(transitions);
   p.next_state.resize(transitions);
   next_states_.resize(transitions);
-  actions_.resize(transitions);
   episodes_ = episodes;
 }
 

@@ -41,7 +41,6 @@ class SampleSet {
  private:
   Basis basis_;
   std::vector<AugmentedState> next_states_;
-  std::vector<SensingAction> actions_;
   lspi::Problem problem_;
   std::size_t episodes_ = 0;
 };

@@ -204,15 +204,6 @@ Result<std::vector<StoredEpisode>> Store::episodes(const std::string& experiment
   return out;
 }
 
-Result<std::vector<std::uint64_t>> Store::episode_indices(const std::string& experiment) {
-  Stmt q(db_, "SELECT episode_index FROM episodes WHERE experiment_id = ? ORDER BY episode_index;");
-  q.text(1, experiment);
-  std::vector<std::uint64_t> out;
-  while (sqlite3_step(q.s) == SQLITE_ROW)
-    out.push_back(static_cast<std::uint64_t>(sqlite3_column_int64(q.s, 0)));
-  return out;
-}
-
 Status Store::add_batch_report(const std::string& experiment, int batch, const std::string& json) {
   Stmt q(db_,
          "INSERT OR REPLACE INTO batches (experiment_id, batch, report_json) VALUES (?, ?, ?);");

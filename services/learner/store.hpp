@@ -52,7 +52,6 @@ class Store {
   // Episodes [first, first + count) that are stored, in index order.
   Result<std::vector<StoredEpisode>> episodes(const std::string& experiment, std::uint64_t first,
                                               std::uint64_t count);
-  Result<std::vector<std::uint64_t>> episode_indices(const std::string& experiment);
   Status add_batch_report(const std::string& experiment, int batch, const std::string& json);
   // Groups the writes in between into one transaction (one commit for many episodes).
   Status begin() { return exec("BEGIN;"); }
