@@ -68,7 +68,8 @@ int main(int argc, char** argv) {
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
-      "ingest: %d episodes, %ld transitions (%.1f per message, %zu bytes per message on average) in %.3f s "
+      "ingest: %d episodes, %ld transitions (%.1f per message, %zu bytes per message on average) "
+      "in %.3f s "
       "(publishing %.3f s): %.0f transitions/s, %.0f episodes/s\n",
       n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, transitions / s,
       n / s);

@@ -108,7 +108,8 @@ Status Learner::accept_experiment(const std::string& id, const std::string& conf
           log("experiment '" + id + "' is already " + e.state + "; ignored");
           Run known;
           known.stored = e;
-          if (e.state == "done") known.stored.error = "already done earlier; see the state directory";
+          if (e.state == "done")
+            known.stored.error = "already done earlier; see the state directory";
           publish_status(known);
         }
     return ok_status();
