@@ -85,7 +85,7 @@ Result<Common> read_common(const Flags& flags, std::uint64_t default_seed, int d
   c.episodes = default_episodes;
   if (Status s = read_number<int>(flags, "episodes", c.episodes, 1, 10'000'000); !s)
     return R::failure(s.error());
-  c.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  c.threads = default_threads();
   if (Status s = read_number<int>(flags, "threads", c.threads, 1, 1024); !s)
     return R::failure(s.error());
   return c;

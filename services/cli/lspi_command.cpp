@@ -164,7 +164,7 @@ int lspi_command(const std::vector<std::string>& args) {
 
   lspi::Options options;
   options.max_iterations = 30;
-  options.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  options.threads = default_threads();
   struct DoubleFlag {
     const char* name;
     double* field;

@@ -80,7 +80,7 @@ int simulate_command(const std::vector<std::string>& args) {
     }
     config = c.value();
   }
-  int episodes = 100, threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int episodes = 100, threads = default_threads();
   std::uint64_t first = 0;
   const auto fail = [](const std::string& m) {
     std::cerr << "simulate: " << m << '\n';

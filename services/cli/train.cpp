@@ -88,7 +88,7 @@ int train_command(const std::vector<std::string>& args) {
       !s)
     return fail(s.error());
   if (flags->has("opponent")) config.episode.opponent = true;
-  int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int threads = default_threads();
   if (Status s = read_number<int>(flags.value(), "threads", threads, 1, 1024); !s)
     return fail(s.error());
   const auto out_flag = flags->get("out");

@@ -337,8 +337,7 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
   // Release leases of workers that went silent or ran out of time.
   for (auto it = r.leases.begin(); it != r.leases.end();) {
     const auto w = workers_.find(it->second.worker);
-    const bool alive = w != workers_.end() &&
-                       now - w->second < std::chrono::duration<double>(options_.worker_timeout_s);
+    const bool alive = w != workers_.end() && worker_alive(w->second, now);
     if (!alive || now > it->second.deadline) {
       busy_[it->second.worker].erase(it->second.order_id);
       it = r.leases.erase(it);
@@ -348,8 +347,7 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
   }
   bool any_free = false;
   for (const auto& [worker, seen] : workers_)
-    any_free = any_free || (now - seen < std::chrono::duration<double>(options_.worker_timeout_s) &&
-                            busy_[worker].size() < 2);
+    any_free = any_free || (worker_alive(seen, now) && busy_[worker].size() < kOrdersInHand);
   if (!any_free) return;
   const std::uint64_t first = t.first_episode_of(t.next_batch());
   std::vector<std::uint64_t> open;
@@ -358,9 +356,7 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
   std::size_t next = 0;
   for (const auto& [worker, seen] : workers_) {
     if (next >= open.size()) break;
-    if (now - seen >= std::chrono::duration<double>(options_.worker_timeout_s)) continue;
-    // Two orders in hand, so a worker never waits for the next one.
-    if (busy_[worker].size() >= 2) continue;
+    if (!worker_alive(seen, now) || busy_[worker].size() >= kOrdersInHand) continue;
     std::vector<std::uint64_t> indices;
     while (next < open.size() && static_cast<int>(indices.size()) < options_.episodes_per_order)
       indices.push_back(open[next++]);

@@ -68,6 +68,11 @@ class Learner {
   void publish_policy(Run& run);
   void publish_status(const Run& run);
   void fail_run(Run& run, const std::string& error);
+  bool worker_alive(Clock::time_point last_heartbeat, Clock::time_point now) const {
+    return now - last_heartbeat < std::chrono::duration<double>(options_.worker_timeout_s);
+  }
+  // Orders a worker holds at once, so that it never waits for the next one.
+  static constexpr std::size_t kOrdersInHand = 2;
 
   Options options_;
   std::unique_ptr<Store> store_;

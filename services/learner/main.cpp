@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   o.domain = domain.value();
   o.state_dir = flags->get("state-dir").value_or(o.state_dir);
   o.learner_id = flags->get("id").value_or(o.learner_id);
-  o.solver_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  o.solver_threads = cli::default_threads();
   struct D {
     const char* name;
     double* field;

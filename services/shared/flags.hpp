@@ -2,12 +2,14 @@
 // for unknown flags, missing values and bad numbers (the caller exits with code 2).
 #pragma once
 
+#include <algorithm>
 #include <charconv>
 #include <cstdint>
 #include <map>
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "status/result.hpp"
@@ -63,6 +65,11 @@ Result<T> parse_number(const std::string& flag, const std::string& text, T lo, T
     return Result<T>::failure("--" + flag + " must be between " + std::to_string(lo) + " and " +
                               std::to_string(hi) + ", got " + text);
   return v;
+}
+
+// The default thread count: every core.
+inline int default_threads() {
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 // Sets `field` from the flag when it is given; the error names the flag and its range.
