@@ -4,8 +4,11 @@
 // publishes N whole episodes (real simulated ones, re-indexed) and waits until the learner's
 // status reports them stored. Prints the message size, so ddsperf can be run with the same.
 //   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N
+#include <dds/ddsc/dds_statistics.h>
+
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -55,9 +58,20 @@ int main(int argc, char** argv) {
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   for (auto& m : messages)
     if (!w->write(m.msg)) return 1;
+  w->flush();
   double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double publisher_cpu_s = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  // How long the writer waited for the learner's acknowledgements (its history was full).
+  double throttled_s = 0;
+  if (dds_statistics* st = dds_create_statistics(w->get())) {
+    dds_refresh_statistics(st);
+    if (const auto* kv = dds_lookup_statistic(st, "time_throttle"))
+      throttled_s = static_cast<double>(kv->u.u64) * 1e-9;
+    dds_delete_statistics(st);
+  }
   for (;;) {
     if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120))
       return std::fprintf(stderr, "bench_ingest: the learner did not store everything\n"), 1;
@@ -70,8 +84,9 @@ int main(int argc, char** argv) {
   std::printf(
       "ingest: %d episodes, %ld transitions (%.1f per message, %zu bytes per message on average) "
       "in %.3f s "
-      "(publishing %.3f s): %.0f transitions/s, %.0f episodes/s\n",
-      n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, transitions / s,
-      n / s);
+      "(publishing %.3f s, %.3f s of it waiting for acknowledgements, %.3f s CPU): %.0f "
+      "transitions/s, %.0f episodes/s\n",
+      n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, throttled_s,
+      publisher_cpu_s, transitions / s, n / s);
   return 0;
 }

@@ -51,6 +51,7 @@ dds_qos_t* make_qos(QosPreset preset) {
       dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
       break;
     case QosPreset::kReliableAll:
+    case QosPreset::kBulkStream:
       dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
       dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
       break;
@@ -81,7 +82,13 @@ Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, cons
   auto t = p.topic(d, name, preset);
   if (!t) return Result<Handle>::failure(t.error());
   dds_qos_t* q = make_qos(preset);
+  // Cyclone takes write batching from a process-wide switch when a writer is created; it is on
+  // only while this writer is made. Packing several 4.5 kB episodes into one datagram halves the
+  // CPU per episode on both ends (ddsperf's publisher packs the same way).
+  const bool batched = preset == QosPreset::kBulkStream;
+  if (batched) dds_write_set_batch(true);
   const dds_entity_t w = dds_create_writer(p.get(), t.value(), q, nullptr);
+  if (batched) dds_write_set_batch(false);
   dds_delete_qos(q);
   if (w < 0)
     return Result<Handle>::failure("cannot create writer for " + name + ": " + error_text(w));

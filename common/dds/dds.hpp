@@ -51,7 +51,8 @@ class Handle {
 
 enum class QosPreset {
   kLatestState,  // reliable, transient-local, keep last 1 per key: policies, statuses, experiments
-  kReliableAll,  // reliable, keep all, writers block briefly when readers lag: episodes, orders
+  kReliableAll,  // reliable, keep all, writers block briefly when readers lag: orders
+  kBulkStream,   // kReliableAll, and writes share datagrams until Writer::flush(): episodes
   kLiveness,     // best effort, keep last 1 per key: heartbeats
 };
 
@@ -98,7 +99,11 @@ class Writer {
     return dds_get_publication_matched_status(h_.get(), &s) < 0 ? 0
                                                                 : static_cast<int>(s.current_count);
   }
+  // Sends what a kBulkStream writer still holds; call it whenever nothing more is about to follow.
+  void flush() const { dds_write_flush(h_.get()); }
+  // Flushes first, so nothing held back is waited for in vain.
   Status wait_for_acks(double seconds) const {
+    flush();
     const dds_return_t rc = dds_wait_for_acks(h_.get(), static_cast<dds_duration_t>(seconds * 1e9));
     return rc < 0 ? error_status("dds_wait_for_acks: " + error_text(rc)) : ok_status();
   }

@@ -35,7 +35,7 @@ struct Topic;
 ACTIVESENSE_TOPIC(activesense_msg_Experiment, kExperimentTopic, QosPreset::kLatestState)
 ACTIVESENSE_TOPIC(activesense_msg_WorkOrder, kWorkOrderTopic, QosPreset::kReliableAll)
 ACTIVESENSE_TOPIC(activesense_msg_Policy, kPolicyTopic, QosPreset::kLatestState)
-ACTIVESENSE_TOPIC(activesense_msg_EpisodeResult, kEpisodeTopic, QosPreset::kReliableAll)
+ACTIVESENSE_TOPIC(activesense_msg_EpisodeResult, kEpisodeTopic, QosPreset::kBulkStream)
 ACTIVESENSE_TOPIC(activesense_msg_BatchReport, kBatchReportTopic, QosPreset::kLatestState)
 ACTIVESENSE_TOPIC(activesense_msg_ExperimentStatus, kStatusTopic, QosPreset::kLatestState)
 ACTIVESENSE_TOPIC(activesense_msg_Heartbeat, kHeartbeatTopic, QosPreset::kLiveness)

@@ -35,6 +35,9 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto store = Store::open((std::filesystem::path(o.state_dir) / "samples.sqlite").string());
   if (!store) return R::failure(store.error());
   l->store_ = std::move(store.value());
+  if (const auto dropped = l->store_->dropped_at_open(); dropped > 0)
+    log("the store had " + std::to_string(dropped) +
+        " episodes whose samples were lost (a power loss?); they will be run again");
   auto p = dds::Participant::create(o.domain);
   if (!p) return R::failure(p.error());
   l->participant_ = std::move(p.value());
@@ -386,6 +389,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
   auto last_beat = Clock::now() - std::chrono::seconds(1);
   auto last_progress = Clock::now();
   std::uint64_t beat = 0;
+  bool open = false;  // a store transaction holds episodes not yet committed
+  auto opened = Clock::now();
   while (!stop.load()) {
     const auto now = Clock::now();
     experiments_in_.take([&](const activesense_msg_Experiment& m) {
@@ -398,30 +403,42 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     heartbeats_in_.take([&](const activesense_msg_Heartbeat& m) {
       if (m.role && std::string(m.role) == "worker" && m.process_id) workers_[m.process_id] = now;
     });
-    // Everything that arrived goes into the store in one transaction.
-    int got = 0, rounds = 0;
-    bool open = false;
+    // Arrivals go into the store in transactions of up to kCommitEvery: under a stream of
+    // episodes every wake-up finds only a few, and a commit per wake-up rewrote the same B-tree
+    // pages each time. Idle rounds commit at once, so a trickle is stored without delay.
+    int got = 0, rounds = 0, taken = 0;
     do {
       got = episodes_in_.take(
           [&](const activesense_msg_EpisodeResult& m) {
-            if (!open) open = static_cast<bool>(store_->begin());
+            if (!open) {
+              open = static_cast<bool>(store_->begin());
+              opened = now;
+            }
             handle_episode(m);
           },
           64);
+      taken += got > 0 ? got : 0;
     } while (got > 0 && ++rounds < 32);
-    if (open)
+    if (open && (taken == 0 || now - opened >= kCommitEvery)) {
       if (Status s = store_->commit(); !s) log(s.error());
+      open = false;
+    }
     bool all_ended = !runs_.empty();
     const bool progress_due =
         now - last_progress > std::chrono::duration<double>(options_.status_interval_s);
     for (auto& [id, r] : runs_) {
       if (r.stored.state != "running") continue;
       all_ended = false;
+      if (open && static_cast<int>(r.stored_in_batch.size()) >= r.trainer->episodes_per_batch()) {
+        if (Status s = store_->commit(); !s) log(s.error());  // a batch learns from stored data
+        open = false;
+      }
       if (Status s = maybe_complete_batch(r); !s) log(s.error());
       if (r.stored.state == "running") assign_work(r, now);
       // Progress inside a batch, for submit-dds --wait and operators.
       const std::uint64_t rejected = r.stored.rejected + rejected_unknown_;
-      if (progress_due &&
+      // Reported counts are committed ones.
+      if (progress_due && !open &&
           (r.stored_in_batch.size() != r.reported_in_batch || rejected != r.reported_rejected)) {
         r.reported_in_batch = r.stored_in_batch.size();
         r.reported_rejected = rejected;
@@ -442,6 +459,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     // Sleep until something arrives; the timeout bounds lease checks and heartbeats.
     waitset_.wait(0.02);
   }
+  if (open)
+    if (Status s = store_->commit(); !s) log(s.error());
   log("stopping");
   return ok_status();
 }

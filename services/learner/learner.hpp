@@ -73,6 +73,8 @@ class Learner {
   }
   // Orders a worker holds at once, so that it never waits for the next one.
   static constexpr std::size_t kOrdersInHand = 2;
+  // The longest an arrived episode waits in an open store transaction.
+  static constexpr auto kCommitEvery = std::chrono::milliseconds(5);
 
   Options options_;
   std::unique_ptr<Store> store_;

@@ -1,6 +1,13 @@
 // The learner's SQLite store; see store.hpp.
 #include "store.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
 #include <memory>
 
 #include "dds/messages.hpp"
@@ -8,7 +15,7 @@
 namespace activesense::learner {
 namespace {
 
-constexpr int kSchemaVersion = 1;
+constexpr int kSchemaVersion = 2;  // 2: episode payloads in the payload file
 
 constexpr const char* kSchema = R"(
 CREATE TABLE IF NOT EXISTS experiments (
@@ -19,7 +26,8 @@ CREATE TABLE IF NOT EXISTS episodes (
   experiment_id TEXT NOT NULL, episode_index INTEGER NOT NULL, policy_version INTEGER NOT NULL,
   worker_id TEXT NOT NULL, seed INTEGER NOT NULL, outcome INTEGER NOT NULL,
   miss_distance_cm REAL, total_return REAL NOT NULL, duration_s REAL NOT NULL,
-  states BLOB NOT NULL, actions BLOB NOT NULL, rewards BLOB NOT NULL,
+  payload_offset INTEGER NOT NULL, states_bytes INTEGER NOT NULL, actions_bytes INTEGER NOT NULL,
+  rewards_bytes INTEGER NOT NULL,
   PRIMARY KEY (experiment_id, episode_index));
 CREATE TABLE IF NOT EXISTS batches (
   experiment_id TEXT NOT NULL, batch INTEGER NOT NULL, report_json TEXT NOT NULL,
@@ -53,7 +61,7 @@ std::string db_error(sqlite3* db, const std::string& what) {
 
 }  // namespace
 
-Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
+Result<std::unique_ptr<Store>> Store::open(const std::string& path, double checkpoint_interval_s) {
   using R = Result<std::unique_ptr<Store>>;
   std::unique_ptr<Store> st(new Store);
   if (sqlite3_open(path.c_str(), &st->db_) != SQLITE_OK)
@@ -62,8 +70,12 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
   // 16 KiB pages hold a whole episode (~4 KiB of states) without overflow chains; the page size
   // must be set before WAL mode fixes it. WAL with synchronous=NORMAL survives a killed process
   // (what a learner must survive); only a power loss may drop the last commits.
+  //
+  // Checkpoints (copying the WAL into the database, with the two fsyncs that make that safe) run
+  // on a thread of their own, so the writer never waits for the disk while episodes arrive: with
+  // SQLite's automatic checkpoint on the writing connection, those fsyncs halved ingest.
   for (const char* sql : {"PRAGMA page_size=16384;", "PRAGMA journal_mode=WAL;",
-                          "PRAGMA synchronous=NORMAL;", kSchema})
+                          "PRAGMA synchronous=NORMAL;", "PRAGMA wal_autocheckpoint=0;", kSchema})
     if (Status s = st->exec(sql); !s) return R::failure(s.error());
   Stmt v(st->db_, "PRAGMA user_version;");
   int version = 0;
@@ -71,17 +83,108 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path) {
   if (version > kSchemaVersion)
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", newer than this learner's " + std::to_string(kSchemaVersion));
-  if (version < kSchemaVersion)
+  if (version != 0 && version < kSchemaVersion)
+    return R::failure("store " + path + " has schema version " + std::to_string(version) +
+                      ", written by an older learner; start this one with a new state directory");
+  if (version == 0)
     if (Status s =
             st->exec(("PRAGMA user_version=" + std::to_string(kSchemaVersion) + ";").c_str());
         !s)
       return R::failure(s.error());
+  st->payload_path_ = path + "-payload";
+  st->payload_fd_ = ::open(st->payload_path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (st->payload_fd_ < 0)
+    return R::failure("cannot open " + st->payload_path_ + ": " + std::strerror(errno));
+  struct stat info {};
+  if (fstat(st->payload_fd_, &info) != 0)
+    return R::failure("cannot stat " + st->payload_path_ + ": " + std::strerror(errno));
+  st->payload_end_ = static_cast<std::uint64_t>(info.st_size);
+  // Payload bytes are written before the rows that point at them are committed, so after a
+  // killed process every row has its bytes (a tail of unreferenced bytes is harmless). Only a
+  // power loss can leave a committed row past the end of the file: such rows are dropped here,
+  // and their episodes are simply run again.
+  {
+    Stmt drop(st->db_,
+              "DELETE FROM episodes WHERE payload_offset + states_bytes + actions_bytes + "
+              "rewards_bytes > ?;");
+    drop.i64(1, static_cast<std::int64_t>(st->payload_end_));
+    if (sqlite3_step(drop.s) != SQLITE_DONE) return R::failure(db_error(st->db_, "store"));
+    st->dropped_at_open_ = static_cast<std::uint64_t>(sqlite3_changes(st->db_));
+  }
+  sqlite3* checkpoint_db = nullptr;
+  if (sqlite3_open_v2(path.c_str(), &checkpoint_db, SQLITE_OPEN_READWRITE, nullptr) != SQLITE_OK) {
+    const std::string e = db_error(checkpoint_db, "cannot open store " + path + " to checkpoint");
+    sqlite3_close(checkpoint_db);
+    return R::failure(e);
+  }
+  sqlite3_busy_timeout(checkpoint_db, 5000);
+  Store* raw = st.get();
+  st->checkpointer_ = std::thread([raw, checkpoint_db, checkpoint_interval_s] {
+    raw->checkpoint_loop(checkpoint_db, checkpoint_interval_s);
+  });
   return R(std::move(st));
 }
 
+void Store::checkpoint_loop(sqlite3* db, double interval_s) {
+  const auto interval = std::chrono::duration<double>(interval_s);
+  std::unique_lock lock(checkpoint_mutex_);
+  for (;;) {
+    const bool closing = checkpoint_wake_.wait_for(lock, interval, [&] { return closing_; });
+    lock.unlock();
+    // Payload bytes reach the disk before any row that points at them can be checkpointed.
+    fdatasync(payload_fd_);
+    // PASSIVE never blocks the writer; a busy or partial checkpoint is simply retried next time.
+    sqlite3_wal_checkpoint_v2(db, nullptr,
+                              closing ? SQLITE_CHECKPOINT_TRUNCATE : SQLITE_CHECKPOINT_PASSIVE,
+                              nullptr, nullptr);
+    lock.lock();
+    if (closing) break;
+  }
+  sqlite3_close(db);
+}
+
 Store::~Store() {
+  if (checkpointer_.joinable()) {
+    {
+      std::lock_guard lock(checkpoint_mutex_);
+      closing_ = true;
+    }
+    checkpoint_wake_.notify_one();
+    checkpointer_.join();
+  }
   sqlite3_finalize(insert_episode_);
   sqlite3_close(db_);
+  if (payload_fd_ >= 0) ::close(payload_fd_);
+}
+
+Status Store::write_pending() {
+  std::size_t done = 0;
+  while (done < pending_.size()) {
+    const ssize_t n = ::pwrite(payload_fd_, pending_.data() + done, pending_.size() - done,
+                               static_cast<off_t>(payload_end_ + done));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      // The rows of this transaction must not be committed without their bytes.
+      const std::string e = std::strerror(errno);
+      pending_.clear();
+      exec("ROLLBACK;");
+      return error_status("store: cannot write " + payload_path_ + ": " + e);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  payload_end_ += pending_.size();
+  pending_.clear();
+  return ok_status();
+}
+
+Status Store::begin() {
+  pending_.clear();
+  return exec("BEGIN;");
+}
+
+Status Store::commit() {
+  if (Status s = write_pending(); !s) return s;
+  return exec("COMMIT;");
 }
 
 Status Store::exec(const char* sql) {
@@ -134,15 +237,39 @@ Status Store::set_rejected(const std::string& id, std::uint64_t rejected) {
 }
 
 Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
+  // Outside a transaction, one of its own: the bytes are written before the row commits.
+  if (sqlite3_get_autocommit(db_) != 0) {
+    if (Status s = begin(); !s) return Result<bool>::failure(s.error());
+    auto added = add_episode(m);
+    if (!added) {
+      pending_.clear();
+      exec("ROLLBACK;");
+      return added;
+    }
+    if (Status s = commit(); !s) return Result<bool>::failure(s.error());
+    return added;
+  }
   if (insert_episode_ == nullptr &&
       sqlite3_prepare_v2(
           db_,
           "INSERT OR IGNORE INTO episodes (experiment_id, episode_index, "
           "policy_version, worker_id, seed, outcome, miss_distance_cm, total_return, "
-          "duration_s, states, actions, rewards) "
-          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);",
+          "duration_s, payload_offset, states_bytes, actions_bytes, rewards_bytes) "
+          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);",
           -1, &insert_episode_, nullptr) != SQLITE_OK)
     return Result<bool>::failure(db_error(db_, "store"));
+  const std::size_t states_bytes = m.states._length * sizeof(double);
+  const std::size_t actions_bytes = m.actions._length;
+  const std::size_t rewards_bytes = m.rewards._length * sizeof(double);
+  const std::size_t before = pending_.size();
+  const auto append = [&](const void* p, std::size_t n) {
+    const auto* b = static_cast<const char*>(p);
+    pending_.insert(pending_.end(), b, b + n);
+  };
+  append(m.states._buffer, states_bytes);
+  append(m.actions._buffer, actions_bytes);
+  append(m.rewards._buffer, rewards_bytes);
+  const std::uint64_t offset = payload_end_ + before;
   sqlite3_stmt* q = insert_episode_;
   sqlite3_reset(q);
   sqlite3_bind_text(q, 1, m.experiment_id, -1, SQLITE_STATIC);
@@ -154,27 +281,33 @@ Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
   sqlite3_bind_double(q, 7, m.miss_distance_cm);  // SQLite keeps infinity as a REAL
   sqlite3_bind_double(q, 8, m.total_return);
   sqlite3_bind_double(q, 9, m.duration_s);
-  sqlite3_bind_blob(q, 10, m.states._buffer, static_cast<int>(m.states._length * sizeof(double)),
-                    SQLITE_STATIC);
-  sqlite3_bind_blob(q, 11, m.actions._buffer, static_cast<int>(m.actions._length), SQLITE_STATIC);
-  sqlite3_bind_blob(q, 12, m.rewards._buffer, static_cast<int>(m.rewards._length * sizeof(double)),
-                    SQLITE_STATIC);
+  sqlite3_bind_int64(q, 10, static_cast<std::int64_t>(offset));
+  sqlite3_bind_int64(q, 11, static_cast<std::int64_t>(states_bytes));
+  sqlite3_bind_int64(q, 12, static_cast<std::int64_t>(actions_bytes));
+  sqlite3_bind_int64(q, 13, static_cast<std::int64_t>(rewards_bytes));
   const int rc = sqlite3_step(q);
   sqlite3_clear_bindings(q);
-  if (rc != SQLITE_DONE) return Result<bool>::failure(db_error(db_, "store"));
-  return sqlite3_changes(db_) > 0;
+  if (rc != SQLITE_DONE) {
+    pending_.resize(before);
+    return Result<bool>::failure(db_error(db_, "store"));
+  }
+  const bool added = sqlite3_changes(db_) > 0;
+  if (!added) pending_.resize(before);  // a duplicate keeps no bytes
+  return added;
 }
 
 Result<std::vector<StoredEpisode>> Store::episodes(const std::string& experiment,
                                                    std::uint64_t first, std::uint64_t count) {
   Stmt q(db_,
          "SELECT episode_index, policy_version, worker_id, seed, outcome, miss_distance_cm, "
-         "total_return, duration_s, states, actions, rewards FROM episodes WHERE experiment_id = ? "
+         "total_return, duration_s, payload_offset, states_bytes, actions_bytes, rewards_bytes "
+         "FROM episodes WHERE experiment_id = ? "
          "AND episode_index >= ? AND episode_index < ? ORDER BY episode_index;");
   q.text(1, experiment);
   q.i64(2, static_cast<std::int64_t>(first));
   q.i64(3, static_cast<std::int64_t>(first + count));
   std::vector<StoredEpisode> out;
+  std::vector<char> bytes;
   int rc;
   while ((rc = sqlite3_step(q.s)) == SQLITE_ROW) {
     StoredEpisode se;
@@ -187,14 +320,25 @@ Result<std::vector<StoredEpisode>> Store::episodes(const std::string& experiment
     e.miss_distance_cm = sqlite3_column_double(q.s, 5);
     e.total_return = sqlite3_column_double(q.s, 6);
     e.duration_s = sqlite3_column_double(q.s, 7);
-    const auto* s = static_cast<const double*>(sqlite3_column_blob(q.s, 8));
-    const std::size_t ns = sqlite3_column_bytes(q.s, 8) / sizeof(double) / dds::kStateWidth;
-    for (std::size_t t = 0; t < ns; ++t)
-      e.states.push_back(dds::unflatten_state(s + t * dds::kStateWidth));
-    const auto* a = static_cast<const std::uint8_t*>(sqlite3_column_blob(q.s, 9));
-    for (int t = 0; t < sqlite3_column_bytes(q.s, 9); ++t) e.actions.push_back(action_at(a[t]));
-    const auto* r = static_cast<const double*>(sqlite3_column_blob(q.s, 10));
-    e.rewards.assign(r, r + sqlite3_column_bytes(q.s, 10) / sizeof(double));
+    const auto offset = static_cast<off_t>(sqlite3_column_int64(q.s, 8));
+    const auto states_bytes = static_cast<std::size_t>(sqlite3_column_int64(q.s, 9));
+    const auto actions_bytes = static_cast<std::size_t>(sqlite3_column_int64(q.s, 10));
+    const auto rewards_bytes = static_cast<std::size_t>(sqlite3_column_int64(q.s, 11));
+    bytes.resize(states_bytes + actions_bytes + rewards_bytes);
+    if (::pread(payload_fd_, bytes.data(), bytes.size(), offset) !=
+        static_cast<ssize_t>(bytes.size()))
+      return Result<std::vector<StoredEpisode>>::failure(
+          "store: cannot read episode " + std::to_string(se.index) + " from " + payload_path_);
+    const std::size_t ns = states_bytes / sizeof(double) / dds::kStateWidth;
+    for (std::size_t t = 0; t < ns; ++t) {
+      double flat[dds::kStateWidth];
+      std::memcpy(flat, bytes.data() + t * sizeof flat, sizeof flat);
+      e.states.push_back(dds::unflatten_state(flat));
+    }
+    for (std::size_t t = 0; t < actions_bytes; ++t)
+      e.actions.push_back(action_at(static_cast<std::uint8_t>(bytes[states_bytes + t])));
+    e.rewards.resize(rewards_bytes / sizeof(double));
+    std::memcpy(e.rewards.data(), bytes.data() + states_bytes + actions_bytes, rewards_bytes);
     if (e.states.size() != e.actions.size() + 1 || e.rewards.size() != e.actions.size())
       return Result<std::vector<StoredEpisode>>::failure("store: episode " +
                                                          std::to_string(se.index) + " is corrupt");

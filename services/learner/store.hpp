@@ -1,14 +1,18 @@
-// The learner's durable sample store: an SQLite file of its own in its state directory (WAL, one
-// connection), holding the experiments it accepted, every episode it accepted (whole, keyed by
-// experiment and episode index, so a duplicate is refused by the key) and the batch reports. A
-// learner killed at any point restarts from it with no episode lost or counted twice: an episode
-// is in the store entirely or not at all.
+// The learner's durable sample store in its state directory: an SQLite database (WAL; one
+// writing connection, and a checkpointer thread with a connection of its own) and an append-only
+// payload file beside it. It holds the experiments the learner accepted, every episode it accepted
+// (keyed by experiment and episode index, so a duplicate is refused by the key) and the batch
+// reports. A learner killed at any point restarts from it with no episode lost or counted twice:
+// an episode is in the store entirely or not at all.
 #pragma once
 
 #include <sqlite3.h>
 
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "activesense.h"
@@ -35,7 +39,9 @@ struct StoredEpisode {
 
 class Store {
  public:
-  static Result<std::unique_ptr<Store>> open(const std::string& path);
+  // checkpoint_interval_s: how often the checkpointer copies the WAL into the database file.
+  static Result<std::unique_ptr<Store>> open(const std::string& path,
+                                             double checkpoint_interval_s = 0.5);
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
@@ -53,15 +59,33 @@ class Store {
   Result<std::vector<StoredEpisode>> episodes(const std::string& experiment, std::uint64_t first,
                                               std::uint64_t count);
   Status add_batch_report(const std::string& experiment, int batch, const std::string& json);
-  // Groups the writes in between into one transaction (one commit for many episodes).
-  Status begin() { return exec("BEGIN;"); }
-  Status commit() { return exec("COMMIT;"); }
+  // Groups the writes in between into one transaction (one commit for many episodes); commit()
+  // writes the episodes' bytes to the payload file first, in one write.
+  Status begin();
+  Status commit();
+  // Rows dropped when the store was opened because their bytes were missing (only after a power
+  // loss); their episodes are run again.
+  std::uint64_t dropped_at_open() const { return dropped_at_open_; }
 
  private:
   Store() = default;
   Status exec(const char* sql);
+  Status write_pending();
+  void checkpoint_loop(sqlite3* db, double interval_s);
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_episode_ = nullptr;  // prepared once: ingest is the hot path
+  // Episode payloads (flat states, actions, rewards) live in an append-only file beside the
+  // database, written once per transaction; the rows hold their offsets. Storing them as blobs
+  // wrote every byte twice (WAL, then checkpoint) through B-tree pages and capped ingest.
+  std::string payload_path_;
+  int payload_fd_ = -1;
+  std::uint64_t payload_end_ = 0;
+  std::vector<char> pending_;  // this transaction's payload bytes, not yet written
+  std::uint64_t dropped_at_open_ = 0;
+  std::mutex checkpoint_mutex_;
+  std::condition_variable checkpoint_wake_;
+  bool closing_ = false;
+  std::thread checkpointer_;
 };
 
 }  // namespace activesense::learner

@@ -190,6 +190,7 @@ int main(int argc, char** argv) {
         return 0;
       }
     }
+    episodes_out->flush();  // the order's episodes leave together
   }
   episodes_out->wait_for_acks(2.0);
   log(id, "stopping after " + std::to_string(episodes_done) + " episodes");

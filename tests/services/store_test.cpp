@@ -1,0 +1,142 @@
+// The learner's store on real SQLite and payload files in a temporary directory: episodes come
+// back bit for bit after a reopen, duplicates keep neither a row nor bytes, a rolled-back
+// transaction leaves nothing, and rows whose payload bytes are missing are dropped at open.
+#include "store.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "dds/messages.hpp"
+#include "episode/batch.hpp"
+
+namespace activesense::learner {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() /
+           ("as-store-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+std::vector<EpisodeResult> some_episodes() {
+  EpisodeConfig cfg;
+  auto policy = make_always_policy(SensingAction::kLookAtBall);
+  return run_episodes(cfg, *policy, 5, 0, 4, 1);
+}
+
+Result<bool> add(Store& s, const EpisodeResult& e, std::uint64_t index) {
+  dds::EpisodeMessage m;
+  dds::encode_episode("x", index, "w", 0, e, m);
+  return s.add_episode(m.msg);
+}
+
+void expect_same(const EpisodeResult& a, const EpisodeResult& b) {
+  ASSERT_EQ(a.states.size(), b.states.size());
+  for (std::size_t t = 0; t < a.states.size(); ++t) {
+    double fa[dds::kStateWidth], fb[dds::kStateWidth];
+    dds::flatten_state(a.states[t], fa);
+    dds::flatten_state(b.states[t], fb);
+    for (int k = 0; k < dds::kStateWidth; ++k) EXPECT_EQ(fa[k], fb[k]);
+  }
+  EXPECT_EQ(a.actions, b.actions);
+  EXPECT_EQ(a.rewards, b.rewards);
+  EXPECT_EQ(a.outcome, b.outcome);
+  EXPECT_EQ(a.total_return, b.total_return);
+}
+
+TEST(Store, EpisodesComeBackBitForBitAfterReopening) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    ASSERT_TRUE(s.value()->begin());
+    for (std::size_t i = 0; i < eps.size(); ++i) ASSERT_TRUE(add(*s.value(), eps[i], i).value());
+    // A duplicate inside the transaction and one outside it (autocommit) are refused.
+    EXPECT_FALSE(add(*s.value(), eps[1], 1).value());
+    ASSERT_TRUE(s.value()->commit());
+    EXPECT_FALSE(add(*s.value(), eps[2], 2).value());
+  }
+  auto s = Store::open(db);
+  ASSERT_TRUE(s) << s.error();
+  EXPECT_EQ(s.value()->dropped_at_open(), 0u);
+  auto back = s.value()->episodes("x", 0, 10);
+  ASSERT_TRUE(back) << back.error();
+  ASSERT_EQ(back.value().size(), eps.size());
+  for (std::size_t i = 0; i < eps.size(); ++i) {
+    EXPECT_EQ(back.value()[i].index, i);
+    expect_same(back.value()[i].episode, eps[i]);
+  }
+  // Only the accepted episodes' bytes were written (the duplicates kept none).
+  std::uintmax_t expected = 0;
+  for (const auto& e : eps)
+    expected += e.states.size() * dds::kStateWidth * sizeof(double) + e.actions.size() +
+                e.rewards.size() * sizeof(double);
+  EXPECT_EQ(fs::file_size(db + "-payload"), expected);
+}
+
+TEST(Store, AnAutocommitEpisodeIsStoredAtOnce) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    ASSERT_TRUE(add(*s.value(), eps[0], 7).value());
+  }
+  auto s = Store::open(db);
+  auto back = s.value()->episodes("x", 7, 1);
+  ASSERT_TRUE(back);
+  ASSERT_EQ(back.value().size(), 1u);
+  expect_same(back.value()[0].episode, eps[0]);
+}
+
+TEST(Store, RowsWhosePayloadIsMissingAreDroppedAtOpen) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s.value()->begin());
+    for (std::size_t i = 0; i < eps.size(); ++i) ASSERT_TRUE(add(*s.value(), eps[i], i).value());
+    ASSERT_TRUE(s.value()->commit());
+  }
+  // What a power loss could leave: committed rows, but the payload file cut short inside the
+  // last episode.
+  fs::resize_file(db + "-payload", fs::file_size(db + "-payload") - 8);
+  auto s = Store::open(db);
+  ASSERT_TRUE(s) << s.error();
+  EXPECT_EQ(s.value()->dropped_at_open(), 1u);
+  auto back = s.value()->episodes("x", 0, 10);
+  ASSERT_TRUE(back) << back.error();
+  ASSERT_EQ(back.value().size(), eps.size() - 1);
+  for (std::size_t i = 0; i + 1 < eps.size(); ++i) expect_same(back.value()[i].episode, eps[i]);
+}
+
+TEST(Store, AStoreOfAnOlderSchemaIsRefusedWithAClearError) {
+  TempDir d;
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
+    sqlite3_exec(raw, "PRAGMA user_version=1;", nullptr, nullptr, nullptr);
+    sqlite3_close(raw);
+  }
+  auto s = Store::open(db);
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().find("older learner"), std::string::npos) << s.error();
+}
+
+}  // namespace
+}  // namespace activesense::learner
