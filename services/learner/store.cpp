@@ -46,9 +46,6 @@ struct Stmt {
   }
   void i64(int i, std::int64_t v) { sqlite3_bind_int64(s, i, v); }
   void real(int i, double v) { sqlite3_bind_double(s, i, v); }
-  void blob(int i, const void* p, std::size_t n) {
-    sqlite3_bind_blob(s, i, p, static_cast<int>(n), SQLITE_TRANSIENT);
-  }
   std::string col_text(int i) {
     const auto* t = sqlite3_column_text(s, i);
     return t ? reinterpret_cast<const char*>(t) : "";

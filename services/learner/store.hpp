@@ -52,8 +52,8 @@ class Store {
   Status set_state(const std::string& id, const std::string& state, const std::string& error);
   Status set_rejected(const std::string& id, std::uint64_t rejected);
 
-  // Stores a checked episode message as it came (its flat arrays become the blobs). False when
-  // (experiment, index) is already stored: the duplicate is dropped.
+  // Stores a checked episode message as it came (its flat arrays go to the payload file). False
+  // when (experiment, index) is already stored: the duplicate is dropped.
   Result<bool> add_episode(const activesense_msg_EpisodeResult& m);
   // Episodes [first, first + count) that are stored, in index order.
   Result<std::vector<StoredEpisode>> episodes(const std::string& experiment, std::uint64_t first,
