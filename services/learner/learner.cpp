@@ -348,13 +348,19 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
       ++it;
     }
   }
-  bool any_free = false;
+  std::size_t free_orders = 0;
   for (const auto& [worker, seen] : workers_)
-    any_free = any_free || (worker_alive(seen, now) && busy_[worker].size() < kOrdersInHand);
-  if (!any_free) return;
+    if (worker_alive(seen, now) && busy_[worker].size() < kOrdersInHand)
+      free_orders += kOrdersInHand - busy_[worker].size();
+  if (free_orders == 0) return;
   const std::uint64_t first = t.first_episode_of(t.next_batch());
+  const std::uint64_t end = first + static_cast<std::uint64_t>(t.episodes_per_batch());
+  r.stored_below = std::max(r.stored_below, first);
+  while (r.stored_below < end && r.stored_in_batch.count(r.stored_below)) ++r.stored_below;
+  // The lowest open indices, as many as the free slots can take.
+  const std::size_t wanted = free_orders * static_cast<std::size_t>(options_.episodes_per_order);
   std::vector<std::uint64_t> open;
-  for (std::uint64_t i = first; i < first + static_cast<std::uint64_t>(t.episodes_per_batch()); ++i)
+  for (std::uint64_t i = r.stored_below; i < end && open.size() < wanted; ++i)
     if (!r.stored_in_batch.count(i) && !r.leases.count(i)) open.push_back(i);
   std::size_t next = 0;
   for (const auto& [worker, seen] : workers_) {

@@ -50,7 +50,10 @@ class Learner {
     ExperimentConfig config;
     std::unique_ptr<Trainer> trainer;
     std::set<std::uint64_t> stored_in_batch;  // indices of the current batch already stored
-    std::map<std::uint64_t, Lease> leases;    // index -> who runs it
+    // Every index of the current batch below this one is stored: hand-out scans start here, so
+    // a wake-up costs the indices in flight, not the batch size.
+    std::uint64_t stored_below = 0;
+    std::map<std::uint64_t, Lease> leases;  // index -> who runs it
     std::map<std::int64_t, int> versions_in_batch;
     std::size_t reported_in_batch = 0;  // what the last progress status said
     std::uint64_t reported_rejected = 0;

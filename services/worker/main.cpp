@@ -8,6 +8,7 @@
 #include <deque>
 #include <iostream>
 #include <map>
+#include <sstream>
 #include <thread>
 
 #include "config/experiment_config.hpp"
@@ -139,11 +140,15 @@ int main(int argc, char** argv) {
   log(id, "started on DDS domain " + std::to_string(domain->domain_id) + " (" + domain->interface +
               ")");
   dds::EpisodeMessage message;
+  // Time spent with no order in hand: the share of a worker the learner's hand-out wastes.
+  Clock::duration idle{};
   while (!service::stop_requested().load()) {
     heartbeat(false);
     poll();
     if (orders.empty()) {
+      const auto t0 = Clock::now();
       waitset->wait(0.05);  // until an order or a policy arrives
+      if (episodes_done > 0) idle += Clock::now() - t0;
       continue;
     }
     Order o = std::move(orders.front());
@@ -193,6 +198,9 @@ int main(int argc, char** argv) {
     episodes_out->flush();  // the order's episodes leave together
   }
   episodes_out->wait_for_acks(2.0);
-  log(id, "stopping after " + std::to_string(episodes_done) + " episodes");
+  std::ostringstream idle_s;
+  idle_s << std::chrono::duration<double>(idle).count();
+  log(id, "stopping after " + std::to_string(episodes_done) + " episodes; " + idle_s.str() +
+              " s without an order since the first episode");
   return 0;
 }
