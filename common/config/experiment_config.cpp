@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iomanip>
 #include <set>
 #include <sstream>
 
@@ -11,7 +12,7 @@ namespace {
 
 std::string format_number(double v) {
   std::ostringstream os;
-  os << v;
+  os << std::setprecision(15) << v;  // 1000000, not 1e+06
   return os.str();
 }
 

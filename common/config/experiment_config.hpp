@@ -29,7 +29,7 @@ struct TrainingParams {
 
 template <class P, class F>
 void for_each_training_param(P& p, F&& f) {
-  f("episodes_per_batch", p.episodes_per_batch, 1, 10000);
+  f("episodes_per_batch", p.episodes_per_batch, 1, 1000000);
   f("max_batches", p.max_batches, 1, 100000);
   f("epsilon", p.epsilon, 0.0, 1.0);
   f("gamma", p.gamma, 0.0, 0.999999);

@@ -96,11 +96,20 @@ Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, cons
 }
 
 Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset preset) {
+                           QosPreset preset, const std::function<void(dds_entity_t)>* on_data) {
   auto t = p.topic(d, name, preset);
   if (!t) return Result<Handle>::failure(t.error());
   dds_qos_t* q = make_qos(preset);
-  const dds_entity_t r = dds_create_reader(p.get(), t.value(), q, nullptr);
+  // Set at creation, so no sample arrives before the listener is in place.
+  dds_listener_t* l = nullptr;
+  if (on_data) {
+    l = dds_create_listener(const_cast<std::function<void(dds_entity_t)>*>(on_data));
+    dds_lset_data_available(l, [](dds_entity_t reader, void* arg) {
+      (*static_cast<const std::function<void(dds_entity_t)>*>(arg))(reader);
+    });
+  }
+  const dds_entity_t r = dds_create_reader(p.get(), t.value(), q, l);
+  if (l) dds_delete_listener(l);
   dds_delete_qos(q);
   if (r < 0)
     return Result<Handle>::failure("cannot create reader for " + name + ": " + error_text(r));

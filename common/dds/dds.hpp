@@ -73,8 +73,11 @@ class Participant {
 
 Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
                            QosPreset qos);
+// on_data, if set, runs on Cyclone's receive thread whenever samples arrive (DATA_AVAILABLE), with
+// the reader's entity, and must outlive the reader.
 Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset qos);
+                           QosPreset qos,
+                           const std::function<void(dds_entity_t)>* on_data = nullptr);
 
 std::string error_text(dds_return_t rc);
 
@@ -115,25 +118,37 @@ class Writer {
 
 // A reader of one generated type T; take() hands every valid sample to a callback while the
 // loan is held, so the callback copies what it keeps.
+// With on_data, the reader calls it (with its own entity, for take) on Cyclone's receive thread
+// each time samples arrive, so they
+// can be taken by the thread that decoded them (as ddsperf's subscriber does) instead of waking
+// another thread per sample; it must be quick and synchronise with its owner's state.
 template <class T>
 class Reader {
  public:
   static Result<Reader> create(Participant& p, const dds_topic_descriptor_t* d,
-                               const std::string& name, QosPreset qos) {
-    auto h = make_reader(p, d, name, qos);
-    if (!h) return Result<Reader>::failure(h.error());
+                               const std::string& name, QosPreset qos,
+                               std::function<void(dds_entity_t)> on_data = {}) {
     Reader r;
+    if (on_data)
+      r.on_data_ = std::make_unique<std::function<void(dds_entity_t)>>(std::move(on_data));
+    auto h = make_reader(p, d, name, qos, r.on_data_.get());
+    if (!h) return Result<Reader>::failure(h.error());
     r.h_ = std::move(h.value());
     return r;
   }
   // Returns the number of valid samples taken (or a negative DDS error code).
   int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
+    return take(h_.get(), on_sample, max);
+  }
+  // The same for the reader an on_data callback names.
+  static int take(dds_entity_t reader, const std::function<void(const T&)>& on_sample,
+                  int max = 64) {
     constexpr int kMax = 256;
     if (max > kMax) max = kMax;
     void* buf[kMax] = {nullptr};
     dds_sample_info_t info[kMax];
     const dds_return_t n =
-        dds_take(h_.get(), buf, info, static_cast<size_t>(max), static_cast<uint32_t>(max));
+        dds_take(reader, buf, info, static_cast<size_t>(max), static_cast<uint32_t>(max));
     if (n < 0) return n;
     int valid = 0;
     for (int i = 0; i < n; ++i)
@@ -141,8 +156,32 @@ class Reader {
         on_sample(*static_cast<const T*>(buf[i]));
         ++valid;
       }
-    dds_return_loan(h_.get(), buf, n);
+    dds_return_loan(reader, buf, n);
     return valid;
+  }
+  dds_entity_t get() const { return h_.get(); }
+
+ private:
+  std::unique_ptr<std::function<void(dds_entity_t)>>
+      on_data_;  // declared first: outlives the reader
+  Handle h_;
+};
+
+// A condition raised by hand, from any thread, to wake a WaitSet (e.g. from a reader's on_data).
+class GuardCondition {
+ public:
+  static Result<GuardCondition> create(Participant& p) {
+    const dds_entity_t c = dds_create_guardcondition(p.get());
+    if (c < 0)
+      return Result<GuardCondition>::failure("cannot create guard condition: " + error_text(c));
+    GuardCondition g;
+    g.h_ = Handle(c);
+    return g;
+  }
+  void raise() const { dds_set_guardcondition(h_.get(), true); }
+  void lower() const {
+    bool was = false;
+    dds_take_guardcondition(h_.get(), &was);
   }
   dds_entity_t get() const { return h_.get(); }
 
@@ -161,6 +200,10 @@ class WaitSet {
     w.ws_ = Handle(ws);
     return w;
   }
+  Status attach(const GuardCondition& c) {
+    const dds_return_t rc = dds_waitset_attach(ws_.get(), c.get(), 0);
+    return rc < 0 ? error_status("cannot attach to waitset: " + error_text(rc)) : ok_status();
+  }
   Status attach(dds_entity_t reader) {
     const dds_entity_t c = dds_create_readcondition(reader, DDS_ANY_STATE);
     if (c < 0) return error_status("cannot create read condition: " + error_text(c));
@@ -168,8 +211,9 @@ class WaitSet {
     if (rc < 0) return error_status("cannot attach to waitset: " + error_text(rc));
     return ok_status();
   }
-  void wait(double seconds) const {
-    dds_waitset_wait(ws_.get(), nullptr, 0, static_cast<dds_duration_t>(seconds * 1e9));
+  // True if something triggered, false on timeout.
+  bool wait(double seconds) const {
+    return dds_waitset_wait(ws_.get(), nullptr, 0, static_cast<dds_duration_t>(seconds * 1e9)) > 0;
   }
 
  private:

@@ -1,7 +1,9 @@
 // Message conversions and validation; see messages.hpp.
 #include "dds/messages.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "dds/dds.hpp"
 
@@ -66,6 +68,35 @@ void encode_episode(const std::string& experiment_id, std::uint64_t index,
   m.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
 }
 
+void copy_episode(const activesense_msg_EpisodeResult& in, EpisodeMessage& out) {
+  out.experiment_id = in.experiment_id ? in.experiment_id : "";
+  out.worker_id = in.worker_id ? in.worker_id : "";
+  out.states.assign(in.states._buffer, in.states._buffer + in.states._length);
+  out.actions.assign(in.actions._buffer, in.actions._buffer + in.actions._length);
+  out.rewards.assign(in.rewards._buffer, in.rewards._buffer + in.rewards._length);
+  out.msg = in;
+  out.msg.experiment_id = in.experiment_id ? borrow_string(out.experiment_id) : nullptr;
+  out.msg.worker_id = in.worker_id ? borrow_string(out.worker_id) : nullptr;
+  out.msg.states = borrow_sequence<dds_sequence_double>(out.states);
+  out.msg.actions = borrow_sequence<dds_sequence_octet>(out.actions);
+  out.msg.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
+}
+
+namespace {
+// Branch-free on the exponent bits, so the compiler vectorises it: every episode is checked on
+// the ingest path.
+bool all_finite(const double* v, std::size_t n) {
+  constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL;
+  std::uint64_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t bits;
+    std::memcpy(&bits, v + i, sizeof bits);
+    bad |= static_cast<std::uint64_t>((bits & kExponent) == kExponent);
+  }
+  return bad == 0;
+}
+}  // namespace
+
 Status check_episode(const activesense_msg_EpisodeResult& m) {
   using R = Status;
   if (m.state_width != kStateWidth)
@@ -79,17 +110,17 @@ Status check_episode(const activesense_msg_EpisodeResult& m) {
   if (m.outcome >= kOutcomeCount) return R::failure("unknown outcome");
   if (!std::isfinite(m.total_return) || !std::isfinite(m.duration_s) || m.duration_s < 0)
     return R::failure("return and duration must be finite");
+  if (!all_finite(m.states._buffer, m.states._length)) return R::failure("states must be finite");
   for (std::size_t i = 0; i <= t; ++i) {
     const double* s = m.states._buffer + i * kStateWidth;
-    for (int k = 0; k < kStateWidth; ++k)
-      if (!std::isfinite(s[k])) return R::failure("states must be finite");
     if (s[0] < 0.0) return R::failure("ball distance must be >= 0");
     if (s[19] != 0.0 && s[19] != 1.0) return R::failure("ball_held must be 0 or 1");
   }
+  std::uint8_t largest_action = 0;
   for (std::size_t i = 0; i < t; ++i)
-    if (m.actions._buffer[i] >= kSensingActionCount) return R::failure("unknown action index");
-  for (std::size_t i = 0; i < t; ++i)
-    if (!std::isfinite(m.rewards._buffer[i])) return R::failure("rewards must be finite");
+    largest_action = std::max(largest_action, m.actions._buffer[i]);
+  if (largest_action >= kSensingActionCount) return R::failure("unknown action index");
+  if (!all_finite(m.rewards._buffer, t)) return R::failure("rewards must be finite");
   return ok_status();
 }
 

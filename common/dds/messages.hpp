@@ -42,8 +42,9 @@ ACTIVESENSE_TOPIC(activesense_msg_Heartbeat, kHeartbeatTopic, QosPreset::kLivene
 #undef ACTIVESENSE_TOPIC
 
 template <class T>
-Result<Reader<T>> open_reader(Participant& p) {
-  return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos);
+Result<Reader<T>> open_reader(Participant& p, std::function<void(dds_entity_t)> on_data = {}) {
+  return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos,
+                           std::move(on_data));
 }
 template <class T>
 Result<Writer<T>> open_writer(Participant& p) {
@@ -65,6 +66,10 @@ struct EpisodeMessage {
 void encode_episode(const std::string& experiment_id, std::uint64_t episode_index,
                     const std::string& worker_id, std::int64_t policy_version,
                     const EpisodeResult& e, EpisodeMessage& out);
+
+// An owned copy of a received episode (out.msg points into out's own arrays), to keep a sample
+// beyond its loan; out's buffers are reused.
+void copy_episode(const activesense_msg_EpisodeResult& in, EpisodeMessage& out);
 
 // Checks a received episode (dimensions, finite values, ranges); the learner stores it as it came.
 Status check_episode(const activesense_msg_EpisodeResult& m);

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iostream>
 #include <thread>
+#include <utility>
 
 namespace activesense::learner {
 namespace {
@@ -42,8 +43,12 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   if (!p) return R::failure(p.error());
   l->participant_ = std::move(p.value());
   auto& P = *l->participant_;
+  auto gc = dds::GuardCondition::create(P);
+  if (!gc) return R::failure(gc.error());
+  l->arrivals_ = std::move(gc.value());
   auto e = dds::open_reader<activesense_msg_Experiment>(P);
-  auto ep = dds::open_reader<activesense_msg_EpisodeResult>(P);
+  auto ep = dds::open_reader<activesense_msg_EpisodeResult>(
+      P, [raw = l.get()](dds_entity_t reader) { raw->take_arrivals(reader); });
   auto hb = dds::open_reader<activesense_msg_Heartbeat>(P);
   auto wo = dds::open_writer<activesense_msg_WorkOrder>(P);
   auto po = dds::open_writer<activesense_msg_Policy>(P);
@@ -66,8 +71,9 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto ws = dds::WaitSet::create(P);
   if (!ws) return R::failure(ws.error());
   l->waitset_ = std::move(ws.value());
-  for (dds_entity_t r : {l->experiments_in_.get(), l->episodes_in_.get(), l->heartbeats_in_.get()})
+  for (dds_entity_t r : {l->experiments_in_.get(), l->heartbeats_in_.get()})
     if (Status s = l->waitset_.attach(r); !s) return R::failure(s.error());
+  if (Status s = l->waitset_.attach(l->arrivals_); !s) return R::failure(s.error());
   // Order ids must not repeat across restarts: workers skip orders they have seen.
   l->next_order_id_ =
       static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
@@ -239,6 +245,64 @@ void Learner::reject(Run* run, const std::string& why) {
   // write each.
 }
 
+void Learner::take_arrivals(dds_entity_t reader) {
+  std::lock_guard lock(inbox_.mutex);
+  const bool was_empty = inbox_.arrived.empty();
+  int got = 0;
+  do {
+    if (inbox_.arrived.size() >= kInboxEpisodes) {
+      inbox_.backlog = true;
+      break;
+    }
+    got = decltype(episodes_in_)::take(reader, [&](const activesense_msg_EpisodeResult& m) {
+      std::unique_ptr<dds::EpisodeMessage> e;
+      if (inbox_.spare.empty()) {
+        e = std::make_unique<dds::EpisodeMessage>();
+      } else {
+        e = std::move(inbox_.spare.back());
+        inbox_.spare.pop_back();
+      }
+      dds::copy_episode(m, *e);
+      inbox_.arrived.push_back(std::move(e));
+    });
+  } while (got > 0);
+  if ((was_empty && !inbox_.arrived.empty()) || inbox_.backlog) arrivals_.raise();
+}
+
+int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_point now,
+                            bool timed_out) {
+  arrivals_.lower();  // before looking, so an arrival after the swap raises it again
+  bool backlog = false;
+  {
+    std::lock_guard lock(inbox_.mutex);
+    backlog = std::exchange(inbox_.backlog, false);
+  }
+  // Samples the inbox had no room for (or, after a quiet spell, any the listener missed) are
+  // taken here, into the inbox too; if it fills again, the flag is raised and no one sleeps.
+  if (backlog || timed_out) take_arrivals(episodes_in_.get());
+  {
+    std::lock_guard lock(inbox_.mutex);
+    handling_.swap(inbox_.arrived);
+  }
+  for (const auto& e : handling_) {
+    if (!open) {
+      open = static_cast<bool>(store_->begin());
+      opened = now;
+    }
+    handle_episode(e->msg);
+  }
+  // The store reads the messages' arrays in place: write them before the buffers are reused.
+  if (Status s = store_->write_payload(); !s) log(s.error());
+  const int taken = static_cast<int>(handling_.size());
+  {
+    std::lock_guard lock(inbox_.mutex);
+    for (auto& e : handling_)
+      if (inbox_.spare.size() < kInboxEpisodes) inbox_.spare.push_back(std::move(e));
+  }
+  handling_.clear();
+  return taken;
+}
+
 void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
   const std::string id = m.experiment_id ? m.experiment_id : "";
   auto it = runs_.find(id);
@@ -257,7 +321,7 @@ void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
   if (Status s = dds::check_episode(m); !s) return reject(&r, s.error());
   if (m.seed != episode_seed(r.config.seed, m.episode_index))
     return reject(&r, "episode seed does not match its index");
-  auto added = store_->add_episode(m);
+  auto added = store_->add_episode_in_place(m);
   if (!added) {
     log(added.error());
     return;
@@ -397,6 +461,7 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
   std::uint64_t beat = 0;
   bool open = false;  // a store transaction holds episodes not yet committed
   auto opened = Clock::now();
+  bool timed_out = true;  // the last wait ended without a wake-up
   while (!stop.load()) {
     const auto now = Clock::now();
     experiments_in_.take([&](const activesense_msg_Experiment& m) {
@@ -412,19 +477,7 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     // Arrivals go into the store in transactions of up to kCommitEvery: under a stream of
     // episodes every wake-up finds only a few, and a commit per wake-up rewrote the same B-tree
     // pages each time. Idle rounds commit at once, so a trickle is stored without delay.
-    int got = 0, rounds = 0, taken = 0;
-    do {
-      got = episodes_in_.take(
-          [&](const activesense_msg_EpisodeResult& m) {
-            if (!open) {
-              open = static_cast<bool>(store_->begin());
-              opened = now;
-            }
-            handle_episode(m);
-          },
-          64);
-      taken += got > 0 ? got : 0;
-    } while (got > 0 && ++rounds < 32);
+    const int taken = store_arrivals(open, opened, now, timed_out);
     if (open && (taken == 0 || now - opened >= kCommitEvery)) {
       if (Status s = store_->commit(); !s) log(s.error());
       open = false;
@@ -463,7 +516,7 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     }
     if (exit_when_done && all_ended) break;
     // Sleep until something arrives; the timeout bounds lease checks and heartbeats.
-    waitset_.wait(0.02);
+    timed_out = !waitset_.wait(0.02);
   }
   if (open)
     if (Status s = store_->commit(); !s) log(s.error());

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <set>
 #include <string>
 #include <vector>
@@ -64,6 +65,7 @@ class Learner {
   Status accept_experiment(const std::string& id, const std::string& config_json,
                            const std::string& warm_start_json);
   Status start_run(const StoredExperiment& stored, bool replay);
+  // m's arrays must stay valid until the store's next write_payload() (they are stored in place).
   void handle_episode(const activesense_msg_EpisodeResult& m);
   void reject(Run* run, const std::string& why);
   Status maybe_complete_batch(Run& run);
@@ -79,9 +81,29 @@ class Learner {
   // The longest an arrived episode waits in an open store transaction.
   static constexpr auto kCommitEvery = std::chrono::milliseconds(5);
 
+  // Episodes taken on Cyclone's receive thread wait here for the main thread, which owns the
+  // store: the receive thread decodes and takes in one go, and wakes the main thread once per
+  // burst rather than once per sample (the waitset path cost twice the CPU per episode and
+  // contended for the reader's lock). Bounded: when full, samples stay in the reader and the
+  // main thread takes them itself.
+  struct Inbox {
+    std::mutex mutex;
+    std::vector<std::unique_ptr<dds::EpisodeMessage>> arrived;
+    std::vector<std::unique_ptr<dds::EpisodeMessage>> spare;  // buffers for reuse
+    bool backlog = false;  // the reader still holds samples the inbox had no room for
+  };
+  static constexpr std::size_t kInboxEpisodes = 4096;
+  void take_arrivals(dds_entity_t reader);  // on the receive thread
+  // Stores what arrived (the inbox, and the reader itself if it holds a backlog); the number
+  // stored.
+  int store_arrivals(bool& open, Clock::time_point& opened, Clock::time_point now, bool timed_out);
+
   Options options_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<dds::Participant> participant_;
+  Inbox inbox_;                   // before the reader whose listener fills it
+  dds::GuardCondition arrivals_;  // raised when the inbox turns non-empty
+  std::vector<std::unique_ptr<dds::EpisodeMessage>> handling_;  // the main thread's share
   dds::Reader<activesense_msg_Experiment> experiments_in_;
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;

@@ -2,9 +2,12 @@
 #include "store.hpp"
 
 #include <fcntl.h>
+#include <limits.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -154,33 +157,52 @@ Store::~Store() {
   if (payload_fd_ >= 0) ::close(payload_fd_);
 }
 
-Status Store::write_pending() {
-  std::size_t done = 0;
-  while (done < pending_.size()) {
-    const ssize_t n = ::pwrite(payload_fd_, pending_.data() + done, pending_.size() - done,
-                               static_cast<off_t>(payload_end_ + done));
+Status Store::write_payload() {
+  // pwritev in pieces of at most IOV_MAX vectors, resuming after short writes.
+  std::size_t first = 0, written = 0;
+  while (first < pending_.size()) {
+    const int count = static_cast<int>(std::min<std::size_t>(pending_.size() - first, IOV_MAX));
+    const ssize_t n = ::pwritev(payload_fd_, pending_.data() + first, count,
+                                static_cast<off_t>(payload_end_ + written));
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
       // The rows of this transaction must not be committed without their bytes.
       const std::string e = std::strerror(errno);
-      pending_.clear();
+      drop_pending();
       exec("ROLLBACK;");
       return error_status("store: cannot write " + payload_path_ + ": " + e);
     }
-    done += static_cast<std::size_t>(n);
+    written += static_cast<std::size_t>(n);
+    for (std::size_t left = static_cast<std::size_t>(n); left > 0;) {
+      iovec& v = pending_[first];
+      if (left >= v.iov_len) {
+        left -= v.iov_len;
+        ++first;
+      } else {
+        v.iov_base = static_cast<char*>(v.iov_base) + left;
+        v.iov_len -= left;
+        left = 0;
+      }
+    }
   }
-  payload_end_ += pending_.size();
-  pending_.clear();
+  payload_end_ += written;
+  drop_pending();
   return ok_status();
 }
 
-Status Store::begin() {
+void Store::drop_pending() {
   pending_.clear();
+  copies_.clear();
+  pending_bytes_ = 0;
+}
+
+Status Store::begin() {
+  drop_pending();
   return exec("BEGIN;");
 }
 
 Status Store::commit() {
-  if (Status s = write_pending(); !s) return s;
+  if (Status s = write_payload(); !s) return s;
   return exec("COMMIT;");
 }
 
@@ -233,13 +255,18 @@ Status Store::set_rejected(const std::string& id, std::uint64_t rejected) {
   return sqlite3_step(q.s) == SQLITE_DONE ? ok_status() : error_status(db_error(db_, "store"));
 }
 
-Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
+Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) { return add(m, true); }
+Result<bool> Store::add_episode_in_place(const activesense_msg_EpisodeResult& m) {
+  return add(m, false);
+}
+
+Result<bool> Store::add(const activesense_msg_EpisodeResult& m, bool copy) {
   // Outside a transaction, one of its own: the bytes are written before the row commits.
   if (sqlite3_get_autocommit(db_) != 0) {
     if (Status s = begin(); !s) return Result<bool>::failure(s.error());
-    auto added = add_episode(m);
+    auto added = add(m, copy);
     if (!added) {
-      pending_.clear();
+      drop_pending();
       exec("ROLLBACK;");
       return added;
     }
@@ -258,15 +285,27 @@ Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
   const std::size_t states_bytes = m.states._length * sizeof(double);
   const std::size_t actions_bytes = m.actions._length;
   const std::size_t rewards_bytes = m.rewards._length * sizeof(double);
-  const std::size_t before = pending_.size();
-  const auto append = [&](const void* p, std::size_t n) {
-    const auto* b = static_cast<const char*>(p);
-    pending_.insert(pending_.end(), b, b + n);
+  const std::size_t before = pending_.size(), before_bytes = pending_bytes_;
+  const std::size_t bytes = states_bytes + actions_bytes + rewards_bytes;
+  if (copy) {
+    copies_.push_back(std::make_unique<char[]>(bytes));
+    char* c = copies_.back().get();
+    std::memcpy(c, m.states._buffer, states_bytes);
+    std::memcpy(c + states_bytes, m.actions._buffer, actions_bytes);
+    std::memcpy(c + states_bytes + actions_bytes, m.rewards._buffer, rewards_bytes);
+    pending_.push_back({c, bytes});
+  } else {
+    pending_.push_back({m.states._buffer, states_bytes});
+    pending_.push_back({m.actions._buffer, actions_bytes});
+    pending_.push_back({m.rewards._buffer, rewards_bytes});
+  }
+  pending_bytes_ += bytes;
+  const auto unpend = [&] {
+    pending_.resize(before);
+    pending_bytes_ = before_bytes;
+    if (copy) copies_.pop_back();
   };
-  append(m.states._buffer, states_bytes);
-  append(m.actions._buffer, actions_bytes);
-  append(m.rewards._buffer, rewards_bytes);
-  const std::uint64_t offset = payload_end_ + before;
+  const std::uint64_t offset = payload_end_ + before_bytes;
   sqlite3_stmt* q = insert_episode_;
   sqlite3_reset(q);
   sqlite3_bind_text(q, 1, m.experiment_id, -1, SQLITE_STATIC);
@@ -285,11 +324,11 @@ Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) {
   const int rc = sqlite3_step(q);
   sqlite3_clear_bindings(q);
   if (rc != SQLITE_DONE) {
-    pending_.resize(before);
+    unpend();
     return Result<bool>::failure(db_error(db_, "store"));
   }
   const bool added = sqlite3_changes(db_) > 0;
-  if (!added) pending_.resize(before);  // a duplicate keeps no bytes
+  if (!added) unpend();  // a duplicate keeps no bytes
   return added;
 }
 

@@ -7,9 +7,11 @@
 #pragma once
 
 #include <sqlite3.h>
+#include <sys/uio.h>
 
 #include <condition_variable>
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -55,12 +57,17 @@ class Store {
   // Stores a checked episode message as it came (its flat arrays go to the payload file). False
   // when (experiment, index) is already stored: the duplicate is dropped.
   Result<bool> add_episode(const activesense_msg_EpisodeResult& m);
+  // The same without copying m's flat arrays: they are read by the next write_payload() (or
+  // commit()), and must stay valid and unchanged until then. The ingest path: one copy fewer.
+  Result<bool> add_episode_in_place(const activesense_msg_EpisodeResult& m);
+  // Writes the payload of the episodes added since the last write (commit() does it first).
+  Status write_payload();
   // Episodes [first, first + count) that are stored, in index order.
   Result<std::vector<StoredEpisode>> episodes(const std::string& experiment, std::uint64_t first,
                                               std::uint64_t count);
   Status add_batch_report(const std::string& experiment, int batch, const std::string& json);
   // Groups the writes in between into one transaction (one commit for many episodes); commit()
-  // writes the episodes' bytes to the payload file first, in one write.
+  // writes the episodes' bytes to the payload file first.
   Status begin();
   Status commit();
   // Rows dropped when the store was opened because their bytes were missing (only after a power
@@ -70,7 +77,8 @@ class Store {
  private:
   Store() = default;
   Status exec(const char* sql);
-  Status write_pending();
+  Result<bool> add(const activesense_msg_EpisodeResult& m, bool copy);
+  void drop_pending();
   void checkpoint_loop(sqlite3* db, double interval_s);
   sqlite3* db_ = nullptr;
   sqlite3_stmt* insert_episode_ = nullptr;  // prepared once: ingest is the hot path
@@ -80,7 +88,11 @@ class Store {
   std::string payload_path_;
   int payload_fd_ = -1;
   std::uint64_t payload_end_ = 0;
-  std::vector<char> pending_;  // this transaction's payload bytes, not yet written
+  // This transaction's payload, not yet written, in file order: pieces of in-place messages, or
+  // of copies_.
+  std::vector<iovec> pending_;
+  std::vector<std::unique_ptr<char[]>> copies_;
+  std::size_t pending_bytes_ = 0;
   std::uint64_t dropped_at_open_ = 0;
   std::mutex checkpoint_mutex_;
   std::condition_variable checkpoint_wake_;

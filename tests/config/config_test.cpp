@@ -28,7 +28,7 @@ TEST(Config, DefaultsAreThePapersAndRoundTrip) {
 TEST(Config, BadValuesNameTheFieldAndTheRange) {
   auto r = config_from_json(nlohmann::json::parse(R"({"training": {"episodes_per_batch": 0}})"));
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error(), "training.episodes_per_batch must be between 1 and 10000, got 0");
+  EXPECT_EQ(r.error(), "training.episodes_per_batch must be between 1 and 1000000, got 0");
   r = config_from_json(nlohmann::json::parse(R"({"world": {"no_such_thing": 1}})"));
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error(), "unknown configuration key world.no_such_thing");

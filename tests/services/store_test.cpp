@@ -102,6 +102,39 @@ TEST(Store, AnAutocommitEpisodeIsStoredAtOnce) {
   expect_same(back.value()[0].episode, eps[0]);
 }
 
+TEST(Store, InPlaceEpisodesAreWrittenBeforeTheirMessageIsReused) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    ASSERT_TRUE(s.value()->begin());
+    // One message for all, refilled after each write_payload (as the learner recycles its
+    // inbox), and a duplicate in between that must leave nothing behind.
+    dds::EpisodeMessage m;
+    for (std::size_t i = 0; i < eps.size(); ++i) {
+      dds::encode_episode("x", i, "w", 0, eps[i], m);
+      ASSERT_TRUE(s.value()->add_episode_in_place(m.msg).value());
+      if (i == 1) {
+        EXPECT_FALSE(s.value()->add_episode_in_place(m.msg).value());
+      }
+      ASSERT_TRUE(s.value()->write_payload());
+    }
+    dds::encode_episode("x", 99, "w", 0, eps[0], m);
+    ASSERT_TRUE(s.value()->add_episode_in_place(m.msg).value());
+    ASSERT_TRUE(s.value()->commit());  // writes what write_payload has not
+  }
+  auto s = Store::open(db);
+  ASSERT_TRUE(s) << s.error();
+  auto back = s.value()->episodes("x", 0, 100);
+  ASSERT_TRUE(back) << back.error();
+  ASSERT_EQ(back.value().size(), eps.size() + 1);
+  for (std::size_t i = 0; i < eps.size(); ++i) expect_same(back.value()[i].episode, eps[i]);
+  EXPECT_EQ(back.value().back().index, 99u);
+  expect_same(back.value().back().episode, eps[0]);
+}
+
 TEST(Store, RowsWhosePayloadIsMissingAreDroppedAtOpen) {
   TempDir d;
   const auto eps = some_episodes();
