@@ -1,9 +1,11 @@
 // The DDS transport alone for the learner's episode topic: one process publishes N real episodes,
-// another takes them as the learner does (waitset, take) and drops them, so the figure can be put
-// beside ddsperf's for the same message size and beside bench_ingest's (which adds the store).
+// another takes them as the learner does (listener, recycled samples) and drops them, so the
+// figure can be put beside ddsperf's for the same message size and beside bench_ingest's (which
+// adds the store).
 // Both print their threads' CPU time per message.
 //   bench_transport sub DOMAIN N      prints the rate from the first to the N-th sample
 //   bench_transport pub DOMAIN N
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -52,26 +54,37 @@ int main(int argc, char** argv) {
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   if (std::string(argv[1]) == "sub") {
-    auto r = dds::open_reader<activesense_msg_EpisodeResult>(*p.value());
-    if (!r) return std::fprintf(stderr, "%s\n", r.error().c_str()), 1;
-    auto ws = dds::WaitSet::create(*p.value());
-    if (!ws || !ws->attach(r->get())) return 1;
-    long got = 0, transitions = 0;
+    // Taken in the receive thread's listener into recycled samples, as the learner takes them.
+    using Sample = dds::OwnedSample<activesense_msg_EpisodeResult>;
+    constexpr int kChunk = 64;
+    std::vector<std::unique_ptr<Sample>> pool;
+    for (int i = 0; i < kChunk; ++i)
+      pool.push_back(std::make_unique<Sample>(&activesense_msg_EpisodeResult_desc));
+    std::atomic<long> got{0};
+    long transitions = 0;  // the listener's own, read after it is done
     Clock::time_point t0;
-    while (got < n) {
-      ws->wait(0.1);
-      r->take(
-          [&](const activesense_msg_EpisodeResult& m) {
-            if (got++ == 0) t0 = Clock::now();
-            transitions += m.actions._length;
-          },
-          256);
-    }
+    auto r = dds::open_reader<activesense_msg_EpisodeResult>(*p.value(), [&](dds_entity_t rd) {
+      activesense_msg_EpisodeResult* into[kChunk];
+      dds_sample_info_t info[kChunk];
+      for (int i = 0; i < kChunk; ++i) into[i] = &pool[static_cast<std::size_t>(i)]->value;
+      int k = 0;
+      while ((k = dds::Reader<activesense_msg_EpisodeResult>::take_into(rd, into, info, kChunk)) >
+             0)
+        for (int i = 0; i < k; ++i)
+          if (info[i].valid_data) {
+            if (got.load(std::memory_order_relaxed) == 0) t0 = Clock::now();
+            transitions += into[i]->actions._length;
+            got.fetch_add(1, std::memory_order_release);
+          }
+    });
+    if (!r) return std::fprintf(stderr, "%s\n", r.error().c_str()), 1;
+    while (got.load(std::memory_order_acquire) < n)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     const double s = std::chrono::duration<double>(Clock::now() - t0).count();
     print_thread_cpu("sub", n);
     std::printf(
         "transport: %ld episodes, %ld transitions in %.3f s: %.0f episodes/s, %.0f transitions/s\n",
-        got, transitions, s, (got - 1) / s, transitions / s);
+        got.load(), transitions, s, (got.load() - 1) / s, transitions / s);
     return 0;
   }
   EpisodeConfig cfg;

@@ -140,6 +140,12 @@ class Reader {
   int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
     return take(h_.get(), on_sample, max);
   }
+  // Takes up to n samples into the application's own (see OwnedSample); returns how many were
+  // filled (or a negative DDS error code), and info says which of them hold valid data.
+  static int take_into(dds_entity_t reader, T* const* samples, dds_sample_info_t* info, int n) {
+    return dds_take(reader, reinterpret_cast<void**>(const_cast<T**>(samples)), info,
+                    static_cast<size_t>(n), static_cast<uint32_t>(n));
+  }
   // The same for the reader an on_data callback names.
   static int take(dds_entity_t reader, const std::function<void(const T&)>& on_sample,
                   int max = 64) {
@@ -165,6 +171,22 @@ class Reader {
   std::unique_ptr<std::function<void(dds_entity_t)>>
       on_data_;  // declared first: outlives the reader
   Handle h_;
+};
+
+// A sample of a generated type that the application owns, for Reader::take_into: Cyclone
+// deserialises into it and reuses its sequences and strings when they are large enough, so a
+// recycled sample costs no allocation and no copy beyond the one out of the datagram.
+template <class T>
+class OwnedSample {
+ public:
+  explicit OwnedSample(const dds_topic_descriptor_t* d) : descriptor_(d) {}
+  OwnedSample(const OwnedSample&) = delete;
+  OwnedSample& operator=(const OwnedSample&) = delete;
+  ~OwnedSample() { dds_sample_free(&value, descriptor_, DDS_FREE_CONTENTS); }
+  T value{};
+
+ private:
+  const dds_topic_descriptor_t* descriptor_;
 };
 
 // A condition raised by hand, from any thread, to wake a WaitSet (e.g. from a reader's on_data).

@@ -68,20 +68,6 @@ void encode_episode(const std::string& experiment_id, std::uint64_t index,
   m.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
 }
 
-void copy_episode(const activesense_msg_EpisodeResult& in, EpisodeMessage& out) {
-  out.experiment_id = in.experiment_id ? in.experiment_id : "";
-  out.worker_id = in.worker_id ? in.worker_id : "";
-  out.states.assign(in.states._buffer, in.states._buffer + in.states._length);
-  out.actions.assign(in.actions._buffer, in.actions._buffer + in.actions._length);
-  out.rewards.assign(in.rewards._buffer, in.rewards._buffer + in.rewards._length);
-  out.msg = in;
-  out.msg.experiment_id = in.experiment_id ? borrow_string(out.experiment_id) : nullptr;
-  out.msg.worker_id = in.worker_id ? borrow_string(out.worker_id) : nullptr;
-  out.msg.states = borrow_sequence<dds_sequence_double>(out.states);
-  out.msg.actions = borrow_sequence<dds_sequence_octet>(out.actions);
-  out.msg.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
-}
-
 namespace {
 // Branch-free on the exponent bits, so the compiler vectorises it: every episode is checked on
 // the ingest path.

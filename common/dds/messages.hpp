@@ -67,10 +67,6 @@ void encode_episode(const std::string& experiment_id, std::uint64_t episode_inde
                     const std::string& worker_id, std::int64_t policy_version,
                     const EpisodeResult& e, EpisodeMessage& out);
 
-// An owned copy of a received episode (out.msg points into out's own arrays), to keep a sample
-// beyond its loan; out's buffers are reused.
-void copy_episode(const activesense_msg_EpisodeResult& in, EpisodeMessage& out);
-
 // Checks a received episode (dimensions, finite values, ranges); the learner stores it as it came.
 Status check_episode(const activesense_msg_EpisodeResult& m);
 

@@ -246,26 +246,38 @@ void Learner::reject(Run* run, const std::string& why) {
 }
 
 void Learner::take_arrivals(dds_entity_t reader) {
+  constexpr int kChunk = 64;
   std::lock_guard lock(inbox_.mutex);
   const bool was_empty = inbox_.arrived.empty();
-  int got = 0;
-  do {
-    if (inbox_.arrived.size() >= kInboxEpisodes) {
+  for (;;) {
+    const std::size_t room = kInboxEpisodes - std::min(kInboxEpisodes, inbox_.arrived.size());
+    if (room == 0) {
       inbox_.backlog = true;
       break;
     }
-    got = decltype(episodes_in_)::take(reader, [&](const activesense_msg_EpisodeResult& m) {
-      std::unique_ptr<dds::EpisodeMessage> e;
-      if (inbox_.spare.empty()) {
-        e = std::make_unique<dds::EpisodeMessage>();
-      } else {
-        e = std::move(inbox_.spare.back());
-        inbox_.spare.pop_back();
-      }
-      dds::copy_episode(m, *e);
-      inbox_.arrived.push_back(std::move(e));
-    });
-  } while (got > 0);
+    const int want = static_cast<int>(std::min<std::size_t>(kChunk, room));
+    while (inbox_.spare.size() < static_cast<std::size_t>(want))
+      inbox_.spare.push_back(std::make_unique<Arrival>(&activesense_msg_EpisodeResult_desc));
+    // The last `want` spares, newest first, receive the samples.
+    activesense_msg_EpisodeResult* into[kChunk];
+    dds_sample_info_t info[kChunk];
+    for (int i = 0; i < want; ++i) into[i] = &inbox_.spare[inbox_.spare.size() - 1 - i]->value;
+    const int n = decltype(episodes_in_)::take_into(reader, into, info, want);
+    if (n <= 0) break;
+    // Move the filled spares holding valid data to the inbox, in arrival order.
+    const std::size_t base = inbox_.spare.size();
+    std::vector<std::unique_ptr<Arrival>> keep;
+    for (int i = 0; i < n; ++i) {
+      auto& slot = inbox_.spare[base - 1 - static_cast<std::size_t>(i)];
+      if (info[i].valid_data)
+        inbox_.arrived.push_back(std::move(slot));
+      else
+        keep.push_back(std::move(slot));
+    }
+    inbox_.spare.resize(base - static_cast<std::size_t>(n));
+    for (auto& k : keep) inbox_.spare.push_back(std::move(k));
+    if (n < want) break;
+  }
   if ((was_empty && !inbox_.arrived.empty()) || inbox_.backlog) arrivals_.raise();
 }
 
@@ -289,7 +301,7 @@ int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_p
       open = static_cast<bool>(store_->begin());
       opened = now;
     }
-    handle_episode(e->msg);
+    handle_episode(e->value);
   }
   // The store reads the messages' arrays in place: write them before the buffers are reused.
   if (Status s = store_->write_payload(); !s) log(s.error());

@@ -86,10 +86,11 @@ class Learner {
   // burst rather than once per sample (the waitset path cost twice the CPU per episode and
   // contended for the reader's lock). Bounded: when full, samples stay in the reader and the
   // main thread takes them itself.
+  using Arrival = dds::OwnedSample<activesense_msg_EpisodeResult>;
   struct Inbox {
     std::mutex mutex;
-    std::vector<std::unique_ptr<dds::EpisodeMessage>> arrived;
-    std::vector<std::unique_ptr<dds::EpisodeMessage>> spare;  // buffers for reuse
+    std::vector<std::unique_ptr<Arrival>> arrived;
+    std::vector<std::unique_ptr<Arrival>> spare;  // samples whose buffers Cyclone reuses
     bool backlog = false;  // the reader still holds samples the inbox had no room for
   };
   static constexpr std::size_t kInboxEpisodes = 4096;
@@ -101,9 +102,9 @@ class Learner {
   Options options_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<dds::Participant> participant_;
-  Inbox inbox_;                   // before the reader whose listener fills it
-  dds::GuardCondition arrivals_;  // raised when the inbox turns non-empty
-  std::vector<std::unique_ptr<dds::EpisodeMessage>> handling_;  // the main thread's share
+  Inbox inbox_;                                     // before the reader whose listener fills it
+  dds::GuardCondition arrivals_;                    // raised when the inbox turns non-empty
+  std::vector<std::unique_ptr<Arrival>> handling_;  // the main thread's share
   dds::Reader<activesense_msg_Experiment> experiments_in_;
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
