@@ -3,7 +3,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
+#include <sstream>
 #include <thread>
 #include <utility>
 
@@ -341,6 +343,9 @@ void Learner::handle_episode(const activesense_msg_EpisodeResult& m) {
   if (!added.value()) return;  // duplicate: dropped
   r.stored_in_batch.insert(m.episode_index);
   ++r.versions_in_batch[m.policy_version];
+  const auto now = Clock::now();
+  if (r.live_arrivals++ == 0) r.first_arrival = now;
+  r.last_arrival = now;
   if (auto l = r.leases.find(m.episode_index); l != r.leases.end()) {
     const std::uint64_t order = l->second.order_id;
     const std::string worker = l->second.worker;
@@ -376,6 +381,22 @@ Status Learner::maybe_complete_batch(Run& r) {
   }
   j["episodes_per_policy_version"] = per_version;
   j["stale_episodes"] = stale;
+  // How fast the workers delivered this batch, from its first arrival to its last (episodes
+  // replayed from the store at a restart do not count): the service's throughput, for operators
+  // and scripts/bench.
+  std::string rate;
+  if (r.live_arrivals >= 2) {
+    const double span_s =
+        std::chrono::duration<double>(r.last_arrival - r.first_arrival).count();
+    if (span_s > 0) {
+      j["arrival_episodes_per_s"] = static_cast<double>(r.live_arrivals - 1) / span_s;
+      std::ostringstream os;
+      os << ", " << std::fixed << std::setprecision(1) << j["arrival_episodes_per_s"].get<double>()
+         << " episodes/s arrived";
+      rate = os.str();
+    }
+  }
+  r.live_arrivals = 0;
   r.stored_in_batch.clear();
   r.versions_in_batch.clear();
   for (const auto& [index, lease] : r.leases) busy_[lease.worker].erase(lease.order_id);
@@ -393,7 +414,7 @@ Status Learner::maybe_complete_batch(Run& r) {
       std::to_string(r.config.training.max_batches) + " return " +
       std::to_string(rep->summary.return_mean) + ", LSPI " + std::to_string(rep->lspi_iterations) +
       " it, " + std::to_string(rep->samples) + " samples, " + std::to_string(stale) + " stale, " +
-      std::to_string(ms) + " ms");
+      std::to_string(ms) + " ms" + rate);
   const auto dir = std::filesystem::path(options_.state_dir) / "experiments" / id;
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);

@@ -56,6 +56,8 @@ class Learner {
     std::uint64_t stored_below = 0;
     std::map<std::uint64_t, Lease> leases;  // index -> who runs it
     std::map<std::int64_t, int> versions_in_batch;
+    std::uint64_t live_arrivals = 0;  // episodes of this batch that arrived since the start
+    Clock::time_point first_arrival, last_arrival;
     std::size_t reported_in_batch = 0;  // what the last progress status said
     std::uint64_t reported_rejected = 0;
     dds::PolicyMessage policy;
