@@ -77,28 +77,57 @@ Result<dds_entity_t> Participant::topic(const dds_topic_descriptor_t* d, const s
   return t;
 }
 
-Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset preset) {
+namespace {
+// The publisher or subscriber of a partition (none for the default one).
+Result<Handle> partition_group(Participant& p, const std::string& partition, bool publisher) {
+  if (partition.empty()) return Handle();
+  if (partition.find_first_of("*?[]\\") != std::string::npos)
+    return Result<Handle>::failure("partition name '" + partition + "' has wildcard characters");
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_partition1(q, partition.c_str());
+  const dds_entity_t g = publisher ? dds_create_publisher(p.get(), q, nullptr)
+                                   : dds_create_subscriber(p.get(), q, nullptr);
+  dds_delete_qos(q);
+  if (g < 0)
+    return Result<Handle>::failure("cannot create a " +
+                                   std::string(publisher ? "publisher" : "subscriber") +
+                                   " for partition " + partition + ": " + error_text(g));
+  return Handle(g);
+}
+}  // namespace
+
+Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
+                             const std::string& name, QosPreset preset,
+                             const std::string& partition) {
+  using R = Result<Endpoint>;
   auto t = p.topic(d, name, preset);
-  if (!t) return Result<Handle>::failure(t.error());
+  if (!t) return R::failure(t.error());
+  auto group = partition_group(p, partition, true);
+  if (!group) return R::failure(group.error());
+  const dds_entity_t parent = group.value().get() > 0 ? group.value().get() : p.get();
   dds_qos_t* q = make_qos(preset);
   // Cyclone takes write batching from a process-wide switch when a writer is created; it is on
   // only while this writer is made. Packing several 4.5 kB episodes into one datagram halves the
   // CPU per episode on both ends (ddsperf's publisher packs the same way).
   const bool batched = preset == QosPreset::kBulkStream;
   if (batched) dds_write_set_batch(true);
-  const dds_entity_t w = dds_create_writer(p.get(), t.value(), q, nullptr);
+  const dds_entity_t w = dds_create_writer(parent, t.value(), q, nullptr);
   if (batched) dds_write_set_batch(false);
   dds_delete_qos(q);
-  if (w < 0)
-    return Result<Handle>::failure("cannot create writer for " + name + ": " + error_text(w));
-  return Handle(w);
+  if (w < 0) return R::failure("cannot create writer for " + name + ": " + error_text(w));
+  return Endpoint{std::move(group.value()), Handle(w)};
 }
 
-Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset preset, const std::function<void(dds_entity_t)>* on_data) {
+Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
+                             const std::string& name, QosPreset preset,
+                             const std::function<void(dds_entity_t)>* on_data,
+                             const std::string& partition) {
+  using R = Result<Endpoint>;
   auto t = p.topic(d, name, preset);
-  if (!t) return Result<Handle>::failure(t.error());
+  if (!t) return R::failure(t.error());
+  auto group = partition_group(p, partition, false);
+  if (!group) return R::failure(group.error());
+  const dds_entity_t parent = group.value().get() > 0 ? group.value().get() : p.get();
   dds_qos_t* q = make_qos(preset);
   // Set at creation, so no sample arrives before the listener is in place.
   dds_listener_t* l = nullptr;
@@ -108,12 +137,11 @@ Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, cons
       (*static_cast<const std::function<void(dds_entity_t)>*>(arg))(reader);
     });
   }
-  const dds_entity_t r = dds_create_reader(p.get(), t.value(), q, l);
+  const dds_entity_t r = dds_create_reader(parent, t.value(), q, l);
   if (l) dds_delete_listener(l);
   dds_delete_qos(q);
-  if (r < 0)
-    return Result<Handle>::failure("cannot create reader for " + name + ": " + error_text(r));
-  return Handle(r);
+  if (r < 0) return R::failure("cannot create reader for " + name + ": " + error_text(r));
+  return Endpoint{std::move(group.value()), Handle(r)};
 }
 
 }  // namespace activesense::dds

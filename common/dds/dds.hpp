@@ -71,13 +71,24 @@ class Participant {
   std::map<std::string, dds_entity_t> topics_;
 };
 
-Result<Handle> make_writer(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset qos);
+// A reader or writer and, when it lives in a DDS partition of its own, the publisher or
+// subscriber that holds the partition (deleted after the entity).
+struct Endpoint {
+  Handle group;
+  Handle entity;
+};
+
+// partition: empty for the default partition; otherwise a name (no wildcards) that only readers
+// and writers of the same partition match, so a sample goes to those readers alone.
+Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
+                             const std::string& name, QosPreset qos,
+                             const std::string& partition = "");
 // on_data, if set, runs on Cyclone's receive thread whenever samples arrive (DATA_AVAILABLE), with
 // the reader's entity, and must outlive the reader.
-Result<Handle> make_reader(Participant& p, const dds_topic_descriptor_t* d, const std::string& name,
-                           QosPreset qos,
-                           const std::function<void(dds_entity_t)>* on_data = nullptr);
+Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
+                             const std::string& name, QosPreset qos,
+                             const std::function<void(dds_entity_t)>* on_data = nullptr,
+                             const std::string& partition = "");
 
 std::string error_text(dds_return_t rc);
 
@@ -86,59 +97,63 @@ template <class T>
 class Writer {
  public:
   static Result<Writer> create(Participant& p, const dds_topic_descriptor_t* d,
-                               const std::string& name, QosPreset qos) {
-    auto h = make_writer(p, d, name, qos);
+                               const std::string& name, QosPreset qos,
+                               const std::string& partition = "") {
+    auto h = make_writer(p, d, name, qos, partition);
     if (!h) return Result<Writer>::failure(h.error());
     Writer w;
-    w.h_ = std::move(h.value());
+    w.e_ = std::move(h.value());
     return w;
   }
   Status write(const T& sample) const {
-    const dds_return_t rc = dds_write(h_.get(), &sample);
+    const dds_return_t rc = dds_write(e_.entity.get(), &sample);
     return rc < 0 ? error_status("dds_write: " + error_text(rc)) : ok_status();
   }
   int matched_readers() const {
     dds_publication_matched_status_t s{};
-    return dds_get_publication_matched_status(h_.get(), &s) < 0 ? 0
-                                                                : static_cast<int>(s.current_count);
+    return dds_get_publication_matched_status(e_.entity.get(), &s) < 0
+               ? 0
+               : static_cast<int>(s.current_count);
   }
   // Sends what a kBulkStream writer still holds; call it whenever nothing more is about to follow.
-  void flush() const { dds_write_flush(h_.get()); }
+  void flush() const { dds_write_flush(e_.entity.get()); }
   // Flushes first, so nothing held back is waited for in vain.
   Status wait_for_acks(double seconds) const {
     flush();
-    const dds_return_t rc = dds_wait_for_acks(h_.get(), static_cast<dds_duration_t>(seconds * 1e9));
+    const dds_return_t rc =
+        dds_wait_for_acks(e_.entity.get(), static_cast<dds_duration_t>(seconds * 1e9));
     return rc < 0 ? error_status("dds_wait_for_acks: " + error_text(rc)) : ok_status();
   }
-  dds_entity_t get() const { return h_.get(); }
+  dds_entity_t get() const { return e_.entity.get(); }
 
  private:
-  Handle h_;
+  Endpoint e_;
 };
 
 // A reader of one generated type T; take() hands every valid sample to a callback while the
 // loan is held, so the callback copies what it keeps.
 // With on_data, the reader calls it (with its own entity, for take) on Cyclone's receive thread
-// each time samples arrive, so they
-// can be taken by the thread that decoded them (as ddsperf's subscriber does) instead of waking
-// another thread per sample; it must be quick and synchronise with its owner's state.
+// each time samples arrive, so they can be taken by the thread that decoded them (as ddsperf's
+// subscriber does) instead of waking another thread per sample; it must be quick and synchronise
+// with its owner's state.
 template <class T>
 class Reader {
  public:
   static Result<Reader> create(Participant& p, const dds_topic_descriptor_t* d,
                                const std::string& name, QosPreset qos,
-                               std::function<void(dds_entity_t)> on_data = {}) {
+                               std::function<void(dds_entity_t)> on_data = {},
+                               const std::string& partition = "") {
     Reader r;
     if (on_data)
       r.on_data_ = std::make_unique<std::function<void(dds_entity_t)>>(std::move(on_data));
-    auto h = make_reader(p, d, name, qos, r.on_data_.get());
+    auto h = make_reader(p, d, name, qos, r.on_data_.get(), partition);
     if (!h) return Result<Reader>::failure(h.error());
-    r.h_ = std::move(h.value());
+    r.e_ = std::move(h.value());
     return r;
   }
   // Returns the number of valid samples taken (or a negative DDS error code).
   int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
-    return take(h_.get(), on_sample, max);
+    return take(e_.entity.get(), on_sample, max);
   }
   // Takes up to n samples into the application's own (see OwnedSample); returns how many were
   // filled (or a negative DDS error code), and info says which of them hold valid data.
@@ -165,12 +180,12 @@ class Reader {
     dds_return_loan(reader, buf, n);
     return valid;
   }
-  dds_entity_t get() const { return h_.get(); }
+  dds_entity_t get() const { return e_.entity.get(); }
 
  private:
   std::unique_ptr<std::function<void(dds_entity_t)>>
       on_data_;  // declared first: outlives the reader
-  Handle h_;
+  Endpoint e_;
 };
 
 // A sample of a generated type that the application owns, for Reader::take_into: Cyclone

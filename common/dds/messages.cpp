@@ -68,6 +68,13 @@ void encode_episode(const std::string& experiment_id, std::uint64_t index,
   m.rewards = borrow_sequence<dds_sequence_double>(out.rewards);
 }
 
+std::string order_partition(const std::string& worker_id) {
+  std::string p = "activesense.orders." + worker_id;
+  for (char& c : p)
+    if (c == '*' || c == '?' || c == '[' || c == ']' || c == '\\') c = '_';
+  return p;
+}
+
 namespace {
 // Branch-free on the exponent bits, so the compiler vectorises it: every episode is checked on
 // the ingest path.

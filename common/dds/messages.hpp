@@ -42,14 +42,20 @@ ACTIVESENSE_TOPIC(activesense_msg_Heartbeat, kHeartbeatTopic, QosPreset::kLivene
 #undef ACTIVESENSE_TOPIC
 
 template <class T>
-Result<Reader<T>> open_reader(Participant& p, std::function<void(dds_entity_t)> on_data = {}) {
+Result<Reader<T>> open_reader(Participant& p, std::function<void(dds_entity_t)> on_data = {},
+                              const std::string& partition = "") {
   return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos,
-                           std::move(on_data));
+                           std::move(on_data), partition);
 }
 template <class T>
-Result<Writer<T>> open_writer(Participant& p) {
-  return Writer<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos);
+Result<Writer<T>> open_writer(Participant& p, const std::string& partition = "") {
+  return Writer<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos, partition);
 }
+
+// The partition of one worker's work orders: each order reaches only the worker it names,
+// not every worker (an order carries the configuration, ~4.5 kB, and a cluster has many
+// workers). Wildcard characters in the id are replaced.
+std::string order_partition(const std::string& worker_id);
 
 // The augmented state flattened: 7 scalars, 9 target pans, 3 opponent scalars, ball_held (0/1).
 inline constexpr int kStateWidth = 20;

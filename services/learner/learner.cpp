@@ -1,6 +1,7 @@
 // The learner's loop; see learner.hpp.
 #include "learner.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -52,20 +53,18 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto ep = dds::open_reader<activesense_msg_EpisodeResult>(
       P, [raw = l.get()](dds_entity_t reader) { raw->take_arrivals(reader); });
   auto hb = dds::open_reader<activesense_msg_Heartbeat>(P);
-  auto wo = dds::open_writer<activesense_msg_WorkOrder>(P);
   auto po = dds::open_writer<activesense_msg_Policy>(P);
   auto br = dds::open_writer<activesense_msg_BatchReport>(P);
   auto st = dds::open_writer<activesense_msg_ExperimentStatus>(P);
   auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P);
   for (const std::string* err :
        {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
-        wo ? nullptr : &wo.error(), po ? nullptr : &po.error(), br ? nullptr : &br.error(),
-        st ? nullptr : &st.error(), hbo ? nullptr : &hbo.error()})
+        po ? nullptr : &po.error(), br ? nullptr : &br.error(), st ? nullptr : &st.error(),
+        hbo ? nullptr : &hbo.error()})
     if (err) return R::failure(*err);
   l->experiments_in_ = std::move(e.value());
   l->episodes_in_ = std::move(ep.value());
   l->heartbeats_in_ = std::move(hb.value());
-  l->orders_out_ = std::move(wo.value());
   l->policies_out_ = std::move(po.value());
   l->reports_out_ = std::move(br.value());
   l->status_out_ = std::move(st.value());
@@ -280,7 +279,12 @@ void Learner::take_arrivals(dds_entity_t reader) {
     for (auto& k : keep) inbox_.spare.push_back(std::move(k));
     if (n < want) break;
   }
-  if ((was_empty && !inbox_.arrived.empty()) || inbox_.backlog) arrivals_.raise();
+  // Under a stream the main thread drains on its own every kDrainEvery; it is woken only for a
+  // full batch, a backlog, or the first arrival after a quiet spell (a wake-up per episode cost
+  // the learner a tenth of a core at 650 episodes/s, taken from the workers on the same cores).
+  const bool wake = inbox_.backlog || inbox_.arrived.size() >= kWakeBatch ||
+                    (was_empty && !inbox_.arrived.empty() && inbox_.quiet);
+  if (wake) arrivals_.raise();
 }
 
 int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_point now,
@@ -293,10 +297,11 @@ int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_p
   }
   // Samples the inbox had no room for (or, after a quiet spell, any the listener missed) are
   // taken here, into the inbox too; if it fills again, the flag is raised and no one sleeps.
-  if (backlog || timed_out) take_arrivals(episodes_in_.get());
+  if (backlog || (timed_out && inbox_quiet())) take_arrivals(episodes_in_.get());
   {
     std::lock_guard lock(inbox_.mutex);
     handling_.swap(inbox_.arrived);
+    inbox_.quiet = handling_.empty();
   }
   for (const auto& e : handling_) {
     if (!open) {
@@ -386,8 +391,7 @@ Status Learner::maybe_complete_batch(Run& r) {
   // and scripts/bench.
   std::string rate;
   if (r.live_arrivals >= 2) {
-    const double span_s =
-        std::chrono::duration<double>(r.last_arrival - r.first_arrival).count();
+    const double span_s = std::chrono::duration<double>(r.last_arrival - r.first_arrival).count();
     if (span_s > 0) {
       j["arrival_episodes_per_s"] = static_cast<double>(r.live_arrivals - 1) / span_s;
       std::ostringstream os;
@@ -432,6 +436,21 @@ Status Learner::maybe_complete_batch(Run& r) {
   return ok_status();
 }
 
+const dds::Writer<activesense_msg_WorkOrder>* Learner::order_writer(const std::string& worker) {
+  auto it = orders_out_.find(worker);
+  if (it == orders_out_.end()) {
+    auto w =
+        dds::open_writer<activesense_msg_WorkOrder>(*participant_, dds::order_partition(worker));
+    if (!w) {
+      log("worker '" + worker + "': " + w.error());
+      return nullptr;
+    }
+    it = orders_out_.emplace(worker, std::move(w.value())).first;
+  }
+  // Orders are volatile: one written before the worker's reader is matched would never arrive.
+  return it->second.matched_readers() > 0 ? &it->second : nullptr;
+}
+
 void Learner::assign_work(Run& r, Clock::time_point now) {
   Trainer& t = *r.trainer;
   // Release leases of workers that went silent or ran out of time.
@@ -444,6 +463,14 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
     } else {
       ++it;
     }
+  }
+  // A silent worker's order writer goes; it is made again if the worker comes back.
+  for (auto it = orders_out_.begin(); it != orders_out_.end();) {
+    const auto w = workers_.find(it->first);
+    if (w == workers_.end() || !worker_alive(w->second, now))
+      it = orders_out_.erase(it);
+    else
+      ++it;
   }
   std::size_t free_orders = 0;
   for (const auto& [worker, seen] : workers_)
@@ -463,6 +490,8 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
   for (const auto& [worker, seen] : workers_) {
     if (next >= open.size()) break;
     if (!worker_alive(seen, now) || busy_[worker].size() >= kOrdersInHand) continue;
+    const dds::Writer<activesense_msg_WorkOrder>* out = order_writer(worker);
+    if (!out) continue;
     std::vector<std::uint64_t> indices;
     while (next < open.size() && static_cast<int>(indices.size()) < options_.episodes_per_order)
       indices.push_back(open[next++]);
@@ -475,7 +504,7 @@ void Learner::assign_work(Run& r, Clock::time_point now) {
     m.policy_version = t.policy_version();
     m.config_json = dds::borrow_string(config);
     m.episode_indices = dds::borrow_sequence<dds_sequence_unsigned_long_long>(indices);
-    if (Status s = orders_out_.write(m); !s) {
+    if (Status s = out->write(m); !s) {
       log(s.error());
       continue;
     }
@@ -509,9 +538,9 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     });
     // Arrivals go into the store in transactions of up to kCommitEvery: under a stream of
     // episodes every wake-up finds only a few, and a commit per wake-up rewrote the same B-tree
-    // pages each time. Idle rounds commit at once, so a trickle is stored without delay.
-    const int taken = store_arrivals(open, opened, now, timed_out);
-    if (open && (taken == 0 || now - opened >= kCommitEvery)) {
+    // pages each time (a commit writes whole 16 kB pages to the WAL).
+    store_arrivals(open, opened, now, timed_out);
+    if (open && now - opened >= kCommitEvery) {
       if (Status s = store_->commit(); !s) log(s.error());
       open = false;
     }
@@ -548,8 +577,13 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       last_beat = now;
     }
     if (exit_when_done && all_ended) break;
-    // Sleep until something arrives; the timeout bounds lease checks and heartbeats.
-    timed_out = !waitset_.wait(0.02);
+    // Sleep until something arrives, or the open transaction is due; the timeout also bounds
+    // lease checks and heartbeats.
+    double wait_s = inbox_quiet() ? 0.02 : std::chrono::duration<double>(kDrainEvery).count();
+    if (open)
+      wait_s = std::clamp(
+          std::chrono::duration<double>(opened + kCommitEvery - Clock::now()).count(), 0.0, wait_s);
+    timed_out = !waitset_.wait(wait_s);
   }
   if (open)
     if (Status s = store_->commit(); !s) log(s.error());

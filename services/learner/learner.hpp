@@ -72,6 +72,8 @@ class Learner {
   void reject(Run* run, const std::string& why);
   Status maybe_complete_batch(Run& run);
   void assign_work(Run& run, Clock::time_point now);
+  // The worker's order writer (made on first use), or null until its reader is matched.
+  const dds::Writer<activesense_msg_WorkOrder>* order_writer(const std::string& worker);
   void publish_policy(Run& run);
   void publish_status(const Run& run);
   void fail_run(Run& run, const std::string& error);
@@ -80,8 +82,8 @@ class Learner {
   }
   // Orders a worker holds at once, so that it never waits for the next one.
   static constexpr std::size_t kOrdersInHand = 2;
-  // The longest an arrived episode waits in an open store transaction.
-  static constexpr auto kCommitEvery = std::chrono::milliseconds(5);
+  // The longest an arrived episode waits in an open store transaction (and so in statuses).
+  static constexpr auto kCommitEvery = std::chrono::milliseconds(20);
 
   // Episodes taken on Cyclone's receive thread wait here for the main thread, which owns the
   // store: the receive thread decodes and takes in one go, and wakes the main thread once per
@@ -94,7 +96,16 @@ class Learner {
     std::vector<std::unique_ptr<Arrival>> arrived;
     std::vector<std::unique_ptr<Arrival>> spare;  // samples whose buffers Cyclone reuses
     bool backlog = false;  // the reader still holds samples the inbox had no room for
+    bool quiet = true;     // the main thread's last look found nothing: wake it on an arrival
   };
+  bool inbox_quiet() {
+    std::lock_guard lock(inbox_.mutex);
+    return inbox_.quiet;
+  }
+  // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
+  // kWakeBatch are waiting.
+  static constexpr auto kDrainEvery = std::chrono::milliseconds(4);
+  static constexpr std::size_t kWakeBatch = 64;
   static constexpr std::size_t kInboxEpisodes = 4096;
   void take_arrivals(dds_entity_t reader);  // on the receive thread
   // Stores what arrived (the inbox, and the reader itself if it holds a backlog); the number
@@ -110,7 +121,8 @@ class Learner {
   dds::Reader<activesense_msg_Experiment> experiments_in_;
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
-  dds::Writer<activesense_msg_WorkOrder> orders_out_;
+  // One writer per live worker, in that worker's order partition (dds::order_partition).
+  std::map<std::string, dds::Writer<activesense_msg_WorkOrder>> orders_out_;
   dds::Writer<activesense_msg_Policy> policies_out_;
   dds::Writer<activesense_msg_BatchReport> reports_out_;
   dds::Writer<activesense_msg_ExperimentStatus> status_out_;

@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
   if (!participant) return fail(participant.error());
   auto& P = *participant.value();
   auto policies_in = dds::open_reader<activesense_msg_Policy>(P);
-  auto orders_in = dds::open_reader<activesense_msg_WorkOrder>(P);
+  auto orders_in = dds::open_reader<activesense_msg_WorkOrder>(P, {}, dds::order_partition(id));
   auto episodes_out = dds::open_writer<activesense_msg_EpisodeResult>(P);
   auto beats_out = dds::open_writer<activesense_msg_Heartbeat>(P);
   for (const std::string* err :

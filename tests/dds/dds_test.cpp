@@ -1,0 +1,123 @@
+// common/dds on a real Cyclone DDS domain (loopback): partitions keep one worker's orders from the
+// others, a reader's on_data listener takes into application-owned samples whose buffers Cyclone
+// reuses, and bad partition names are refused with a message.
+#include "dds/dds.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "dds/messages.hpp"
+
+namespace activesense::dds {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::unique_ptr<Participant> participant(std::uint32_t domain) {
+  DomainOptions o;
+  o.domain_id = domain;
+  auto p = Participant::create(o);
+  EXPECT_TRUE(p) << p.error();
+  return p ? std::move(p.value()) : nullptr;
+}
+
+// Polls until done() or 10 s pass (a bound against hanging, not a speed requirement).
+template <class F>
+bool eventually(F done) {
+  const auto until = Clock::now() + std::chrono::seconds(10);
+  while (!done()) {
+    if (Clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+TEST(Dds, AnOrderPartitionReachesOnlyItsWorker) {
+  auto p = participant(121);
+  ASSERT_TRUE(p);
+  auto to_a = open_writer<activesense_msg_WorkOrder>(*p, order_partition("a"));
+  auto reader_a = open_reader<activesense_msg_WorkOrder>(*p, {}, order_partition("a"));
+  auto reader_b = open_reader<activesense_msg_WorkOrder>(*p, {}, order_partition("b"));
+  ASSERT_TRUE(to_a && reader_a && reader_b);
+  ASSERT_TRUE(eventually([&] { return to_a->matched_readers() >= 1; }));
+  EXPECT_EQ(to_a->matched_readers(), 1);  // b's reader is in another partition
+  activesense_msg_WorkOrder m{};
+  const std::string experiment = "x", worker = "a", config = "{}";
+  m.experiment_id = borrow_string(experiment);
+  m.worker_id = borrow_string(worker);
+  m.config_json = borrow_string(config);
+  m.order_id = 7;
+  ASSERT_TRUE(to_a->write(m));
+  std::uint64_t got_a = 0;
+  ASSERT_TRUE(eventually([&] {
+    reader_a->take([&](const activesense_msg_WorkOrder& o) { got_a = o.order_id; });
+    return got_a != 0;
+  }));
+  EXPECT_EQ(got_a, 7u);
+  EXPECT_EQ(reader_b->take([](const activesense_msg_WorkOrder&) {}), 0);
+}
+
+TEST(Dds, PartitionNamesWithWildcardsAreRefused) {
+  auto p = participant(121);
+  ASSERT_TRUE(p);
+  auto w = open_writer<activesense_msg_WorkOrder>(*p, "orders.*");
+  ASSERT_FALSE(w);
+  EXPECT_NE(w.error().find("wildcard"), std::string::npos) << w.error();
+  // Worker ids are made safe rather than refused.
+  EXPECT_EQ(order_partition("w*1?"), "activesense.orders.w_1_");
+}
+
+TEST(Dds, TheListenerTakesIntoOwnedSamplesWhoseBuffersAreReused) {
+  auto p = participant(122);
+  ASSERT_TRUE(p);
+  // Only the receive thread touches these until it is done (the main thread waits on `taken`).
+  OwnedSample<activesense_msg_EpisodeResult> sample(&activesense_msg_EpisodeResult_desc);
+  std::vector<const double*> buffers;
+  std::vector<std::uint64_t> indices;
+  std::atomic<int> taken{0};
+  auto r = open_reader<activesense_msg_EpisodeResult>(*p, [&](dds_entity_t reader) {
+    activesense_msg_EpisodeResult* into[1] = {&sample.value};
+    dds_sample_info_t info[1];
+    while (Reader<activesense_msg_EpisodeResult>::take_into(reader, into, info, 1) == 1)
+      if (info[0].valid_data) {
+        buffers.push_back(sample.value.states._buffer);
+        indices.push_back(sample.value.episode_index);
+        taken.fetch_add(1);
+      }
+  });
+  auto w = open_writer<activesense_msg_EpisodeResult>(*p);
+  ASSERT_TRUE(r && w);
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  EpisodeMessage m;
+  m.experiment_id = "x";
+  m.worker_id = "w";
+  m.states.assign(2 * kStateWidth, 1.5);
+  m.actions = {0};
+  m.rewards = {-0.05};
+  m.msg.experiment_id = borrow_string(m.experiment_id);
+  m.msg.worker_id = borrow_string(m.worker_id);
+  m.msg.state_width = kStateWidth;
+  m.msg.states = borrow_sequence<dds_sequence_double>(m.states);
+  m.msg.actions = borrow_sequence<dds_sequence_octet>(m.actions);
+  m.msg.rewards = borrow_sequence<dds_sequence_double>(m.rewards);
+  for (std::uint64_t i = 1; i <= 3; ++i) {
+    m.msg.episode_index = i;
+    ASSERT_TRUE(w->write(m.msg));
+    w->flush();
+    ASSERT_TRUE(eventually([&] { return taken.load() == static_cast<int>(i); }));
+  }
+  EXPECT_EQ(indices, (std::vector<std::uint64_t>{1, 2, 3}));
+  ASSERT_EQ(buffers.size(), 3u);
+  EXPECT_EQ(buffers[1], buffers[0]);  // same size: deserialised into the same buffer
+  EXPECT_EQ(buffers[2], buffers[0]);
+  EXPECT_EQ(sample.value.states._length, 2u * kStateWidth);
+  EXPECT_EQ(sample.value.states._buffer[3], 1.5);
+}
+
+}  // namespace
+}  // namespace activesense::dds
