@@ -284,7 +284,10 @@ void Learner::take_arrivals(dds_entity_t reader) {
   // the learner a tenth of a core at 650 episodes/s, taken from the workers on the same cores).
   const bool wake = inbox_.backlog || inbox_.arrived.size() >= kWakeBatch ||
                     (was_empty && !inbox_.arrived.empty() && inbox_.quiet);
-  if (wake) arrivals_.raise();
+  if (wake && !inbox_.woken) {  // once per drain: raising takes Cyclone's locks and a futex
+    inbox_.woken = true;
+    arrivals_.raise();
+  }
 }
 
 int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_point now,
@@ -302,6 +305,7 @@ int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_p
     std::lock_guard lock(inbox_.mutex);
     handling_.swap(inbox_.arrived);
     inbox_.quiet = handling_.empty();
+    inbox_.woken = false;
   }
   for (const auto& e : handling_) {
     if (!open) {

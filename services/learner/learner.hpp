@@ -83,7 +83,7 @@ class Learner {
   // Orders a worker holds at once, so that it never waits for the next one.
   static constexpr std::size_t kOrdersInHand = 2;
   // The longest an arrived episode waits in an open store transaction (and so in statuses).
-  static constexpr auto kCommitEvery = std::chrono::milliseconds(20);
+  static constexpr auto kCommitEvery = std::chrono::milliseconds(5);
 
   // Episodes taken on Cyclone's receive thread wait here for the main thread, which owns the
   // store: the receive thread decodes and takes in one go, and wakes the main thread once per
@@ -97,6 +97,7 @@ class Learner {
     std::vector<std::unique_ptr<Arrival>> spare;  // samples whose buffers Cyclone reuses
     bool backlog = false;  // the reader still holds samples the inbox had no room for
     bool quiet = true;     // the main thread's last look found nothing: wake it on an arrival
+    bool woken = false;    // raised since the main thread's last look
   };
   bool inbox_quiet() {
     std::lock_guard lock(inbox_.mutex);
