@@ -21,83 +21,46 @@ void parallel(int threads, F&& f) {
   for (auto& th : pool) th.join();
 }
 
-// φ(s′, π(s′)) of every non-absorbing sample, in CSR form.
-struct NextPhi {
-  std::vector<std::int64_t> offset;
-  std::vector<int> index;
-  std::vector<double> value;
-};
-
-NextPhi greedy_next_features(const Problem& p, const Eigen::VectorXd& w, int threads) {
-  const std::size_t n = p.size();
-  const int m = p.max_next_nonzeros;
-  // Pass 1: the greedy action of every next state and its nonzero count.
-  std::vector<std::uint8_t> best_action(n, 0);
-  std::vector<int> counts(n, 0);
-  parallel(threads, [&](int t) {
-    std::vector<int> idx(m);
-    std::vector<double> val(m);
-    // Contiguous blocks: interleaved samples made the threads share cache lines of the outputs.
-    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
-    for (std::size_t s = s0; s < s1; ++s) {
-      if (p.absorbing[s]) continue;
-      double best_q = -INFINITY;
-      for (int a = 0; a < p.action_count; ++a) {
-        const int c = p.next_features(p.next_state[s], a, idx.data(), val.data());
-        double q = 0.0;
-        for (int j = 0; j < c; ++j) q += w[idx[j]] * val[j];
-        if (q > best_q) {  // strict: ties stay with the lowest action
-          best_q = q;
-          best_action[s] = static_cast<std::uint8_t>(a);
-          counts[s] = c;
-        }
-      }
-    }
-  });
-  NextPhi out;
-  out.offset.assign(n + 1, 0);
-  for (std::size_t s = 0; s < n; ++s) out.offset[s + 1] = out.offset[s] + counts[s];
-  out.index.resize(out.offset[n]);
-  out.value.resize(out.offset[n]);
-  // Pass 2: write φ(s′, π(s′)) straight into place.
-  parallel(threads, [&](int t) {
-    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
-    for (std::size_t s = s0; s < s1; ++s)
-      if (counts[s] > 0)
-        p.next_features(p.next_state[s], best_action[s], out.index.data() + out.offset[s],
-                        out.value.data() + out.offset[s]);
-  });
-  return out;
-}
-
-// Samples are summed in this many fixed chunks, each into a matrix of its own, and the chunks are
-// added in order: the bits do not depend on the thread count, and that count is useful up to the
-// chunk count. Two: this machine's cores (more chunks cost more in zeroing and adding partial
-// matrices than they save; measured with 8).
 constexpr int kSampleChunks = 2;
 
-// M = Σ_t φ_t (ψ_t)ᵀ, M row-major k×k, accumulated into `partial` (reused buffers).
-void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_offset,
-                      const std::vector<int>& psi_index, const std::vector<double>& psi_value,
-                      int threads, std::vector<std::vector<double>>& partial,
-                      std::vector<double>& M) {
+// Sums φ(s)ψᵀ over the samples into M (row-major k × k), where ψ is what row_vector(s, idx, val)
+// writes (returning its nonzero count; 0 skips the sample). Samples are cut into kSampleChunks
+// fixed chunks, each summed in order and the chunks added in order, so M is bit-identical for
+// any thread count.
+template <class RowVector>
+void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
+                      std::vector<std::vector<double>>& partial, std::vector<double>& M,
+                      RowVector row_vector) {
   const int k = p.feature_count;
   const std::size_t n = p.size();
   const std::size_t kk = static_cast<std::size_t>(k) * k;
   partial.resize(kSampleChunks);
   const int used = std::min(threads, kSampleChunks);
   parallel(used, [&](int t) {
+    // Row vectors are made for a run of samples first, then summed: their lookups (cache misses
+    // into the caller's feature tables) overlap instead of stalling the sums one by one.
+    constexpr std::size_t kRun = 64;
+    const std::size_t width = static_cast<std::size_t>(std::max(1, max_nonzeros));
+    std::vector<int> idx(kRun * width), count(kRun);
+    std::vector<double> val(kRun * width);
     for (int c = t; c < kSampleChunks; c += used) {
       std::vector<double>& P = c == 0 ? M : partial[c];
       P.assign(kk, 0.0);
       const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
-      for (std::size_t s = s0; s < s1; ++s) {
-        const std::int64_t q0 = psi_offset[s], q1 = psi_offset[s + 1];
-        if (q0 == q1) continue;
-        for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
-          const double u = p.phi_value[e];
-          double* row = P.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
-          for (std::int64_t q = q0; q < q1; ++q) row[psi_index[q]] += u * psi_value[q];
+      for (std::size_t r0 = s0; r0 < s1; r0 += kRun) {
+        const std::size_t r1 = std::min(s1, r0 + kRun);
+        for (std::size_t s = r0; s < r1; ++s)
+          count[s - r0] =
+              row_vector(s, idx.data() + (s - r0) * width, val.data() + (s - r0) * width);
+        for (std::size_t s = r0; s < r1; ++s) {
+          const int q1 = count[s - r0];
+          const int* vi = idx.data() + (s - r0) * width;
+          const double* vv = val.data() + (s - r0) * width;
+          for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
+            const double u = p.phi_value[e];
+            double* row = P.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
+            for (int q = 0; q < q1; ++q) row[vi[q]] += u * vv[q];
+          }
         }
       }
     }
@@ -106,6 +69,40 @@ void accumulate_outer(const Problem& p, const std::vector<std::int64_t>& psi_off
     const double* P = partial[c].data();
     for (std::size_t e = 0; e < kk; ++e) M[e] += P[e];
   }
+}
+
+// The greedy action of w in every sample's next state (ties to the lowest action), or
+// kAbsorbing. Only the action is kept: φ(s′, π(s′)) is recomputed where it is summed, since
+// materialising it for all samples (144 MB at a million) cost more in page faults and memory
+// traffic than the recomputation.
+constexpr std::uint16_t kAbsorbing = 0xffff;
+void greedy_actions(const Problem& p, const Eigen::VectorXd& w, int threads,
+                    std::vector<std::uint16_t>& best) {
+  const std::size_t n = p.size();
+  best.resize(n);
+  parallel(threads, [&](int t) {
+    std::vector<int> idx(static_cast<std::size_t>(p.max_next_nonzeros));
+    std::vector<double> val(idx.size());
+    // Contiguous blocks: interleaved samples made the threads share cache lines of the outputs.
+    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
+    for (std::size_t s = s0; s < s1; ++s) {
+      if (p.absorbing[s]) {
+        best[s] = kAbsorbing;
+        continue;
+      }
+      double best_q = -INFINITY;
+      best[s] = 0;
+      for (int a = 0; a < p.action_count; ++a) {
+        const int c = p.next_features(p.next_state[s], a, idx.data(), val.data());
+        double q = 0.0;
+        for (int j = 0; j < c; ++j) q += w[idx[j]] * val[j];
+        if (q > best_q) {  // strict: ties stay with the lowest action
+          best_q = q;
+          best[s] = static_cast<std::uint16_t>(a);
+        }
+      }
+    }
+  });
 }
 
 Status validate(const Problem& p) {
@@ -133,12 +130,21 @@ struct Fixed {
 // faults every iteration).
 struct Workspace {
   std::vector<double> D;
+  std::vector<std::uint16_t> best_action;
   std::vector<std::vector<double>> partial;
 };
 
 Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
   Fixed f;
-  accumulate_outer(p, p.phi_offset, p.phi_index, p.phi_value, threads, ws.partial, f.C);
+  int widest = 1;
+  for (std::size_t s = 0; s < p.size(); ++s)
+    widest = std::max(widest, static_cast<int>(p.phi_offset[s + 1] - p.phi_offset[s]));
+  accumulate_outer(p, widest, threads, ws.partial, f.C, [&](std::size_t s, int* idx, double* val) {
+    const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
+    std::copy(p.phi_index.begin() + e0, p.phi_index.begin() + e1, idx);
+    std::copy(p.phi_value.begin() + e0, p.phi_value.begin() + e1, val);
+    return static_cast<int>(e1 - e0);
+  });
   f.b = Eigen::VectorXd::Zero(p.feature_count);
   for (std::size_t s = 0; s < p.size(); ++s)
     for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
@@ -149,9 +155,13 @@ Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
 Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::VectorXd& w,
                           const Options& o, const Prior* prior, Workspace& ws) {
   const int k = p.feature_count;
-  const NextPhi next = greedy_next_features(p, w, o.threads);
   std::vector<double>& D = ws.D;
-  accumulate_outer(p, next.offset, next.index, next.value, o.threads, ws.partial, D);
+  greedy_actions(p, w, o.threads, ws.best_action);
+  accumulate_outer(p, p.max_next_nonzeros, o.threads, ws.partial, D,
+                   [&](std::size_t s, int* idx, double* val) {
+                     const std::uint16_t a = ws.best_action[s];
+                     return a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
+                   });
   Solution s;
   s.A.resize(k, k);
   for (int i = 0; i < k; ++i)
