@@ -26,8 +26,13 @@ def curve(name):
         return list(csv.DictReader(f))
 
 
+DIAGNOSTIC = "diagnostic: learned, ball within 30 cm"
+
+
 def short(p):
     p = p["policy"]
+    if p.startswith("ball-near:"):
+        return DIAGNOSTIC
     if p.endswith(".json"):
         return os.path.basename(os.path.dirname(p))
     return p
@@ -109,7 +114,7 @@ def table(evaluation, keep=lambda name: True):
 
 
 def main_rows(name):
-    return not name.startswith("learned-")
+    return not name.startswith("learned-") and name != DIAGNOSTIC
 
 
 def beats(a, b, key, ci):
@@ -165,6 +170,7 @@ def share(evaluation, name, action, lo_cm, hi_cm=None):
 
 
 is_ball = lambda k: k == "ball"
+G = rand[DIAGNOSTIC]
 is_goal = lambda k: k.endswith("goal")
 P = rand["pointing"]
 analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball in %.0f %% of its decisions
@@ -185,6 +191,16 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   table) did not change this. Policies also vary from training seed to seed (mean return %.2f to
   %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
   iteration; the final policy is reported, not the best batch.
+- Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
+  whenever the ball is within 30 cm (the baselines' rule; `ball-near:` in `activesense
+  evaluate`, a diagnostic, not a strategy we claim) scores %d goals with %d kick failures and %d
+  lost balls, mean return %.2f (learned: %d, %d, %d, %.2f; pointing %d, %d, %d, %.2f). So the
+  learned policy's extra goals and its extra failures both come from the last 30 cm, where it
+  looks at landmarks in %.0f %% of its decisions to sharpen the goal bearing before the grab; with
+  the rule it does about as well as tuned pointing. LSPI values that trade above what it is
+  worth under the spec's rewards (+4 a goal, −5 a touch or a lost ball): the gain in goals and
+  the loss in failures nearly cancel (here, slightly to the loss), and Q, linear in the entropies
+  within the under-30-cm blocks, seems unable to tell the safe glances from the costly ones.
 - With the opponent, every strategy loses the ball in about %.0f %% of the episodes: the opponent
   walks to the ball and kicks it away at 180 cm/s in a random direction, and after that no sensing
   choice finds it within the 4 s of the lost-ball rule. The no-opponent policy and the adapted one
@@ -198,6 +214,10 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     P["kick_failures"],
     min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
+    G["goals"], G["kick_failures"], G["lost_balls"], G["return_mean"],
+    L["goals"], L["kick_failures"], L["lost_balls"], L["return_mean"],
+    P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
+    100 - share(ev, "learned", is_ball, 0, 30),
     100 * sum(r["summary"]["lost_ball_fraction"] for r in opp["results"]) / len(opp["results"]))
 
 last = learned[-1]

@@ -17,6 +17,11 @@ Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& 
   if (spec == "greedy") return R(make_greedy_entropy_policy(c.greedy));
   if (auto a = action_named(spec.rfind("always-", 0) == 0 ? spec.substr(7) : ""))
     return R(make_always_policy(*a));
+  if (spec.rfind("ball-near:", 0) == 0) {  // a diagnostic: the baselines' near-ball rule on top
+    auto inner = make_policy_from_spec(spec.substr(10), c);
+    if (!inner) return inner;
+    return R(make_ball_near_policy(std::move(inner.value()), c.pointing.always_ball_within_cm));
+  }
   if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
     auto file = read_policy_file(spec);
     if (!file) return R::failure(file.error());
@@ -26,8 +31,8 @@ Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& 
     return R(make_linear_policy(std::move(file.value().policy)));
   }
   return R::failure(
-      "a policy must be random, ball, panning, pointing, greedy, always-ACTION or a .json policy "
-      "file, got '" +
+      "a policy must be random, ball, panning, pointing, greedy, always-ACTION, a .json policy "
+      "file, or ball-near:POLICY, got '" +
       spec + "'");
 }
 

@@ -174,6 +174,37 @@ std::unique_ptr<SensingPolicy> make_greedy_entropy_policy(const GreedyParams& pa
   return std::make_unique<GreedyEntropyPolicy>(params);
 }
 
+namespace {
+class BallNearPolicy final : public SensingPolicy {
+ public:
+  BallNearPolicy(std::unique_ptr<SensingPolicy> inner, double within_cm)
+      : inner_(std::move(inner)), within_cm_(within_cm) {}
+  std::string name() const override { return inner_->name() + "+ball-near"; }
+  void begin_episode() override { inner_->begin_episode(); }
+  bool wants_entropy_predictions() const override { return inner_->wants_entropy_predictions(); }
+  void set_entropy_predictions(const EntropyPredictions& p) override {
+    inner_->set_entropy_predictions(p);
+  }
+  SensingAction choose(const AugmentedState& s, Rng& rng) override {
+    // The inner policy chooses every time, so its own random draws stay in step.
+    const SensingAction a = inner_->choose(s, rng);
+    return s.ball_distance_cm < within_cm_ ? SensingAction::kLookAtBall : a;
+  }
+  std::unique_ptr<SensingPolicy> clone() const override {
+    return std::make_unique<BallNearPolicy>(inner_->clone(), within_cm_);
+  }
+
+ private:
+  std::unique_ptr<SensingPolicy> inner_;
+  double within_cm_;
+};
+}  // namespace
+
+std::unique_ptr<SensingPolicy> make_ball_near_policy(std::unique_ptr<SensingPolicy> inner,
+                                                     double within_cm) {
+  return std::make_unique<BallNearPolicy>(std::move(inner), within_cm);
+}
+
 std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData d) {
   return std::make_unique<LinearPolicy>(std::move(d));
 }

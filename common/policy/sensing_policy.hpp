@@ -38,6 +38,11 @@ class SensingPolicy {
 
 std::unique_ptr<SensingPolicy> make_random_policy();
 std::unique_ptr<SensingPolicy> make_always_policy(SensingAction action);
+// A diagnostic, not a strategy of the paper: `inner`, except that within `within_cm` of the
+// estimated ball it looks at the ball (the hand-tuned baselines' rule). It tells how much of a
+// learned policy's result comes from what it does near the ball.
+std::unique_ptr<SensingPolicy> make_ball_near_policy(std::unique_ptr<SensingPolicy> inner,
+                                                     double within_cm);
 
 struct ThresholdParams {
   double goal_bearing_entropy_threshold = 1.0;  // nats; tuned by a sweep

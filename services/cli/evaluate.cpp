@@ -22,7 +22,9 @@ misses, miss distance mean ± sd, kick failures) plus lost balls, time limits an
 with 95 % intervals.
 
   --policies LIST   comma-separated: random | ball | panning | pointing | greedy |
-                    always-ACTION | PATH.json (default: pointing,panning,greedy)
+                    always-ACTION | PATH.json | ball-near:POLICY (a diagnostic: POLICY, but
+                    looking at the ball within 30 cm of it, as the baselines do)
+                    (default: pointing,panning,greedy)
   --tuned LIST      comma-separated tune-baseline outputs whose best settings to apply
   --protocol P      random (default): --episodes random starts; robot: the paper's real-robot
                     protocol, 3 robot starts x 5 ball positions within 2 m of the goal, 3 runs

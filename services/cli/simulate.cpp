@@ -22,7 +22,8 @@ constexpr const char* kHelp = R"(usage: activesense simulate [FLAGS]
 Runs episodes of the goal-scoring task with one sensing policy and prints a summary.
 
   --policy P       random | ball | panning | pointing | greedy | always-ACTION |
-                   PATH.json (a learned policy file)
+                   PATH.json (a learned policy file) | ball-near:POLICY (a diagnostic:
+                   POLICY, but looking at the ball within 30 cm of it)
                    (default: ball)
   --episodes N     number of episodes (default 100)
   --seed S         experiment seed; episode i is seeded from (S, i) (default: the config's, 1)

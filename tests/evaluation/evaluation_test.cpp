@@ -76,6 +76,20 @@ TEST(PolicySpec, NamesAndErrors) {
   EXPECT_FALSE(make_policy_from_spec("always-sky", c));
   EXPECT_FALSE(make_policy_from_spec("/nonexistent/policy.json", c));
   EXPECT_FALSE(protocol_named("moon"));
+  EXPECT_FALSE(make_policy_from_spec("ball-near:/nonexistent/policy.json", c));
+}
+
+TEST(PolicySpec, BallNearLooksAtTheBallOnlyNearIt) {
+  ExperimentConfig c;
+  auto p = make_policy_from_spec("ball-near:always-marker3", c);
+  ASSERT_TRUE(p) << p.error();
+  Rng rng(1);
+  AugmentedState s;
+  s.ball_distance_cm = c.pointing.always_ball_within_cm - 1.0;
+  EXPECT_EQ(p.value()->choose(s, rng), SensingAction::kLookAtBall);
+  s.ball_distance_cm = c.pointing.always_ball_within_cm + 1.0;
+  EXPECT_EQ(p.value()->choose(s, rng), SensingAction::kLookAtMarker3);
+  EXPECT_EQ(p.value()->clone()->choose(s, rng), SensingAction::kLookAtMarker3);
 }
 
 }  // namespace
