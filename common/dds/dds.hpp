@@ -1,6 +1,8 @@
 // The only door to Cyclone DDS (C API): a domain configured from flags (network interface, unicast
-// peers, participant cap), RAII handles, typed writers and readers over idlc-generated types, and
-// QoS presets named for their use. Services never call dds_* themselves.
+// peers, participant cap), RAII handles, typed writers and readers over idlc-generated types
+// (optionally in a partition of their own; readers optionally with a receive-thread listener that
+// takes into application-owned samples), guard conditions, and QoS presets named for their use.
+// Services never call dds_* themselves.
 #pragma once
 
 #include <dds/dds.h>
