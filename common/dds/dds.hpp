@@ -153,19 +153,16 @@ class Reader {
     r.e_ = std::move(h.value());
     return r;
   }
-  // Returns the number of valid samples taken (or a negative DDS error code).
-  int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
-    return take(e_.entity.get(), on_sample, max);
-  }
-  // Takes up to n samples into the application's own (see OwnedSample); returns how many were
-  // filled (or a negative DDS error code), and info says which of them hold valid data.
+  // Takes up to n samples of the reader (e.g. the one an on_data callback names) into the
+  // application's own (see OwnedSample); returns how many were filled (or a negative DDS error
+  // code), and info says which of them hold valid data.
   static int take_into(dds_entity_t reader, T* const* samples, dds_sample_info_t* info, int n) {
     return dds_take(reader, reinterpret_cast<void**>(const_cast<T**>(samples)), info,
                     static_cast<size_t>(n), static_cast<uint32_t>(n));
   }
-  // The same for the reader an on_data callback names.
-  static int take(dds_entity_t reader, const std::function<void(const T&)>& on_sample,
-                  int max = 64) {
+  // Returns the number of valid samples taken (or a negative DDS error code).
+  int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
+    const dds_entity_t reader = e_.entity.get();
     constexpr int kMax = 256;
     if (max > kMax) max = kMax;
     void* buf[kMax] = {nullptr};

@@ -21,12 +21,14 @@ void parallel(int threads, F&& f) {
   for (auto& th : pool) th.join();
 }
 
+// Samples are summed in this many fixed chunks, each into a matrix of its own, and the chunks are
+// added in order: the bits do not depend on the thread count, and that count is useful up to the
+// chunk count. Two: this machine's cores (more chunks cost more in zeroing and adding partial
+// matrices than they save; measured with 8).
 constexpr int kSampleChunks = 2;
 
 // Sums φ(s)ψᵀ over the samples into M (row-major k × k), where ψ is what row_vector(s, idx, val)
-// writes (returning its nonzero count; 0 skips the sample). Samples are cut into kSampleChunks
-// fixed chunks, each summed in order and the chunks added in order, so M is bit-identical for
-// any thread count.
+// writes (returning its nonzero count), chunk by chunk as above.
 template <class RowVector>
 void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
                       std::vector<std::vector<double>>& partial, std::vector<double>& M,

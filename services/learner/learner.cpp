@@ -265,18 +265,11 @@ void Learner::take_arrivals(dds_entity_t reader) {
     for (int i = 0; i < want; ++i) into[i] = &inbox_.spare[inbox_.spare.size() - 1 - i]->value;
     const int n = decltype(episodes_in_)::take_into(reader, into, info, want);
     if (n <= 0) break;
-    // Move the filled spares holding valid data to the inbox, in arrival order.
-    const std::size_t base = inbox_.spare.size();
-    std::vector<std::unique_ptr<Arrival>> keep;
-    for (int i = 0; i < n; ++i) {
-      auto& slot = inbox_.spare[base - 1 - static_cast<std::size_t>(i)];
-      if (info[i].valid_data)
-        inbox_.arrived.push_back(std::move(slot));
-      else
-        keep.push_back(std::move(slot));
-    }
-    inbox_.spare.resize(base - static_cast<std::size_t>(n));
-    for (auto& k : keep) inbox_.spare.push_back(std::move(k));
+    // Filled spares with valid data go to the inbox in arrival order; the rest stay spare.
+    const auto filled = inbox_.spare.end() - n;
+    for (int i = 0; i < n; ++i)
+      if (info[i].valid_data) inbox_.arrived.push_back(std::move(inbox_.spare.end()[-1 - i]));
+    inbox_.spare.erase(std::remove(filled, inbox_.spare.end(), nullptr), inbox_.spare.end());
     if (n < want) break;
   }
   // Under a stream the main thread drains on its own every kDrainEvery; it is woken only for a
