@@ -27,9 +27,18 @@ void parallel(int threads, F&& f) {
 // matrices than they save; measured with 8).
 constexpr int kSampleChunks = 2;
 
+// A sample's row vector ψ: its nonzero entries, either the sample's own arrays or a buffer.
+struct Row {
+  const int* index;
+  const double* value;
+  int count;
+};
+
 // Sums φ(s)ψᵀ over the samples into M (row-major k × k), where ψ is what row_vector(s, idx, val)
-// writes (returning its nonzero count), chunk by chunk as above.
-template <class RowVector>
+// returns (writing into idx/val if it needs room), chunk by chunk as above. With kUpperOnly, ψ
+// must be φ itself with strictly ascending indices, and only M's upper triangle is summed (the
+// caller mirrors it): ΦᵀΦ is symmetric, so half its products are repeats.
+template <bool kUpperOnly = false, class RowVector>
 void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
                       std::vector<std::vector<double>>& partial, std::vector<double>& M,
                       RowVector row_vector) {
@@ -43,8 +52,9 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
     // into the caller's feature tables) overlap instead of stalling the sums one by one.
     constexpr std::size_t kRun = 64;
     const std::size_t width = static_cast<std::size_t>(std::max(1, max_nonzeros));
-    std::vector<int> idx(kRun * width), count(kRun);
+    std::vector<int> idx(kRun * width);
     std::vector<double> val(kRun * width);
+    std::vector<Row> rows(kRun);
     for (int c = t; c < kSampleChunks; c += used) {
       std::vector<double>& P = c == 0 ? M : partial[c];
       P.assign(kk, 0.0);
@@ -52,16 +62,16 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
       for (std::size_t r0 = s0; r0 < s1; r0 += kRun) {
         const std::size_t r1 = std::min(s1, r0 + kRun);
         for (std::size_t s = r0; s < r1; ++s)
-          count[s - r0] =
+          rows[s - r0] =
               row_vector(s, idx.data() + (s - r0) * width, val.data() + (s - r0) * width);
         for (std::size_t s = r0; s < r1; ++s) {
-          const int q1 = count[s - r0];
-          const int* vi = idx.data() + (s - r0) * width;
-          const double* vv = val.data() + (s - r0) * width;
-          for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e) {
+          const Row& v = rows[s - r0];
+          const std::int64_t e0 = p.phi_offset[s];
+          for (std::int64_t e = e0; e < p.phi_offset[s + 1]; ++e) {
             const double u = p.phi_value[e];
             double* row = P.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
-            for (int q = 0; q < q1; ++q) row[vi[q]] += u * vv[q];
+            for (int q = kUpperOnly ? static_cast<int>(e - e0) : 0; q < v.count; ++q)
+              row[v.index[q]] += u * v.value[q];
           }
         }
       }
@@ -73,38 +83,74 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
   }
 }
 
+constexpr std::uint16_t kAbsorbing = 0xffff;
+
+// Samples that share a next state (the same id) share its greedy action, so it is computed once
+// per distinct next state: `distinct` lists them, `slot[s]` is sample s's entry (or -1 when
+// absorbing). Ids spread too wide for a direct table are not merged (each sample its own slot).
+struct NextStates {
+  std::vector<std::int64_t> distinct;
+  std::vector<std::int32_t> slot;
+};
+
+NextStates distinct_next_states(const Problem& p) {
+  NextStates m;
+  const std::size_t n = p.size();
+  m.slot.assign(n, -1);
+  std::int64_t lo = INT64_MAX, hi = INT64_MIN;
+  for (std::size_t s = 0; s < n; ++s)
+    if (!p.absorbing[s]) {
+      lo = std::min(lo, p.next_state[s]);
+      hi = std::max(hi, p.next_state[s]);
+    }
+  if (lo > hi) return m;
+  const bool direct = static_cast<std::uint64_t>(hi - lo) < 4 * static_cast<std::uint64_t>(n);
+  std::vector<std::int32_t> slot_of(direct ? static_cast<std::size_t>(hi - lo) + 1 : 0, -1);
+  for (std::size_t s = 0; s < n; ++s) {
+    if (p.absorbing[s]) continue;
+    const std::int64_t id = p.next_state[s];
+    std::int32_t* known = direct ? &slot_of[static_cast<std::size_t>(id - lo)] : nullptr;
+    if (known != nullptr && *known >= 0) {
+      m.slot[s] = *known;
+      continue;
+    }
+    m.slot[s] = static_cast<std::int32_t>(m.distinct.size());
+    if (known != nullptr) *known = m.slot[s];
+    m.distinct.push_back(id);
+  }
+  return m;
+}
+
 // The greedy action of w in every sample's next state (ties to the lowest action), or
 // kAbsorbing. Only the action is kept: φ(s′, π(s′)) is recomputed where it is summed, since
 // materialising it for all samples (144 MB at a million) cost more in page faults and memory
 // traffic than the recomputation.
-constexpr std::uint16_t kAbsorbing = 0xffff;
-void greedy_actions(const Problem& p, const Eigen::VectorXd& w, int threads,
-                    std::vector<std::uint16_t>& best) {
-  const std::size_t n = p.size();
-  best.resize(n);
+void greedy_actions(const Problem& p, const NextStates& next, const Eigen::VectorXd& w, int threads,
+                    std::vector<std::uint16_t>& distinct_best, std::vector<std::uint16_t>& best) {
+  const std::size_t d = next.distinct.size();
+  distinct_best.resize(d);
   parallel(threads, [&](int t) {
     std::vector<int> idx(static_cast<std::size_t>(p.max_next_nonzeros));
     std::vector<double> val(idx.size());
-    // Contiguous blocks: interleaved samples made the threads share cache lines of the outputs.
-    const std::size_t s0 = n * t / threads, s1 = n * (t + 1) / threads;
-    for (std::size_t s = s0; s < s1; ++s) {
-      if (p.absorbing[s]) {
-        best[s] = kAbsorbing;
-        continue;
-      }
+    // Contiguous blocks: interleaved entries made the threads share cache lines of the outputs.
+    const std::size_t j0 = d * t / threads, j1 = d * (t + 1) / threads;
+    for (std::size_t j = j0; j < j1; ++j) {
       double best_q = -INFINITY;
-      best[s] = 0;
+      distinct_best[j] = 0;
       for (int a = 0; a < p.action_count; ++a) {
-        const int c = p.next_features(p.next_state[s], a, idx.data(), val.data());
+        const int c = p.next_features(next.distinct[j], a, idx.data(), val.data());
         double q = 0.0;
-        for (int j = 0; j < c; ++j) q += w[idx[j]] * val[j];
+        for (int i = 0; i < c; ++i) q += w[idx[i]] * val[i];
         if (q > best_q) {  // strict: ties stay with the lowest action
           best_q = q;
-          best[s] = static_cast<std::uint16_t>(a);
+          distinct_best[j] = static_cast<std::uint16_t>(a);
         }
       }
     }
   });
+  best.resize(p.size());
+  for (std::size_t s = 0; s < best.size(); ++s)
+    best[s] = next.slot[s] < 0 ? kAbsorbing : distinct_best[static_cast<std::size_t>(next.slot[s])];
 }
 
 Status validate(const Problem& p) {
@@ -122,35 +168,51 @@ Status validate(const Problem& p) {
   return ok_status();
 }
 
-// The policy-independent part: C = ΦᵀΦ and b = Φᵀr.
+// The policy-independent part: C = ΦᵀΦ, b = Φᵀr and the distinct next states.
 struct Fixed {
   std::vector<double> C;
   Eigen::VectorXd b;
+  NextStates next;
 };
 
 // Buffers reused across the iterations of one LSPI call (fresh large allocations cost page
 // faults every iteration).
 struct Workspace {
   std::vector<double> D;
-  std::vector<std::uint16_t> best_action;
+  std::vector<std::uint16_t> distinct_best, best_action;
   std::vector<std::vector<double>> partial;
 };
 
 Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
   Fixed f;
   int widest = 1;
-  for (std::size_t s = 0; s < p.size(); ++s)
-    widest = std::max(widest, static_cast<int>(p.phi_offset[s + 1] - p.phi_offset[s]));
-  accumulate_outer(p, widest, threads, ws.partial, f.C, [&](std::size_t s, int* idx, double* val) {
+  bool ascending = true;
+  for (std::size_t s = 0; s < p.size(); ++s) {
     const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
-    std::copy(p.phi_index.begin() + e0, p.phi_index.begin() + e1, idx);
-    std::copy(p.phi_value.begin() + e0, p.phi_value.begin() + e1, val);
-    return static_cast<int>(e1 - e0);
-  });
-  f.b = Eigen::VectorXd::Zero(p.feature_count);
+    widest = std::max(widest, static_cast<int>(e1 - e0));
+    for (std::int64_t e = e0 + 1; e < e1; ++e) ascending &= p.phi_index[e - 1] < p.phi_index[e];
+  }
+  const auto own_row = [&](std::size_t s, int*, double*) {
+    const std::int64_t e0 = p.phi_offset[s];
+    return Row{p.phi_index.data() + e0, p.phi_value.data() + e0,
+               static_cast<int>(p.phi_offset[s + 1] - e0)};
+  };
+  const int k = p.feature_count;
+  if (ascending) {
+    // Every pair of distinct features of a sample lands above the diagonal exactly once, so the
+    // mirrored sums are bit for bit what the full sum would give.
+    accumulate_outer<true>(p, widest, threads, ws.partial, f.C, own_row);
+    for (int i = 0; i < k; ++i)
+      for (int j = 0; j < i; ++j)
+        f.C[static_cast<std::size_t>(i) * k + j] = f.C[static_cast<std::size_t>(j) * k + i];
+  } else {
+    accumulate_outer(p, widest, threads, ws.partial, f.C, own_row);
+  }
+  f.b = Eigen::VectorXd::Zero(k);
   for (std::size_t s = 0; s < p.size(); ++s)
     for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
       f.b[p.phi_index[e]] += p.phi_value[e] * p.reward[s];
+  f.next = distinct_next_states(p);
   return f;
 }
 
@@ -158,12 +220,13 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
                           const Options& o, const Prior* prior, Workspace& ws) {
   const int k = p.feature_count;
   std::vector<double>& D = ws.D;
-  greedy_actions(p, w, o.threads, ws.best_action);
-  accumulate_outer(p, p.max_next_nonzeros, o.threads, ws.partial, D,
-                   [&](std::size_t s, int* idx, double* val) {
-                     const std::uint16_t a = ws.best_action[s];
-                     return a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
-                   });
+  greedy_actions(p, fixed.next, w, o.threads, ws.distinct_best, ws.best_action);
+  accumulate_outer(
+      p, p.max_next_nonzeros, o.threads, ws.partial, D, [&](std::size_t s, int* idx, double* val) {
+        const std::uint16_t a = ws.best_action[s];
+        const int c = a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
+        return Row{idx, val, c};
+      });
   Solution s;
   s.A.resize(k, k);
   for (int i = 0; i < k; ++i)

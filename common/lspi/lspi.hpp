@@ -3,7 +3,9 @@
 // flag and the id of the next state; a callback yields φ(s′, a′) for any next state and action.
 // Returns the weights, A and b, the iteration count and the weight change ‖Δw‖₂ of every iteration.
 //  - A = Σ φ(s,a)(φ(s,a) − γ φ(s′, π(s′)))ᵀ (+ ridge·I, + a prior A), b = Σ φ(s,a) r (+ a prior b),
-//    accumulated sparsely; ΦᵀΦ and b are computed once per call since they do not depend on π.
+//    accumulated sparsely; ΦᵀΦ and b are computed once per call since they do not depend on π
+//    (ΦᵀΦ as its upper triangle when every φ lists its features in ascending order).
+//  - π(s′) is evaluated once per distinct next-state id: samples that name the same id share it.
 //  - Solved with an LU decomposition (never an explicit inverse); a singular A is an error.
 //  - π(s′) = argmax_a φ(s′,a)·w with ties to the lowest action index.
 //  - Results are bit-identical for any thread count: samples are summed in two fixed chunks

@@ -168,6 +168,65 @@ TEST(Lspi, ResultsDoNotDependOnTheThreadCount) {
   EXPECT_EQ(one->iterations, three->iterations);
 }
 
+// A random problem over a table of states with three nonzero features per (state, action);
+// `unique_next` gives every sample a next-state id of its own (the same table entry), and
+// `reversed` stores each φ(s, a) in descending feature order.
+Problem table_problem(bool unique_next, bool reversed) {
+  constexpr int kStates = 40, kBlock = 6, kActions = 3, kNonzeros = 3;
+  Rng rng(11);
+  auto table = std::make_shared<std::vector<std::pair<int, double>>>();
+  for (int st = 0; st < kStates; ++st) {
+    const int first = static_cast<int>(rng.below(kBlock - kNonzeros + 1));
+    for (int j = 0; j < kNonzeros; ++j) table->push_back({first + j, 0.5 + rng.uniform()});
+  }
+  auto next_of = std::make_shared<std::vector<int>>();
+  Problem p;
+  p.feature_count = kBlock * kActions;
+  p.action_count = kActions;
+  p.max_next_nonzeros = kNonzeros;
+  p.next_features = [table, next_of, unique_next](std::int64_t id, int a, int* idx, double* val) {
+    const int st = unique_next ? (*next_of)[static_cast<std::size_t>(id)] : static_cast<int>(id);
+    for (int j = 0; j < kNonzeros; ++j) {
+      idx[j] = (*table)[st * kNonzeros + j].first + kBlock * a;
+      val[j] = (*table)[st * kNonzeros + j].second;
+    }
+    return kNonzeros;
+  };
+  for (int t = 0; t < 3000; ++t) {
+    const int st = static_cast<int>(rng.below(kStates)), a = static_cast<int>(rng.below(kActions));
+    const int next = static_cast<int>(rng.below(kStates));
+    const double r = rng.uniform() - 0.3;
+    int idx[kNonzeros];
+    double val[kNonzeros];
+    for (int j = 0; j < kNonzeros; ++j) {
+      const int from = reversed ? kNonzeros - 1 - j : j;
+      idx[j] = (*table)[st * kNonzeros + from].first + kBlock * a;
+      val[j] = (*table)[st * kNonzeros + from].second;
+    }
+    next_of->push_back(next);
+    p.add(idx, val, kNonzeros, r, t % 97 == 96, unique_next ? t : next);
+  }
+  return p;
+}
+
+TEST(Lspi, SharedNextStatesAndFeatureOrderLeaveTheAnswer) {
+  Options o;
+  o.ridge = 1e-3;
+  const Eigen::VectorXd w0 = Eigen::VectorXd::Zero(18);
+  auto shared = lspi(table_problem(false, false), w0, o);
+  auto unique = lspi(table_problem(true, false), w0, o);
+  auto reversed = lspi(table_problem(false, true), w0, o);
+  ASSERT_TRUE(shared && unique && reversed);
+  ASSERT_GT(shared->iterations, 1);
+  // Greedy actions computed once per shared next state: the same bits as once per sample.
+  EXPECT_EQ(std::memcmp(shared->weights.data(), unique->weights.data(), sizeof(double) * 18), 0);
+  EXPECT_EQ(shared->iterations, unique->iterations);
+  // Only ascending φ takes the triangular ΦᵀΦ; any order gives the same A up to rounding, and
+  // A's policy-independent part is symmetric either way.
+  EXPECT_LT((shared->A - reversed->A).norm(), 1e-12 * shared->A.norm());
+  EXPECT_LT((shared->weights - reversed->weights).norm(), 1e-9 * shared->weights.norm());
+}
+
 TEST(Lspi, WarmStartFromAPriorAandB) {
   Problem p = one_hot_problem(2, 1);
   add_one_hot(p, 0, 0, 1.0, false, 0);

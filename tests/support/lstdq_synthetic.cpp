@@ -57,15 +57,21 @@ Result<SyntheticLstdq> load_synthetic_lstdq(const std::string& dir) {
         table[st * kBlock + f] = std::strtod(end + 1, nullptr);
       }))
     return R::failure("cannot read " + dir + "/features.csv.gz");
-  // Sparse view of each table state: its nonzero features.
-  auto nz_index = std::make_shared<std::vector<std::vector<int>>>(kStates);
-  auto nz_value = std::make_shared<std::vector<std::vector<double>>>(kStates);
-  for (int st = 0; st < kStates; ++st)
+  // Sparse view of the table, flat (offsets into one index and one value array): the solver
+  // calls next_features ten times per sample, and per-state vectors cost a pointer chase each.
+  struct SparseTable {
+    std::vector<int> offset{0}, index;
+    std::vector<double> value;
+  };
+  auto sparse = std::make_shared<SparseTable>();
+  for (int st = 0; st < kStates; ++st) {
     for (int f = 0; f < kBlock; ++f)
       if (table[st * kBlock + f] != 0.0) {
-        (*nz_index)[st].push_back(f);
-        (*nz_value)[st].push_back(table[st * kBlock + f]);
+        sparse->index.push_back(f);
+        sparse->value.push_back(table[st * kBlock + f]);
       }
+    sparse->offset.push_back(static_cast<int>(sparse->index.size()));
+  }
   lspi::Problem& p = s.problem;
   p.feature_count = kBlock * kActions;
   p.action_count = kActions;
@@ -75,24 +81,25 @@ Result<SyntheticLstdq> load_synthetic_lstdq(const std::string& dir) {
         const long a = std::strtol(end + 1, &end, 10);
         const double r = std::strtod(end + 1, &end);
         const long next = std::strtol(end + 1, &end, 10);
-        const auto& idx = (*nz_index)[st];
+        const int b = sparse->offset[st], e = sparse->offset[st + 1];
         int shifted[kBlock];
-        for (std::size_t j = 0; j < idx.size(); ++j)
-          shifted[j] = idx[j] + kBlock * static_cast<int>(a);
-        p.add(shifted, (*nz_value)[st].data(), static_cast<int>(idx.size()), r, false, next);
+        for (int j = b; j < e; ++j)
+          shifted[j - b] = sparse->index[j] + kBlock * static_cast<int>(a);
+        p.add(shifted, sparse->value.data() + b, e - b, r, false, next);
       }))
     return R::failure("cannot read " + dir + "/samples.csv.gz");
-  std::size_t widest = 0;
-  for (const auto& i : *nz_index) widest = std::max(widest, i.size());
-  p.max_next_nonzeros = static_cast<int>(widest);
-  p.next_features = [nz_index, nz_value](std::int64_t st, int a, int* idx, double* val) {
-    const auto& i = (*nz_index)[st];
-    const auto& v = (*nz_value)[st];
-    for (std::size_t j = 0; j < i.size(); ++j) {
-      idx[j] = i[j] + kBlock * a;
-      val[j] = v[j];
+  int widest = 0;
+  for (int st = 0; st < kStates; ++st)
+    widest = std::max(widest, sparse->offset[st + 1] - sparse->offset[st]);
+  p.max_next_nonzeros = widest;
+  p.next_features = [sparse](std::int64_t st, int a, int* idx, double* val) {
+    const int b = sparse->offset[st], e = sparse->offset[st + 1];
+    const int shift = kBlock * a;
+    for (int j = b; j < e; ++j) {
+      idx[j - b] = sparse->index[j] + shift;
+      val[j - b] = sparse->value[j];
     }
-    return static_cast<int>(i.size());
+    return e - b;
   };
   auto pw = read_column(dir + "/policy_weights.csv");
   auto rw = read_column(dir + "/reference_weights.csv");
