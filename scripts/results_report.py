@@ -188,7 +188,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   seen (4 s rule) while H_b grows only logarithmically with that time (log det of a covariance
   that grows like t³ under the filter's white-acceleration model); near the ball the approach
   and the grab share the intervals under 30 cm. Giving the held ball its own block (the robustness
-  table) did not change this. Policies also vary from training seed to seed (mean return %.2f to
+  table) did not change this, nor did more data: twice the batches gives %d goals and a mean
+  return of %.2f. Policies also vary from training seed to seed (mean return %.2f to
   %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
   iteration; the final policy is reported, not the best batch.
 - Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
@@ -211,7 +212,7 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
     share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
     P["miss_distance_mean_cm"], L["lost_balls"], P["lost_balls"], L["kick_failures"],
-    P["kick_failures"],
+    P["kick_failures"], rand["learned-long"]["goals"], rand["learned-long"]["return_mean"],
     min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     G["goals"], G["kick_failures"], G["lost_balls"], G["return_mean"],
@@ -243,8 +244,9 @@ evaluation seed 2001, and all strategies of one table run on the same episode se
 |---|---|---|
 %s
 
-Robustness (same evaluation seeds): the same protocol trained from seeds 2 and 3, and with the
-basis beyond the paper that gives states with the ball held a block of their own (378 features):
+Robustness (same evaluation seeds): the same protocol trained from seeds 2 and 3, for twice as
+many batches (%d, `learned-long`), and with the basis beyond the paper that gives states with
+the ball held a block of their own (378 features):
 
 %s
 
@@ -289,7 +291,7 @@ For comparison, tuned pointing:
     tuned["pointing"]["episodes"],
     "\n".join("| %s | `%s` | %.3f ± %.3f |" % (s, json.dumps(t["tuned"][s]), t["best"]["return_mean"],
                                               t["best"]["return_ci95"]) for s, t in tuned.items()),
-    L["episodes"], table(ev, main_rows), "\n".join(claims),
+    L["episodes"], table(ev, main_rows), "\n".join(claims), 2 * len(learned),
     table(ev, lambda n: n.startswith("learned")), table(robot, main_rows),
     len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
     100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
