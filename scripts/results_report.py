@@ -6,6 +6,7 @@ Only the standard library and gnuplot; every number comes from the files, none i
 """
 import csv
 import json
+import statistics
 import math
 import os
 import subprocess
@@ -41,6 +42,7 @@ def short(p):
 ev = load("eval-random.json")
 robot = load("eval-robot.json")
 opp = load("eval-opponent.json")
+last_policies = [r["summary"] for r in load("eval-last.json")["results"]]
 learned = curve("learned")
 warm = curve("opponent-warm")
 scratch = curve("opponent-scratch")
@@ -191,7 +193,9 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   table) did not change this, nor did more data: twice the batches gives %d goals and a mean
   return of %.2f. Policies also vary from training seed to seed (mean return %.2f to
   %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
-  iteration; the final policy is reported, not the best batch.
+  iteration: the run's last %d policies, each on the same %d evaluation episodes, have mean
+  returns from %.2f to %.2f (median %.2f) and success ratios from %.3f to %.3f; %d of them reach
+  tuned pointing's %.2f. The final policy is reported, not the best batch.
 - Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
   whenever the ball is within 30 cm (the baselines' rule; `ball-near:` in `activesense
   evaluate`, a diagnostic, not a strategy we claim) scores %d goals with %d kick failures and %d
@@ -215,6 +219,11 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     P["kick_failures"], rand["learned-long"]["goals"], rand["learned-long"]["return_mean"],
     min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
+    len(last_policies), last_policies[0]["episodes"],
+    min(r["return_mean"] for r in last_policies), max(r["return_mean"] for r in last_policies),
+    statistics.median(r["return_mean"] for r in last_policies),
+    min(r["success_ratio"] for r in last_policies), max(r["success_ratio"] for r in last_policies),
+    sum(r["return_mean"] >= P["return_mean"] for r in last_policies), P["return_mean"],
     G["goals"], G["kick_failures"], G["lost_balls"], G["return_mean"],
     L["goals"], L["kick_failures"], L["lost_balls"], L["return_mean"],
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],

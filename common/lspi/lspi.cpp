@@ -2,6 +2,7 @@
 #include "lspi/lspi.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <string>
 #include <thread>
@@ -104,12 +105,16 @@ NextStates distinct_next_states(const Problem& p) {
       hi = std::max(hi, p.next_state[s]);
     }
   if (lo > hi) return m;
-  const bool direct = static_cast<std::uint64_t>(hi - lo) < 4 * static_cast<std::uint64_t>(n);
-  std::vector<std::int32_t> slot_of(direct ? static_cast<std::size_t>(hi - lo) + 1 : 0, -1);
+  // Unsigned: ids may span more than an int64 difference holds.
+  const std::uint64_t span = static_cast<std::uint64_t>(hi) - static_cast<std::uint64_t>(lo);
+  const bool direct = span < 4 * static_cast<std::uint64_t>(n);
+  std::vector<std::int32_t> slot_of(direct ? static_cast<std::size_t>(span) + 1 : 0, -1);
   for (std::size_t s = 0; s < n; ++s) {
     if (p.absorbing[s]) continue;
     const std::int64_t id = p.next_state[s];
-    std::int32_t* known = direct ? &slot_of[static_cast<std::size_t>(id - lo)] : nullptr;
+    std::int32_t* known =
+        direct ? &slot_of[static_cast<std::uint64_t>(id) - static_cast<std::uint64_t>(lo)]
+               : nullptr;
     if (known != nullptr && *known >= 0) {
       m.slot[s] = *known;
       continue;
@@ -160,6 +165,7 @@ Status validate(const Problem& p) {
   if (p.phi_offset.size() != n + 1 || p.absorbing.size() != n || p.next_state.size() != n)
     return error_status("sample arrays have inconsistent lengths");
   if (n == 0) return error_status("no samples");
+  if (n > static_cast<std::size_t>(INT32_MAX)) return error_status("more than 2^31 - 1 samples");
   for (int i : p.phi_index)
     if (i < 0 || i >= p.feature_count)
       return error_status("feature index " + std::to_string(i) + " out of range");

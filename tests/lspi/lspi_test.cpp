@@ -168,10 +168,14 @@ TEST(Lspi, ResultsDoNotDependOnTheThreadCount) {
   EXPECT_EQ(one->iterations, three->iterations);
 }
 
+// How a table problem names its next states: by table entry (shared by the samples that reach
+// it), one id per sample, or by table entry spread far apart (too wide for a direct table).
+enum class NextIds { kShared, kPerSample, kSpread };
+constexpr int kSpreadShift = 50;
+
 // A random problem over a table of states with three nonzero features per (state, action);
-// `unique_next` gives every sample a next-state id of its own (the same table entry), and
 // `reversed` stores each φ(s, a) in descending feature order.
-Problem table_problem(bool unique_next, bool reversed) {
+Problem table_problem(NextIds ids, bool reversed) {
   constexpr int kStates = 40, kBlock = 6, kActions = 3, kNonzeros = 3;
   Rng rng(11);
   auto table = std::make_shared<std::vector<std::pair<int, double>>>();
@@ -184,8 +188,10 @@ Problem table_problem(bool unique_next, bool reversed) {
   p.feature_count = kBlock * kActions;
   p.action_count = kActions;
   p.max_next_nonzeros = kNonzeros;
-  p.next_features = [table, next_of, unique_next](std::int64_t id, int a, int* idx, double* val) {
-    const int st = unique_next ? (*next_of)[static_cast<std::size_t>(id)] : static_cast<int>(id);
+  p.next_features = [table, next_of, ids](std::int64_t id, int a, int* idx, double* val) {
+    const int st = ids == NextIds::kPerSample ? (*next_of)[static_cast<std::size_t>(id)]
+                   : ids == NextIds::kSpread  ? static_cast<int>(id >> kSpreadShift)
+                                              : static_cast<int>(id);
     for (int j = 0; j < kNonzeros; ++j) {
       idx[j] = (*table)[st * kNonzeros + j].first + kBlock * a;
       val[j] = (*table)[st * kNonzeros + j].second;
@@ -204,7 +210,10 @@ Problem table_problem(bool unique_next, bool reversed) {
       val[j] = (*table)[st * kNonzeros + from].second;
     }
     next_of->push_back(next);
-    p.add(idx, val, kNonzeros, r, t % 97 == 96, unique_next ? t : next);
+    const std::int64_t id = ids == NextIds::kPerSample ? t
+                            : ids == NextIds::kSpread  ? std::int64_t{next} << kSpreadShift
+                                                       : next;
+    p.add(idx, val, kNonzeros, r, t % 97 == 96, id);
   }
   return p;
 }
@@ -213,14 +222,18 @@ TEST(Lspi, SharedNextStatesAndFeatureOrderLeaveTheAnswer) {
   Options o;
   o.ridge = 1e-3;
   const Eigen::VectorXd w0 = Eigen::VectorXd::Zero(18);
-  auto shared = lspi(table_problem(false, false), w0, o);
-  auto unique = lspi(table_problem(true, false), w0, o);
-  auto reversed = lspi(table_problem(false, true), w0, o);
-  ASSERT_TRUE(shared && unique && reversed);
+  auto shared = lspi(table_problem(NextIds::kShared, false), w0, o);
+  auto unique = lspi(table_problem(NextIds::kPerSample, false), w0, o);
+  auto spread = lspi(table_problem(NextIds::kSpread, false), w0, o);
+  auto reversed = lspi(table_problem(NextIds::kShared, true), w0, o);
+  ASSERT_TRUE(shared && unique && spread && reversed);
   ASSERT_GT(shared->iterations, 1);
-  // Greedy actions computed once per shared next state: the same bits as once per sample.
-  EXPECT_EQ(std::memcmp(shared->weights.data(), unique->weights.data(), sizeof(double) * 18), 0);
-  EXPECT_EQ(shared->iterations, unique->iterations);
+  // Greedy actions computed once per shared next state: the same bits as once per sample, or
+  // as with ids too far apart to be merged.
+  for (const auto* other : {&unique.value(), &spread.value()}) {
+    EXPECT_EQ(std::memcmp(shared->weights.data(), other->weights.data(), sizeof(double) * 18), 0);
+    EXPECT_EQ(shared->iterations, other->iterations);
+  }
   // Only ascending φ takes the triangular ΦᵀΦ; any order gives the same A up to rounding, and
   // A's policy-independent part is symmetric either way.
   EXPECT_LT((shared->A - reversed->A).norm(), 1e-12 * shared->A.norm());
