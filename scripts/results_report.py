@@ -175,6 +175,10 @@ is_ball = lambda k: k == "ball"
 G = rand[DIAGNOSTIC]
 is_goal = lambda k: k.endswith("goal")
 P = rand["pointing"]
+last_reach = sum(r["return_mean"] >= P["return_mean"] for r in last_policies)
+last_reach_text = ("none of them reaches tuned pointing's %.2f, so the gap is not the chattering"
+                   % P["return_mean"] if last_reach == 0 else
+                   "%d of them reach tuned pointing's %.2f" % (last_reach, P["return_mean"]))
 analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball in %.0f %% of its decisions
   (tuned pointing: %.0f %%, by construction); at 30–100 cm in %.0f %%, beyond 100 cm in %.0f %%.
   Away from the ball it spends %.0f %% of its decisions on the two goals and the rest on markers.
@@ -193,9 +197,9 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   table) did not change this, nor did more data: twice the batches gives %d goals and a mean
   return of %.2f. Policies also vary from training seed to seed (mean return %.2f to
   %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
-  iteration: the run's last %d policies, each on the same %d evaluation episodes, have mean
-  returns from %.2f to %.2f (median %.2f) and success ratios from %.3f to %.3f; %d of them reach
-  tuned pointing's %.2f. The final policy is reported, not the best batch.
+  iteration: the run's last %d policies, each on the same %s evaluation episodes, have mean
+  returns from %.2f to %.2f (median %.2f) and success ratios from %.3f to %.3f:
+  %s. The final policy is reported, not the best batch.
 - Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
   whenever the ball is within 30 cm (the baselines' rule; `ball-near:` in `activesense
   evaluate`, a diagnostic, not a strategy we claim) scores %d goals with %d kick failures and %d
@@ -219,11 +223,11 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     P["kick_failures"], rand["learned-long"]["goals"], rand["learned-long"]["return_mean"],
     min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
-    len(last_policies), last_policies[0]["episodes"],
+    len(last_policies), "{:,}".format(last_policies[0]["episodes"]),
     min(r["return_mean"] for r in last_policies), max(r["return_mean"] for r in last_policies),
     statistics.median(r["return_mean"] for r in last_policies),
     min(r["success_ratio"] for r in last_policies), max(r["success_ratio"] for r in last_policies),
-    sum(r["return_mean"] >= P["return_mean"] for r in last_policies), P["return_mean"],
+    last_reach_text,
     G["goals"], G["kick_failures"], G["lost_balls"], G["return_mean"],
     L["goals"], L["kick_failures"], L["lost_balls"], L["return_mean"],
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
