@@ -199,7 +199,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
   iteration: the run's last %d policies, each on the same %s evaluation episodes, have mean
   returns from %.2f to %.2f (median %.2f) and success ratios from %.3f to %.3f:
-  %s. The final policy is reported, not the best batch.
+  %s.
+  The final policy is reported, not the best batch.
 - Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
   whenever the ball is within 30 cm (the baselines' rule; `ball-near:` in `activesense
   evaluate`, a diagnostic, not a strategy we claim) scores %d goals with %d kick failures and %d
