@@ -193,12 +193,15 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   entropies, while the risk of losing the ball rises steeply with the time since the ball was
   seen (4 s rule) while H_b grows only logarithmically with that time (log det of a covariance
   that grows like t³ under the filter's white-acceleration model); near the ball the approach
-  and the grab share the intervals under 30 cm. Giving the held ball its own block (the robustness
-  table) did not change this, nor did more data: twice the batches gives %d goals and a mean
-  return of %.2f. Policies also vary from training seed to seed (mean return %.2f to
-  %.2f over seeds 1–3) and from batch to batch, the usual chattering of approximate policy
-  iteration: the run's last %d policies, each on the same %s evaluation episodes, have mean
-  returns from %.2f to %.2f (median %.2f) and success ratios from %.3f to %.3f:
+  and the grab share the intervals under 30 cm. That is not the whole story, though: a basis in
+  which Q can bend with each entropy (their squares in every block) did worse, not better (%d
+  goals, %d kick failures, %d lost balls, mean return %.2f): with more features per block
+  the same episodes give LSPI worse policies. Giving the held ball its own block did not change
+  the picture either, nor did more data: twice the batches gives %d goals and a mean return of
+  %.2f. Policies also vary from training seed to seed (mean return %.2f to %.2f over seeds 1–3)
+  and from batch to batch, the usual chattering of approximate policy iteration: the run's
+  last %d policies, each on the same %s evaluation episodes, have mean returns from %.2f to
+  %.2f (median %.2f) and success ratios from %.3f to %.3f:
   %s.
   The final policy is reported, not the best batch.
 - Where the trade goes wrong, tested directly: the same learned policy, made to look at the ball
@@ -209,8 +212,9 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   looks at landmarks in %.0f %% of its decisions to sharpen the goal bearing before the grab; with
   the rule it does about as well as tuned pointing. LSPI values that trade above what it is
   worth under the spec's rewards (+4 a goal, −5 a touch or a lost ball): the gain in goals and
-  the loss in failures nearly cancel (here, slightly to the loss), and Q, linear in the entropies
-  within the under-30-cm blocks, seems unable to tell the safe glances from the costly ones.
+  the loss in failures nearly cancel (here, slightly to the loss), and neither the paper's basis
+  nor the richer ones above let LSPI tell the safe glances from the costly ones; we have not found
+  the mechanism beyond that.
 - With the opponent, every strategy loses the ball in about %.0f %% of the episodes: the opponent
   walks to the ball and kicks it away at 180 cm/s in a random direction, and after that no sensing
   choice finds it within the 4 s of the lost-ball rule. The no-opponent policy and the adapted one
@@ -221,7 +225,9 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
     share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
     P["miss_distance_mean_cm"], L["lost_balls"], P["lost_balls"], L["kick_failures"],
-    P["kick_failures"], rand["learned-long"]["goals"], rand["learned-long"]["return_mean"],
+    P["kick_failures"], rand["learned-sq"]["goals"], rand["learned-sq"]["kick_failures"],
+    rand["learned-sq"]["lost_balls"], rand["learned-sq"]["return_mean"],
+    rand["learned-long"]["goals"], rand["learned-long"]["return_mean"],
     min(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     max(rand[n]["return_mean"] for n in ("learned", "learned-seed2", "learned-seed3")),
     len(last_policies), "{:,}".format(last_policies[0]["episodes"]),
@@ -259,8 +265,9 @@ evaluation seed 2001, and all strategies of one table run on the same episode se
 %s
 
 Robustness (same evaluation seeds): the same protocol trained from seeds 2 and 3, for twice as
-many batches (%d, `learned-long`), and with the basis beyond the paper that gives states with
-the ball held a block of their own (378 features):
+many batches (%d, `learned-long`), and with two bases beyond the paper: states with the ball
+held get a block of their own (`learned-held`, 378 features), or every block gets the squares of
+the three entropies (`learned-sq`, 486 features):
 
 %s
 

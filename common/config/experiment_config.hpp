@@ -25,6 +25,7 @@ struct TrainingParams {
   // thousands of samples a visited block gets; it holds unvisited weights at 0.
   double ridge = 0.01;
   int ball_held_block = 0;  // 1: the basis beyond the paper with a block for the held ball
+  int entropy_squares = 0;  // 1: the basis beyond the paper with the entropies' squares
 };
 
 template <class P, class F>
@@ -37,6 +38,7 @@ void for_each_training_param(P& p, F&& f) {
   f("max_iterations", p.max_iterations, 1, 10000);
   f("ridge", p.ridge, 0.0, 1e9);
   f("ball_held_block", p.ball_held_block, 0, 1);
+  f("entropy_squares", p.entropy_squares, 0, 1);
 }
 
 struct ExperimentConfig {

@@ -129,6 +129,7 @@ void encode_policy(const std::string& experiment_id, std::int64_t version,
   m.basis_id = borrow_string(out.basis_id);
   m.opponent = policy && policy->basis.opponent;
   m.held_block = policy && policy->basis.held_block;
+  m.entropy_squares = policy && policy->basis.entropy_squares;
   m.weights = borrow_sequence<dds_sequence_double>(out.weights);
 }
 
@@ -138,6 +139,7 @@ Result<std::unique_ptr<SensingPolicy>> decode_policy(const activesense_msg_Polic
   LinearPolicyData d;
   d.basis.opponent = m.opponent;
   d.basis.held_block = m.held_block;
+  d.basis.entropy_squares = m.entropy_squares;
   if (m.basis_id == nullptr || d.basis.id() != m.basis_id)
     return R::failure("policy basis id does not match its flags");
   if (m.weights._length != static_cast<std::uint32_t>(d.basis.size()))

@@ -14,6 +14,9 @@ int distance_interval(const std::array<double, kDistanceIntervals - 1>& edges, d
 std::vector<std::string> Basis::feature_names() const {
   std::vector<std::string> names = {"abs_ball_bearing",     "robot_entropy",    "ball_entropy",
                                     "goal_bearing_entropy", "abs_pan_distance", "constant"};
+  if (entropy_squares)
+    names.insert(names.end(),
+                 {"robot_entropy_squared", "ball_entropy_squared", "goal_bearing_entropy_squared"});
   if (opponent)
     names.insert(names.end(), {"ball_speed", "opponent_distance", "opponent_free_distance"});
   return names;
@@ -21,17 +24,20 @@ std::vector<std::string> Basis::feature_names() const {
 
 int Basis::features(const AugmentedState& s, SensingAction a, int* index, double* value) const {
   const int block = block_size();
-  double f[9];
+  double f[12];
   f[0] = std::abs(s.ball_bearing_rad) * ball_bearing_scale;
   f[1] = s.robot_entropy * robot_entropy_scale;
   f[2] = s.ball_entropy * ball_entropy_scale;
   f[3] = s.goal_bearing_entropy * goal_bearing_entropy_scale;
   f[4] = std::abs(s.target_pan_rad[index_of(a)] - s.pan_rad) * pan_distance_scale;
   f[5] = 1.0;
+  int m = 6;
+  if (entropy_squares)
+    for (int e = 1; e <= 3; ++e) f[m++] = f[e] * f[e];
   if (opponent) {
-    f[6] = s.ball_speed_cm_s * ball_speed_scale;
-    f[7] = s.opponent_distance_cm * opponent_distance_scale;
-    f[8] = s.opponent_free_distance_cm * opponent_distance_scale;
+    f[m++] = s.ball_speed_cm_s * ball_speed_scale;
+    f[m++] = s.opponent_distance_cm * opponent_distance_scale;
+    f[m++] = s.opponent_free_distance_cm * opponent_distance_scale;
   }
   const int k1 = distance_interval(tiling_one_edges_cm, s.ball_distance_cm);
   const int k2 = distance_interval(tiling_two_edges_cm, s.ball_distance_cm);

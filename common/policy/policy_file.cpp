@@ -21,6 +21,7 @@ nlohmann::json policy_to_json(const PolicyFile& f) {
        {{"id", b.id()},
         {"opponent", b.opponent},
         {"held_block", b.held_block},
+        {"entropy_squares", b.entropy_squares},
         {"distance_intervals", kDistanceIntervals},
         {"tiling_one_edges_cm", b.tiling_one_edges_cm},
         {"tiling_two_edges_cm", b.tiling_two_edges_cm},
@@ -69,6 +70,7 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
     Basis& b = f.policy.basis;
     b.opponent = jb.at("opponent").get<bool>();
     b.held_block = jb.value("held_block", false);
+    b.entropy_squares = jb.value("entropy_squares", false);
     b.tiling_one_edges_cm = jb.at("tiling_one_edges_cm").get<decltype(b.tiling_one_edges_cm)>();
     b.tiling_two_edges_cm = jb.at("tiling_two_edges_cm").get<decltype(b.tiling_two_edges_cm)>();
     b.tiling_weight = jb.at("tiling_weight").get<double>();

@@ -11,6 +11,7 @@ Basis basis_for(const ExperimentConfig& c) {
   Basis b;
   b.opponent = c.episode.opponent;
   b.held_block = c.training.ball_held_block != 0;
+  b.entropy_squares = c.training.entropy_squares != 0;
   return b;
 }
 
@@ -39,6 +40,7 @@ nlohmann::json warm_start_to_json(const WarmStart& w) {
           {"basis", w.basis.id()},
           {"opponent", w.basis.opponent},
           {"held_block", w.basis.held_block},
+          {"entropy_squares", w.basis.entropy_squares},
           {"feature_count", k},
           {"A_column_major", a},
           {"b", b},
@@ -55,6 +57,7 @@ Result<WarmStart> warm_start_from_json(const nlohmann::json& j) {
     WarmStart w;
     w.basis.opponent = j.at("opponent").get<bool>();
     w.basis.held_block = j.value("held_block", false);
+    w.basis.entropy_squares = j.value("entropy_squares", false);
     const int k = j.at("feature_count").get<int>();
     if (k != w.basis.size())
       return R::failure("warm start has " + std::to_string(k) + " features, basis " + w.basis.id() +
@@ -84,6 +87,9 @@ Result<WarmStart> embed_warm_start(const WarmStart& from, const Basis& to) {
     return R::failure("an opponent warm start cannot seed a basis without the opponent");
   if (from.basis.held_block != to.held_block)
     return R::failure("a warm start needs the same held-ball block setting");
+  // The squares sit before the opponent's features, so a block still begins with the old one.
+  if (from.basis.entropy_squares != to.entropy_squares)
+    return R::failure("a warm start needs the same entropy-squares setting");
   const int blocks = kSensingActionCount * to.interval_count();
   const int bf = from.basis.block_size(), bt = to.block_size();
   const auto map = [&](int i) { return (i / bf) * bt + i % bf; };

@@ -37,6 +37,7 @@ Runs LSPI offline on logged samples, from zero weights.
   --actions M         action count (features format)
   --opponent          states format: use the 486-feature opponent basis
   --held-block        states format: the basis beyond the paper with a block for the held ball
+  --entropy-squares   states format: the basis beyond the paper with the entropies' squares
   --gamma G           discount (default 0.9)
   --tolerance E       stop when the weight change falls below E (default 0.01)
   --max-iterations N  iteration cap (default 30)
@@ -145,7 +146,7 @@ int lspi_command(const std::vector<std::string>& args) {
   auto flags = parse_flags(args,
                            {"samples", "out", "format", "features", "actions", "gamma", "tolerance",
                             "max-iterations", "ridge", "threads"},
-                           {"opponent", "held-block", "help"});
+                           {"opponent", "held-block", "entropy-squares", "help"});
   const auto fail = [](const std::string& m, int code = 2) {
     std::cerr << "lspi: " << m << '\n';
     return code;
@@ -214,6 +215,7 @@ int lspi_command(const std::vector<std::string>& args) {
     Basis basis;
     basis.opponent = flags->has("opponent");
     basis.held_block = flags->has("held-block");
+    basis.entropy_squares = flags->has("entropy-squares");
     SampleSet samples(basis);
     if (Status s = read_sample_lines(in, samples); !s)
       return fail(*samples_path + ": " + s.error());

@@ -30,6 +30,32 @@ TEST(Basis, HasThePapersFeatureCounts) {
   EXPECT_EQ(o.size(), 486);
 }
 
+TEST(Basis, EntropySquaresComeAfterThePapersSixAndBeforeTheOpponents) {
+  Basis sq;
+  sq.entropy_squares = true;
+  EXPECT_EQ(sq.size(), 9 * 6 * 9);
+  Basis both = sq;
+  both.opponent = true;
+  EXPECT_EQ(both.size(), 9 * 6 * 12);
+  ASSERT_EQ(both.feature_names().size(), 12u);
+  EXPECT_EQ(both.feature_names()[7], "ball_entropy_squared");
+  EXPECT_EQ(both.feature_names()[9], "ball_speed");
+  EXPECT_NE(sq.id(), Basis{}.id());
+  AugmentedState s = state_at(100);
+  s.ball_speed_cm_s = 50.0;
+  int idx[kMaxActiveFeatures], idx0[kMaxActiveFeatures];
+  double val[kMaxActiveFeatures], val0[kMaxActiveFeatures];
+  Basis paper_opponent;
+  paper_opponent.opponent = true;
+  const int n = both.features(s, SensingAction::kLookAtBall, idx, val);
+  const int n0 = paper_opponent.features(s, SensingAction::kLookAtBall, idx0, val0);
+  ASSERT_EQ(n, 12);
+  ASSERT_EQ(n0, 9);
+  for (int j = 0; j < 6; ++j) EXPECT_DOUBLE_EQ(val[j], val0[j]);  // the paper's six, unchanged
+  EXPECT_DOUBLE_EQ(val[7], val0[2] * val0[2]);                    // (scaled H_b)²
+  for (int j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(val[9 + j], val0[6 + j]);
+}
+
 TEST(Basis, TwoOffsetTilingsGiveOneOrTwoActiveIntervals) {
   const Basis b;
   int idx[kMaxActiveFeatures];
@@ -123,19 +149,23 @@ TEST(Baselines, PanningSweepsEveryLandmarkInPanRangeOnce) {
 }
 
 TEST(PolicyFile, RoundTripsAndActsIdentically) {
-  PolicyFile f;
-  f.experiment = "exp-1";
-  f.policy_version = 7;
-  Rng rng(4);
-  for (int i = 0; i < f.policy.basis.size(); ++i) f.policy.weights.push_back(rng.normal());
-  auto back = policy_from_json(nlohmann::json::parse(policy_to_json(f).dump()));
-  ASSERT_TRUE(back) << back.error();
-  EXPECT_EQ(back->experiment, "exp-1");
-  EXPECT_EQ(back->policy_version, 7);
-  EXPECT_EQ(back->policy.weights, f.policy.weights);
-  for (double d : {5.0, 27.0, 44.0, 90.0})
-    EXPECT_EQ(greedy_action(f.policy.basis, f.policy.weights, state_at(d)),
-              greedy_action(back->policy.basis, back->policy.weights, state_at(d)));
+  for (const bool squares : {false, true}) {
+    PolicyFile f;
+    f.policy.basis.entropy_squares = squares;
+    f.experiment = "exp-1";
+    f.policy_version = 7;
+    Rng rng(4);
+    for (int i = 0; i < f.policy.basis.size(); ++i) f.policy.weights.push_back(rng.normal());
+    auto back = policy_from_json(nlohmann::json::parse(policy_to_json(f).dump()));
+    ASSERT_TRUE(back) << back.error();
+    EXPECT_EQ(back->experiment, "exp-1");
+    EXPECT_EQ(back->policy_version, 7);
+    EXPECT_EQ(back->policy.weights, f.policy.weights);
+    for (double d : {5.0, 27.0, 44.0, 90.0})
+      EXPECT_EQ(greedy_action(f.policy.basis, f.policy.weights, state_at(d)),
+                greedy_action(back->policy.basis, back->policy.weights, state_at(d)));
+    EXPECT_EQ(back->policy.basis.id(), f.policy.basis.id());
+  }
 }
 
 TEST(PolicyFile, RejectsWrongSizesVersionsAndGarbage) {
