@@ -34,18 +34,19 @@ int main(int argc, char** argv) {
   EpisodeConfig cfg;
   auto policy = make_always_policy(SensingAction::kLookAtBall);
   const auto pool = run_episodes(cfg, *policy, 99, 0, 40, 2);
+  // Each message is written from the pool under its own index and seed: the publisher's data is
+  // hot in its cache, as a worker's just-finished episode is (and as ddsperf's one buffer is).
+  std::vector<dds::EpisodeMessage> messages(pool.size());
+  for (std::size_t i = 0; i < pool.size(); ++i)
+    dds::encode_episode(id, i, "bench", 0, pool[i], messages[i]);
   long transitions = 0;
-  std::vector<dds::EpisodeMessage> messages(n);
-  for (int i = 0; i < n; ++i) {
-    EpisodeResult e = pool[i % pool.size()];
-    e.seed = episode_seed(seed, i);
-    dds::encode_episode(id, i, "bench", 0, e, messages[i]);
-    transitions += e.transition_count();
-  }
   std::size_t payload = 0;  // the flat arrays; the strings and scalars add about 100 bytes
-  for (const auto& m : messages)
+  for (int i = 0; i < n; ++i) {
+    const auto& m = messages[i % messages.size()];
+    transitions += static_cast<long>(m.actions.size());
     payload += m.states.size() * 8 + m.rewards.size() * 8 + m.actions.size() + 100;
-  const std::size_t bytes = payload / messages.size();
+  }
+  const std::size_t bytes = payload / static_cast<std::size_t>(n);
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
@@ -59,8 +60,12 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
-  for (auto& m : messages)
-    if (!w->write(m.msg)) return 1;
+  for (int i = 0; i < n; ++i) {
+    activesense_msg_EpisodeResult& m = messages[i % messages.size()].msg;
+    m.episode_index = static_cast<std::uint64_t>(i);
+    m.seed = episode_seed(seed, static_cast<std::uint64_t>(i));
+    if (!w->write(m)) return 1;
+  }
   w->flush();
   double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double publisher_cpu_s = double(std::clock() - c0) / CLOCKS_PER_SEC;
