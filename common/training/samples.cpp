@@ -12,7 +12,7 @@ namespace activesense {
 SampleSet::SampleSet(Basis basis) : basis_(basis) {
   problem_.feature_count = basis_.size();
   problem_.action_count = kSensingActionCount;
-  problem_.max_next_nonzeros = kMaxActiveFeatures;
+  problem_.max_next_nonzeros = 2 * basis_.block_size();  // two intervals at most
   problem_.next_features = [this](std::int64_t next, int action, int* idx, double* val) {
     return basis_.features(next_states_[static_cast<std::size_t>(next)], action_at(action), idx,
                            val);
