@@ -251,13 +251,14 @@ void Learner::take_arrivals(dds_entity_t reader) {
   std::lock_guard lock(inbox_.mutex);
   const bool was_empty = inbox_.arrived.empty();
   for (;;) {
-    const std::size_t room = kInboxEpisodes - std::min(kInboxEpisodes, inbox_.arrived.size());
+    // Room: the spares, and the samples not yet made.
+    const std::size_t room = inbox_.spare.size() + (kInboxEpisodes - inbox_.made);
     if (room == 0) {
       inbox_.backlog = true;
       break;
     }
     const int want = static_cast<int>(std::min<std::size_t>(kChunk, room));
-    while (inbox_.spare.size() < static_cast<std::size_t>(want))
+    for (; inbox_.spare.size() < static_cast<std::size_t>(want); ++inbox_.made)
       inbox_.spare.push_back(std::make_unique<Arrival>(&activesense_msg_EpisodeResult_desc));
     // The last `want` spares, newest first, receive the samples.
     activesense_msg_EpisodeResult* into[kChunk];
@@ -312,8 +313,7 @@ int Learner::store_arrivals(bool& open, Clock::time_point& opened, Clock::time_p
   const int taken = static_cast<int>(handling_.size());
   {
     std::lock_guard lock(inbox_.mutex);
-    for (auto& e : handling_)
-      if (inbox_.spare.size() < kInboxEpisodes) inbox_.spare.push_back(std::move(e));
+    for (auto& e : handling_) inbox_.spare.push_back(std::move(e));
   }
   handling_.clear();
   return taken;

@@ -95,6 +95,7 @@ class Learner {
     std::mutex mutex;
     std::vector<std::unique_ptr<Arrival>> arrived;
     std::vector<std::unique_ptr<Arrival>> spare;  // samples whose buffers Cyclone reuses
+    std::size_t made = 0;  // samples in existence: arrived, spare, or the main thread's share
     bool backlog = false;  // the reader still holds samples the inbox had no room for
     bool quiet = true;     // the main thread's last look found nothing: wake it on an arrival
     bool woken = false;    // raised since the main thread's last look
@@ -107,6 +108,10 @@ class Learner {
   // kWakeBatch are waiting.
   static constexpr auto kDrainEvery = std::chrono::milliseconds(4);
   static constexpr std::size_t kWakeBatch = 64;
+  // The most samples that exist at once (arrived, being stored, or spare): a fixed pool, never
+  // freed while the learner runs. Freeing the surplus after a burst and making new ones for the
+  // next (malloc on the receive thread, free on the main thread) cost the receive thread, which
+  // paces the whole stream, about 1 us per episode in heap growth and page faults.
   static constexpr std::size_t kInboxEpisodes = 4096;
   void take_arrivals(dds_entity_t reader);  // on the receive thread
   // Stores what arrived (the inbox, and the reader itself if it holds a backlog); the number

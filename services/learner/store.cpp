@@ -18,24 +18,39 @@
 namespace activesense::learner {
 namespace {
 
-constexpr int kSchemaVersion = 2;  // 2: episode payloads in the payload file
+// 2: episode payloads in the payload file. 3: episode rows keyed by one integer (see kIndexBits).
+constexpr int kSchemaVersion = 3;
 
+// An episode row's key is its experiment's number shifted left by kIndexBits plus its episode
+// index: one integer B-tree, where a (TEXT experiment id, index) primary key kept a second index
+// B-tree beside the table and cost ingest 1.4 us per episode instead of 0.8 (measured, one thread).
+// Episode indices must stay below 2^40 and experiment numbers below 2^23.
+constexpr int kIndexBits = 40;
+constexpr std::uint64_t kMaxEpisodeIndex = (std::uint64_t{1} << kIndexBits) - 1;
+
+// The view `episodes` shows the rows as readers (tests, sqlite3 users, reports) want them.
 constexpr const char* kSchema = R"(
 CREATE TABLE IF NOT EXISTS experiments (
-  id TEXT PRIMARY KEY, config_json TEXT NOT NULL, warm_start_json TEXT NOT NULL,
+  number INTEGER PRIMARY KEY, id TEXT NOT NULL UNIQUE,
+  config_json TEXT NOT NULL, warm_start_json TEXT NOT NULL,
   state TEXT NOT NULL, error TEXT NOT NULL DEFAULT '', rejected INTEGER NOT NULL DEFAULT 0,
   created_at TEXT NOT NULL DEFAULT (datetime('now')));
-CREATE TABLE IF NOT EXISTS episodes (
-  experiment_id TEXT NOT NULL, episode_index INTEGER NOT NULL, policy_version INTEGER NOT NULL,
+CREATE TABLE IF NOT EXISTS episode_rows (
+  key INTEGER PRIMARY KEY, policy_version INTEGER NOT NULL,
   worker_id TEXT NOT NULL, seed INTEGER NOT NULL, outcome INTEGER NOT NULL,
   miss_distance_cm REAL, total_return REAL NOT NULL, duration_s REAL NOT NULL,
   payload_offset INTEGER NOT NULL, states_bytes INTEGER NOT NULL, actions_bytes INTEGER NOT NULL,
-  rewards_bytes INTEGER NOT NULL,
-  PRIMARY KEY (experiment_id, episode_index));
+  rewards_bytes INTEGER NOT NULL);
+CREATE VIEW IF NOT EXISTS episodes AS
+  SELECT x.id AS experiment_id, r.key & 1099511627775 AS episode_index, r.policy_version,
+         r.worker_id, r.seed, r.outcome, r.miss_distance_cm, r.total_return, r.duration_s,
+         r.payload_offset, r.states_bytes, r.actions_bytes, r.rewards_bytes
+  FROM episode_rows r JOIN experiments x ON x.number = r.key >> 40;
 CREATE TABLE IF NOT EXISTS batches (
   experiment_id TEXT NOT NULL, batch INTEGER NOT NULL, report_json TEXT NOT NULL,
   PRIMARY KEY (experiment_id, batch));
 )";
+static_assert(kMaxEpisodeIndex == 1099511627775ULL, "the view's mask");
 
 // A prepared statement, finalised when dropped.
 struct Stmt {
@@ -55,6 +70,11 @@ struct Stmt {
   }
 };
 
+std::int64_t episode_key(std::int64_t experiment_number, std::uint64_t index) {
+  return static_cast<std::int64_t>((static_cast<std::uint64_t>(experiment_number) << kIndexBits) |
+                                   index);
+}
+
 std::string db_error(sqlite3* db, const std::string& what) {
   return what + ": " + sqlite3_errmsg(db);
 }
@@ -64,7 +84,11 @@ std::string db_error(sqlite3* db, const std::string& what) {
 Result<std::unique_ptr<Store>> Store::open(const std::string& path, double checkpoint_interval_s) {
   using R = Result<std::unique_ptr<Store>>;
   std::unique_ptr<Store> st(new Store);
-  if (sqlite3_open(path.c_str(), &st->db_) != SQLITE_OK)
+  // NOMUTEX: the writing connection is the main thread's alone (the checkpointer has its own), so
+  // SQLite's per-call locking is pure cost on the ingest path.
+  if (sqlite3_open_v2(path.c_str(), &st->db_,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX,
+                      nullptr) != SQLITE_OK)
     return R::failure(db_error(st->db_, "cannot open store " + path));
   sqlite3_busy_timeout(st->db_, 5000);
   // 16 KiB pages hold a whole episode (~4 KiB of states) without overflow chains; the page size
@@ -75,17 +99,22 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path, double check
   // on a thread of their own, so the writer never waits for the disk while episodes arrive: with
   // SQLite's automatic checkpoint on the writing connection, those fsyncs halved ingest.
   for (const char* sql : {"PRAGMA page_size=16384;", "PRAGMA journal_mode=WAL;",
-                          "PRAGMA synchronous=NORMAL;", "PRAGMA wal_autocheckpoint=0;", kSchema})
+                          "PRAGMA synchronous=NORMAL;", "PRAGMA wal_autocheckpoint=0;"})
     if (Status s = st->exec(sql); !s) return R::failure(s.error());
-  Stmt v(st->db_, "PRAGMA user_version;");
+  // The version is checked before the schema is applied: an older store's tables are not
+  // touched.
   int version = 0;
-  if (sqlite3_step(v.s) == SQLITE_ROW) version = sqlite3_column_int(v.s, 0);
+  {
+    Stmt v(st->db_, "PRAGMA user_version;");
+    if (sqlite3_step(v.s) == SQLITE_ROW) version = sqlite3_column_int(v.s, 0);
+  }
   if (version > kSchemaVersion)
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", newer than this learner's " + std::to_string(kSchemaVersion));
   if (version != 0 && version < kSchemaVersion)
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", written by an older learner; start this one with a new state directory");
+  if (Status s = st->exec(kSchema); !s) return R::failure(s.error());
   if (version == 0)
     if (Status s =
             st->exec(("PRAGMA user_version=" + std::to_string(kSchemaVersion) + ";").c_str());
@@ -105,7 +134,7 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path, double check
   // and their episodes are simply run again.
   {
     Stmt drop(st->db_,
-              "DELETE FROM episodes WHERE payload_offset + states_bytes + actions_bytes + "
+              "DELETE FROM episode_rows WHERE payload_offset + states_bytes + actions_bytes + "
               "rewards_bytes > ?;");
     drop.i64(1, static_cast<std::int64_t>(st->payload_end_));
     if (sqlite3_step(drop.s) != SQLITE_DONE) return R::failure(db_error(st->db_, "store"));
@@ -255,6 +284,20 @@ Status Store::set_rejected(const std::string& id, std::uint64_t rejected) {
   return sqlite3_step(q.s) == SQLITE_DONE ? ok_status() : error_status(db_error(db_, "store"));
 }
 
+Result<std::int64_t> Store::experiment_number(std::string_view id) {
+  using R = Result<std::int64_t>;
+  if (auto it = numbers_.find(id); it != numbers_.end()) return it->second;
+  Stmt q(db_, "SELECT number FROM experiments WHERE id = ?;");
+  sqlite3_bind_text(q.s, 1, id.data(), static_cast<int>(id.size()), SQLITE_TRANSIENT);
+  if (sqlite3_step(q.s) != SQLITE_ROW)
+    return R::failure("store: no experiment '" + std::string(id) + "' to store episodes of");
+  const std::int64_t n = sqlite3_column_int64(q.s, 0);
+  if (n <= 0 || n >= (std::int64_t{1} << (63 - kIndexBits)))
+    return R::failure("store: experiment number " + std::to_string(n) + " is out of range");
+  numbers_.emplace(std::string(id), n);
+  return n;
+}
+
 Result<bool> Store::add_episode(const activesense_msg_EpisodeResult& m) { return add(m, true); }
 Result<bool> Store::add_episode_in_place(const activesense_msg_EpisodeResult& m) {
   return add(m, false);
@@ -273,14 +316,18 @@ Result<bool> Store::add(const activesense_msg_EpisodeResult& m, bool copy) {
     if (Status s = commit(); !s) return Result<bool>::failure(s.error());
     return added;
   }
+  if (m.episode_index > kMaxEpisodeIndex)
+    return Result<bool>::failure("store: episode index " + std::to_string(m.episode_index) +
+                                 " is beyond the store's 2^40");
+  auto number = experiment_number(m.experiment_id ? m.experiment_id : "");
+  if (!number) return Result<bool>::failure(number.error());
   if (insert_episode_ == nullptr &&
-      sqlite3_prepare_v2(
-          db_,
-          "INSERT OR IGNORE INTO episodes (experiment_id, episode_index, "
-          "policy_version, worker_id, seed, outcome, miss_distance_cm, total_return, "
-          "duration_s, payload_offset, states_bytes, actions_bytes, rewards_bytes) "
-          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);",
-          -1, &insert_episode_, nullptr) != SQLITE_OK)
+      sqlite3_prepare_v2(db_,
+                         "INSERT OR IGNORE INTO episode_rows (key, policy_version, worker_id, "
+                         "seed, outcome, miss_distance_cm, total_return, duration_s, "
+                         "payload_offset, states_bytes, actions_bytes, rewards_bytes) "
+                         "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?);",
+                         -1, &insert_episode_, nullptr) != SQLITE_OK)
     return Result<bool>::failure(db_error(db_, "store"));
   const std::size_t states_bytes = m.states._length * sizeof(double);
   const std::size_t actions_bytes = m.actions._length;
@@ -308,19 +355,18 @@ Result<bool> Store::add(const activesense_msg_EpisodeResult& m, bool copy) {
   const std::uint64_t offset = payload_end_ + before_bytes;
   sqlite3_stmt* q = insert_episode_;
   sqlite3_reset(q);
-  sqlite3_bind_text(q, 1, m.experiment_id, -1, SQLITE_STATIC);
-  sqlite3_bind_int64(q, 2, static_cast<std::int64_t>(m.episode_index));
-  sqlite3_bind_int64(q, 3, m.policy_version);
-  sqlite3_bind_text(q, 4, m.worker_id ? m.worker_id : "", -1, SQLITE_STATIC);
-  sqlite3_bind_int64(q, 5, static_cast<std::int64_t>(m.seed));
-  sqlite3_bind_int(q, 6, m.outcome);
-  sqlite3_bind_double(q, 7, m.miss_distance_cm);  // SQLite keeps infinity as a REAL
-  sqlite3_bind_double(q, 8, m.total_return);
-  sqlite3_bind_double(q, 9, m.duration_s);
-  sqlite3_bind_int64(q, 10, static_cast<std::int64_t>(offset));
-  sqlite3_bind_int64(q, 11, static_cast<std::int64_t>(states_bytes));
-  sqlite3_bind_int64(q, 12, static_cast<std::int64_t>(actions_bytes));
-  sqlite3_bind_int64(q, 13, static_cast<std::int64_t>(rewards_bytes));
+  sqlite3_bind_int64(q, 1, episode_key(number.value(), m.episode_index));
+  sqlite3_bind_int64(q, 2, m.policy_version);
+  sqlite3_bind_text(q, 3, m.worker_id ? m.worker_id : "", -1, SQLITE_STATIC);
+  sqlite3_bind_int64(q, 4, static_cast<std::int64_t>(m.seed));
+  sqlite3_bind_int(q, 5, m.outcome);
+  sqlite3_bind_double(q, 6, m.miss_distance_cm);  // SQLite keeps infinity as a REAL
+  sqlite3_bind_double(q, 7, m.total_return);
+  sqlite3_bind_double(q, 8, m.duration_s);
+  sqlite3_bind_int64(q, 9, static_cast<std::int64_t>(offset));
+  sqlite3_bind_int64(q, 10, static_cast<std::int64_t>(states_bytes));
+  sqlite3_bind_int64(q, 11, static_cast<std::int64_t>(actions_bytes));
+  sqlite3_bind_int64(q, 12, static_cast<std::int64_t>(rewards_bytes));
   const int rc = sqlite3_step(q);
   sqlite3_clear_bindings(q);
   if (rc != SQLITE_DONE) {
@@ -334,20 +380,21 @@ Result<bool> Store::add(const activesense_msg_EpisodeResult& m, bool copy) {
 
 Result<std::vector<StoredEpisode>> Store::episodes(const std::string& experiment,
                                                    std::uint64_t first, std::uint64_t count) {
-  Stmt q(db_,
-         "SELECT episode_index, policy_version, worker_id, seed, outcome, miss_distance_cm, "
-         "total_return, duration_s, payload_offset, states_bytes, actions_bytes, rewards_bytes "
-         "FROM episodes WHERE experiment_id = ? "
-         "AND episode_index >= ? AND episode_index < ? ORDER BY episode_index;");
-  q.text(1, experiment);
-  q.i64(2, static_cast<std::int64_t>(first));
-  q.i64(3, static_cast<std::int64_t>(first + count));
   std::vector<StoredEpisode> out;
+  auto number = experiment_number(experiment);
+  if (!number || first > kMaxEpisodeIndex) return out;  // nothing stored under it
+  const std::uint64_t end = first + std::min(count, kMaxEpisodeIndex + 1 - first);
+  Stmt q(db_,
+         "SELECT key, policy_version, worker_id, seed, outcome, miss_distance_cm, "
+         "total_return, duration_s, payload_offset, states_bytes, actions_bytes, rewards_bytes "
+         "FROM episode_rows WHERE key >= ? AND key < ? ORDER BY key;");
+  q.i64(1, episode_key(number.value(), first));
+  q.i64(2, episode_key(number.value(), 0) + static_cast<std::int64_t>(end));
   std::vector<char> bytes;
   int rc;
   while ((rc = sqlite3_step(q.s)) == SQLITE_ROW) {
     StoredEpisode se;
-    se.index = static_cast<std::uint64_t>(sqlite3_column_int64(q.s, 0));
+    se.index = static_cast<std::uint64_t>(sqlite3_column_int64(q.s, 0)) & kMaxEpisodeIndex;
     se.policy_version = sqlite3_column_int64(q.s, 1);
     se.worker_id = q.col_text(2);
     EpisodeResult& e = se.episode;

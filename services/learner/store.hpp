@@ -1,7 +1,8 @@
 // The learner's durable sample store in its state directory: an SQLite database (WAL; one
 // writing connection, and a checkpointer thread with a connection of its own) and an append-only
 // payload file beside it. It holds the experiments the learner accepted, every episode it accepted
-// (keyed by experiment and episode index, so a duplicate is refused by the key) and the batch
+// (keyed by experiment and episode index, so a duplicate is refused by the key; the view
+// `episodes` shows them by experiment id and index) and the batch
 // reports. A learner killed at any point restarts from it with no episode lost or counted twice:
 // an episode is in the store entirely or not at all.
 #pragma once
@@ -11,9 +12,11 @@
 
 #include <condition_variable>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -55,7 +58,8 @@ class Store {
   Status set_rejected(const std::string& id, std::uint64_t rejected);
 
   // Stores a checked episode message as it came (its flat arrays go to the payload file). False
-  // when (experiment, index) is already stored: the duplicate is dropped.
+  // when (experiment, index) is already stored: the duplicate is dropped. An error for an
+  // experiment that was not added, or an index of 2^40 or more.
   Result<bool> add_episode(const activesense_msg_EpisodeResult& m);
   // The same without copying m's flat arrays: they are read by the next write_payload() (or
   // commit()), and must stay valid and unchanged until then. The ingest path: one copy fewer.
@@ -78,6 +82,10 @@ class Store {
   Store() = default;
   Status exec(const char* sql);
   Result<bool> add(const activesense_msg_EpisodeResult& m, bool copy);
+  // The experiment's row number, the high bits of its episodes' keys (cached: ingest asks for
+  // it per episode).
+  Result<std::int64_t> experiment_number(std::string_view id);
+  std::map<std::string, std::int64_t, std::less<>> numbers_;
   void drop_pending();
   void checkpoint_loop(sqlite3* db, double interval_s);
   sqlite3* db_ = nullptr;

@@ -34,6 +34,16 @@ std::vector<EpisodeResult> some_episodes() {
   return run_episodes(cfg, *policy, 5, 0, 4, 1);
 }
 
+// A store with experiment "x" in it (episodes are stored under an accepted experiment).
+Result<std::unique_ptr<Store>> open_with_x(const std::string& db) {
+  auto s = Store::open(db);
+  if (s) {
+    auto added = s.value()->add_experiment({"x", "{}", "", "running", "", 0});
+    if (!added) return Result<std::unique_ptr<Store>>::failure(added.error());
+  }
+  return s;
+}
+
 Result<bool> add(Store& s, const EpisodeResult& e, std::uint64_t index) {
   dds::EpisodeMessage m;
   dds::encode_episode("x", index, "w", 0, e, m);
@@ -59,7 +69,7 @@ TEST(Store, EpisodesComeBackBitForBitAfterReopening) {
   const auto eps = some_episodes();
   const std::string db = (d.path / "samples.sqlite").string();
   {
-    auto s = Store::open(db);
+    auto s = open_with_x(db);
     ASSERT_TRUE(s) << s.error();
     ASSERT_TRUE(s.value()->begin());
     for (std::size_t i = 0; i < eps.size(); ++i) ASSERT_TRUE(add(*s.value(), eps[i], i).value());
@@ -91,7 +101,7 @@ TEST(Store, AnAutocommitEpisodeIsStoredAtOnce) {
   const auto eps = some_episodes();
   const std::string db = (d.path / "samples.sqlite").string();
   {
-    auto s = Store::open(db);
+    auto s = open_with_x(db);
     ASSERT_TRUE(s) << s.error();
     ASSERT_TRUE(add(*s.value(), eps[0], 7).value());
   }
@@ -107,7 +117,7 @@ TEST(Store, InPlaceEpisodesAreWrittenBeforeTheirMessageIsReused) {
   const auto eps = some_episodes();
   const std::string db = (d.path / "samples.sqlite").string();
   {
-    auto s = Store::open(db);
+    auto s = open_with_x(db);
     ASSERT_TRUE(s) << s.error();
     ASSERT_TRUE(s.value()->begin());
     // One message for all, refilled after each write_payload (as the learner recycles its
@@ -140,7 +150,7 @@ TEST(Store, RowsWhosePayloadIsMissingAreDroppedAtOpen) {
   const auto eps = some_episodes();
   const std::string db = (d.path / "samples.sqlite").string();
   {
-    auto s = Store::open(db);
+    auto s = open_with_x(db);
     ASSERT_TRUE(s.value()->begin());
     for (std::size_t i = 0; i < eps.size(); ++i) ASSERT_TRUE(add(*s.value(), eps[i], i).value());
     ASSERT_TRUE(s.value()->commit());
@@ -169,6 +179,64 @@ TEST(Store, AStoreOfAnOlderSchemaIsRefusedWithAClearError) {
   auto s = Store::open(db);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().find("older learner"), std::string::npos) << s.error();
+}
+
+TEST(Store, EpisodesOfAnUnknownExperimentOrBeyondTheKeyRangeAreErrorsNotRows) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  auto s = open_with_x(db);
+  ASSERT_TRUE(s) << s.error();
+  dds::EpisodeMessage m;
+  dds::encode_episode("y", 0, "w", 0, eps[0], m);
+  auto unknown = s.value()->add_episode(m.msg);
+  ASSERT_FALSE(unknown);
+  EXPECT_NE(unknown.error().find("no experiment 'y'"), std::string::npos) << unknown.error();
+  dds::encode_episode("x", std::uint64_t{1} << 40, "w", 0, eps[0], m);
+  EXPECT_FALSE(s.value()->add_episode(m.msg));
+  // The largest index fits, and does not spill into the next experiment's keys.
+  ASSERT_TRUE(s.value()->add_experiment({"z", "{}", "", "running", "", 0}).value());
+  dds::encode_episode("x", (std::uint64_t{1} << 40) - 1, "w", 0, eps[0], m);
+  ASSERT_TRUE(s.value()->add_episode(m.msg).value());
+  EXPECT_TRUE(s.value()->episodes("z", 0, 100).value().empty());
+  ASSERT_EQ(s.value()->episodes("x", 0, std::uint64_t{1} << 41).value().size(), 1u);
+  EXPECT_TRUE(s.value()->episodes("y", 0, 10).value().empty());
+  EXPECT_EQ(fs::file_size(db + "-payload"), eps[0].states.size() * dds::kStateWidth * 8 +
+                                                eps[0].actions.size() + eps[0].rewards.size() * 8);
+}
+
+TEST(Store, TheEpisodesViewShowsRowsByExperimentIdAndIndex) {
+  TempDir d;
+  const auto eps = some_episodes();
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    ASSERT_TRUE(s.value()->add_experiment({"first", "{}", "", "running", "", 0}).value());
+    ASSERT_TRUE(s.value()->add_experiment({"second", "{}", "", "running", "", 0}).value());
+    dds::EpisodeMessage m;
+    dds::encode_episode("second", 5, "w2", 3, eps[0], m);
+    ASSERT_TRUE(s.value()->add_episode(m.msg).value());
+    dds::encode_episode("first", 6, "w1", 0, eps[1], m);
+    ASSERT_TRUE(s.value()->add_episode(m.msg).value());
+  }
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(db.c_str(), &raw, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* q = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw,
+                               "SELECT experiment_id, episode_index, worker_id, policy_version "
+                               "FROM episodes ORDER BY experiment_id;",
+                               -1, &q, nullptr),
+            SQLITE_OK);
+  std::vector<std::string> rows;
+  while (sqlite3_step(q) == SQLITE_ROW)
+    rows.push_back(std::string(reinterpret_cast<const char*>(sqlite3_column_text(q, 0))) + " " +
+                   std::to_string(sqlite3_column_int64(q, 1)) + " " +
+                   reinterpret_cast<const char*>(sqlite3_column_text(q, 2)) + " " +
+                   std::to_string(sqlite3_column_int64(q, 3)));
+  sqlite3_finalize(q);
+  sqlite3_close(raw);
+  EXPECT_EQ(rows, (std::vector<std::string>{"first 6 w1 0", "second 5 w2 3"}));
 }
 
 }  // namespace
