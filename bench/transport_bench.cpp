@@ -2,7 +2,8 @@
 // another takes them as the learner does (listener, recycled samples) and drops them, so the
 // figure can be put beside ddsperf's for the same message size and beside bench_ingest's (which
 // adds the store).
-// Both print their threads' CPU time per message.
+// Both print their threads' CPU time per message. `bench_transport config` prints the services'
+// Cyclone configuration, which scripts/bench gives ddsperf too.
 //   bench_transport sub DOMAIN N      prints the rate from the first to the N-th sample
 //   bench_transport pub DOMAIN N
 #include <atomic>
@@ -44,8 +45,14 @@ static void print_thread_cpu(const char* who, long messages) {
 }
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string(argv[1]) == "config") {
+    // The Cyclone configuration every service uses by default (interface lo), for ddsperf: the
+    // peer then runs on the same transport settings as ours.
+    std::printf("%s\n", dds::cyclone_config(dds::DomainOptions{}).c_str());
+    return 0;
+  }
   if (argc != 4 || (std::string(argv[1]) != "pub" && std::string(argv[1]) != "sub")) {
-    std::fprintf(stderr, "usage: bench_transport pub|sub DOMAIN N\n");
+    std::fprintf(stderr, "usage: bench_transport pub|sub DOMAIN N | bench_transport config\n");
     return 2;
   }
   dds::DomainOptions o;

@@ -19,7 +19,10 @@ std::string cyclone_config(const DomainOptions& o) {
     for (const auto& p : o.peers) x << "<Peer address=\"" << p << "\"/>";
     x << "</Peers>";
   }
-  x << "</Discovery></Domain></CycloneDDS>";
+  x << "</Discovery><Internal><SocketReceiveBufferSize max=\"" << o.receive_buffer_bytes
+    << "B\"/><Watermarks><WhcLow>" << o.write_window_bytes / 2 << "B</WhcLow><WhcHigh>"
+    << o.write_window_bytes << "B</WhcHigh><WhcHighInit>" << o.write_window_bytes
+    << "B</WhcHighInit></Watermarks></Internal></Domain></CycloneDDS>";
   return x.str();
 }
 

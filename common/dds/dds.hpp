@@ -23,6 +23,16 @@ struct DomainOptions {
   std::string interface = "lo";    // network interface to bind (always set: see platform notes)
   std::vector<std::string> peers;  // unicast peers; empty: multicast discovery (or lo's unicast)
   int max_participants_per_host = 64;
+  // Flow control of the reliable streams. A writer may have write_window_bytes unacknowledged
+  // in flight and resumes once half of it is acknowledged; the socket receive buffer asked for
+  // is receive_buffer_bytes (the OS may grant less; Linux caps it at net.core.rmem_max).
+  // Cyclone's defaults (a window growing from 30 kB to 500 kB that resumes only at 1 kB, and a
+  // 1 MiB buffer) let a worker's episode stream stop and wait for each acknowledgement: with these
+  // the learner ingested 18 % more (median of five interleaved rounds, scripts/bench). The window
+  // alone did nothing and the buffer alone did nothing: a window larger than the buffer loses
+  // datagrams to it.
+  std::uint64_t write_window_bytes = 2'000'000;
+  std::uint64_t receive_buffer_bytes = 4u << 20;
 };
 
 // The Cyclone XML configuration these options stand for.

@@ -20,6 +20,12 @@ inline constexpr const char* kDomainFlagsHelp =
   --peers LIST      comma-separated unicast peers (no multicast); default none
   --max-participants N
                     participants per host that discovery probes for (default 64)
+  --dds-write-window BYTES
+                    unacknowledged bytes a reliable writer may have in flight; it
+                    resumes at half (default 2000000)
+  --dds-receive-buffer BYTES
+                    socket receive buffer to ask for (default 4194304; the OS may
+                    grant less, see net.core.rmem_max)
 )";
 
 inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
@@ -39,12 +45,21 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
   if (Status s = cli::read_number<int>(f, "max-participants", o.max_participants_per_host, 1, 1000);
       !s)
     return R::failure(s.error());
+  if (Status s = cli::read_number<std::uint64_t>(f, "dds-write-window", o.write_window_bytes,
+                                                 std::uint64_t{16} << 10, std::uint64_t{1} << 30);
+      !s)
+    return R::failure(s.error());
+  if (Status s = cli::read_number<std::uint64_t>(f, "dds-receive-buffer", o.receive_buffer_bytes,
+                                                 std::uint64_t{64} << 10, std::uint64_t{1} << 30);
+      !s)
+    return R::failure(s.error());
   return o;
 }
 
 inline const std::set<std::string>& domain_flag_names() {
-  static const std::set<std::string> names = {"config", "domain", "interface", "peers",
-                                              "max-participants"};
+  static const std::set<std::string> names = {
+      "config",           "domain",           "interface",         "peers",
+      "max-participants", "dds-write-window", "dds-receive-buffer"};
   return names;
 }
 

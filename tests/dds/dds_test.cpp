@@ -119,5 +119,34 @@ TEST(Dds, TheListenerTakesIntoOwnedSamplesWhoseBuffersAreReused) {
   EXPECT_EQ(sample.value.states._buffer[3], 1.5);
 }
 
+TEST(Dds, FlowControlSettingsReachCycloneAndTheDomainStillCarriesData) {
+  DomainOptions o;
+  o.domain_id = 123;
+  o.write_window_bytes = 64 << 10;
+  o.receive_buffer_bytes = 128 << 10;
+  const std::string xml = cyclone_config(o);
+  EXPECT_NE(xml.find("<WhcHigh>65536B</WhcHigh>"), std::string::npos) << xml;
+  EXPECT_NE(xml.find("<WhcLow>32768B</WhcLow>"), std::string::npos) << xml;
+  EXPECT_NE(xml.find("<SocketReceiveBufferSize max=\"131072B\"/>"), std::string::npos) << xml;
+  // Cyclone rejects watermarks it cannot use (a low mark above the high one, say) at creation.
+  auto p = Participant::create(o);
+  ASSERT_TRUE(p) << p.error();
+  auto w = open_writer<activesense_msg_Heartbeat>(*p.value());
+  auto r = open_reader<activesense_msg_Heartbeat>(*p.value());
+  ASSERT_TRUE(w && r);
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  const std::string id = "p", role = "worker";
+  activesense_msg_Heartbeat hb{};
+  hb.process_id = borrow_string(id);
+  hb.role = borrow_string(role);
+  hb.sequence_number = 42;
+  std::uint64_t got = 0;
+  ASSERT_TRUE(eventually([&] {
+    w->write(hb);
+    r->take([&](const activesense_msg_Heartbeat& m) { got = m.sequence_number; });
+    return got == 42;
+  }));
+}
+
 }  // namespace
 }  // namespace activesense::dds

@@ -331,6 +331,12 @@ TEST(Distributed, ServicesExplainThemselvesAndRejectBadFlags) {
     EXPECT_EQ(bad.wait(20), 2);
   }
   EXPECT_NE(f.log("help.log").find("--interface"), std::string::npos);
+  EXPECT_NE(f.log("help.log").find("--dds-write-window"), std::string::npos);
+  for (const char* bin : {ACTIVESENSE_LEARNER, ACTIVESENSE_WORKER}) {
+    Process tiny(bin, {"--domain", "116", "--dds-write-window", "10"}, f.path("tiny.log"));
+    EXPECT_EQ(tiny.wait(20), 2);
+    EXPECT_NE(f.log("tiny.log").find("dds-write-window"), std::string::npos) << f.log("tiny.log");
+  }
   const std::string bad_config = f.write("bad-service.json", R"({"domain": 116, "colour": "red"})");
   for (const char* bin : {ACTIVESENSE_LEARNER, ACTIVESENSE_WORKER}) {
     Process p(bin, {"--config", bad_config}, f.path("bad-config.log"));
