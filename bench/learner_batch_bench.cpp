@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
   config.training.max_batches = 2;
   auto store = learner::Store::open(dir + "/samples.sqlite");
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 1;
+  if (auto added = store.value()->add_experiment({"bench", "{}", "", "running", "", 0}); !added)
+    return std::fprintf(stderr, "%s\n", added.error().c_str()), 1;
   dds::DomainOptions o;
   o.domain_id = 31;
   auto p = dds::Participant::create(o);
@@ -52,7 +54,8 @@ int main(int argc, char** argv) {
       const std::uint64_t index = static_cast<std::uint64_t>(batch) * per_batch + i;
       dds::encode_episode("bench", index, "w", trainer.policy_version(), pool[index % pool.size()],
                           m);
-      store.value()->add_episode(m.msg);
+      if (auto added = store.value()->add_episode(m.msg); !added)
+        return std::fprintf(stderr, "%s\n", added.error().c_str()), 1;
     }
     store.value()->commit();
     const auto t0 = Clock::now();
