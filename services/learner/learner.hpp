@@ -110,8 +110,9 @@ class Learner {
   static constexpr std::size_t kWakeBatch = 64;
   // The most samples that exist at once (arrived, being stored, or spare): a fixed pool, never
   // freed while the learner runs. Freeing the surplus after a burst and making new ones for the
-  // next (malloc on the receive thread, free on the main thread) cost the receive thread, which
-  // paces the whole stream, about 1 us per episode in heap growth and page faults.
+  // next (malloc on the receive thread, free on the main thread; 10,700 made per 200,000 episodes)
+  // showed as heap growth and page faults on the receive thread; the fixed pool took ~10 % off its
+  // CPU per episode and ~15 % off the main thread's.
   static constexpr std::size_t kInboxEpisodes = 4096;
   void take_arrivals(dds_entity_t reader);  // on the receive thread
   // Stores what arrived (the inbox, and the reader itself if it holds a backlog); the number
