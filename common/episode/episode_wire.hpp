@@ -20,6 +20,7 @@ struct EpisodeAddress {
   std::uint64_t episode_index = 0;
   std::string_view worker_id;
   std::int64_t policy_version = 0;
+  std::uint32_t task = 0;  // 0: training; K >= 1: evaluation task K
 };
 
 // Flattens e into out (reused across episodes: no allocation once its arrays are large enough).

@@ -1,6 +1,8 @@
 // ExperimentState: the life of an experiment as every process and the REST API show it.
 // PENDING (accepted, not started) -> RUNNING -> SUCCEEDED | FAILED | STOPPED; the last three are
 // final and never change. On the wire and in stores the state travels as its upper-case name.
+// Phase: which part of the paper's protocol a running experiment is in (training, tuning of the
+// baselines, evaluation, done), as its lower-case name.
 #pragma once
 
 #include <optional>
@@ -44,6 +46,29 @@ constexpr bool may_become(ExperimentState from, ExperimentState to) {
   if (is_final(from)) return false;
   if (from == ExperimentState::kPending) return to != ExperimentState::kPending;
   return is_final(to);  // from RUNNING
+}
+
+enum class Phase { kTraining, kTuning, kEvaluation, kDone };
+
+constexpr std::string_view phase_name(Phase p) {
+  switch (p) {
+    case Phase::kTraining:
+      return "training";
+    case Phase::kTuning:
+      return "tuning";
+    case Phase::kEvaluation:
+      return "evaluation";
+    case Phase::kDone:
+      return "done";
+  }
+  return "done";
+}
+
+// The phase of a lower-case name; nothing for anything else.
+constexpr std::optional<Phase> parse_phase(std::string_view name) {
+  for (auto p : {Phase::kTraining, Phase::kTuning, Phase::kEvaluation, Phase::kDone})
+    if (phase_name(p) == name) return p;
+  return std::nullopt;
 }
 
 }  // namespace activesense::wire

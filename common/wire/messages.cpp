@@ -4,8 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <nlohmann/json.hpp>
 
 #include "dds/dds.hpp"
+#include "policy/policy_file.hpp"
 #include "wire/topics.hpp"
 
 namespace activesense::wire {
@@ -89,7 +91,45 @@ std::string num(double v) {
 
 Error invalid(std::string m) { return Error{ErrorKind::kInvalidArgument, std::move(m)}; }
 
+Status attempt_ok(std::int32_t attempt, const char* what) {
+  if (attempt < 1)
+    return error_status(std::string(what) + "attempt must be >= 1, got " + std::to_string(attempt));
+  return ok_status();
+}
+
+// The state an Experiment asks for: RUNNING or STOPPED, nothing else.
+Result<ExperimentState> wanted_state(const char* s) {
+  auto text = text_field(s, "state", 32);
+  if (!text) return text.error_value();
+  const auto state = parse_state(text.value());
+  if (state != ExperimentState::kRunning && state != ExperimentState::kStopped)
+    return invalid("state '" + std::string(text.value()) + "' is not RUNNING or STOPPED");
+  return *state;
+}
+
+// A policy file of `experiment` at `version` (what a robot will download).
+Status check_policy_json(std::string_view text, const ExperimentId& experiment,
+                         std::int64_t version) {
+  auto j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded()) return error_status("policy_json is not JSON");
+  auto file = policy_from_json(j);
+  if (!file) return error_status("policy_json: " + file.error());
+  if (file->experiment != experiment.str())
+    return error_status("policy_json is experiment '" + file->experiment + "''s, not '" +
+                        experiment.str() + "''s");
+  if (file->policy_version != version)
+    return error_status("policy_json has policy version " + std::to_string(file->policy_version) +
+                        ", batch " + std::to_string(version - 1) + " learns version " +
+                        std::to_string(version));
+  return ok_status();
+}
+
 }  // namespace
+
+Status check_assigned_learner(std::string_view text, std::string_view field) {
+  if (text.empty() || text == kAnyLearner) return ok_status();
+  return check_process_id(text, field);
+}
 
 std::string order_partition(const std::string& worker_id) {
   std::string p = "activesense.orders." + worker_id;
@@ -105,6 +145,9 @@ activesense_msg_Experiment to_message(const Experiment& e) {
   m.experiment_id = borrow_string(e.id.str());
   m.config_json = borrow_string(e.config_json);
   m.warm_start_json = borrow_string(e.warm_start_json);
+  m.learner_id = borrow_string(e.learner_id);
+  m.attempt = e.attempt;
+  m.state = borrow_string(state_name(e.state).data());  // names are NUL-terminated literals
   return m;
 }
 
@@ -116,7 +159,18 @@ Result<Experiment> decode_experiment(const activesense_msg_Experiment& m) {
   if (config->empty()) return invalid("Experiment: config_json is empty");
   auto warm = text_field(m.warm_start_json, "warm_start_json", kMaxWarmStartBytes);
   if (!warm) return warm.error_value("Experiment: ");
-  return Experiment{std::move(id.value()), std::string(config.value()), std::string(warm.value())};
+  auto learner = text_field(m.learner_id, "learner_id", kMaxProcessIdLength);
+  if (!learner) return learner.error_value("Experiment: ");
+  if (Status s = check_assigned_learner(learner.value()); !s) return s.error_value("Experiment: ");
+  if (Status s = attempt_ok(m.attempt, "Experiment: "); !s) return s.error_value();
+  auto state = wanted_state(m.state);
+  if (!state) return state.error_value("Experiment: ");
+  return Experiment{std::move(id.value()),
+                    std::string(config.value()),
+                    std::string(warm.value()),
+                    std::string(learner.value()),
+                    m.attempt,
+                    state.value()};
 }
 
 // ---- WorkOrder
@@ -129,6 +183,7 @@ activesense_msg_WorkOrder to_message(const WorkOrder& o) {
   m.policy_version = o.policy_version;
   m.config_json = borrow_string(o.config_json);
   m.episode_indices = borrow_sequence<dds_sequence_unsigned_long_long>(o.episode_indices);
+  m.task_json = borrow_string(o.task_json);
   return m;
 }
 
@@ -155,8 +210,11 @@ Result<WorkOrder> decode_work_order(const activesense_msg_WorkOrder& m) {
     if (seq._buffer[i] > kMaxEpisodeIndex)
       return invalid("WorkOrder: episode_indices[" + std::to_string(i) +
                      "] = " + std::to_string(seq._buffer[i]) + " is beyond 2^40 - 1");
-  WorkOrder o{std::move(id.value()), std::string(worker.value()), m.order_id,
-              m.policy_version,      std::string(config.value()), {}};
+  auto task = text_field(m.task_json, "task_json", kMaxTaskBytes);
+  if (!task) return task.error_value(kWhat);
+  WorkOrder o{std::move(id.value()),    std::string(worker.value()), m.order_id,
+              m.policy_version,         std::string(config.value()), {},
+              std::string(task.value())};
   o.episode_indices.assign(seq._buffer, seq._buffer + seq._length);
   return o;
 }
@@ -357,6 +415,7 @@ void encode_episode(const EpisodeFacts& f, std::span<const AugmentedState> state
   m.miss_distance_cm = f.miss_distance_cm;
   m.total_return = f.total_return;
   m.duration_s = f.duration_s;
+  m.task = f.task;
   m.state_width = kStateWidth;
   m.states = borrow_sequence<dds_sequence_double>(out.states);
   m.actions = borrow_sequence<dds_sequence_octet>(out.actions);
@@ -365,7 +424,7 @@ void encode_episode(const EpisodeFacts& f, std::span<const AugmentedState> state
 
 void encode_episode(const Episode& e, EpisodeMessage& out) {
   encode_episode({e.experiment.str(), e.episode_index, e.worker_id, e.policy_version, e.seed,
-                  e.outcome, e.miss_distance_cm, e.total_return, e.duration_s},
+                  e.outcome, e.miss_distance_cm, e.total_return, e.duration_s, e.task},
                  e.states, e.actions, e.rewards, out);
 }
 
@@ -399,7 +458,18 @@ Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m) {
     return bad("state_width " + std::to_string(m.state_width) + ", expected " +
                std::to_string(kStateWidth));
   const std::size_t t = m.actions._length;
-  if (t == 0) return bad("an episode needs at least one transition (actions is empty)");
+  if (t == 0) {
+    // An evaluation episode as its facts alone (see the header).
+    if (m.task == 0)
+      return bad("a training episode (task 0) needs at least one transition (actions is empty)");
+    if (m.rewards._length != 0 || m.states._length != 0)
+      return bad("an episode without transitions carries no states and no rewards, got " +
+                 std::to_string(m.states._length) + " state values and " +
+                 std::to_string(m.rewards._length) + " rewards");
+    v.facts = {id.value(), m.episode_index,    worker.value(), m.policy_version, m.seed,
+               m.outcome,  m.miss_distance_cm, m.total_return, m.duration_s,     m.task};
+    return v;
+  }
   if (t > kMaxTransitions)
     return bad("actions holds " + std::to_string(t) + " transitions, at most " +
                std::to_string(kMaxTransitions) + " allowed");
@@ -439,7 +509,7 @@ Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m) {
     return bad("rewards[" + std::to_string(first_non_finite(m.rewards._buffer, t)) +
                "] is not finite");
   v.facts = {id.value(), m.episode_index,    worker.value(), m.policy_version, m.seed,
-             m.outcome,  m.miss_distance_cm, m.total_return, m.duration_s};
+             m.outcome,  m.miss_distance_cm, m.total_return, m.duration_s,     m.task};
   v.states = {s, m.states._length};
   v.actions = {m.actions._buffer, t};
   v.rewards = {m.rewards._buffer, t};
@@ -449,7 +519,7 @@ Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m) {
 EpisodeView view_of(const EpisodeMessage& m) {
   const auto& g = m.msg;
   return {{m.experiment_id, g.episode_index, m.worker_id, g.policy_version, g.seed, g.outcome,
-           g.miss_distance_cm, g.total_return, g.duration_s},
+           g.miss_distance_cm, g.total_return, g.duration_s, g.task},
           m.states,
           m.actions,
           m.rewards};
@@ -468,7 +538,9 @@ Episode to_episode(const EpisodeView& v) {
             v.facts.duration_s,
             {},
             {},
-            {}};
+            {},
+            v.facts.task};
+  if (v.states.empty()) return e;  // facts only
   e.states.reserve(v.transitions() + 1);
   for (std::size_t t = 0; t <= v.transitions(); ++t) e.states.push_back(v.state(t));
   for (std::size_t t = 0; t < v.transitions(); ++t) e.actions.push_back(v.action(t));
@@ -483,6 +555,10 @@ activesense_msg_BatchReport to_message(const BatchReport& r) {
   m.experiment_id = borrow_string(r.experiment.str());
   m.batch = r.batch;
   m.report_json = borrow_string(r.report_json);
+  m.learner_id = borrow_string(r.learner_id);
+  m.attempt = r.attempt;
+  m.policy_json = borrow_string(r.policy_json);
+  m.warm_start_json = borrow_string(r.warm_start_json);
   return m;
 }
 
@@ -493,7 +569,18 @@ Result<BatchReport> decode_batch_report(const activesense_msg_BatchReport& m) {
     return invalid("BatchReport: batch must be >= 0, got " + std::to_string(m.batch));
   auto report = text_field(m.report_json, "report_json", kMaxReportBytes);
   if (!report) return report.error_value("BatchReport: ");
-  return BatchReport{std::move(id.value()), m.batch, std::string(report.value())};
+  auto learner = process_id_field(m.learner_id, "learner_id");
+  if (!learner) return learner.error_value("BatchReport: ");
+  if (Status s = attempt_ok(m.attempt, "BatchReport: "); !s) return s.error_value();
+  auto policy = text_field(m.policy_json, "policy_json", kMaxPolicyBytes);
+  if (!policy) return policy.error_value("BatchReport: ");
+  if (Status s = check_policy_json(policy.value(), id.value(), std::int64_t{m.batch} + 1); !s)
+    return s.error_value("BatchReport: ");
+  auto warm = text_field(m.warm_start_json, "warm_start_json", kMaxWarmStartBytes);
+  if (!warm) return warm.error_value("BatchReport: ");
+  return BatchReport{std::move(id.value()),        m.batch,   std::string(report.value()),
+                     std::string(learner.value()), m.attempt, std::string(policy.value()),
+                     std::string(warm.value())};
 }
 
 // ---- ExperimentStatus
@@ -508,6 +595,11 @@ activesense_msg_ExperimentStatus to_message(const ExperimentStatus& s) {
   m.episodes_stored = s.episodes_stored;
   m.rejected_samples = s.rejected_samples;
   m.error = borrow_string(s.error);
+  m.learner_id = borrow_string(s.learner_id);
+  m.attempt = s.attempt;
+  m.phase = borrow_string(phase_name(s.phase).data());  // names are NUL-terminated literals
+  m.phase_episodes_done = s.phase_episodes_done;
+  m.phase_episodes_total = s.phase_episodes_total;
   return m;
 }
 
@@ -530,10 +622,38 @@ Result<ExperimentStatus> decode_status(const activesense_msg_ExperimentStatus& m
                    std::to_string(m.policy_version));
   auto error = text_field(m.error, "error", kMaxErrorBytes);
   if (!error) return error.error_value(kWhat);
-  return ExperimentStatus{std::move(id.value()), *state,
-                          m.batches_done,        m.batches_total,
-                          m.policy_version,      m.episodes_stored,
-                          m.rejected_samples,    std::string(error.value())};
+  auto learner = text_field(m.learner_id, "learner_id", kMaxProcessIdLength);
+  if (!learner) return learner.error_value(kWhat);
+  if (!learner->empty()) {
+    if (Status s = check_process_id(learner.value(), "learner_id"); !s) return s.error_value(kWhat);
+    if (Status s = attempt_ok(m.attempt, kWhat); !s) return s.error_value();
+  } else if (m.attempt != 0) {
+    return invalid(std::string(kWhat) + "attempt " + std::to_string(m.attempt) +
+                   " names no learner (learner_id is empty; attempt must be 0)");
+  }
+  auto phase_text = text_field(m.phase, "phase", 32);
+  if (!phase_text) return phase_text.error_value(kWhat);
+  const auto phase = parse_phase(phase_text.value());
+  if (!phase)
+    return invalid(std::string(kWhat) + "phase '" + std::string(phase_text.value()) +
+                   "' is not one of training, tuning, evaluation, done");
+  if (m.phase_episodes_done > m.phase_episodes_total)
+    return invalid(std::string(kWhat) + "phase_episodes_done " +
+                   std::to_string(m.phase_episodes_done) + " is beyond phase_episodes_total " +
+                   std::to_string(m.phase_episodes_total));
+  return ExperimentStatus{std::move(id.value()),
+                          *state,
+                          m.batches_done,
+                          m.batches_total,
+                          m.policy_version,
+                          m.episodes_stored,
+                          m.rejected_samples,
+                          std::string(error.value()),
+                          std::string(learner.value()),
+                          m.attempt,
+                          *phase,
+                          m.phase_episodes_done,
+                          m.phase_episodes_total};
 }
 
 std::optional<activesense_msg_ExperimentStatus> to_message(const Refusal& r) {
@@ -542,12 +662,59 @@ std::optional<activesense_msg_ExperimentStatus> to_message(const Refusal& r) {
   m.experiment_id = borrow_string(r.id_as_sent);
   m.state = borrow_string(state_name(ExperimentState::kFailed).data());
   m.error = borrow_string(r.error);
+  m.learner_id = borrow_string("");
+  m.phase = borrow_string(phase_name(Phase::kDone).data());
   return m;
 }
 
 std::string id_as_sent(const activesense_msg_Experiment& m) {
   if (m.experiment_id == nullptr) return "";
   return std::string(m.experiment_id, ::strnlen(m.experiment_id, kMaxRefusedIdBytes + 1));
+}
+
+// ---- Evaluation
+
+activesense_msg_Evaluation to_message(const Evaluation& e) {
+  activesense_msg_Evaluation m{};
+  m.experiment_id = borrow_string(e.experiment.str());
+  m.learner_id = borrow_string(e.learner_id);
+  m.attempt = e.attempt;
+  m.results_json = borrow_string(e.results_json);
+  return m;
+}
+
+Result<Evaluation> decode_evaluation(const activesense_msg_Evaluation& m) {
+  constexpr const char* kWhat = "Evaluation: ";
+  auto id = id_field(m.experiment_id, "experiment_id");
+  if (!id) return id.error_value(kWhat);
+  auto learner = process_id_field(m.learner_id, "learner_id");
+  if (!learner) return learner.error_value(kWhat);
+  if (Status s = attempt_ok(m.attempt, kWhat); !s) return s.error_value();
+  auto results = text_field(m.results_json, "results_json", kMaxResultsBytes);
+  if (!results) return results.error_value(kWhat);
+  const auto j = nlohmann::json::parse(results.value(), nullptr, false);
+  if (j.is_discarded() || !j.is_object())
+    return invalid(std::string(kWhat) + "results_json is not a JSON object");
+  return Evaluation{std::move(id.value()), std::string(learner.value()), m.attempt,
+                    std::string(results.value())};
+}
+
+// ---- Ack
+
+activesense_msg_Ack to_message(const Ack& a) {
+  activesense_msg_Ack m{};
+  m.experiment_id = borrow_string(a.experiment.str());
+  m.batches_stored = a.batches_stored;
+  m.evaluation_stored = a.evaluation_stored;
+  return m;
+}
+
+Result<Ack> decode_ack(const activesense_msg_Ack& m) {
+  auto id = id_field(m.experiment_id, "experiment_id");
+  if (!id) return id.error_value("Ack: ");
+  if (m.batches_stored < 0)
+    return invalid("Ack: batches_stored must be >= 0, got " + std::to_string(m.batches_stored));
+  return Ack{std::move(id.value()), m.batches_stored, m.evaluation_stored};
 }
 
 // ---- Heartbeat

@@ -28,8 +28,22 @@
 //   carries no basis and no weights; any other version must carry both.
 // - Bounds (a hostile sender cannot make a receiver allocate without limit beyond what Cyclone
 //   already received): configurations and reports up to 1 MiB, warm starts up to 64 MiB, an
+//   policies and evaluation results up to 1 MiB, an
 //   episode up to 2^20 transitions, an order up to 10,000 episodes, episode indices below 2^40
 //   (the store's keys), worker ids as process ids (ExperimentId's characters, up to 128).
+// - Claims: an Experiment names the learner assigned (kAnyLearner "*" in the single-learner
+//   direct mode of submit-dds and --experiment files; empty: unassigned, no learner runs it) and
+//   the attempt (>= 1); its state is only RUNNING (run it) or STOPPED (stop it). Statuses, batch
+//   reports and evaluations carry the learner and attempt that produced them, so the API keeps
+//   only what the learner it assigned sends. A status may name no learner (attempt 0) only as a
+//   refusal's answer.
+// - A batch report carries the policy file learned after its batch: the decoder parses it
+//   (policy_from_json) and refuses one of another experiment or of a version other than batch + 1,
+//   as a robot will download exactly these bytes. The warm start (last batch only) and an
+//   evaluation's results are bounded but not parsed here (the warm start needs the training room;
+//   results are the evaluation room's); a task's JSON likewise belongs to the worker.
+// - An episode of an evaluation task (task >= 1) may carry zero transitions, and then no states:
+//   only its facts. A training episode (task 0) needs at least one transition.
 // - A submission whose id is no ExperimentId is answered by a Refusal: a FAILED status under the
 //   id as sent (at most 256 bytes), on DDS only; no decoder accepts it as a status.
 // - Topic names and QoS are bound per type in wire/topics.hpp (specialising dds::Topic), so the
@@ -62,13 +76,25 @@ inline constexpr std::size_t kMaxErrorBytes = std::size_t{64} << 10;
 inline constexpr std::size_t kMaxTransitions = std::size_t{1} << 20;
 inline constexpr std::size_t kMaxOrderEpisodes = 10'000;
 inline constexpr std::uint64_t kMaxEpisodeIndex = (std::uint64_t{1} << 40) - 1;
+inline constexpr std::size_t kMaxPolicyBytes = std::size_t{1} << 20;
+inline constexpr std::size_t kMaxResultsBytes = std::size_t{1} << 20;
+inline constexpr std::size_t kMaxTaskBytes = std::size_t{1} << 20;
+// The learner id of the direct mode: any learner runs it (one learner only; see the header).
+inline constexpr std::string_view kAnyLearner = "*";
+
+// "" (none), kAnyLearner, or a process id, as an Experiment may name its learner.
+Status check_assigned_learner(std::string_view text, std::string_view field = "learner_id");
 
 // ---- Experiment: an experiment to run (the `activesense train` configuration as JSON, and an
-// optional warm start in the warm_start.json format; empty for none).
+// optional warm start in the warm_start.json format; empty for none), and its claim. The
+// defaults are the direct mode's (submit-dds): any learner, attempt 1, RUNNING.
 struct Experiment {
   ExperimentId id;
   std::string config_json;
   std::string warm_start_json;
+  std::string learner_id = std::string(kAnyLearner);  // "", "*" or a process id
+  std::int32_t attempt = 1;                           // >= 1
+  ExperimentState state = ExperimentState::kRunning;  // kRunning or kStopped only
 };
 activesense_msg_Experiment to_message(const Experiment& e);
 activesense_msg_Experiment to_message(const Experiment&& e) = delete;  // would dangle
@@ -82,6 +108,7 @@ struct WorkOrder {
   std::int64_t policy_version = 0;
   std::string config_json;
   std::vector<std::uint64_t> episode_indices;  // 1 to kMaxOrderEpisodes, each <= kMaxEpisodeIndex
+  std::string task_json = {};  // empty: training; else an evaluation task (at most kMaxTaskBytes)
 };
 activesense_msg_WorkOrder to_message(const WorkOrder& o);
 activesense_msg_WorkOrder to_message(const WorkOrder&& o) = delete;
@@ -126,12 +153,13 @@ struct EpisodeFacts {
   double miss_distance_cm = 0.0;
   double total_return = 0.0;
   double duration_s = 0.0;
+  std::uint32_t task = 0;  // 0: training; K >= 1: evaluation task K
 };
 
 // A decoded episode: views into the received sample (valid while it is), every check passed.
 struct EpisodeView {
   EpisodeFacts facts;
-  std::span<const double> states;  // (transitions + 1) × kStateWidth
+  std::span<const double> states;  // (transitions + 1) × kStateWidth; empty when no transitions
   std::span<const std::uint8_t> actions;
   std::span<const double> rewards;
   std::size_t transitions() const { return actions.size(); }
@@ -152,7 +180,8 @@ struct EpisodeMessage {
   activesense_msg_EpisodeResult msg{};
 };
 // states.size() must be actions.size() + 1 and rewards.size() actions.size() (the sender's
-// invariant; the receiver checks it again).
+// invariant; the receiver checks it again), or all three empty for an evaluation episode sent as
+// its facts only (facts.task >= 1).
 void encode_episode(const EpisodeFacts& facts, std::span<const AugmentedState> states,
                     std::span<const SensingAction> actions, std::span<const double> rewards,
                     EpisodeMessage& out);
@@ -174,15 +203,21 @@ struct Episode {
   std::vector<AugmentedState> states;
   std::vector<SensingAction> actions;
   std::vector<double> rewards;
+  std::uint32_t task = 0;
 };
 Episode to_episode(const EpisodeView& v);
 void encode_episode(const Episode& e, EpisodeMessage& out);
 
-// ---- BatchReport: the learning-curve row of one batch (the JSON of learning_curve.jsonl).
+// ---- BatchReport: the learning-curve row of one batch (the JSON of learning_curve.jsonl), who
+// learned it, the policy file learned after it and, on the last batch, the warm start.
 struct BatchReport {
   ExperimentId experiment;
   std::int32_t batch = 0;  // >= 0
   std::string report_json;
+  std::string learner_id = {};       // a process id
+  std::int32_t attempt = 1;          // >= 1
+  std::string policy_json = {};      // the policy file, version batch + 1; <= kMaxPolicyBytes
+  std::string warm_start_json = {};  // last batch only (else empty); <= kMaxWarmStartBytes
 };
 activesense_msg_BatchReport to_message(const BatchReport& r);
 activesense_msg_BatchReport to_message(const BatchReport&& r) = delete;
@@ -197,7 +232,12 @@ struct ExperimentStatus {
   std::int64_t policy_version = 0;  // >= 0
   std::uint64_t episodes_stored = 0;
   std::uint64_t rejected_samples = 0;
-  std::string error;  // why, when FAILED; at most kMaxErrorBytes
+  std::string error;            // why, when FAILED; at most kMaxErrorBytes
+  std::string learner_id = {};  // the learner that sent it; empty only in a refusal's answer
+  std::int32_t attempt = 0;     // >= 1 with a learner id, 0 without
+  Phase phase = Phase::kTraining;
+  std::uint64_t phase_episodes_done = 0;  // <= phase_episodes_total
+  std::uint64_t phase_episodes_total = 0;
 };
 activesense_msg_ExperimentStatus to_message(const ExperimentStatus& s);
 activesense_msg_ExperimentStatus to_message(const ExperimentStatus&& s) = delete;
@@ -217,6 +257,27 @@ std::optional<activesense_msg_ExperimentStatus> to_message(const Refusal& r);
 std::optional<activesense_msg_ExperimentStatus> to_message(const Refusal&& r) = delete;
 // The id an undecodable Experiment was sent under (empty for none), for its Refusal.
 std::string id_as_sent(const activesense_msg_Experiment& m);
+
+// ---- Evaluation: an experiment's evaluation results (JSON, the evaluation room's format).
+struct Evaluation {
+  ExperimentId experiment;
+  std::string learner_id;  // a process id
+  std::int32_t attempt = 1;
+  std::string results_json;  // a JSON object, at most kMaxResultsBytes
+};
+activesense_msg_Evaluation to_message(const Evaluation& e);
+activesense_msg_Evaluation to_message(const Evaluation&& e) = delete;
+Result<Evaluation> decode_evaluation(const activesense_msg_Evaluation& m);
+
+// ---- Ack: what the results database holds of an experiment (from the API).
+struct Ack {
+  ExperimentId experiment;
+  std::int32_t batches_stored = 0;  // every batch below it is stored; >= 0
+  bool evaluation_stored = false;
+};
+activesense_msg_Ack to_message(const Ack& a);
+activesense_msg_Ack to_message(const Ack&& a) = delete;
+Result<Ack> decode_ack(const activesense_msg_Ack& m);
 
 // ---- Heartbeat: liveness of a process.
 enum class Role { kWorker, kLearner };

@@ -26,6 +26,8 @@ ACTIVESENSE_TOPIC(activesense_msg_BatchReport, "activesense_BatchReport", QosPre
 ACTIVESENSE_TOPIC(activesense_msg_ExperimentStatus, "activesense_ExperimentStatus",
                   QosPreset::kLatestState)
 ACTIVESENSE_TOPIC(activesense_msg_Heartbeat, "activesense_Heartbeat", QosPreset::kLiveness)
+ACTIVESENSE_TOPIC(activesense_msg_Evaluation, "activesense_Evaluation", QosPreset::kLatestState)
+ACTIVESENSE_TOPIC(activesense_msg_Ack, "activesense_Ack", QosPreset::kLatestState)
 #undef ACTIVESENSE_TOPIC
 
 }  // namespace activesense::dds

@@ -93,7 +93,13 @@ int submit_dds_command(const std::vector<std::string>& args) {
                                     : wire::ExperimentId::parse(
                                           config->name, "the configuration's name (or --id)");
   if (!parsed_id) return fail(parsed_id.error());
-  const wire::Experiment experiment{parsed_id.value(), config_text, warm};
+  // The direct mode: any learner (a single learner on the domain), first attempt, run it.
+  const wire::Experiment experiment{parsed_id.value(),
+                                    config_text,
+                                    warm,
+                                    std::string(wire::kAnyLearner),
+                                    1,
+                                    wire::ExperimentState::kRunning};
   const std::string& id = experiment.id.str();
   if (config_text.size() > wire::kMaxConfigBytes)
     return fail(config_path + " is larger than " + std::to_string(wire::kMaxConfigBytes) +

@@ -1,6 +1,7 @@
 // Every DDS message the learner builds or reads, in one place, through the wire contract
 // (common/wire): policies, statuses, batch reports, work orders and heartbeats out; experiments and
 // heartbeats in. Episodes come in through the inbox and are decoded by the ingest.
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "learner.hpp"
@@ -21,14 +22,22 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
   const std::string& id = e.id.str();
   const std::string state(wire::state_name(e.state));
   const std::string& error = error_override.empty() ? e.error : error_override;
-  const wire::ExperimentStatus m{e.id,
-                                 e.state,
-                                 run ? run->trainer().next_batch() : 0,
-                                 run ? run->config().training.max_batches : 0,
-                                 run ? run->trainer().policy_version() : 0,
-                                 run ? run->episodes_stored() : 0,
-                                 e.rejected,
-                                 error};
+  wire::ExperimentStatus m{e.id,
+                           e.state,
+                           run ? run->trainer().next_batch() : 0,
+                           run ? run->config().training.max_batches : 0,
+                           run ? run->trainer().policy_version() : 0,
+                           run ? run->episodes_stored() : 0,
+                           e.rejected,
+                           error,
+                           options_.learner_id,
+                           e.attempt,
+                           wire::is_final(e.state) ? wire::Phase::kDone : wire::Phase::kTraining};
+  if (run && m.phase == wire::Phase::kTraining) {
+    m.phase_episodes_total = static_cast<std::uint64_t>(run->config().training.max_batches) *
+                             static_cast<std::uint64_t>(run->trainer().episodes_per_batch());
+    m.phase_episodes_done = std::min(m.episodes_stored, m.phase_episodes_total);
+  }
   if (Status s = status_out_.write(wire::to_message(m)); !s) log(s.error());
   if (!to_file) return;
   // The same as a file for operators and tests.
@@ -57,7 +66,18 @@ void Learner::publish_refusal(const std::string& id_text, const std::string& err
 }
 
 void Learner::publish_report(const ExperimentRun& r, int batch, const std::string& report_json) {
-  const wire::BatchReport m{r.stored.id, batch, report_json};
+  // The policy learned after the batch, under the experiment's id (what the API serves robots),
+  // and after the last batch the warm start a later experiment can start from.
+  PolicyFile policy = r.trainer().policy_file();
+  policy.experiment = r.stored.id.str();
+  const wire::BatchReport m{
+      r.stored.id,
+      batch,
+      report_json,
+      options_.learner_id,
+      r.stored.attempt,
+      policy_to_json(policy).dump(),
+      r.trainer().finished() ? warm_start_to_json(r.trainer().warm_start()).dump() : ""};
   if (Status s = reports_out_.write(wire::to_message(m)); !s) log(s.error());
 }
 

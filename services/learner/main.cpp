@@ -53,6 +53,8 @@ int run_learner(int argc, char** argv) {
   o.domain = domain.value();
   o.state_dir = flags->get("state-dir").value_or(o.state_dir);
   o.learner_id = flags->get("id").value_or(o.learner_id);
+  // It becomes a claim's name on DDS and in every status and report.
+  if (Status s = wire::check_process_id(o.learner_id, "--id"); !s) return fail(s.error());
   o.solver_threads = cli::default_threads();
   struct D {
     const char* name;

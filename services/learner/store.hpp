@@ -43,6 +43,7 @@ struct StoredExperiment {
   wire::ExperimentState state = wire::ExperimentState::kRunning;
   std::string error;
   std::uint64_t rejected = 0;
+  std::int32_t attempt = 1;  // the claim's attempt (wire::Experiment::attempt)
 };
 
 struct StoredEpisode {

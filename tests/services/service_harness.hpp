@@ -201,9 +201,11 @@ class Submitter {
     writer_ = std::move(w.value());
     reader_ = std::move(r.value());
   }
-  // Waits for the learner's reader, writes, and waits for the acknowledgement.
+  // Waits for the learner's reader, writes, and waits for the acknowledgement. The claim's
+  // defaults are submit-dds's direct mode (any learner, attempt 1, RUNNING).
   bool submit(const std::string& id, const std::string& config_json,
-              const std::string& warm_start_json = "") {
+              const std::string& warm_start_json = "", const std::string& learner_id = "*",
+              int attempt = 1, const std::string& state = "RUNNING") {
     const auto end = Clock::now() + std::chrono::seconds(20);
     while (writer_.matched_readers() == 0 && Clock::now() < end)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -211,10 +213,14 @@ class Submitter {
     m.experiment_id = dds::borrow_string(id);
     m.config_json = dds::borrow_string(config_json);
     m.warm_start_json = dds::borrow_string(warm_start_json);
+    m.learner_id = dds::borrow_string(learner_id);
+    m.attempt = attempt;
+    m.state = dds::borrow_string(state);
     return writer_.matched_readers() > 0 && writer_.write(m) && writer_.wait_for_acks(10.0);
   }
   struct Seen {
-    std::string state, error;
+    std::string state, error, learner_id, phase;
+    int attempt = 0;
   };
   // Waits until the status of `id` satisfies pred; false on timeout.
   template <class P>
@@ -224,7 +230,8 @@ class Submitter {
     while (Clock::now() < end) {
       bool hit = false;
       reader_.take([&](const activesense_msg_ExperimentStatus& s) {
-        Seen seen{s.state ? s.state : "", s.error ? s.error : ""};
+        Seen seen{s.state ? s.state : "", s.error ? s.error : "", s.learner_id ? s.learner_id : "",
+                  s.phase ? s.phase : "", s.attempt};
         const std::string key = s.experiment_id ? s.experiment_id : "";
         if (key == id && pred(seen)) hit = true;
         last_[key] = seen;

@@ -83,6 +83,50 @@ TEST(WireEpisode, RoundTripsWithoutCopyingTheArrays) {
   EXPECT_EQ(back.rewards, e.rewards);
 }
 
+TEST(WireEpisode, AnEvaluationEpisodeTravelsAsItsFactsAlone) {
+  Episode e = valid_episode();
+  e.task = 3;
+  EpisodeMessage m;
+  encode_episode(e, m);
+  auto full = decode_episode(m.msg);
+  ASSERT_TRUE(full) << full.error();
+  EXPECT_EQ(full->facts.task, 3u);
+  EXPECT_EQ(to_episode(full.value()).task, 3u);
+  // Without transitions: only for task >= 1, and then without states or rewards.
+  Episode facts = e;
+  facts.states.clear();
+  facts.actions.clear();
+  facts.rewards.clear();
+  encode_episode(facts, m);
+  auto v = decode_episode(m.msg);
+  ASSERT_TRUE(v) << v.error();
+  EXPECT_EQ(v->transitions(), 0u);
+  EXPECT_EQ(v->facts.task, 3u);
+  EXPECT_EQ(v->facts.total_return, e.total_return);
+  EXPECT_EQ(v->facts.seed, e.seed);
+  const Episode back = to_episode(v.value());
+  EXPECT_TRUE(back.states.empty());
+  EXPECT_EQ(back.task, 3u);
+  m.msg.task = 0;
+  auto training = decode_episode(m.msg);
+  ASSERT_FALSE(training);
+  EXPECT_NE(training.error().find("a training episode (task 0) needs at least one transition"),
+            std::string::npos)
+      << training.error();
+  // Zero transitions with a stray state or reward is refused.
+  std::vector<double> one_state(kStateWidth, 0.0), one_reward(1, 0.0);
+  encode_episode(facts, m);
+  m.msg.states = dds::borrow_sequence<dds_sequence_double>(one_state);
+  auto stray = decode_episode(m.msg);
+  ASSERT_FALSE(stray);
+  EXPECT_NE(stray.error().find("carries no states and no rewards, got 20 state values"),
+            std::string::npos)
+      << stray.error();
+  encode_episode(facts, m);
+  m.msg.rewards = dds::borrow_sequence<dds_sequence_double>(one_reward);
+  EXPECT_FALSE(decode_episode(m.msg));
+}
+
 TEST(WireEpisode, AMissThatNeverReachedTheGoalLineTravels) {
   Episode e = valid_episode();
   e.miss_distance_cm = kInf;  // as EpisodeResult records it
@@ -135,6 +179,12 @@ TEST(WireEpisode, EachCheckRejectsAnEpisodeThatBreaksOnlyIt) {
       {"duration sign", [](auto& m) { m.msg.duration_s = -0.5; }, "duration_s"},
       {"state width", [](auto& m) { m.msg.state_width = 7; }, "state_width 7"},
       {"a transition", [](auto& m) { m.msg.actions._length = 0; }, "at least one transition"},
+      {"a transition, task 0 only",
+       [](auto& m) {
+         m.msg.task = 1;
+         m.msg.actions._length = 0;
+       },
+       "carries no states and no rewards"},
       {"transition bound",
        [](auto& m) { m.msg.actions._length = static_cast<std::uint32_t>(kMaxTransitions + 1); },
        "at most 1048576"},
@@ -384,6 +434,56 @@ TEST(WireExperiment, RoundTripsAndRefusesMalformedForms) {
   expect_refused(decode_experiment, m, "warm_start_json is missing", "null warm start");
 }
 
+TEST(WireExperiment, CarriesItsClaimAndRefusesABadOne) {
+  // The direct mode's defaults: any learner, attempt 1, RUNNING.
+  const Experiment direct{id("paper.1"), "{}", ""};
+  auto back = decode_experiment(to_message(direct));
+  ASSERT_TRUE(back) << back.error();
+  EXPECT_EQ(back->learner_id, "*");
+  EXPECT_EQ(back->attempt, 1);
+  EXPECT_EQ(back->state, ExperimentState::kRunning);
+  for (const char* learner : {"", "*", "learner-2.lab"})
+    for (auto state : {ExperimentState::kRunning, ExperimentState::kStopped}) {
+      const Experiment e{id("exp"), "{}", "", learner, 7, state};
+      auto b = decode_experiment(to_message(e));
+      ASSERT_TRUE(b) << b.error();
+      EXPECT_EQ(b->learner_id, learner);
+      EXPECT_EQ(b->attempt, 7);
+      EXPECT_EQ(b->state, state);
+    }
+  static const std::string long_learner(kMaxProcessIdLength + 1, 'l');
+  struct Case {
+    const char* what;
+    std::function<void(activesense_msg_Experiment&)> spoil;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"null learner", [](auto& m) { m.learner_id = nullptr; }, "learner_id is missing"},
+      {"hostile learner", [](auto& m) { m.learner_id = dds::borrow_string("../l"); },
+       "Experiment: learner_id must start with"},
+      {"wildcard pattern", [](auto& m) { m.learner_id = dds::borrow_string("l*"); },
+       "learner_id may hold only"},
+      {"two wildcards", [](auto& m) { m.learner_id = dds::borrow_string("**"); }, "learner_id"},
+      {"long learner", [](auto& m) { m.learner_id = dds::borrow_string(long_learner); },
+       "learner_id is longer than 128"},
+      {"attempt 0", [](auto& m) { m.attempt = 0; }, "attempt must be >= 1, got 0"},
+      {"negative attempt", [](auto& m) { m.attempt = -5; }, "attempt must be >= 1, got -5"},
+      {"null state", [](auto& m) { m.state = nullptr; }, "state is missing"},
+      {"empty state", [](auto& m) { m.state = dds::borrow_string(""); },
+       "state '' is not RUNNING or STOPPED"},
+      {"lower case", [](auto& m) { m.state = dds::borrow_string("running"); },
+       "state 'running' is not RUNNING or STOPPED"},
+      {"a learner's state", [](auto& m) { m.state = dds::borrow_string("SUCCEEDED"); },
+       "state 'SUCCEEDED' is not RUNNING or STOPPED"},
+      {"pending", [](auto& m) { m.state = dds::borrow_string("PENDING"); }, "'PENDING'"},
+  };
+  for (const auto& c : cases) {
+    auto m = to_message(direct);
+    c.spoil(m);
+    expect_refused(decode_experiment, m, c.named, c.what);
+  }
+}
+
 TEST(WireWorkOrder, RoundTripsAndRefusesMalformedForms) {
   const WorkOrder o{id("exp"), "host-12", 99, 2, "{}", {4, 5, 6}};
   auto back = decode_work_order(to_message(o));
@@ -393,6 +493,13 @@ TEST(WireWorkOrder, RoundTripsAndRefusesMalformedForms) {
   EXPECT_EQ(back->order_id, 99u);
   EXPECT_EQ(back->policy_version, 2);
   EXPECT_EQ(back->episode_indices, o.episode_indices);
+  EXPECT_EQ(back->task_json, "");  // training
+  WorkOrder task = o;
+  task.task_json = R"({"task": 2, "strategy": "greedy", "seed": 2001})";
+  auto task_back = decode_work_order(to_message(task));
+  ASSERT_TRUE(task_back) << task_back.error();
+  EXPECT_EQ(task_back->task_json, task.task_json);
+  static const std::string huge_task(kMaxTaskBytes + 1, ' ');
   static std::vector<std::uint64_t> none, too_many(kMaxOrderEpisodes + 1, 1),
       beyond = {1, kMaxEpisodeIndex + 1};
   struct Case {
@@ -425,6 +532,9 @@ TEST(WireWorkOrder, RoundTripsAndRefusesMalformedForms) {
          m.episode_indices = dds::borrow_sequence<dds_sequence_unsigned_long_long>(beyond);
        },
        "episode_indices[1]"},
+      {"no task", [](auto& m) { m.task_json = nullptr; }, "task_json is missing"},
+      {"huge task", [](auto& m) { m.task_json = dds::borrow_string(huge_task); },
+       "task_json is longer than 1048576"},
   };
   for (const auto& c : cases) {
     auto m = to_message(o);
@@ -471,6 +581,54 @@ TEST(WireStatus, RoundTripsEveryStateAndRefusesOldOrUnknownNames) {
   expect_refused(decode_status, m, "error is missing", "null error");
 }
 
+TEST(WireStatus, CarriesTheLearnerAttemptAndPhase) {
+  for (auto phase : {Phase::kTraining, Phase::kTuning, Phase::kEvaluation, Phase::kDone}) {
+    const ExperimentStatus st{
+        id("exp"), ExperimentState::kRunning, 3, 3, 3, 12, 0, "", "learner-b", 2, phase, 40, 300};
+    auto back = decode_status(to_message(st));
+    ASSERT_TRUE(back) << back.error();
+    EXPECT_EQ(back->learner_id, "learner-b");
+    EXPECT_EQ(back->attempt, 2);
+    EXPECT_EQ(back->phase, phase);
+    EXPECT_EQ(back->phase_episodes_done, 40u);
+    EXPECT_EQ(back->phase_episodes_total, 300u);
+  }
+  const ExperimentStatus st{id("exp"), ExperimentState::kRunning, 1, 3, 1, 0, 0, "", "l", 1};
+  struct Case {
+    const char* what;
+    std::function<void(activesense_msg_ExperimentStatus&)> spoil;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"null learner", [](auto& m) { m.learner_id = nullptr; }, "learner_id is missing"},
+      {"hostile learner", [](auto& m) { m.learner_id = dds::borrow_string("../l"); },
+       "learner_id must start with"},
+      {"any learner", [](auto& m) { m.learner_id = dds::borrow_string("*"); },
+       "learner_id must start with a letter or a digit, got '*'"},
+      {"learner without attempt", [](auto& m) { m.attempt = 0; }, "attempt must be >= 1, got 0"},
+      {"attempt without learner",
+       [](auto& m) {
+         m.learner_id = dds::borrow_string("");
+         m.attempt = 3;
+       },
+       "attempt 3 names no learner"},
+      {"null phase", [](auto& m) { m.phase = nullptr; }, "phase is missing"},
+      {"unknown phase", [](auto& m) { m.phase = dds::borrow_string("Training"); },
+       "phase 'Training' is not one of training, tuning, evaluation, done"},
+      {"done beyond total",
+       [](auto& m) {
+         m.phase_episodes_done = 5;
+         m.phase_episodes_total = 4;
+       },
+       "phase_episodes_done 5 is beyond phase_episodes_total 4"},
+  };
+  for (const auto& c : cases) {
+    auto m = to_message(st);
+    c.spoil(m);
+    expect_refused(decode_status, m, c.named, c.what);
+  }
+}
+
 TEST(WireStatus, ARefusalAnswersUnderTheIdAsSentAndIsNoValidStatus) {
   const Refusal r{"../../x", "invalid argument: experiment_id must start with a letter"};
   const auto m = to_message(r);
@@ -490,12 +648,73 @@ TEST(WireStatus, ARefusalAnswersUnderTheIdAsSentAndIsNoValidStatus) {
   EXPECT_EQ(id_as_sent(e).size(), kMaxRefusedIdBytes + 1);  // too long to answer, and bounded
 }
 
+// The policy file an experiment's batch learns (version batch + 1).
+std::string policy_json_of(const char* experiment, std::int64_t version) {
+  return policy_to_json({experiment, version, odd_policy(true, false, true)}).dump();
+}
+
 TEST(WireBatchReport, RoundTripsAndRefusesMalformedForms) {
-  const BatchReport r{id("exp"), 4, R"({"batch": 4})"};
+  const BatchReport r{id("exp"), 4, R"({"batch": 4})", "learner-1", 2, policy_json_of("exp", 5)};
   auto back = decode_batch_report(to_message(r));
   ASSERT_TRUE(back) << back.error();
   EXPECT_EQ(back->batch, 4);
   EXPECT_EQ(back->report_json, r.report_json);
+  EXPECT_EQ(back->learner_id, "learner-1");
+  EXPECT_EQ(back->attempt, 2);
+  EXPECT_EQ(back->policy_json, r.policy_json);
+  EXPECT_EQ(back->warm_start_json, "");
+  BatchReport last = r;
+  last.warm_start_json = R"({"A": [], "b": [], "weights": []})";
+  auto last_back = decode_batch_report(to_message(last));
+  ASSERT_TRUE(last_back) << last_back.error();
+  EXPECT_EQ(last_back->warm_start_json, last.warm_start_json);
+  static const std::string other_experiment = policy_json_of("other", 5),
+                           other_version = policy_json_of("exp", 4),
+                           huge_policy(kMaxPolicyBytes + 1, ' '),
+                           huge_warm(kMaxWarmStartBytes + 1, ' ');
+  static std::string nan_weight = [] {
+    auto j = policy_to_json({"exp", 5, odd_policy(true, false, true)});
+    j["weights"][3] = "NaN";
+    return j.dump();
+  }();
+  struct Case {
+    const char* what;
+    std::function<void(activesense_msg_BatchReport&)> spoil;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"null learner", [](auto& m) { m.learner_id = nullptr; }, "learner_id is missing"},
+      {"empty learner", [](auto& m) { m.learner_id = dds::borrow_string(""); }, "learner_id"},
+      {"hostile learner", [](auto& m) { m.learner_id = dds::borrow_string("../l"); },
+       "learner_id must start with"},
+      {"attempt 0", [](auto& m) { m.attempt = 0; }, "attempt must be >= 1"},
+      {"null policy", [](auto& m) { m.policy_json = nullptr; }, "policy_json is missing"},
+      {"empty policy", [](auto& m) { m.policy_json = dds::borrow_string(""); },
+       "policy_json is not JSON"},
+      {"policy not JSON", [](auto& m) { m.policy_json = dds::borrow_string("{\"w\": [1,"); },
+       "policy_json is not JSON"},
+      {"policy not a policy", [](auto& m) { m.policy_json = dds::borrow_string("[1, 2]"); },
+       "policy_json: "},
+      {"policy NaN weight", [](auto& m) { m.policy_json = dds::borrow_string(nan_weight); },
+       "policy_json: "},
+      {"another experiment's policy",
+       [](auto& m) { m.policy_json = dds::borrow_string(other_experiment); },
+       "policy_json is experiment 'other''s"},
+      {"policy of another batch",
+       [](auto& m) { m.policy_json = dds::borrow_string(other_version); },
+       "policy_json has policy version 4, batch 4 learns version 5"},
+      {"huge policy", [](auto& m) { m.policy_json = dds::borrow_string(huge_policy); },
+       "policy_json is longer than 1048576"},
+      {"null warm start", [](auto& m) { m.warm_start_json = nullptr; },
+       "warm_start_json is missing"},
+      {"huge warm start", [](auto& m) { m.warm_start_json = dds::borrow_string(huge_warm); },
+       "warm_start_json is longer than 67108864"},
+  };
+  for (const auto& c : cases) {
+    auto m = to_message(r);
+    c.spoil(m);
+    expect_refused(decode_batch_report, m, c.named, c.what);
+  }
   auto m = to_message(r);
   m.batch = -1;
   expect_refused(decode_batch_report, m, "batch must be >= 0", "negative batch");
@@ -505,6 +724,67 @@ TEST(WireBatchReport, RoundTripsAndRefusesMalformedForms) {
   m = to_message(r);
   m.experiment_id = dds::borrow_string("a\\b");
   expect_refused(decode_batch_report, m, "experiment_id", "backslash id");
+}
+
+TEST(WireEvaluation, RoundTripsAndRefusesMalformedForms) {
+  const Evaluation e{id("exp"), "learner-1", 3,
+                     R"({"tuning": [], "evaluation": [], "paired": []})"};
+  auto back = decode_evaluation(to_message(e));
+  ASSERT_TRUE(back) << back.error();
+  EXPECT_EQ(back->experiment, e.experiment);
+  EXPECT_EQ(back->learner_id, "learner-1");
+  EXPECT_EQ(back->attempt, 3);
+  EXPECT_EQ(back->results_json, e.results_json);
+  static const std::string huge = "{\"x\": \"" + std::string(kMaxResultsBytes, 'x') + "\"}";
+  static const std::string deep = std::string(100'000, '[') + std::string(100'000, ']');
+  struct Case {
+    const char* what;
+    std::function<void(activesense_msg_Evaluation&)> spoil;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"hostile id", [](auto& m) { m.experiment_id = dds::borrow_string("../x"); },
+       "Evaluation: experiment_id"},
+      {"null learner", [](auto& m) { m.learner_id = nullptr; }, "learner_id is missing"},
+      {"any learner", [](auto& m) { m.learner_id = dds::borrow_string("*"); }, "learner_id"},
+      {"attempt 0", [](auto& m) { m.attempt = 0; }, "attempt must be >= 1"},
+      {"null results", [](auto& m) { m.results_json = nullptr; }, "results_json is missing"},
+      {"empty results", [](auto& m) { m.results_json = dds::borrow_string(""); },
+       "results_json is not a JSON object"},
+      {"not JSON", [](auto& m) { m.results_json = dds::borrow_string("{\"tuning\": "); },
+       "results_json is not a JSON object"},
+      {"an array", [](auto& m) { m.results_json = dds::borrow_string("[]"); },
+       "results_json is not a JSON object"},
+      {"deeply nested", [](auto& m) { m.results_json = dds::borrow_string(deep); },
+       "results_json is not a JSON object"},
+      {"huge", [](auto& m) { m.results_json = dds::borrow_string(huge); },
+       "results_json is longer than 1048576"},
+  };
+  for (const auto& c : cases) {
+    auto m = to_message(e);
+    c.spoil(m);
+    expect_refused(decode_evaluation, m, c.named, c.what);
+  }
+}
+
+TEST(WireAck, RoundTripsAndRefusesMalformedForms) {
+  for (bool evaluated : {false, true}) {
+    const Ack a{id("exp"), 3, evaluated};
+    auto back = decode_ack(to_message(a));
+    ASSERT_TRUE(back) << back.error();
+    EXPECT_EQ(back->experiment, a.experiment);
+    EXPECT_EQ(back->batches_stored, 3);
+    EXPECT_EQ(back->evaluation_stored, evaluated);
+  }
+  const Ack a{id("exp"), 0, false};
+  auto m = to_message(a);
+  m.batches_stored = -1;
+  expect_refused(decode_ack, m, "Ack: batches_stored must be >= 0, got -1", "negative batches");
+  m = to_message(a);
+  m.experiment_id = dds::borrow_string("../../x");
+  expect_refused(decode_ack, m, "Ack: experiment_id", "hostile id");
+  m.experiment_id = nullptr;
+  expect_refused(decode_ack, m, "experiment_id is missing", "null id");
 }
 
 TEST(WireHeartbeat, RoundTripsAndRefusesMalformedForms) {
