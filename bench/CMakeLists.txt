@@ -1,6 +1,6 @@
 # Benchmarks: plain harnesses that print measured figures; never run as tests.
 add_executable(bench_episode episode_bench.cpp)
-target_link_libraries(bench_episode PRIVATE as_config)
+target_link_libraries(bench_episode PRIVATE as_config as_episode)
 
 add_executable(bench_lstdq lstdq_bench.cpp)
 target_link_libraries(bench_lstdq PRIVATE as_test_support)

@@ -1,7 +1,8 @@
 # The libraries under common/, one room each. Dependencies run one way:
-# geometry/random -> sim -> estimation -> control -> episode -> config -> training (with lspi);
-# policy stands alone; wire (the DDS contract) sits on policy and the dds transport; episode_wire
-# joins episode and wire.
+# geometry/random -> params -> sim -> estimation -> control -> episode -> training (with lspi and
+# config); policy stands alone; config sits on params and policy only (no simulator, filter or
+# Eigen: the REST API validates configurations with it); wire (the DDS contract) sits on policy and
+# the dds transport; episode_wire joins episode and wire.
 add_library(as_base INTERFACE)
 target_include_directories(as_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
@@ -9,8 +10,15 @@ add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_f
                       policy/state_json.cpp)
 target_link_libraries(as_policy PUBLIC as_base nlohmann_json::nlohmann_json)
 
+# What configures an experiment's episodes, without the code that runs them: the header-only
+# parameter structs (sim/params.hpp, estimation/filter_params.hpp, control/control_params.hpp,
+# episode/episode_params.hpp) and the start placement's feasibility (sim/start_placement.hpp, pure
+# geometry of the parameters). The configuration room, and through it the REST API, stops here.
+add_library(as_params sim/start_placement.cpp)
+target_link_libraries(as_params PUBLIC as_base)
+
 add_library(as_sim sim/world.cpp)
-target_link_libraries(as_sim PUBLIC as_base)
+target_link_libraries(as_sim PUBLIC as_params)
 
 add_library(as_estimation estimation/filter.cpp)
 target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
@@ -22,18 +30,18 @@ add_library(as_episode episode/episode.cpp episode/batch.cpp episode/entropy_pre
 target_link_libraries(as_episode PUBLIC as_control Threads::Threads nlohmann_json::nlohmann_json)
 
 add_library(as_config config/experiment_config.cpp)
-target_link_libraries(as_config PUBLIC as_episode)
+target_link_libraries(as_config PUBLIC as_params as_policy nlohmann_json::nlohmann_json)
 
 add_library(as_lspi lspi/lspi.cpp)
 target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)
 
 # The learning protocol (samples from episodes, batches, LSPI): shared by the CLI and the learner.
 add_library(as_training training/samples.cpp training/trainer.cpp)
-target_link_libraries(as_training PUBLIC as_config as_lspi)
+target_link_libraries(as_training PUBLIC as_config as_episode as_lspi)
 
 # Strategy comparisons and baseline sweeps (the paper's section V).
 add_library(as_evaluation evaluation/evaluation.cpp)
-target_link_libraries(as_evaluation PUBLIC as_config)
+target_link_libraries(as_evaluation PUBLIC as_config as_episode)
 
 # The DDS transport (wrapper, QoS presets): carries the proto types, knows no message.
 add_library(as_dds dds/dds.cpp)
@@ -49,8 +57,9 @@ target_link_libraries(as_wire PUBLIC as_base as_policy as_proto as_dds nlohmann_
 add_library(as_episode_wire episode/episode_wire.cpp)
 target_link_libraries(as_episode_wire PUBLIC as_episode as_wire)
 
-# The contract and the transport must never reach the simulator, the filter, the episode room or
-# Eigen (the REST API links them alone): checked over their whole link closure at configure time.
+# The contract, the transport and the configuration must never reach the simulator, the filter,
+# the controllers, the episode room or Eigen (the REST API links them alone and validates
+# configurations with as_config): checked over their whole link closure at configure time.
 function(activesense_forbid_links target)
   set(seen "")
   set(todo ${target})
@@ -61,7 +70,7 @@ function(activesense_forbid_links target)
     endif()
     list(APPEND seen ${t})
     if(t IN_LIST ARGN)
-      message(FATAL_ERROR "${target} must not link ${t} (see common/wire/messages.hpp)")
+      message(FATAL_ERROR "${target} must not link ${t} (see common/CMakeLists.txt)")
     endif()
     get_target_property(libs ${t} INTERFACE_LINK_LIBRARIES)
     if(libs)
@@ -80,3 +89,5 @@ foreach(t as_dds as_wire)
   activesense_forbid_links(${t} as_episode as_sim as_estimation as_control as_config
                            as_training Eigen3::Eigen)
 endforeach()
+activesense_forbid_links(as_config as_episode as_sim as_estimation as_control as_lspi
+                         as_training as_evaluation Eigen3::Eigen)

@@ -6,8 +6,10 @@
 #include <set>
 #include <sstream>
 
+#include "policy/augmented_state.hpp"
 #include "policy/basis.hpp"
 #include "policy/policy_file.hpp"
+#include "sim/start_placement.hpp"
 
 namespace activesense {
 namespace {

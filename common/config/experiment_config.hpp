@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "episode/episode.hpp"
+#include "episode/episode_params.hpp"
 #include "policy/sensing_policy.hpp"
 #include "status/result.hpp"
 
@@ -65,8 +65,8 @@ std::uint64_t sample_bytes_per_transition();
 std::uint64_t episode_bytes_per_transition();
 
 // Checks across fields: every minimum below its maximum, start placements feasible on the field
-// (sim/world.hpp), the experiment's samples within kMemoryBudgetBytes. config_from_json runs it;
-// run it again after overriding fields (flags, tuned settings). Messages name the fields.
+// (sim/start_placement.hpp), the experiment's samples within kMemoryBudgetBytes. config_from_json
+// runs it; run it again after overriding fields (flags, tuned settings). Messages name the fields.
 Status validate_config(const ExperimentConfig& c);
 // Refuses holding `episodes` episodes' results at once beyond kMemoryBudgetBytes; `what` names
 // the input that asked for them (e.g. "--episodes").

@@ -12,6 +12,7 @@
 #include "geometry/geometry.hpp"
 #include "random/rng.hpp"
 #include "sim/params.hpp"
+#include "sim/start_placement.hpp"
 #include "status/result.hpp"
 
 namespace activesense {
@@ -114,29 +115,6 @@ struct FrameResult {
   FrameEvent event = FrameEvent::kNone;
   Vec2 kick_velocity_cm_s;  // with kKicked
 };
-
-// A chosen start (the paper's real-robot protocol places robot and ball by hand).
-struct StartPlacement {
-  Pose robot;
-  Vec2 ball_cm;
-};
-
-// Start placement is rejection sampling (a ball at least ball_start_min_robot_distance_cm from
-// the robot, an opponent clear of both). Two guards keep it from looping for ever:
-// check_start_placement refuses parameters under which a draw succeeds in fewer than
-// kMinStartAcceptance of the tries in the worst case (the robot at the field's centre, which
-// covers the most of the ball's region), and make_start_world gives up with an error after
-// kMaxStartPlacementTries draws. With a checked configuration the second guard fails with
-// probability below (1 - 0.01)^10000 ~ 1e-44 per episode; it is there for what is not checked.
-inline constexpr double kMinStartAcceptance = 0.01;
-inline constexpr int kMaxStartPlacementTries = 10000;
-
-// The worst-case share of draws that place the ball (and the opponent, with one) successfully.
-double worst_start_acceptance(const WorldParams& params, bool with_opponent);
-
-// An error naming the fields (and the largest value that fits) when the start regions are empty
-// or a placement would succeed too rarely.
-Status check_start_placement(const WorldParams& params, bool with_opponent);
 
 // Draws a start state as the spec says: robot and ball uniform with clearances, bias per episode.
 // With a placement, robot and ball are put there instead; everything else (odometry bias, the

@@ -1,0 +1,58 @@
+// FilterParams: the particle filter's settings with their defaults, and for_each_filter_param's
+// table of JSON names and ranges. Header-only and free of Eigen, so the configuration room (and
+// through it the REST API) holds them without linking the filter.
+#pragma once
+
+namespace activesense {
+
+struct FilterParams {
+  int particle_count = 200;
+  // The filter's odometry noise, as a multiple of the world's (it does not know the bias).
+  double motion_noise_scale = 1.5;
+  double resample_ess_fraction = 0.5;
+  double random_particle_fraction = 0.02;
+  double random_particle_sd_cm = 40.0;
+  double random_particle_sd_rad = 0.4363323;  // 25 deg
+  double initial_belief_sd_cm = 30.0;
+  double initial_belief_sd_rad = 0.34906585;  // 20 deg
+  double ball_accel_sd_cm_s2 = 40.0;
+  double ball_initial_velocity_sd_cm_s = 20.0;
+  double ball_gate_chi2 = 13.8;  // 99.9 % of a 2-dof chi-square
+  int ball_reacquire_after_rejections = 3;
+  double ball_grab_missed_sd_cm = 20.0;
+  double landmark_outlier_probability = 0.05;
+  double pose_entropy_cell_cm = 20.0;
+  double pose_entropy_cell_rad = 0.34906585;         // 20 deg
+  double goal_bearing_entropy_bin_rad = 0.08726646;  // 5 deg
+  // Ball belief without a first detection (somewhere on the field, maybe moving), and of a held
+  // ball (at the grab point, give or take).
+  double ball_unknown_position_sd_cm = 100.0;
+  double ball_unknown_velocity_sd_cm_s = 20.0;
+  double ball_held_sd_cm = 1.0;
+};
+
+template <class P, class F>
+void for_each_filter_param(P& p, F&& f) {
+  f("particle_count", p.particle_count, 1, 100000);
+  f("motion_noise_scale", p.motion_noise_scale, 0.0, 100.0);
+  f("resample_ess_fraction", p.resample_ess_fraction, 0.0, 1.0);
+  f("random_particle_fraction", p.random_particle_fraction, 0.0, 1.0);
+  f("random_particle_sd_cm", p.random_particle_sd_cm, 0.0, 1000.0);
+  f("random_particle_sd_rad", p.random_particle_sd_rad, 0.0, 6.3);
+  f("initial_belief_sd_cm", p.initial_belief_sd_cm, 0.0, 1000.0);
+  f("initial_belief_sd_rad", p.initial_belief_sd_rad, 0.0, 6.3);
+  f("ball_accel_sd_cm_s2", p.ball_accel_sd_cm_s2, 0.0, 10000.0);
+  f("ball_initial_velocity_sd_cm_s", p.ball_initial_velocity_sd_cm_s, 0.0, 10000.0);
+  f("ball_gate_chi2", p.ball_gate_chi2, 0.1, 1e6);
+  f("ball_reacquire_after_rejections", p.ball_reacquire_after_rejections, 1, 1000);
+  f("ball_grab_missed_sd_cm", p.ball_grab_missed_sd_cm, 0.0, 1000.0);
+  f("landmark_outlier_probability", p.landmark_outlier_probability, 0.0, 1.0);
+  f("pose_entropy_cell_cm", p.pose_entropy_cell_cm, 0.1, 1000.0);
+  f("pose_entropy_cell_rad", p.pose_entropy_cell_rad, 0.001, 6.3);
+  f("goal_bearing_entropy_bin_rad", p.goal_bearing_entropy_bin_rad, 0.001, 6.3);
+  f("ball_unknown_position_sd_cm", p.ball_unknown_position_sd_cm, 0.0, 10000.0);
+  f("ball_unknown_velocity_sd_cm_s", p.ball_unknown_velocity_sd_cm_s, 0.0, 10000.0);
+  f("ball_held_sd_cm", p.ball_held_sd_cm, 0.0, 1000.0);
+}
+
+}  // namespace activesense
