@@ -11,3 +11,7 @@ add_executable(bench_learner_batch learner_batch_bench.cpp)
 target_link_libraries(bench_learner_batch PRIVATE as_learner as_episode_wire)
 add_executable(bench_transport transport_bench.cpp)
 target_link_libraries(bench_transport PRIVATE as_episode_wire)
+# The bare cpp-httplib peer of scripts/bench_api (the API's server settings, bytes from memory).
+add_executable(bench_api_peer_server api_peer_server.cpp)
+target_include_directories(bench_api_peer_server PRIVATE ${CMAKE_SOURCE_DIR}/services/shared)
+target_link_libraries(bench_api_peer_server PRIVATE as_base PkgConfig::HTTPLIB Threads::Threads)
