@@ -1,9 +1,11 @@
 // The peer scripts/bench_api measures activesense-api against: a bare cpp-httplib server that
 // answers GET PATH with bytes read once into memory, on the API's server settings (a pool of
-// --threads, TCP_NODELAY, 1 s keep-alive, the same read and write timeouts) and nothing else
-// (no routing of its own, no database, no metrics), so the ratio is what the API adds.
+// --threads, TCP_NODELAY, 1 s keep-alive, the same read and write timeouts and listen backlog)
+// and nothing else (no routing of its own, no database, no metrics), so the ratio is what the API
+// adds.
 #include <httplib.h>
 #include <signal.h>
+#include <sys/socket.h>
 
 #include <atomic>
 #include <chrono>
@@ -102,7 +104,15 @@ int main(int argc, char** argv) {
       res.set_content(*body, "application/json");
     });
   }
+  // As activesense-api: listen() again on the bound socket for a backlog of SOMAXCONN rather than
+  // httplib's 5, so that wrk's reconnects never wait out SYN retransmits on one side only.
+  int listening_fd = -1;
+  http.set_socket_options([&listening_fd](socket_t sock) {
+    httplib::default_socket_options(sock);
+    listening_fd = sock;
+  });
   const int port = http.bind_to_any_port("127.0.0.1");
+  if (listening_fd >= 0) ::listen(listening_fd, SOMAXCONN);
   if (port < 0) {
     std::cerr << "bench_api_peer_server: cannot listen on 127.0.0.1:0\n";
     return 1;
