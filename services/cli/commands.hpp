@@ -13,5 +13,13 @@ int lspi_command(const std::vector<std::string>& args);
 int evaluate_command(const std::vector<std::string>& args);
 int tune_baseline_command(const std::vector<std::string>& args);
 int submit_dds_command(const std::vector<std::string>& args);
+// The HTTP commands (activesense-api).
+int submit_command(const std::vector<std::string>& args);
+int list_command(const std::vector<std::string>& args);
+int status_command(const std::vector<std::string>& args);
+int results_command(const std::vector<std::string>& args);
+int policy_command(const std::vector<std::string>& args);
+int stop_command(const std::vector<std::string>& args);
+int delete_command(const std::vector<std::string>& args);
 
 }  // namespace activesense::cli

@@ -23,6 +23,15 @@ commands:
   lspi       run LSPI offline on logged samples (augmented states or generic features)
   train      learn a sensing policy with the paper's protocol (batches of episodes + LSPI)
 
+commands of the experiment service (activesense-api over HTTP; --api URL or ACTIVESENSE_API):
+  submit     submit an experiment (and follow it to its results tables with --wait)
+  list       list the experiments
+  status     an experiment's state, phase and progress
+  results    an experiment's learning curve and evaluation tables
+  policy     download a policy file
+  stop       stop a pending or running experiment
+  delete     delete a finished experiment
+
 Run 'activesense COMMAND --help' for the flags of a command.
 )";
 
@@ -31,6 +40,13 @@ int dispatch(const std::string& command, const std::vector<std::string>& args) {
   if (command == "evaluate") return activesense::cli::evaluate_command(args);
   if (command == "tune-baseline") return activesense::cli::tune_baseline_command(args);
   if (command == "submit-dds") return activesense::cli::submit_dds_command(args);
+  if (command == "submit") return activesense::cli::submit_command(args);
+  if (command == "list") return activesense::cli::list_command(args);
+  if (command == "status") return activesense::cli::status_command(args);
+  if (command == "results") return activesense::cli::results_command(args);
+  if (command == "policy") return activesense::cli::policy_command(args);
+  if (command == "stop") return activesense::cli::stop_command(args);
+  if (command == "delete") return activesense::cli::delete_command(args);
   if (command == "lspi") return activesense::cli::lspi_command(args);
   if (command == "train") return activesense::cli::train_command(args);
   std::cerr << "activesense: unknown command '" << command << "'\n" << kUsage;
