@@ -65,3 +65,9 @@ activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
+# The CLI's HTTP client and commands against an in-test cpp-httplib server (real sockets).
+activesense_test(test_cli_api SOURCES cli_api/api_client_test.cpp
+                 LIBS as_cli_api as_policy PkgConfig::HTTPLIB LABELS services)
+if(TARGET test_cli_api)
+  add_dependencies(test_cli_api activesense)
+endif()

@@ -240,13 +240,13 @@ void print_results(std::ostream& out, const json& results) {
     TextTable t({{"policy", A::kLeft},
                  {"episodes"},
                  {"goals"},
-                 {"success (95 % CI)"},
+                 {"success ± 95 %"},
                  {"misses"},
-                 {"miss dist cm (sd)"},
-                 {"kick failures"},
+                 {"miss cm ± sd"},
+                 {"kick fail"},
                  {"lost"},
-                 {"time limits"},
-                 {"mean return (95 % CI)"}});
+                 {"limit"},
+                 {"return ± 95 %"}});
     for (const auto& row : *evaluation) {
       const json& s = summary_of(row);
       t.add_row({text(row, "policy"), whole(s, "episodes"), whole(s, "goals"),
