@@ -71,3 +71,12 @@ activesense_test(test_cli_api SOURCES cli_api/api_client_test.cpp
 if(TARGET test_cli_api)
   add_dependencies(test_cli_api activesense)
 endif()
+# ... and against the real activesense-api (when it is part of the build).
+if(TARGET activesense-api)
+  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_base LABELS services)
+  if(TARGET test_cli_e2e)
+    target_compile_definitions(test_cli_e2e PRIVATE
+      ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")
+    add_dependencies(test_cli_e2e activesense activesense-api)
+  endif()
+endif()

@@ -58,6 +58,7 @@ Lists the experiments, oldest first, following the API's pages to the end.
 
   --state S          only PENDING, RUNNING, SUCCEEDED, FAILED or STOPPED experiments
   --max-results N    at most N experiments (1-1000000000; default: all)
+  --page-size N      experiments per request (1-1000; default 1000)
   --json             the experiments as a JSON array
 )";
 
@@ -400,7 +401,7 @@ int submit_command(const std::vector<std::string>& args) {
 
 int list_command(const std::vector<std::string>& args) {
   const Reporter r{"list"};
-  auto p = parse_command(args, {"state", "max-results"}, {"json"});
+  auto p = parse_command(args, {"state", "max-results", "page-size"}, {"json"});
   if (!p) return r.usage(p.error());
   if (p->flags.has("help")) {
     std::cout << kListHelp << kApiHelp;
@@ -421,10 +422,14 @@ int list_command(const std::vector<std::string>& args) {
   long long max_results = 1'000'000'000;
   if (Status s = read_number<long long>(p->flags, "max-results", max_results, 1, 1'000'000'000); !s)
     return r.usage(s.error());
+  int page_size = 1000;
+  if (Status s = read_number<int>(p->flags, "page-size", page_size, 1, 1000); !s)
+    return r.usage(s.error());
   auto client = client_from(p->flags);
   if (!client) return r.usage(client.error());
   auto items = client->get_all_pages("/experiments", query, "experiments",
-                                     static_cast<std::size_t>(max_results), 1000);
+                                     static_cast<std::size_t>(max_results),
+                                     static_cast<std::size_t>(page_size));
   if (!items) return r.api(items.error());
   if (p->flags.has("json"))
     std::cout << items->dump(2) << '\n';

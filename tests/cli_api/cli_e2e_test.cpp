@@ -1,0 +1,203 @@
+// The command line against the real activesense-api (its own process, a fresh database, port 0,
+// DDS domains 185-194): the lifecycle of an experiment with no learner (PENDING, idempotent
+// re-submission, conflict, stop, delete, 404), listing across the API's own signed page tokens,
+// and a --wait that outlives an API killed with SIGKILL and restarted on the same port.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "support/child_process.hpp"
+
+namespace {
+
+using activesense::testing_support::ChildProcess;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+// activesense-api on 127.0.0.1, the port it chose read from its --port-file.
+class Api {
+ public:
+  Api(const std::string& dir, int domain, int port = 0) : dir_(dir), port_file_(dir + "/api.port") {
+    fs::remove(port_file_);
+    process_ = std::make_unique<ChildProcess>(
+        ACTIVESENSE_API_BINARY,
+        std::vector<std::string>{"--listen", "127.0.0.1:" + std::to_string(port), "--port-file",
+                                 port_file_, "--db", dir + "/results.sqlite", "--domain",
+                                 std::to_string(domain)},
+        dir + "/api.log");
+    for (int i = 0; i < 1000 && port_ == 0; ++i) {
+      const std::string text = slurp(port_file_);
+      if (!text.empty() && text.back() == '\n') port_ = std::stoi(text);
+      if (port_ == 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      if (!process_->running()) break;
+    }
+    EXPECT_GT(port_, 0) << process_->log();
+  }
+  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  int port() const { return port_; }
+  void kill9() { process_.reset(); }  // ChildProcess sends SIGKILL when it is still running
+  std::string log() const { return slurp(dir_ + "/api.log"); }
+
+ private:
+  std::string dir_, port_file_;
+  int port_ = 0;
+  std::unique_ptr<ChildProcess> process_;
+};
+
+struct CliRun {
+  int code;
+  std::string out, err;
+};
+
+CliRun cli(const std::string& api, const std::string& args) {
+  static int n = 0;
+  const std::string err =
+      testing::TempDir() + "/cli_e2e_err_" + std::to_string(getpid()) + "_" + std::to_string(n++);
+  const std::string cmd =
+      "ACTIVESENSE_API=" + api + " " ACTIVESENSE_CLI " " + args + " 2>'" + err + "'";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t k = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), k);
+  const int status = pclose(p);
+  CliRun r{WEXITSTATUS(status), out, slurp(err)};
+  fs::remove(err);
+  return r;
+}
+
+std::string fresh_dir(const std::string& name) {
+  const std::string dir = testing::TempDir() + "/cli_e2e_" + name + "_" + std::to_string(getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string write_config(const std::string& dir, const std::string& name, const std::string& text) {
+  const std::string path = dir + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+constexpr const char* kConfig =
+    R"({"name": "e2e", "training": {"episodes_per_batch": 2, "max_batches": 2}})";
+
+TEST(CliAgainstApi, LifecycleWithoutALearner) {
+  const std::string dir = fresh_dir("lifecycle");
+  Api api(dir, 185);
+  const std::string config = write_config(dir, "c.json", kConfig);
+  const CliRun a = cli(api.url(), "submit " + config + " --submission-id sub-e2e");
+  ASSERT_EQ(a.code, 0) << a.err << api.log();
+  const std::string id = a.out.substr(0, a.out.find('\n'));
+  EXPECT_EQ(id.rfind("exp-", 0), 0u) << a.out;
+  EXPECT_NE(a.err.find("(PENDING)"), std::string::npos) << a.err;
+  // The same submission id and body: the same experiment; another body: a conflict.
+  const CliRun b = cli(api.url(), "submit " + config + " --submission-id sub-e2e");
+  EXPECT_EQ(b.code, 0) << b.err;
+  EXPECT_EQ(b.out, a.out);
+  const std::string other =
+      write_config(dir, "o.json", R"({"name": "other", "training": {"max_batches": 1}})");
+  const CliRun c = cli(api.url(), "submit " + other + " --submission-id sub-e2e");
+  EXPECT_EQ(c.code, 1);
+  EXPECT_EQ(c.err.rfind("activesense: RESOURCE_CONFLICT: ", 0), 0u) << c.err;
+
+  const CliRun s = cli(api.url(), "status " + id + " --json");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const json e = json::parse(s.out);
+  EXPECT_EQ(e["state"], "PENDING");  // no learner: not an error, it waits
+  EXPECT_EQ(e["progress"]["batches_total"], 2);
+  EXPECT_EQ(e["submission_id"], "sub-e2e");
+  const CliRun r = cli(api.url(), "results " + id);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("PENDING"), std::string::npos) << r.out;
+
+  const CliRun d = cli(api.url(), "delete " + id);
+  EXPECT_EQ(d.code, 1);
+  EXPECT_EQ(d.err.rfind("activesense: INVALID_STATE: ", 0), 0u) << d.err;
+  const CliRun stop = cli(api.url(), "stop " + id);
+  EXPECT_EQ(stop.code, 0) << stop.err;
+  EXPECT_EQ(stop.out, "experiment " + id + ": STOPPED\n");
+  const CliRun again = cli(api.url(), "stop " + id);
+  EXPECT_EQ(again.code, 1);
+  EXPECT_EQ(again.err.rfind("activesense: INVALID_STATE: ", 0), 0u) << again.err;
+  EXPECT_EQ(cli(api.url(), "delete " + id).code, 0);
+  const CliRun gone = cli(api.url(), "status " + id);
+  EXPECT_EQ(gone.code, 1);
+  EXPECT_EQ(gone.err.rfind("activesense: RESOURCE_DOES_NOT_EXIST: ", 0), 0u) << gone.err;
+  const CliRun policy = cli(api.url(), "policy " + id + " -o " + dir + "/p.json");
+  EXPECT_EQ(policy.code, 1);
+  EXPECT_FALSE(fs::exists(dir + "/p.json"));
+  // A hostile id is refused by the CLI, before any request.
+  EXPECT_EQ(cli(api.url(), "status ../../etc/passwd").code, 2);
+}
+
+TEST(CliAgainstApi, ListFollowsTheApisPageTokens) {
+  const std::string dir = fresh_dir("list");
+  Api api(dir, 186);
+  const std::string config = write_config(dir, "c.json", kConfig);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5; ++i) {
+    const CliRun r = cli(api.url(), "submit " + config);
+    ASSERT_EQ(r.code, 0) << r.err;
+    ids.push_back(r.out.substr(0, r.out.find('\n')));
+  }
+  ASSERT_EQ(cli(api.url(), "stop " + ids[1]).code, 0);
+  const CliRun all = cli(api.url(), "list --json --page-size 2");
+  ASSERT_EQ(all.code, 0) << all.err;
+  const json listed = json::parse(all.out);
+  ASSERT_EQ(listed.size(), ids.size());
+  for (std::size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(listed[i]["id"], ids[i]);
+  const CliRun pending = cli(api.url(), "list --json --page-size 1 --state PENDING");
+  ASSERT_EQ(pending.code, 0) << pending.err;
+  const json p = json::parse(pending.out);
+  EXPECT_EQ(p.size(), 4u);
+  for (const auto& e : p) EXPECT_NE(e["id"], ids[1]);
+  const CliRun three = cli(api.url(), "list --max-results 3 --page-size 2");
+  ASSERT_EQ(three.code, 0);
+  EXPECT_NE(three.out.find(ids[2]), std::string::npos) << three.out;
+  EXPECT_EQ(three.out.find(ids[3]), std::string::npos) << three.out;
+}
+
+TEST(CliAgainstApi, WaitOutlivesAnApiRestartAndEndsOnStop) {
+  const std::string dir = fresh_dir("restart");
+  auto api = std::make_unique<Api>(dir, 187);
+  const int port = api->port();
+  const std::string url = api->url();
+  const std::string config = write_config(dir, "c.json", kConfig);
+  const CliRun s = cli(url, "submit " + config + " --submission-id waited");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const std::string id = s.out.substr(0, s.out.find('\n'));
+  // The same submission again, idempotent, is how a second terminal follows an experiment.
+  ChildProcess waiter(ACTIVESENSE_CLI,
+                      {"submit", config, "--submission-id", "waited", "--wait", "--poll-s", "0.05",
+                       "--unreachable-s", "60", "--api", url},
+                      dir + "/waiter.log");
+  for (int i = 0; i < 1000 && waiter.log().find("already submitted") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_NE(waiter.log().find("already submitted"), std::string::npos) << waiter.log();
+  // Take the API away without warning; bring it back on the same port and database.
+  api->kill9();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_TRUE(waiter.running()) << waiter.log();
+  api = std::make_unique<Api>(dir, 187, port);
+  const CliRun stop = cli(url, "stop " + id);
+  EXPECT_EQ(stop.code, 0) << stop.err << api->log();
+  EXPECT_EQ(waiter.wait(30), 1) << waiter.log();  // STOPPED is not SUCCEEDED
+  EXPECT_NE(waiter.log().find("experiment " + id + " STOPPED"), std::string::npos) << waiter.log();
+}
+
+}  // namespace
