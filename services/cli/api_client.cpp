@@ -5,6 +5,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 
@@ -47,6 +48,12 @@ bool looks_like_error_code(const std::string& code) {
           std::isdigit(static_cast<unsigned char>(c)) || c == '_'))
       return false;
   return true;
+}
+
+std::string shown_seconds(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", s);
+  return b;
 }
 
 }  // namespace
@@ -210,6 +217,8 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
   httplib::Response res;
   httplib::Error err = httplib::Error::Success;
   const bool sent = http_->send(req, res, err);
+  last_connected_ =
+      sent || (err != httplib::Error::Connection && err != httplib::Error::ConnectionTimeout);
   if (too_large)
     return R::failure(
         where + ": the answer is larger than " + std::to_string(limit) + " bytes (refused)",
@@ -223,7 +232,7 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
                           ErrorKind::kUnavailable);
       case httplib::Error::ConnectionTimeout:
         return R::failure("no connection to the API at " + url_.text() + " within " +
-                              printable(std::to_string(options_.connect_timeout_s), 8) + " s",
+                              shown_seconds(options_.connect_timeout_s) + " s",
                           ErrorKind::kUnavailable);
       case httplib::Error::Read:
         return R::failure(where +

@@ -66,6 +66,10 @@ class ApiClient {
   ApiClient& operator=(ApiClient&&) noexcept;
 
   const ApiUrl& url() const { return url_; }
+  // False when the last request failed before a connection existed (refused, unreachable,
+  // connect timeout): nothing reached the server, so a retry cannot repeat anything — and is
+  // pointless soon after.
+  bool last_request_connected() const { return last_connected_; }
 
   // `path` is below /api/v1 and starts with '/'. A 2xx answer is the value; anything else an
   // error: kInvalidArgument (400, 413, 415), kNotFound (404), kConflict (409), kUnavailable
@@ -87,6 +91,7 @@ class ApiClient {
   ApiUrl url_;
   ClientOptions options_;
   std::unique_ptr<httplib::Client> http_;
+  bool last_connected_ = true;
 };
 
 }  // namespace activesense::cli

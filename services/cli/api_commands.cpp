@@ -373,7 +373,7 @@ int submit_command(const std::vector<std::string>& args) {
   for (int attempt = 0;; ++attempt) {
     answer = client->post_json("/experiments", body, &status);
     if (answer || answer.kind() != ErrorKind::kUnavailable || attempt == 3 ||
-        answer.error().rfind("cannot connect", 0) == 0)
+        !client->last_request_connected())
       break;
     std::this_thread::sleep_for(std::chrono::milliseconds(500 << attempt));
   }

@@ -22,7 +22,8 @@ const json* field(const json& j, const char* key) {
 std::string text(const json& j, const char* key) {
   const json* v = field(j, key);
   if (!v || v->is_null()) return "-";
-  if (v->is_string()) return printable(v->get<std::string>(), 200);
+  if (v->is_string())
+    return v->get_ref<const std::string&>().empty() ? "-" : printable(v->get<std::string>(), 200);
   return printable(v->dump(), 200);
 }
 

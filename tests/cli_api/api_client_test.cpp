@@ -684,6 +684,47 @@ TEST(CliCommands, SameSubmissionIdIsIdempotentAndAnotherBodyConflicts) {
   EXPECT_NE(d.out, a.out);
 }
 
+TEST(CliCommands, SubmitRetriesA503WithTheSameSubmissionId) {
+  std::mutex m;
+  std::vector<std::string> sids;
+  TestServer server([&](httplib::Server& s) {
+    s.Post("/api/v1/experiments", [&](const httplib::Request& req, httplib::Response& res) {
+      std::lock_guard lock(m);
+      sids.push_back(json::parse(req.body)["submission_id"].get<std::string>());
+      if (sids.size() == 1) {
+        res.set_header("Retry-After", "1");
+        return answer_error(res, 503, "TEMPORARILY_UNAVAILABLE", "queue full");
+      }
+      res.status = 201;
+      res.set_content(R"({"id": "exp-0000000000aa", "state": "PENDING"})", "application/json");
+    });
+  });
+  const std::string config = write_file("retry.json", kConfig);
+  const CliRun r = cli("submit " + config + " --api " + server.url());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, "exp-0000000000aa\n");
+  std::lock_guard lock(m);
+  ASSERT_EQ(sids.size(), 2u);
+  EXPECT_EQ(sids[0], sids[1]);  // the retry is the same submission, so it cannot make a second
+  EXPECT_EQ(sids[0].rfind("cli-", 0), 0u);
+}
+
+TEST(CliCommands, AnIdFromTheServerIsCheckedBeforeItIsUsed) {
+  TestServer server([](httplib::Server& s) {
+    s.Post("/api/v1/experiments", [](const httplib::Request&, httplib::Response& res) {
+      res.status = 201;
+      res.set_content(R"({"id": "../../admin", "state": "PENDING"})", "application/json");
+    });
+  });
+  const CliRun r =
+      cli("submit " + write_file("hostile.json", kConfig) + " --wait --api " + server.url());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("the API's experiment id must start with a letter or a digit"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(server.requests(), 1);  // no GET of ../../admin followed
+}
+
 TEST(CliCommands, HostileIdsAndBadFlagsNeverReachTheServer) {
   FakeApi api;
   for (const std::string& args : std::vector<std::string>{"status ../../etc/passwd",
