@@ -38,6 +38,21 @@ activesense_test(test_cli SOURCES cli/cli_test.cpp LIBS as_base)
 if(TARGET test_cli)
   add_dependencies(test_cli activesense activesense-learner activesense-worker)
 endif()
+# The CLI's HTTP client and commands against an in-test cpp-httplib server (real sockets).
+activesense_test(test_cli_api SOURCES cli_api/api_client_test.cpp
+                 LIBS as_cli_api as_policy PkgConfig::HTTPLIB LABELS services)
+if(TARGET test_cli_api)
+  add_dependencies(test_cli_api activesense)
+endif()
+# ... and against the real activesense-api (when it is part of the build).
+if(TARGET activesense-api)
+  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_base LABELS services)
+  if(TARGET test_cli_e2e)
+    target_compile_definitions(test_cli_e2e PRIVATE
+      ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")
+    add_dependencies(test_cli_e2e activesense activesense-api)
+  endif()
+endif()
 
 find_package(ZLIB REQUIRED)
 add_library(as_test_support support/lstdq_synthetic.cpp)
@@ -65,18 +80,3 @@ activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
-# The CLI's HTTP client and commands against an in-test cpp-httplib server (real sockets).
-activesense_test(test_cli_api SOURCES cli_api/api_client_test.cpp
-                 LIBS as_cli_api as_policy PkgConfig::HTTPLIB LABELS services)
-if(TARGET test_cli_api)
-  add_dependencies(test_cli_api activesense)
-endif()
-# ... and against the real activesense-api (when it is part of the build).
-if(TARGET activesense-api)
-  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_base LABELS services)
-  if(TARGET test_cli_e2e)
-    target_compile_definitions(test_cli_e2e PRIVATE
-      ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")
-    add_dependencies(test_cli_e2e activesense activesense-api)
-  endif()
-endif()
