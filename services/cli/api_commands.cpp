@@ -213,6 +213,13 @@ Result<json> wait_for(ApiClient& client, const wire::ExperimentId& id, double po
     }
     last_answer = Clock::now();
     const std::string state = string_field(*e, "state");
+    // An answer without a known state would have us wait for ever.
+    if (state != "PENDING" && state != "RUNNING" && !is_final_state(state)) {
+      if (bar) bar->finish();
+      return Result<json>::failure("the API's answer for experiment " + id.str() +
+                                       " has no known state (got '" + printable(state, 32) + "')",
+                                   ErrorKind::kInternal);
+    }
     const std::string phase = string_field(*e, "phase");
     std::string label = phase.empty() ? "training" : phase;
     std::uint64_t done = count_field(*e, "batches_done"), total = count_field(*e, "batches_total");

@@ -725,6 +725,23 @@ TEST(CliCommands, AnIdFromTheServerIsCheckedBeforeItIsUsed) {
   EXPECT_EQ(server.requests(), 1);  // no GET of ../../admin followed
 }
 
+TEST(CliCommands, WaitEndsOnAnAnswerWithoutAKnownState) {
+  TestServer server([](httplib::Server& s) {
+    s.Post("/api/v1/experiments", [](const httplib::Request&, httplib::Response& res) {
+      res.status = 201;
+      res.set_content(R"({"id": "exp-0000000000bb", "state": "PENDING"})", "application/json");
+    });
+    s.Get("/api/v1/experiments/exp-0000000000bb", [](const httplib::Request&,
+                                                     httplib::Response& res) {
+      res.set_content(R"({"id": "exp-0000000000bb", "state": "DANCING"})", "application/json");
+    });
+  });
+  const CliRun r =
+      cli("submit " + write_file("dance.json", kConfig) + " --wait --api " + server.url());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("has no known state (got 'DANCING')"), std::string::npos) << r.err;
+}
+
 TEST(CliCommands, HostileIdsAndBadFlagsNeverReachTheServer) {
   FakeApi api;
   for (const std::string& args : std::vector<std::string>{"status ../../etc/passwd",
