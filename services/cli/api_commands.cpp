@@ -494,7 +494,11 @@ int policy_command(const std::vector<std::string>& args) {
   std::string version = "latest";
   if (auto v = p->flags.get("version"); v && *v != "latest") {
     auto n = parse_number<long long>("version", *v, 0, 1'000'000'000'000LL);
-    if (!n) return r.usage(n.error() + " (or latest)");
+    if (!n)
+      return r.usage(
+          "--version must be latest or a whole number between 0 and 1000000000000, "
+          "got '" +
+          printable(*v, 80) + "'");
     version = std::to_string(n.value());
   }
   const auto out = p->flags.get("out");
