@@ -58,6 +58,14 @@ std::string general(const json& j, const char* key) {
   return number(j, key, v) ? format("%.3g", v) : "-";
 }
 
+// The learner reports ‖Δw‖ of every LSPI iteration; the last one says how far it converged.
+std::string last_weight_change(const json& report) {
+  const json* w = field(report, "weight_change");
+  if (w && w->is_array() && !w->empty() && w->back().is_number())
+    return format("%.3g", w->back().get<double>());
+  return general(report, "weight_change");
+}
+
 // "mean ± half-width".
 std::string plus_minus(const json& j, const char* mean, const char* half, int precision) {
   const std::string m = fixed(j, mean, precision), h = fixed(j, half, precision);
@@ -174,7 +182,8 @@ void print_learning_curve(std::ostream& out, const json& batches) {
                {"success"},
                {"mean return (95 % CI)"},
                {"LSPI iterations"},
-               {"weight change"},
+               {"last ‖Δw‖"},
+               {"samples"},
                {"policy version"}});
   if (batches.is_array())
     for (const auto& row : batches) {
@@ -184,7 +193,7 @@ void print_learning_curve(std::ostream& out, const json& batches) {
       t.add_row({whole(field(r, "batch") ? r : row, "batch"), whole(s, "episodes"),
                  whole(s, "goals"), fixed(s, "success_ratio", 3),
                  plus_minus(s, "return_mean", "return_ci95", 2), whole(r, "lspi_iterations"),
-                 general(r, "weight_change"), whole(r, "policy_version")});
+                 last_weight_change(r), whole(r, "samples"), whole(r, "policy_version")});
     }
   out << "learning curve (one row per batch; the policy after it)\n";
   t.print(out, "  ");

@@ -275,7 +275,8 @@ class FakeApi {
                          {{"batch", batch},
                           {"summary", summary(2, batch, batch - 1.0)},
                           {"lspi_iterations", 3 + batch},
-                          {"weight_change", 0.5 / (batch + 1)},
+                          {"weight_change", json::array({2.0, 0.5 / (batch + 1)})},
+                          {"samples", 30 + batch},
                           {"policy_version", batch + 1}}}};
             json answer = {{"batches", json::array({row})}};
             if (batch == 0) answer["next_page_token"] = "b1";
@@ -636,9 +637,11 @@ TEST(CliCommands, SubmitWaitFollowsEveryPhaseThenPrintsTheTables) {
   EXPECT_NE(r.err.find("SUCCEEDED"), std::string::npos) << r.err;
   for (const char* part : {"learning curve", "Table 1", "paired differences", "tuning of the"})
     EXPECT_NE(r.out.find(part), std::string::npos) << part << "\n" << r.out;
-  // Both pages of the learning curve.
+  // Both pages of the learning curve; the last ‖Δw‖ of each batch's LSPI trace.
   const auto curve = block_after(r.out, "learning curve");
-  EXPECT_EQ(curve.size(), 3u) << r.out;
+  ASSERT_EQ(curve.size(), 3u) << r.out;
+  EXPECT_NE(curve[1].find(" 0.5 "), std::string::npos) << r.out;
+  EXPECT_NE(curve[2].find(" 0.25 "), std::string::npos) << r.out;
 }
 
 TEST(CliCommands, SubmitChecksTheConfigurationBeforeAnyRequest) {
