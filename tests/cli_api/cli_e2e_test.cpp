@@ -1,7 +1,8 @@
 // The command line against the real activesense-api (its own process, a fresh database, port 0,
 // DDS domains 185-194): the lifecycle of an experiment with no learner (PENDING, idempotent
 // re-submission, conflict, stop, delete, 404), listing across the API's own signed page tokens,
-// and a --wait that outlives an API killed with SIGKILL and restarted on the same port.
+// a --wait that outlives an API killed with SIGKILL and restarted on the same port, and the whole
+// experiment on a cluster (API, a learner, two workers) followed by `submit --wait`.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -198,6 +199,64 @@ TEST(CliAgainstApi, WaitOutlivesAnApiRestartAndEndsOnStop) {
   EXPECT_EQ(stop.code, 0) << stop.err << api->log();
   EXPECT_EQ(waiter.wait(30), 1) << waiter.log();  // STOPPED is not SUCCEEDED
   EXPECT_NE(waiter.log().find("experiment " + id + " STOPPED"), std::string::npos) << waiter.log();
+}
+
+// The whole experiment on a real cluster: API, one learner, two workers; `submit --wait` follows it
+// to SUCCEEDED and prints the tables; the stored results and the policy agree. With the learner's
+// tuning and evaluation phases in the tree (the evaluation room), the run includes them.
+#if __has_include("evaluation/experiment_evaluation.hpp")
+constexpr bool kPhases = true;
+constexpr const char* kClusterConfig =
+    R"({"name": "cluster", "training": {"episodes_per_batch": 2, "max_batches": 2},
+        "evaluation": {"tuning_episodes": 2, "evaluation_episodes": 3, "baselines": ["pointing"],
+                       "also": [], "tuning_values": [0.5, 1.0]}})";
+#else
+constexpr bool kPhases = false;
+constexpr const char* kClusterConfig =
+    R"({"name": "cluster", "training": {"episodes_per_batch": 2, "max_batches": 2}})";
+#endif
+
+TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
+  const std::string dir = fresh_dir("cluster");
+  Api api(dir, 188);
+  ChildProcess learner(ACTIVESENSE_LEARNER,
+                       {"--domain", "188", "--id", "learner0", "--state-dir", dir + "/learner"},
+                       dir + "/learner.log");
+  ChildProcess worker0(ACTIVESENSE_WORKER, {"--domain", "188", "--id", "w0"}, dir + "/w0.log");
+  ChildProcess worker1(ACTIVESENSE_WORKER, {"--domain", "188", "--id", "w1"}, dir + "/w1.log");
+  const std::string config = write_config(dir, "c.json", kClusterConfig);
+  ChildProcess waiter(ACTIVESENSE_CLI,
+                      {"submit", config, "--wait", "--poll-s", "0.1", "--api", api.url()},
+                      dir + "/waiter.log");
+  ASSERT_EQ(waiter.wait(300), 0) << waiter.log() << "\n--- api\n"
+                                 << api.log() << "\n--- learner\n"
+                                 << learner.log();
+  const std::string out = waiter.log();
+  const std::string id = out.substr(0, out.find('\n'));
+  EXPECT_NE(out.find("experiment " + id + " SUCCEEDED"), std::string::npos) << out;
+  EXPECT_NE(out.find("learning curve"), std::string::npos) << out;
+  const CliRun r = cli(api.url(), "results " + id + " --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json j = json::parse(r.out);
+  EXPECT_EQ(j["experiment"]["state"], "SUCCEEDED");
+  ASSERT_EQ(j["batches"].size(), 2u);
+  EXPECT_EQ(j["batches"][1]["report"]["policy_version"], 2);
+  const CliRun p = cli(api.url(), "policy " + id + " -o " + dir + "/policy.json");
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_NE(p.err.find("policy version 2"), std::string::npos) << p.err;
+  if (!kPhases) {
+    EXPECT_NE(out.find("no evaluation yet"), std::string::npos) << out;
+    return;
+  }
+  for (const char* part : {" tuning", " evaluation", "Table 1", "paired differences"})
+    EXPECT_NE(out.find(part), std::string::npos) << part << "\n" << out;
+  ASSERT_EQ(j["evaluations"]["evaluations"].size(), 1u) << r.out;
+  const json& results = j["evaluations"]["evaluations"][0];
+  ASSERT_EQ(results["evaluation"].size(), 2u) << results.dump();  // learned, pointing
+  EXPECT_EQ(results["evaluation"][0]["policy"], "learned");
+  EXPECT_EQ(results["evaluation"][0]["summary"]["episodes"], 3);
+  EXPECT_EQ(results["tuning"][0]["points"].size(), 2u);
+  EXPECT_EQ(results["paired"].size(), 1u);
 }
 
 }  // namespace
