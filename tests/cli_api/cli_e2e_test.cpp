@@ -203,8 +203,10 @@ TEST(CliAgainstApi, WaitOutlivesAnApiRestartAndEndsOnStop) {
 
 // The whole experiment on a real cluster: API, one learner, two workers; `submit --wait` follows it
 // to SUCCEEDED and prints the tables; the stored results and the policy agree. With the learner's
-// tuning and evaluation phases in the tree (the evaluation room), the run includes them.
-#if __has_include("evaluation/experiment_evaluation.hpp")
+// tuning and evaluation phases in the tree (the evaluation room; tests/CMakeLists.txt defines
+// ACTIVESENSE_EVALUATION_PHASES then — a define, not __has_include, which ccache does not track),
+// the run includes them.
+#if defined(ACTIVESENSE_EVALUATION_PHASES)
 constexpr bool kPhases = true;
 constexpr const char* kClusterConfig =
     R"({"name": "cluster", "training": {"episodes_per_batch": 2, "max_batches": 2},
