@@ -246,11 +246,12 @@ TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
   const CliRun p = cli(api.url(), "policy " + id + " -o " + dir + "/policy.json");
   ASSERT_EQ(p.code, 0) << p.err;
   EXPECT_NE(p.err.find("policy version 2"), std::string::npos) << p.err;
+  // (Which phases the progress bar showed depends on timing; the fake API's test checks each.)
   if (!kPhases) {
     EXPECT_NE(out.find("no evaluation yet"), std::string::npos) << out;
     return;
   }
-  for (const char* part : {" tuning", " evaluation", "Table 1", "paired differences"})
+  for (const char* part : {"tuning of the baselines", "Table 1", "paired differences"})
     EXPECT_NE(out.find(part), std::string::npos) << part << "\n" << out;
   ASSERT_EQ(j["evaluations"]["evaluations"].size(), 1u) << r.out;
   const json& results = j["evaluations"]["evaluations"][0];
