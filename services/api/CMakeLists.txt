@@ -1,0 +1,12 @@
+# activesense-api: the REST front-end and results database. Links the wire contract, the policy
+# file and the configuration (for validation), never the episode room's internals beyond what
+# as_config pulls in today (see DESIGN13: as_config loses its simulator dependency).
+find_package(OpenSSL REQUIRED)
+find_package(ZLIB REQUIRED)
+add_library(as_api results_db.cpp page_token.cpp crypto.cpp metrics.cpp submission.cpp server.cpp)
+target_include_directories(as_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                                         ${CMAKE_SOURCE_DIR}/services/shared)
+target_link_libraries(as_api PUBLIC as_wire as_policy as_config PkgConfig::HTTPLIB
+                                    SQLite::SQLite3 OpenSSL::Crypto ZLIB::ZLIB Threads::Threads)
+add_executable(activesense-api main.cpp)
+target_link_libraries(activesense-api PRIVATE as_api)

@@ -1,0 +1,111 @@
+// activesense-api: the REST front-end and system of record (see server.hpp, results_db.hpp,
+// bridge.hpp). Flags as the other services (services/shared); exit 2 for bad flags or a database
+// it must not open (a newer schema), 1 for a failure while running, 0 after SIGTERM/SIGINT.
+#include <csignal>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "metrics.hpp"
+#include "results_db.hpp"
+#include "server.hpp"
+#include "service_flags.hpp"
+
+namespace {
+
+constexpr const char* kHelp = R"(usage: activesense-api [FLAGS]
+
+Serves the experiment API (/api/v1, JSON) over HTTP and keeps every experiment, batch, policy
+version and evaluation in an SQLite database; meets learners and workers over DDS only.
+
+  --listen HOST:PORT     where to listen (default 127.0.0.1:8080); port 0: any free port. The
+                         bound address is printed as "listening on http://HOST:PORT"
+  --port-file FILE       also write the bound port to FILE
+  --db PATH              the results database (default activesense.sqlite)
+  --learner-timeout-s S  a learner without a heartbeat for S seconds is gone (default 5)
+  --threads N            requests served at once (default 8)
+  --max-queue N          connections waiting beyond them before 503 (default 64)
+  --max-body-bytes N     largest request body (default 1048576)
+)";
+
+}  // namespace
+
+int run_api(int argc, char** argv) {
+  using namespace activesense;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  const std::set<std::string> with_value = {
+      "listen", "port-file", "db", "learner-timeout-s", "threads", "max-queue", "max-body-bytes"};
+  auto flags = service::parse_service_flags(args, with_value, {});
+  const auto fail = [](const std::string& m) {
+    std::cerr << "activesense-api: " << m << '\n';
+    return 2;
+  };
+  if (!flags) return fail(flags.error());
+  if (flags->has("help")) {
+    std::cout << kHelp << service::kDomainFlagsHelp << "  --help                 this text\n";
+    return 0;
+  }
+  api::ServerOptions o;
+  if (auto v = flags->get("listen")) {
+    const auto colon = v->rfind(':');
+    if (colon == std::string::npos || colon == 0)
+      return fail("--listen must be HOST:PORT (e.g. 127.0.0.1:8080), got '" + *v + "'");
+    o.host = v->substr(0, colon);
+    auto port = cli::parse_number<int>("listen", v->substr(colon + 1), 0, 65535);
+    if (!port) return fail(port.error() + " (the port)");
+    o.port = port.value();
+  }
+  if (Status s = cli::read_number<int>(flags.value(), "threads", o.threads, 1, 1024); !s)
+    return fail(s.error());
+  if (Status s = cli::read_number<int>(flags.value(), "max-queue", o.max_queue, 0, 100000); !s)
+    return fail(s.error());
+  if (Status s = cli::read_number<std::size_t>(flags.value(), "max-body-bytes", o.max_body_bytes,
+                                               1024, std::size_t{1} << 30);
+      !s)
+    return fail(s.error());
+  double learner_timeout_s = 5;
+  if (Status s = cli::read_number<double>(flags.value(), "learner-timeout-s", learner_timeout_s,
+                                          0.1, 86400);
+      !s)
+    return fail(s.error());
+  auto domain = service::domain_options(flags.value());
+  if (!domain) return fail(domain.error());
+  const std::string db_path = flags->get("db").value_or("activesense.sqlite");
+  const auto port_file = flags->get("port-file");
+  if (port_file)
+    if (Status s = cli::check_output_file("port-file", *port_file); !s) return fail(s.error());
+
+  service::install_stop_handlers();
+  // A client gone mid-answer must not end the process.
+  std::signal(SIGPIPE, SIG_IGN);
+  auto db = api::ResultsDb::open(db_path, o.threads);
+  if (!db) return fail(db.error());
+  api::Metrics metrics;
+  api::ServerHooks hooks;
+  api::ApiServer server(o, *db.value(), metrics, hooks);
+  auto port = server.start();
+  if (!port) {
+    std::cerr << "activesense-api: " << port.error() << '\n';
+    return 1;
+  }
+  std::cout << "listening on http://" << o.host << ":" << port.value() << std::endl;
+  if (port_file) {
+    std::ofstream out(*port_file);
+    out << port.value() << '\n';
+  }
+  while (!service::stop_requested().load())
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  server.stop();
+  return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run_api(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "activesense-api: internal error: " << e.what() << '\n';
+  } catch (...) {
+    std::cerr << "activesense-api: internal error: an unknown exception\n";
+  }
+  return 2;
+}

@@ -1,0 +1,796 @@
+// The HTTP routes of activesense-api; see server.hpp.
+#include "server.hpp"
+
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <vector>
+
+#include "crypto.hpp"
+#include "page_token.hpp"
+#include "submission.hpp"
+#include "wire/experiment_id.hpp"
+
+namespace activesense::api {
+namespace {
+
+using Json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+// JSON out: invalid UTF-8 (which no accepted input carries, but a learner's text might) is
+// replaced rather than thrown.
+std::string dump(const Json& j) { return j.dump(-1, ' ', false, Json::error_handler_t::replace); }
+
+// ---- the bounded task queue ----
+// httplib hands each accepted connection to the queue as a closure that serves it. Up to
+// `threads` run at once and `max_queue` more wait; a connection beyond that is served by the
+// shedding thread, whose requests the pre-routing handler answers 503 at once (the closure must
+// run: it owns the socket).
+thread_local bool tl_shedding = false;
+
+class BoundedQueue : public httplib::TaskQueue {
+ public:
+  BoundedQueue(int threads, int max_queue) : capacity_(threads + max_queue) {
+    for (int i = 0; i < threads; ++i) workers_.emplace_back([this] { work(jobs_, false); });
+    shedder_ = std::thread([this] { work(shed_, true); });
+  }
+  void enqueue(std::function<void()> fn) override {
+    {
+      std::lock_guard lock(mutex_);
+      if (in_flight_ < capacity_) {
+        ++in_flight_;
+        jobs_.push_back(std::move(fn));
+      } else {
+        shed_.push_back(std::move(fn));
+      }
+    }
+    wake_.notify_all();
+  }
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      closing_ = true;
+    }
+    wake_.notify_all();
+    for (auto& t : workers_) t.join();
+    shedder_.join();
+  }
+
+ private:
+  void work(std::deque<std::function<void()>>& queue, bool shedding) {
+    tl_shedding = shedding;
+    for (;;) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mutex_);
+        wake_.wait(lock, [&] { return !queue.empty() || closing_; });
+        if (queue.empty()) return;
+        fn = std::move(queue.front());
+        queue.pop_front();
+      }
+      fn();
+      if (!shedding) {
+        std::lock_guard lock(mutex_);
+        --in_flight_;
+      }
+    }
+  }
+  const int capacity_;
+  int in_flight_ = 0;
+  bool closing_ = false;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::function<void()>> jobs_, shed_;
+  std::vector<std::thread> workers_;
+  std::thread shedder_;
+};
+
+// ---- routes ----
+enum class RouteId {
+  kExperiments,
+  kExperiment,
+  kStop,
+  kBatches,
+  kEvaluations,
+  kPolicies,
+  kPolicy,
+  kWarmStart,
+  kWorkers,
+  kHealth,
+  kVersion,
+  kMetrics,
+};
+
+struct Route {
+  RouteId id;
+  std::string pattern;  // as metrics label it
+  std::vector<std::string> segments;
+  std::vector<std::string> methods;
+};
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> out;
+  std::size_t start = 1;
+  if (path.empty() || path[0] != '/') return {"\x01"};  // matches nothing
+  for (;;) {
+    const std::size_t slash = path.find('/', start);
+    out.push_back(path.substr(start, slash - start));
+    if (slash == std::string::npos) break;
+    start = slash + 1;
+  }
+  return out;
+}
+
+std::vector<Route> make_routes() {
+  std::vector<Route> routes;
+  const auto add = [&](RouteId id, const std::string& pattern, std::vector<std::string> methods) {
+    routes.push_back({id, pattern, split_path(pattern), std::move(methods)});
+  };
+  const std::vector<std::string> get = {"GET", "HEAD"};
+  add(RouteId::kExperiments, "/api/v1/experiments", {"GET", "HEAD", "POST"});
+  add(RouteId::kExperiment, "/api/v1/experiments/{id}", {"GET", "HEAD", "DELETE"});
+  add(RouteId::kStop, "/api/v1/experiments/{id}/stop", {"POST"});
+  add(RouteId::kBatches, "/api/v1/experiments/{id}/batches", get);
+  add(RouteId::kEvaluations, "/api/v1/experiments/{id}/evaluations", get);
+  add(RouteId::kPolicies, "/api/v1/experiments/{id}/policies", get);
+  add(RouteId::kPolicy, "/api/v1/experiments/{id}/policies/{version}", get);
+  add(RouteId::kWarmStart, "/api/v1/experiments/{id}/warm-start", get);
+  add(RouteId::kWorkers, "/api/v1/workers", get);
+  for (const char* prefix : {"", "/api/v1"}) {
+    add(RouteId::kHealth, std::string(prefix) + "/healthz", get);
+    add(RouteId::kVersion, std::string(prefix) + "/version", get);
+    add(RouteId::kMetrics, std::string(prefix) + "/metrics", get);
+  }
+  return routes;
+}
+
+struct Match {
+  const Route* route = nullptr;
+  std::vector<std::string> captures;
+};
+
+Match match(const std::vector<Route>& routes, const std::string& path) {
+  const auto parts = split_path(path);
+  for (const Route& r : routes) {
+    if (r.segments.size() != parts.size()) continue;
+    Match m{&r, {}};
+    bool ok = true;
+    for (std::size_t i = 0; i < parts.size() && ok; ++i) {
+      if (r.segments[i].front() == '{')
+        ok = !parts[i].empty(), m.captures.push_back(parts[i]);
+      else
+        ok = r.segments[i] == parts[i];
+    }
+    if (ok) return m;
+  }
+  return {};
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string out;
+  for (const auto& s : v) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+// ---- answers ----
+void answer_json(httplib::Response& res, int status, const Json& body) {
+  res.status = status;
+  res.set_content(dump(body), "application/json");
+}
+
+void answer_error(httplib::Response& res, int status, const std::string& code,
+                  const std::string& message) {
+  answer_json(res, status, Json{{"error_code", code}, {"message", message}});
+}
+
+// A Result's error as its HTTP answer.
+void answer_error(httplib::Response& res, const Error& e) {
+  switch (e.kind) {
+    case ErrorKind::kInvalidArgument:
+      return answer_error(res, 400, "INVALID_PARAMETER_VALUE", e.message);
+    case ErrorKind::kNotFound:
+      return answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST", e.message);
+    case ErrorKind::kConflict:
+      return answer_error(res, 409, "RESOURCE_CONFLICT", e.message);
+    case ErrorKind::kUnavailable:
+      res.set_header("Retry-After", "1");
+      return answer_error(res, 503, "TEMPORARILY_UNAVAILABLE", e.message);
+    case ErrorKind::kInternal:
+      return answer_error(res, 500, "INTERNAL_ERROR", "internal error; see the API's log");
+  }
+}
+
+// An id from the path, quoted in messages only up to a bound.
+std::string shown(const std::string& s) {
+  return "'" + (s.size() > 64 ? s.substr(0, 64) + "..." : s) + "'";
+}
+
+Json optional_text(const std::optional<std::string>& s) { return s ? Json(*s) : Json(nullptr); }
+
+Json experiment_json(const ExperimentRow& r) {
+  Json config;
+  try {
+    config = Json::parse(r.config_json);
+  } catch (const Json::exception&) {
+    config = nullptr;  // stored by this API from a dump; cannot happen
+  }
+  return Json{{"id", r.id},
+              {"name", r.name},
+              {"state", std::string(wire::state_name(r.state))},
+              {"phase", r.phase},
+              {"progress",
+               {{"batches_done", r.batches_done},
+                {"batches_total", r.batches_total},
+                {"phase_episodes_done", r.phase_episodes_done},
+                {"phase_episodes_total", r.phase_episodes_total}}},
+              {"attempts", r.attempts},
+              {"max_attempts", r.max_attempts},
+              {"learner_id", r.learner_id},
+              {"error", r.error},
+              {"created_at", r.created_at},
+              {"started_at", optional_text(r.started_at)},
+              {"finished_at", optional_text(r.finished_at)},
+              {"submission_id", optional_text(r.submission_id)},
+              {"config", config}};
+}
+
+// A strictly decimal integer query value in [lo, hi].
+Result<std::int64_t> query_integer(const std::string& name, const std::string& text,
+                                   std::int64_t lo, std::int64_t hi) {
+  std::int64_t v = 0;
+  const char* end = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(text.data(), end, v);
+  const bool digits = !text.empty() && text.size() <= 19 &&
+                      text.find_first_not_of("0123456789") == std::string::npos;
+  if (!digits || ec != std::errc() || ptr != end || v < lo || v > hi)
+    return Result<std::int64_t>::failure(name + " must be a whole number from " +
+                                         std::to_string(lo) + " to " + std::to_string(hi) +
+                                         ", got " + shown(text));
+  return v;
+}
+
+bool is_json_content_type(const std::string& value) {
+  std::string v = value.substr(0, value.find(';'));
+  while (!v.empty() && v.back() == ' ') v.pop_back();
+  for (char& c : v) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return v == "application/json";
+}
+
+// If-None-Match against a strong ETag (weak comparison, as RFC 9110 says for this header).
+bool none_match(const std::string& header, const std::string& etag) {
+  std::size_t i = 0;
+  while (i < header.size()) {
+    while (i < header.size() && (header[i] == ' ' || header[i] == ',')) ++i;
+    std::size_t j = header.find(',', i);
+    if (j == std::string::npos) j = header.size();
+    std::string tag = header.substr(i, j - i);
+    while (!tag.empty() && tag.back() == ' ') tag.pop_back();
+    if (tag == "*") return true;
+    if (tag.rfind("W/", 0) == 0) tag = tag.substr(2);
+    if (tag == etag) return true;
+    i = j;
+  }
+  return false;
+}
+
+}  // namespace
+
+struct ApiServer::Impl {
+  ServerOptions options;
+  ResultsDb& db;
+  Metrics& metrics;
+  ServerHooks hooks;
+  std::vector<Route> routes = make_routes();
+  httplib::Server http;
+  std::thread listener;
+  std::atomic<bool> listen_returned{false};
+
+  Impl(ServerOptions o, ResultsDb& d, Metrics& m, ServerHooks h)
+      : options(std::move(o)), db(d), metrics(m), hooks(std::move(h)) {}
+
+  void record(const std::string& route, const httplib::Request& req, int status,
+              Clock::time_point start) {
+    metrics.record_request(route, req.method, status,
+                           std::chrono::duration<double>(Clock::now() - start).count());
+  }
+
+  // Before the body is read: route, method, queue, transfer and content checks.
+  httplib::Server::HandlerResponse pre_route(const httplib::Request& req, httplib::Response& res) {
+    const auto start = Clock::now();
+    const Match m = match(routes, req.path);
+    const std::string label = m.route ? m.route->pattern : "unmatched";
+    const auto refuse = [&](int status, const std::string& code, const std::string& message) {
+      answer_error(res, status, code, message);
+      // The body, if any, was not read: the connection cannot carry another request.
+      if (req.has_header("Content-Length") || req.has_header("Transfer-Encoding"))
+        res.set_header("Connection", "close");
+      record(label, req, status, start);
+      return httplib::Server::HandlerResponse::Handled;
+    };
+    if (tl_shedding) {
+      res.set_header("Retry-After", "1");
+      res.set_header("Connection", "close");
+      return refuse(503, "TEMPORARILY_UNAVAILABLE",
+                    "the API is at its limit of " +
+                        std::to_string(options.threads + options.max_queue) +
+                        " connections; retry later");
+    }
+    if (!m.route)
+      return refuse(404, "ENDPOINT_NOT_FOUND",
+                    "no route " + shown(req.path) + "; the API's routes are under /api/v1");
+    const auto& allowed = m.route->methods;
+    if (std::find(allowed.begin(), allowed.end(), req.method) == allowed.end()) {
+      res.set_header("Allow", join(allowed));
+      return refuse(405, "METHOD_NOT_ALLOWED",
+                    req.method + " is not allowed on " + m.route->pattern +
+                        " (allowed: " + join(allowed) + ")");
+    }
+    if (req.has_header("Transfer-Encoding"))
+      return refuse(411, "MALFORMED_REQUEST",
+                    "request bodies with Transfer-Encoding (" +
+                        shown(req.get_header_value("Transfer-Encoding")) +
+                        ") are not accepted; send Content-Length, at most " +
+                        std::to_string(options.max_body_bytes) + " bytes");
+    if (req.has_header("Content-Encoding"))
+      return refuse(415, "MALFORMED_REQUEST",
+                    "request bodies with Content-Encoding (" +
+                        shown(req.get_header_value("Content-Encoding")) +
+                        ") are not accepted; send the JSON as it is");
+    const std::string length = req.get_header_value("Content-Length");
+    if (!length.empty()) {
+      auto n = query_integer("Content-Length", length, 0, std::int64_t{1} << 62);
+      if (!n) return refuse(400, "MALFORMED_REQUEST", n.error());
+      if (static_cast<std::uint64_t>(n.value()) > options.max_body_bytes)
+        return refuse(413, "REQUEST_LIMIT_EXCEEDED",
+                      "the request body of " + length + " bytes is over the limit of " +
+                          std::to_string(options.max_body_bytes) + " bytes");
+      if (n.value() > 0 && !is_json_content_type(req.get_header_value("Content-Type")))
+        return refuse(415, "UNSUPPORTED_MEDIA_TYPE",
+                      "the request body must have Content-Type application/json, got " +
+                          shown(req.get_header_value("Content-Type")));
+    }
+    if (m.route->id == RouteId::kExperiments && req.method == "POST" && length.empty())
+      return refuse(411, "MALFORMED_REQUEST",
+                    "POST /api/v1/experiments needs a JSON body with Content-Length");
+    return httplib::Server::HandlerResponse::Unhandled;
+  }
+
+  // Every route's handler: matched again (cheap: no regex), then dispatched.
+  void handle(const httplib::Request& req, httplib::Response& res) {
+    const auto start = Clock::now();
+    const Match m = match(routes, req.path);
+    if (!m.route) {
+      answer_error(res, 404, "ENDPOINT_NOT_FOUND", "no route " + shown(req.path));
+      return record("unmatched", req, res.status, start);
+    }
+    // Unknown query parameters are refused like unknown fields.
+    const std::vector<std::string> known = allowed_params(m.route->id);
+    for (const auto& [key, value] : req.params) {
+      if (std::find(known.begin(), known.end(), key) == known.end()) {
+        answer_error(res, 400, "INVALID_PARAMETER_VALUE",
+                     "unknown query parameter " + shown(key) +
+                         (known.empty() ? std::string(" (this route takes none)")
+                                        : " (allowed: " + join(known) + ")"));
+        return record(m.route->pattern, req, res.status, start);
+      }
+      if (req.params.count(key) > 1) {
+        answer_error(res, 400, "INVALID_PARAMETER_VALUE",
+                     "query parameter " + shown(key) + " is given more than once");
+        return record(m.route->pattern, req, res.status, start);
+      }
+    }
+    dispatch(*m.route, m.captures, req, res);
+    record(m.route->pattern, req, res.status, start);
+  }
+
+  static std::vector<std::string> allowed_params(RouteId id) {
+    switch (id) {
+      case RouteId::kExperiments:
+        return {"state", "max_results", "page_token"};
+      case RouteId::kBatches:
+        return {"max_results", "page_token"};
+      default:
+        return {};
+    }
+  }
+
+  void dispatch(const Route& route, const std::vector<std::string>& captures,
+                const httplib::Request& req, httplib::Response& res) {
+    std::string id;
+    if (!captures.empty()) {
+      id = captures[0];
+      if (Status s = wire::ExperimentId::check(id, "experiment id"); !s)
+        return answer_error(res, 400, "INVALID_PARAMETER_VALUE",
+                            "experiment id " + shown(id) + " is not an id: " + s.error());
+    }
+    switch (route.id) {
+      case RouteId::kExperiments:
+        return req.method == "POST" ? submit(req, res) : list(req, res);
+      case RouteId::kExperiment:
+        return req.method == "DELETE" ? remove(id, res) : get(id, res);
+      case RouteId::kStop:
+        return stop(id, res);
+      case RouteId::kBatches:
+        return batches(id, req, res);
+      case RouteId::kEvaluations:
+        return evaluations(id, res);
+      case RouteId::kPolicies:
+        return policies(id, res);
+      case RouteId::kPolicy:
+        return policy(id, captures[1], req, res);
+      case RouteId::kWarmStart:
+        return warm_start(id, req, res);
+      case RouteId::kWorkers:
+        return answer_json(res, 200,
+                           Json{{"workers", hooks.workers ? hooks.workers() : Json::array()}});
+      case RouteId::kHealth:
+        return health(res);
+      case RouteId::kVersion:
+        return answer_json(res, 200,
+                           Json{{"service", "activesense-api"},
+                                {"version", "0.1.0"},
+                                {"api", "v1"},
+                                {"schema_version", kSchemaVersion}});
+      case RouteId::kMetrics:
+        return metrics_text(res);
+    }
+  }
+
+  // The experiment, or an answer already given (404 or 503).
+  std::optional<ExperimentRow> find(const std::string& id, httplib::Response& res) {
+    auto row = db.experiment(id);
+    if (!row) {
+      answer_error(res, row.error_value());
+      return std::nullopt;
+    }
+    if (!row.value()) {
+      answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST", "no experiment " + shown(id));
+      return std::nullopt;
+    }
+    return std::move(*row.value());
+  }
+
+  void submit(const httplib::Request& req, httplib::Response& res) {
+    auto body = parse_json_strictly(req.body, "the request body");
+    if (!body) return answer_error(res, 400, "MALFORMED_REQUEST", body.error());
+    auto s = parse_submission(body.value());
+    if (!s) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", s.error());
+    std::string warm_start;
+    if (s->warm_start_from) {
+      const WarmStartFrom& w = *s->warm_start_from;
+      auto source = db.experiment(w.experiment_id);
+      if (!source) return answer_error(res, source.error_value());
+      if (!source.value())
+        return answer_error(
+            res, 404, "RESOURCE_DOES_NOT_EXIST",
+            "warm_start_from.experiment_id: no experiment " + shown(w.experiment_id));
+      auto bytes = db.final_warm_start(w.experiment_id);
+      if (!bytes) return answer_error(res, bytes.error_value());
+      if (!bytes.value())
+        return answer_error(res, 409, "INVALID_STATE",
+                            "warm_start_from.experiment_id: experiment " + shown(w.experiment_id) +
+                                " is " + std::string(wire::state_name(source.value()->state)) +
+                                " and has no final A, b and weights to start from");
+      if (w.policy_version) {
+        auto latest = db.policy(w.experiment_id, std::nullopt);
+        if (!latest) return answer_error(res, latest.error_value());
+        const std::int64_t final_version = latest.value() ? latest.value()->version : 0;
+        if (*w.policy_version != final_version)
+          return answer_error(res, 400, "INVALID_PARAMETER_VALUE",
+                              "warm_start_from.policy_version must be " +
+                                  std::to_string(final_version) + ", the final version of " +
+                                  shown(w.experiment_id) + " (only it carries A and b), got " +
+                                  std::to_string(*w.policy_version));
+      }
+      warm_start = std::move(*bytes.value());
+    }
+    NewExperiment e;
+    e.id = "exp-" + to_hex(random_bytes(6));
+    e.submission_id = s->submission_id;
+    e.fingerprint = s->fingerprint;
+    e.name = s->name;
+    e.config_json = s->config_json;
+    e.warm_start_json = std::move(warm_start);
+    e.batches_total = s->batches_total;
+    e.max_attempts = s->max_attempts;
+    auto done = db.submit(e);
+    if (!done) return answer_error(res, done.error_value());
+    const ExperimentRow& row = done->row;
+    switch (done->outcome) {
+      case SubmitOutcome::kCreated:
+        res.set_header("Location", "/api/v1/experiments/" + row.id);
+        answer_json(res, 201, experiment_json(row));
+        if (hooks.changed) hooks.changed(row.id);
+        return;
+      case SubmitOutcome::kSameSubmission:
+        res.set_header("Location", "/api/v1/experiments/" + row.id);
+        return answer_json(res, 200, experiment_json(row));
+      case SubmitOutcome::kConflict:
+        return answer_error(res, 409, "RESOURCE_CONFLICT",
+                            "submission_id " + shown(*s->submission_id) +
+                                " was used for experiment " + row.id +
+                                " with a different request; use a new submission_id");
+    }
+  }
+
+  void list(const httplib::Request& req, httplib::Response& res) {
+    std::optional<wire::ExperimentState> state;
+    if (req.has_param("state")) {
+      state = wire::parse_state(req.get_param_value("state"));
+      if (!state)
+        return answer_error(res, 400, "INVALID_PARAMETER_VALUE",
+                            "state must be one of PENDING, RUNNING, SUCCEEDED, FAILED, STOPPED, "
+                            "got " +
+                                shown(req.get_param_value("state")));
+    }
+    std::int64_t limit = 100, after = 0;
+    if (req.has_param("max_results")) {
+      auto n = query_integer("max_results", req.get_param_value("max_results"), 1, 1000);
+      if (!n) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", n.error());
+      limit = n.value();
+    }
+    const std::string scope =
+        "experiments?state=" + (state ? std::string(wire::state_name(*state)) : "");
+    if (req.has_param("page_token")) {
+      auto t = read_page_token(db.token_secret(), scope, req.get_param_value("page_token"));
+      if (!t) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", t.error());
+      after = t.value();
+    }
+    // One row more than asked for tells whether there is a next page.
+    auto rows = db.experiments(state, after, static_cast<int>(limit) + 1);
+    if (!rows) return answer_error(res, rows.error_value());
+    Json out{{"experiments", Json::array()}};
+    const std::size_t n = std::min<std::size_t>(rows->size(), static_cast<std::size_t>(limit));
+    for (std::size_t i = 0; i < n; ++i) out["experiments"].push_back(experiment_json((*rows)[i]));
+    if (rows->size() > n)
+      out["next_page_token"] = make_page_token(db.token_secret(), scope, (*rows)[n - 1].seq);
+    answer_json(res, 200, out);
+  }
+
+  void get(const std::string& id, httplib::Response& res) {
+    if (auto row = find(id, res)) answer_json(res, 200, experiment_json(*row));
+  }
+
+  void stop(const std::string& id, httplib::Response& res) {
+    auto r = db.stop(id);
+    if (!r) return answer_error(res, r.error_value());
+    if (r.value() == ChangeOutcome::kNotFound)
+      return answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST", "no experiment " + shown(id));
+    auto row = find(id, res);
+    if (!row) return;
+    if (r.value() == ChangeOutcome::kWrongState)
+      return answer_error(res, 409, "INVALID_STATE",
+                          "experiment " + id + " is " + std::string(wire::state_name(row->state)) +
+                              "; only PENDING or RUNNING experiments can be stopped");
+    if (hooks.changed) hooks.changed(id);
+    answer_json(res, 200, experiment_json(*row));
+  }
+
+  void remove(const std::string& id, httplib::Response& res) {
+    auto before = find(id, res);
+    if (!before) return;
+    auto r = db.remove(id);
+    if (!r) return answer_error(res, r.error_value());
+    if (r.value() == ChangeOutcome::kNotFound)
+      return answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST", "no experiment " + shown(id));
+    if (r.value() == ChangeOutcome::kWrongState)
+      return answer_error(res, 409, "INVALID_STATE",
+                          "experiment " + id + " is " +
+                              std::string(wire::state_name(before->state)) +
+                              "; only a finished experiment can be deleted (stop it first)");
+    if (hooks.changed) hooks.changed(id);
+    answer_json(res, 200, Json{{"id", id}, {"deleted", true}});
+  }
+
+  void batches(const std::string& id, const httplib::Request& req, httplib::Response& res) {
+    if (!find(id, res)) return;
+    std::int64_t limit = 100, after = -1;
+    if (req.has_param("max_results")) {
+      auto n = query_integer("max_results", req.get_param_value("max_results"), 1, 1000);
+      if (!n) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", n.error());
+      limit = n.value();
+    }
+    const std::string scope = "batches/" + id;
+    if (req.has_param("page_token")) {
+      auto t = read_page_token(db.token_secret(), scope, req.get_param_value("page_token"));
+      if (!t) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", t.error());
+      after = t.value();
+    }
+    auto rows = db.batches(id, after, static_cast<int>(limit) + 1);
+    if (!rows) return answer_error(res, rows.error_value());
+    Json out{{"batches", Json::array()}};
+    const std::size_t n = std::min<std::size_t>(rows->size(), static_cast<std::size_t>(limit));
+    for (std::size_t i = 0; i < n; ++i) {
+      const BatchRow& b = (*rows)[i];
+      Json report;
+      try {
+        report = Json::parse(b.report_json);
+      } catch (const Json::exception&) {
+        report = b.report_json;
+      }
+      out["batches"].push_back(
+          {{"batch", b.batch}, {"report", report}, {"stored_at", b.stored_at}});
+    }
+    // Batch indices are ≥ 0; the token carries the last one shown.
+    if (rows->size() > n)
+      out["next_page_token"] = make_page_token(db.token_secret(), scope, (*rows)[n - 1].batch);
+    answer_json(res, 200, out);
+  }
+
+  void evaluations(const std::string& id, httplib::Response& res) {
+    if (!find(id, res)) return;
+    auto e = db.evaluation(id);
+    if (!e) return answer_error(res, e.error_value());
+    Json out{{"evaluations", Json::array()}};
+    if (e.value()) {
+      try {
+        out["evaluations"].push_back(Json::parse(*e.value()));
+      } catch (const Json::exception&) {
+        out["evaluations"].push_back(*e.value());
+      }
+    }
+    answer_json(res, 200, out);
+  }
+
+  void policies(const std::string& id, httplib::Response& res) {
+    if (!find(id, res)) return;
+    auto list = db.policies(id);
+    if (!list) return answer_error(res, list.error_value());
+    Json out{{"policies", Json::array()}};
+    for (const PolicyInfo& p : list.value())
+      out["policies"].push_back({{"version", p.version},
+                                 {"sha256", p.sha256},
+                                 {"bytes", p.bytes},
+                                 {"stored_at", p.stored_at}});
+    answer_json(res, 200, out);
+  }
+
+  void policy(const std::string& id, const std::string& version_text, const httplib::Request& req,
+              httplib::Response& res) {
+    std::optional<std::int64_t> version;
+    if (version_text != "latest") {
+      auto v = query_integer("policy version", version_text, 0, std::int64_t{1} << 40);
+      if (!v)
+        return answer_error(res, 400, "INVALID_PARAMETER_VALUE", v.error() + " (or 'latest')");
+      version = v.value();
+    }
+    if (!find(id, res)) return;
+    auto p = db.policy(id, version);
+    if (!p) return answer_error(res, p.error_value());
+    if (!p.value())
+      return answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST",
+                          version ? "experiment " + id + " has no policy version " +
+                                        std::to_string(*version) + " (see its /policies)"
+                                  : "experiment " + id + " has no policy yet");
+    const std::string etag = "\"sha256-" + p.value()->sha256 + "\"";
+    res.set_header("ETag", etag);
+    res.set_header("X-Policy-Version", std::to_string(p.value()->version));
+    res.set_header("Vary", "Accept-Encoding");
+    // A numbered version never changes; latest moves during a run.
+    res.set_header("Cache-Control", version ? "public, max-age=31536000, immutable" : "no-cache");
+    if (req.has_header("If-None-Match") &&
+        none_match(req.get_header_value("If-None-Match"), etag)) {
+      res.status = 304;
+      return;
+    }
+    res.status = 200;
+    res.set_content(std::move(p.value()->bytes), "application/json");
+  }
+
+  void warm_start(const std::string& id, const httplib::Request& req, httplib::Response& res) {
+    if (!find(id, res)) return;
+    auto w = db.final_warm_start(id);
+    if (!w) return answer_error(res, w.error_value());
+    if (!w.value())
+      return answer_error(res, 404, "RESOURCE_DOES_NOT_EXIST",
+                          "experiment " + id +
+                              " has no final warm start yet (it comes with the "
+                              "last batch)");
+    res.status = 200;
+    res.set_header("Vary", "Accept-Encoding");
+    if (req.get_header_value("Accept-Encoding").find("gzip") != std::string::npos) {
+      res.set_header("Content-Encoding", "gzip");
+      res.set_content(gzip(*w.value()), "application/octet-stream");
+    } else {
+      res.set_content(std::move(*w.value()), "application/octet-stream");
+    }
+  }
+
+  void health(httplib::Response& res) {
+    auto counts = db.count_by_state();
+    if (!counts) return answer_error(res, counts.error_value());
+    answer_json(res, 200, Json{{"status", "ok"}});
+  }
+
+  void metrics_text(httplib::Response& res) {
+    std::vector<Gauge> gauges;
+    auto counts = db.count_by_state();
+    if (!counts) return answer_error(res, counts.error_value());
+    Gauge g{"activesense_experiments", "Experiments in the database, by state.", {}};
+    for (const auto& [state, n] : counts.value())
+      g.samples.push_back({"state=\"" + label_value(state) + "\"", static_cast<double>(n)});
+    gauges.push_back(std::move(g));
+    if (hooks.gauges)
+      for (auto& extra : hooks.gauges()) gauges.push_back(std::move(extra));
+    res.status = 200;
+    res.set_content(metrics.exposition(gauges), "text/plain; version=0.0.4; charset=utf-8");
+  }
+};
+
+ApiServer::ApiServer(ServerOptions o, ResultsDb& db, Metrics& metrics, ServerHooks hooks)
+    : impl_(std::make_unique<Impl>(std::move(o), db, metrics, std::move(hooks))) {}
+
+ApiServer::~ApiServer() { stop(); }
+
+Result<int> ApiServer::start() {
+  Impl& s = *impl_;
+  httplib::Server& http = s.http;
+  const int threads = s.options.threads, max_queue = s.options.max_queue;
+  http.new_task_queue = [threads, max_queue] { return new BoundedQueue(threads, max_queue); };
+  http.set_tcp_nodelay(true);
+  http.set_keep_alive_timeout(1);
+  http.set_read_timeout(2, 0);
+  http.set_write_timeout(5, 0);
+  http.set_payload_max_length(s.options.max_body_bytes);
+  http.set_pre_routing_handler(
+      [&s](const httplib::Request& req, httplib::Response& res) { return s.pre_route(req, res); });
+  const auto handler = [&s](const httplib::Request& req, httplib::Response& res) {
+    s.handle(req, res);
+  };
+  // Routing is ours (segment matching in handle()); httplib only picks the method's list.
+  http.Get(".*", handler);
+  http.Post(".*", handler);
+  http.Delete(".*", handler);
+  // Answers httplib makes itself (a 413 from the payload limit, a 400 for an unparsable request
+  // line) get the JSON error body; handlers' own errors already have one.
+  http.set_error_handler(
+      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
+        if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+        const int st = res.status;
+        const std::string code = st == 413   ? "REQUEST_LIMIT_EXCEEDED"
+                                 : st == 404 ? "ENDPOINT_NOT_FOUND"
+                                 : st < 500  ? "MALFORMED_REQUEST"
+                                             : "INTERNAL_ERROR";
+        answer_error(res, st, code,
+                     st == 413 ? "the request body is over the API's limit"
+                               : std::string("the request could not be served (HTTP ") +
+                                     std::to_string(st) + ")");
+        return httplib::Server::HandlerResponse::Handled;
+      }));
+  http.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
+        // The exception's text may carry internals; the answer never does.
+        answer_error(res, 500, "INTERNAL_ERROR", "internal error; see the API's log");
+      });
+  int port = s.options.port;
+  if (port == 0) {
+    port = http.bind_to_any_port(s.options.host);
+    if (port < 0)
+      return Result<int>::failure("cannot listen on " + s.options.host + ":0",
+                                  ErrorKind::kUnavailable);
+  } else if (!http.bind_to_port(s.options.host, port)) {
+    return Result<int>::failure(
+        "cannot listen on " + s.options.host + ":" + std::to_string(port) + " (in use?)",
+        ErrorKind::kUnavailable);
+  }
+  s.listener = std::thread([&s] {
+    s.http.listen_after_bind();
+    s.listen_returned = true;
+  });
+  return port;
+}
+
+void ApiServer::stop() {
+  Impl& s = *impl_;
+  if (!s.listener.joinable()) return;
+  // listen_after_bind may not have set is_running yet; stop() is a no-op until it has.
+  while (!s.http.is_running() && !s.listen_returned)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  s.http.stop();
+  s.listener.join();
+}
+
+}  // namespace activesense::api

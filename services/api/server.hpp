@@ -1,0 +1,58 @@
+// The HTTP side of activesense-api (cpp-httplib 0.11.4): the /api/v1 routes over the results
+// database, errors in MLflow's vocabulary, and what Debian's cpp-httplib does not do by itself:
+// 405 with Allow (routes are matched here, segment by segment, before httplib routes), refusing
+// chunked or encoded request bodies before they are read, a JSON 500 without the exception's text,
+// a bounded request queue (503 + Retry-After beyond it), TCP_NODELAY and a 1 s keep-alive so that
+// stop() returns within about a second even with idle clients.
+// Thread safety: handlers run on the pool's threads; start/stop from one controlling thread.
+#pragma once
+
+#include <httplib.h>
+
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+
+#include "metrics.hpp"
+#include "results_db.hpp"
+#include "status/result.hpp"
+
+namespace activesense::api {
+
+struct ServerOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;  // 0: any free port
+  int threads = 8;
+  int max_queue = 64;  // connections waiting for a thread beyond `threads`
+  std::size_t max_body_bytes = std::size_t{1} << 20;
+};
+
+// What the HTTP side asks of the rest of the process.
+struct ServerHooks {
+  // GET /workers: the processes seen and whether they are live.
+  std::function<nlohmann::json()> workers;
+  // Extra gauges for /metrics (live processes by role).
+  std::function<std::vector<Gauge>()> gauges;
+  // An experiment's wanted state changed (stopped, submitted): the bridge republishes.
+  std::function<void(const std::string& id)> changed;
+};
+
+class ApiServer {
+ public:
+  ApiServer(ServerOptions o, ResultsDb& db, Metrics& metrics, ServerHooks hooks);
+  ~ApiServer();
+  ApiServer(const ApiServer&) = delete;
+  ApiServer& operator=(const ApiServer&) = delete;
+  // Binds and starts serving on a thread of its own; the bound port.
+  Result<int> start();
+  // Stops accepting, lets requests in progress end (idle keep-alive clients within ~1 s), joins.
+  void stop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace activesense::api
