@@ -16,7 +16,8 @@ function(activesense_test name)
     ACTIVESENSE_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/data"
     ACTIVESENSE_CLI="$<TARGET_FILE:activesense>"
     ACTIVESENSE_LEARNER="$<TARGET_FILE:activesense-learner>"
-    ACTIVESENSE_WORKER="$<TARGET_FILE:activesense-worker>")
+    ACTIVESENSE_WORKER="$<TARGET_FILE:activesense-worker>"
+    ACTIVESENSE_API="$<TARGET_FILE:activesense-api>")
   gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -83,3 +84,7 @@ activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
+activesense_test(test_api SOURCES api/api_test.cpp LIBS as_api SQLite::SQLite3 LABELS services)
+if(TARGET test_api)
+  add_dependencies(test_api activesense-api)
+endif()

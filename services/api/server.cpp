@@ -328,7 +328,9 @@ struct ApiServer::Impl {
                     req.method + " is not allowed on " + m.route->pattern +
                         " (allowed: " + join(allowed) + ")");
     }
-    if (req.has_header("Transfer-Encoding"))
+    // A POST's chunked body is drained (bounded) by the content reader in start() and then refused;
+    // any other method's is refused unread.
+    if (req.has_header("Transfer-Encoding") && req.method != "POST")
       return refuse(411, "MALFORMED_REQUEST",
                     "request bodies with Transfer-Encoding (" +
                         shown(req.get_header_value("Transfer-Encoding")) +
@@ -343,7 +345,10 @@ struct ApiServer::Impl {
     if (!length.empty()) {
       auto n = query_integer("Content-Length", length, 0, std::int64_t{1} << 62);
       if (!n) return refuse(400, "MALFORMED_REQUEST", n.error());
-      if (static_cast<std::uint64_t>(n.value()) > options.max_body_bytes)
+      // Up to a bound httplib reads and drops an oversized body and answers 413 itself (the
+      // client, still writing, then reads the answer); beyond it the connection is not worth
+      // draining and is refused here, unread.
+      if (static_cast<std::uint64_t>(n.value()) > 16 * options.max_body_bytes)
         return refuse(413, "REQUEST_LIMIT_EXCEEDED",
                       "the request body of " + length + " bytes is over the limit of " +
                           std::to_string(options.max_body_bytes) + " bytes");
@@ -352,15 +357,57 @@ struct ApiServer::Impl {
                       "the request body must have Content-Type application/json, got " +
                           shown(req.get_header_value("Content-Type")));
     }
-    if (m.route->id == RouteId::kExperiments && req.method == "POST" && length.empty())
+    if (m.route->id == RouteId::kExperiments && req.method == "POST" && length.empty() &&
+        !req.has_header("Transfer-Encoding"))
       return refuse(411, "MALFORMED_REQUEST",
                     "POST /api/v1/experiments needs a JSON body with Content-Length");
+    // A request with neither Content-Length nor Transfer-Encoding has no body (RFC 9112 6.3);
+    // httplib 0.11.4 would wait for the connection to close instead. The request is process_
+    // request's own non-const local, so writing this header is defined.
+    if (req.method == "POST" && length.empty() && !req.has_header("Transfer-Encoding"))
+      const_cast<httplib::Request&>(req).set_header("Content-Length", "0");
     return httplib::Server::HandlerResponse::Unhandled;
   }
 
   // Every route's handler: matched again (cheap: no regex), then dispatched.
-  void handle(const httplib::Request& req, httplib::Response& res) {
+  // A POST's body, read by httplib's content reader: at most max_body_bytes kept, up to 16 times
+  // that drained (so that the client, still writing, reads the answer), beyond that refused.
+  void handle_post(const httplib::Request& req, httplib::Response& res,
+                   const httplib::ContentReader& read) {
     const auto start = Clock::now();
+    std::string body;
+    std::size_t total = 0;
+    const bool read_all = read([&](const char* data, std::size_t n) {
+      total += n;
+      if (total > 16 * options.max_body_bytes) return false;
+      if (total <= options.max_body_bytes) body.append(data, n);
+      return true;
+    });
+    const Match m = match(routes, req.path);
+    const std::string label = m.route ? m.route->pattern : "unmatched";
+    if (!read_all) res.set_header("Connection", "close");
+    if (req.has_header("Transfer-Encoding")) {
+      answer_error(res, 411, "MALFORMED_REQUEST",
+                   "request bodies with Transfer-Encoding (" +
+                       shown(req.get_header_value("Transfer-Encoding")) +
+                       ") are not accepted; send Content-Length, at most " +
+                       std::to_string(options.max_body_bytes) + " bytes");
+      return record(label, req, res.status, start);
+    }
+    if (!read_all || total > options.max_body_bytes) {
+      if (res.status == 400)
+        answer_error(res, 400, "MALFORMED_REQUEST", "the request body could not be read");
+      else
+        answer_error(res, 413, "REQUEST_LIMIT_EXCEEDED",
+                     "the request body is over the limit of " +
+                         std::to_string(options.max_body_bytes) + " bytes");
+      return record(label, req, res.status, start);
+    }
+    handle(req, res, body, start);
+  }
+
+  void handle(const httplib::Request& req, httplib::Response& res, const std::string& body,
+              Clock::time_point start) {
     const Match m = match(routes, req.path);
     if (!m.route) {
       answer_error(res, 404, "ENDPOINT_NOT_FOUND", "no route " + shown(req.path));
@@ -382,7 +429,7 @@ struct ApiServer::Impl {
         return record(m.route->pattern, req, res.status, start);
       }
     }
-    dispatch(*m.route, m.captures, req, res);
+    dispatch(*m.route, m.captures, req, body, res);
     record(m.route->pattern, req, res.status, start);
   }
 
@@ -398,7 +445,7 @@ struct ApiServer::Impl {
   }
 
   void dispatch(const Route& route, const std::vector<std::string>& captures,
-                const httplib::Request& req, httplib::Response& res) {
+                const httplib::Request& req, const std::string& body, httplib::Response& res) {
     std::string id;
     if (!captures.empty()) {
       id = captures[0];
@@ -408,7 +455,7 @@ struct ApiServer::Impl {
     }
     switch (route.id) {
       case RouteId::kExperiments:
-        return req.method == "POST" ? submit(req, res) : list(req, res);
+        return req.method == "POST" ? submit(body, res) : list(req, res);
       case RouteId::kExperiment:
         return req.method == "DELETE" ? remove(id, res) : get(id, res);
       case RouteId::kStop:
@@ -453,8 +500,8 @@ struct ApiServer::Impl {
     return std::move(*row.value());
   }
 
-  void submit(const httplib::Request& req, httplib::Response& res) {
-    auto body = parse_json_strictly(req.body, "the request body");
+  void submit(const std::string& text, httplib::Response& res) {
+    auto body = parse_json_strictly(text, "the request body");
     if (!body) return answer_error(res, 400, "MALFORMED_REQUEST", body.error());
     auto s = parse_submission(body.value());
     if (!s) return answer_error(res, 400, "INVALID_PARAMETER_VALUE", s.error());
@@ -738,16 +785,19 @@ Result<int> ApiServer::start() {
   http.set_pre_routing_handler(
       [&s](const httplib::Request& req, httplib::Response& res) { return s.pre_route(req, res); });
   const auto handler = [&s](const httplib::Request& req, httplib::Response& res) {
-    s.handle(req, res);
+    s.handle(req, res, req.body, Clock::now());
   };
-  // Routing is ours (segment matching in handle()); httplib only picks the method's list.
+  // Routing is ours (segment matching in handle()); httplib only picks the method's list. Every
+  // POST has a body to read (pre_route gives a bodiless one Content-Length 0).
   http.Get(".*", handler);
+  http.Post(".*", [&s](const httplib::Request& req, httplib::Response& res,
+                       const httplib::ContentReader& read) { s.handle_post(req, res, read); });
   http.Post(".*", handler);
   http.Delete(".*", handler);
   // Answers httplib makes itself (a 413 from the payload limit, a 400 for an unparsable request
   // line) get the JSON error body; handlers' own errors already have one.
-  http.set_error_handler(
-      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
+  http.set_error_handler(httplib::Server::HandlerWithResponse(
+      [max_body = s.options.max_body_bytes](const httplib::Request&, httplib::Response& res) {
         if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
         const int st = res.status;
         const std::string code = st == 413   ? "REQUEST_LIMIT_EXCEEDED"
@@ -755,7 +805,8 @@ Result<int> ApiServer::start() {
                                  : st < 500  ? "MALFORMED_REQUEST"
                                              : "INTERNAL_ERROR";
         answer_error(res, st, code,
-                     st == 413 ? "the request body is over the API's limit"
+                     st == 413 ? "the request body is over the API's limit of " +
+                                     std::to_string(max_body) + " bytes"
                                : std::string("the request could not be served (HTTP ") +
                                      std::to_string(st) + ")");
         return httplib::Server::HandlerResponse::Handled;

@@ -1,0 +1,116 @@
+// What the API tests share: an activesense-api process on a free port with a database file of
+// its own (in a fresh directory under the build tree), httplib clients to it, and small helpers
+// to submit and to count rows in the database file directly.
+#pragma once
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <sqlite3.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "support/child_process.hpp"
+
+namespace activesense::api_test {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+using testing_support::ChildProcess;
+
+inline fs::path fresh_dir(const std::string& name) {
+  const fs::path dir = fs::current_path() / ("api-test-" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// A small valid configuration (the experiment never runs in most tests).
+inline Json small_config(int max_batches = 2) {
+  return Json{{"training", {{"max_batches", max_batches}, {"episodes_per_batch", 2}}}};
+}
+
+class ApiProcess {
+ public:
+  ApiProcess(const fs::path& dir, std::vector<std::string> extra = {},
+             const std::string& tag = "api")
+      : dir_(dir), port_file_(dir / (tag + ".port")) {
+    // A refused request's connection is closed by the API while the client may still write.
+    std::signal(SIGPIPE, SIG_IGN);
+    fs::remove(port_file_);
+    std::vector<std::string> args = {"--listen",    "127.0.0.1:0",
+                                     "--db",        (dir / "results.sqlite").string(),
+                                     "--port-file", port_file_.string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    child_ = std::make_unique<ChildProcess>(ACTIVESENSE_API, args, (dir / (tag + ".log")).string());
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (std::chrono::steady_clock::now() < end && child_->running()) {
+      std::ifstream in(port_file_);
+      if (in >> port_ && port_ > 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+  bool up() const { return port_ > 0; }
+  int port() const { return port_; }
+  std::string db_path() const { return (dir_ / "results.sqlite").string(); }
+  ChildProcess& process() { return *child_; }
+  std::unique_ptr<httplib::Client> client() const {
+    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    c->set_tcp_nodelay(true);
+    c->set_read_timeout(20, 0);
+    c->set_connection_timeout(5, 0);
+    return c;
+  }
+
+ private:
+  fs::path dir_, port_file_;
+  std::unique_ptr<ChildProcess> child_;
+  int port_ = 0;
+};
+
+inline Json body_of(const httplib::Result& r) {
+  if (!r) return Json();
+  try {
+    return Json::parse(r->body);
+  } catch (const Json::exception&) {
+    return Json();
+  }
+}
+
+inline httplib::Result post_json(httplib::Client& c, const std::string& path, const Json& body) {
+  return c.Post(path.c_str(), body.dump(), "application/json");
+}
+
+// Rows of a table in the database file, read with a connection of the test's own.
+inline long long count_rows(const std::string& db_path, const std::string& table) {
+  sqlite3* db = nullptr;
+  long long n = -1;
+  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_busy_timeout(db, 5000);
+    sqlite3_stmt* s = nullptr;
+    const std::string sql = "SELECT count(*) FROM " + table + ";";
+    if (sqlite3_prepare_v2(db, sql.c_str(), -1, &s, nullptr) == SQLITE_OK &&
+        sqlite3_step(s) == SQLITE_ROW)
+      n = sqlite3_column_int64(s, 0);
+    sqlite3_finalize(s);
+  }
+  sqlite3_close(db);
+  return n;
+}
+
+inline std::string submit_ok(httplib::Client& c, const Json& body) {
+  auto r = post_json(c, "/api/v1/experiments", body);
+  EXPECT_TRUE(r) << "no answer";
+  if (!r) return "";
+  EXPECT_EQ(r->status, 201) << r->body;
+  return body_of(r).value("id", "");
+}
+
+}  // namespace activesense::api_test
