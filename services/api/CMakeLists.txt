@@ -1,6 +1,5 @@
 # activesense-api: the REST front-end and results database. Links the wire contract, the policy
-# file and the configuration (for validation), never the episode room's internals beyond what
-# as_config pulls in today (see DESIGN13: as_config loses its simulator dependency).
+# file and the configuration (for validation); never the simulator, filter, episode room or Eigen.
 find_package(OpenSSL REQUIRED)
 find_package(ZLIB REQUIRED)
 add_library(as_api results_db.cpp page_token.cpp crypto.cpp metrics.cpp submission.cpp server.cpp)
@@ -10,3 +9,6 @@ target_link_libraries(as_api PUBLIC as_wire as_policy as_config PkgConfig::HTTPL
                                     SQLite::SQLite3 OpenSSL::Crypto ZLIB::ZLIB Threads::Threads)
 add_executable(activesense-api main.cpp)
 target_link_libraries(activesense-api PRIVATE as_api)
+# The API validates configurations but never runs an episode: checked over its link closure.
+activesense_forbid_links(as_api as_episode as_sim as_estimation as_control as_lspi as_training
+                         as_evaluation Eigen3::Eigen)
