@@ -6,6 +6,7 @@
 #include <iostream>
 #include <thread>
 
+#include "bridge.hpp"
 #include "metrics.hpp"
 #include "results_db.hpp"
 #include "server.hpp"
@@ -81,7 +82,19 @@ int run_api(int argc, char** argv) {
   auto db = api::ResultsDb::open(db_path, o.threads);
   if (!db) return fail(db.error());
   api::Metrics metrics;
+  api::BridgeOptions bo;
+  bo.domain = domain.value();
+  bo.learner_timeout_s = learner_timeout_s;
+  auto bridge = api::Bridge::create(bo, *db.value(), metrics);
+  if (!bridge) {
+    std::cerr << "activesense-api: " << bridge.error() << '\n';
+    return 1;
+  }
+  api::Bridge& b = *bridge.value();
   api::ServerHooks hooks;
+  hooks.workers = [&b] { return b.workers_json(); };
+  hooks.gauges = [&b] { return b.gauges(); };
+  hooks.changed = [&b](const std::string& id) { b.notify(id); };
   api::ApiServer server(o, *db.value(), metrics, hooks);
   auto port = server.start();
   if (!port) {
@@ -93,9 +106,11 @@ int run_api(int argc, char** argv) {
     std::ofstream out(*port_file);
     out << port.value() << '\n';
   }
+  std::thread bridge_thread([&b] { b.run(service::stop_requested()); });
   while (!service::stop_requested().load())
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   server.stop();
+  bridge_thread.join();
   return 0;
 }
 

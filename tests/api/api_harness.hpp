@@ -7,6 +7,7 @@
 #include <httplib.h>
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
@@ -48,6 +49,9 @@ class ApiProcess {
     std::vector<std::string> args = {"--listen",    "127.0.0.1:0",
                                      "--db",        (dir / "results.sqlite").string(),
                                      "--port-file", port_file_.string()};
+    // A DDS domain of the API tests' own (150-164) unless the test names one.
+    if (std::find(extra.begin(), extra.end(), "--domain") == extra.end())
+      extra.insert(extra.end(), {"--domain", "150"});
     args.insert(args.end(), extra.begin(), extra.end());
     child_ = std::make_unique<ChildProcess>(ACTIVESENSE_API, args, (dir / (tag + ".log")).string());
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
