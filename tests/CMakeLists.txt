@@ -89,3 +89,9 @@ activesense_test(test_api SOURCES api/api_test.cpp api/assignment_test.cpp api/b
 if(TARGET test_api)
   add_dependencies(test_api activesense-api activesense)
 endif()
+activesense_test(test_api_end_to_end SOURCES api/end_to_end_test.cpp LIBS as_api SQLite::SQLite3
+                 LABELS services)
+if(TARGET test_api_end_to_end)
+  add_dependencies(test_api_end_to_end activesense-api activesense activesense-learner
+                   activesense-worker)
+endif()

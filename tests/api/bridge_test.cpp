@@ -103,7 +103,7 @@ class FakeLearners {
   std::optional<wire::Experiment> claim(const std::string& id) {
     (void)claims_.take([&](const activesense_msg_Experiment& m) {
       auto e = wire::decode_experiment(m);
-      if (e) claims[e->id.str()] = e.value();
+      if (e) claims.insert_or_assign(e->id.str(), e.value());
     });
     auto it = claims.find(id);
     if (it == claims.end()) return std::nullopt;
@@ -112,7 +112,7 @@ class FakeLearners {
   std::optional<wire::Ack> ack(const std::string& id) {
     (void)acks_.take([&](const activesense_msg_Ack& m) {
       auto a = wire::decode_ack(m);
-      if (a) acks[a->experiment.str()] = a.value();
+      if (a) acks.insert_or_assign(a->experiment.str(), a.value());
     });
     auto it = acks.find(id);
     if (it == acks.end()) return std::nullopt;
@@ -120,15 +120,20 @@ class FakeLearners {
   }
   void status(const std::string& id, const std::string& learner, int attempt,
               wire::ExperimentState state, int batches_done, std::uint64_t episodes = 0) {
-    wire::ExperimentStatus s;
-    s.experiment = wire::ExperimentId::parse(id).value();
-    s.state = state;
-    s.batches_done = batches_done;
-    s.batches_total = 2;
-    s.episodes_stored = episodes;
-    s.learner_id = learner;
-    s.attempt = attempt;
-    s.phase = wire::is_final(state) ? wire::Phase::kDone : wire::Phase::kTraining;
+    const wire::ExperimentStatus s{wire::ExperimentId::parse(id).value(),
+                                   state,
+                                   batches_done,
+                                   2,
+                                   batches_done,
+                                   episodes,
+                                   0,
+                                   "",
+                                   learner,
+                                   attempt,
+                                   wire::is_final(state) ? wire::Phase::kDone
+                                                         : wire::Phase::kTraining,
+                                   0,
+                                   0};
     const auto m = to_message(s);
     ASSERT_TRUE(status_.write(m));
   }
