@@ -208,6 +208,11 @@ void Bridge::read_reports() {
         row.value()->attempts != r.attempt ||
         row.value()->state == wire::ExperimentState::kPending) {
       metrics_->record_sample("BatchReport", "ignored");
+      log("ignored batch " + std::to_string(r.batch) + " of " + r.experiment.str() + " from " +
+          r.learner_id + " attempt " + std::to_string(r.attempt) +
+          (row && row.value() ? " (assigned: " + row.value()->learner_id + " attempt " +
+                                    std::to_string(row.value()->attempts) + ")"
+                              : " (no such experiment)"));
       continue;
     }
     auto stored = db_->store_batch(r.experiment.str(), r.batch, r.report_json, r.policy_json,
@@ -303,6 +308,8 @@ void Bridge::publish_experiment(const ExperimentRow& row) {
   // A finished experiment's learner is told to stop; SUCCEEDED needs no word (the learner ended
   // it), but STOPPED and FAILED (by the API, e.g. silence) must reach a learner still running it.
   if (row.state == wire::ExperimentState::kSucceeded) return;
+  // Never assigned: there is nobody to tell anything yet.
+  if (row.attempts == 0) return;
   const std::string key = claim_key(row);
   auto it = published_.find(row.id);
   if (it != published_.end() && it->second == key) return;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -27,7 +28,8 @@ using Json = nlohmann::json;
 using testing_support::ChildProcess;
 
 inline fs::path fresh_dir(const std::string& name) {
-  const fs::path dir = fs::current_path() / ("api-test-" + name);
+  const fs::path dir =
+      fs::temp_directory_path() / ("activesense-api-test-" + std::to_string(getpid()) + "-" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
