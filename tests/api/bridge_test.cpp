@@ -71,6 +71,7 @@ class FakeLearners {
     heartbeat_ = std::move(dds::open_writer<activesense_msg_Heartbeat>(*participant_).value());
     status_ = std::move(dds::open_writer<activesense_msg_ExperimentStatus>(*participant_).value());
     report_ = std::move(dds::open_writer<activesense_msg_BatchReport>(*participant_).value());
+    evaluation_ = std::move(dds::open_writer<activesense_msg_Evaluation>(*participant_).value());
     claims_ = std::move(dds::open_reader<activesense_msg_Experiment>(*participant_).value());
     acks_ = std::move(dds::open_reader<activesense_msg_Ack>(*participant_).value());
     beat_ = std::thread([this] {
@@ -120,20 +121,20 @@ class FakeLearners {
   }
   void status(const std::string& id, const std::string& learner, int attempt,
               wire::ExperimentState state, int batches_done, std::uint64_t episodes = 0) {
-    const wire::ExperimentStatus s{wire::ExperimentId::parse(id).value(),
-                                   state,
-                                   batches_done,
-                                   2,
-                                   batches_done,
-                                   episodes,
-                                   0,
-                                   "",
-                                   learner,
-                                   attempt,
-                                   wire::is_final(state) ? wire::Phase::kDone
-                                                         : wire::Phase::kTraining,
-                                   0,
-                                   0};
+    const wire::ExperimentStatus s{
+        wire::ExperimentId::parse(id).value(),
+        state,
+        batches_done,
+        2,
+        batches_done,
+        episodes,
+        0,
+        "",
+        learner,
+        attempt,
+        wire::is_final(state) ? wire::Phase::kDone : wire::Phase::kTraining,
+        0,
+        0};
     const auto m = to_message(s);
     ASSERT_TRUE(status_.write(m));
   }
@@ -150,6 +151,13 @@ class FakeLearners {
     const auto m = to_message(r);
     ASSERT_TRUE(report_.write(m));
   }
+  void evaluation(const std::string& id, const std::string& learner, int attempt,
+                  const Json& results) {
+    const wire::Evaluation e{wire::ExperimentId::parse(id).value(), learner, attempt,
+                             results.dump()};
+    const auto m = to_message(e);
+    ASSERT_TRUE(evaluation_.write(m));
+  }
   std::map<std::string, wire::Experiment> claims;
   std::map<std::string, wire::Ack> acks;
 
@@ -158,6 +166,7 @@ class FakeLearners {
   dds::Writer<activesense_msg_Heartbeat> heartbeat_;
   dds::Writer<activesense_msg_ExperimentStatus> status_;
   dds::Writer<activesense_msg_BatchReport> report_;
+  dds::Writer<activesense_msg_Evaluation> evaluation_;
   dds::Reader<activesense_msg_Experiment> claims_;
   dds::Reader<activesense_msg_Ack> acks_;
   std::mutex mutex_;
@@ -263,6 +272,41 @@ TEST(ApiBridge, ClaimsStopDeletePoliciesAndAFinishedStateThatNeverChanges) {
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(r->body, trained().warm_start);
   EXPECT_EQ(r->get_header_value("Content-Type"), "application/octet-stream");
+  // Gzip'd when asked for.
+  {
+    auto raw = api.client();
+    raw->set_decompress(false);
+    r = raw->Get((path + "/warm-start").c_str(), httplib::Headers{{"Accept-Encoding", "gzip"}});
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->get_header_value("Content-Encoding"), "gzip");
+    ASSERT_GE(r->body.size(), 2u);
+    EXPECT_EQ(static_cast<unsigned char>(r->body[0]), 0x1f);
+    EXPECT_EQ(static_cast<unsigned char>(r->body[1]), 0x8b);
+  }
+  // Another experiment may start from this one's final A, b and weights (version 2 only).
+  r = post_json(*c, "/api/v1/experiments",
+                Json{{"config", small_config(2)},
+                     {"warm_start_from", {{"experiment_id", id}, {"policy_version", 1}}}});
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_NE(body_of(r)["message"].get<std::string>().find("must be 2"), std::string::npos);
+  const std::string warm =
+      submit_ok(*c, Json{{"config", small_config(2)},
+                         {"warm_start_from", {{"experiment_id", id}, {"policy_version", 2}}}});
+  ASSERT_TRUE(eventually([&] {
+    auto cl = learners.claim(warm);
+    return cl && cl->warm_start_json == trained().warm_start;
+  }));
+  // The evaluation, from the assigned learner only, acknowledged.
+  learners.evaluation(id, "fake-b", 1, Json{{"evaluation", "not this"}});
+  learners.evaluation(id, "fake-a", 1, Json{{"evaluation", Json::array()}, {"paired", 1}});
+  ASSERT_TRUE(eventually([&] {
+    auto a = learners.ack(id);
+    return a && a->evaluation_stored;
+  }));
+  const Json evals = get_json(*c, path + "/evaluations");
+  ASSERT_EQ(evals["evaluations"].size(), 1u);
+  EXPECT_EQ(evals["evaluations"][0]["paired"], 1);
   // Stop from RUNNING: the learner is told, and a late SUCCEEDED changes nothing.
   r = c->Post((path + "/stop").c_str(), "", "application/json");
   ASSERT_TRUE(r);
@@ -281,6 +325,7 @@ TEST(ApiBridge, ClaimsStopDeletePoliciesAndAFinishedStateThatNeverChanges) {
   EXPECT_EQ(count_rows(api.db_path(), "policies"), 0);
   // The workers listing shows the learner.
   const Json w = get_json(*c, "/api/v1/workers");
+  // (the second experiment, started warm, runs on fake-a too)
   ASSERT_EQ(w["workers"].size(), 1u);
   EXPECT_EQ(w["workers"][0]["process_id"], "fake-a");
   EXPECT_EQ(w["workers"][0]["role"], "learner");
