@@ -1,6 +1,8 @@
 // The HTTP routes of activesense-api; see server.hpp.
 #include "server.hpp"
 
+#include <sys/socket.h>
+
 #include <atomic>
 #include <charconv>
 #include <chrono>
@@ -287,6 +289,7 @@ struct ApiServer::Impl {
   httplib::Server http;
   std::thread listener;
   std::atomic<bool> listen_returned{false};
+  int listening_fd = -1;  // the bound socket, set while binding
 
   Impl(ServerOptions o, ResultsDb& d, Metrics& m, ServerHooks h)
       : options(std::move(o)), db(d), metrics(m), hooks(std::move(h)) {}
@@ -816,6 +819,12 @@ Result<int> ApiServer::start() {
         // The exception's text may carry internals; the answer never does.
         answer_error(res, 500, "INTERNAL_ERROR", "internal error; see the API's log");
       });
+  // httplib 0.11.4 listens with a backlog of 5: a burst of connections (20 clients at once)
+  // overflows it and waits out SYN retransmits. listen() again on the bound socket raises it.
+  http.set_socket_options([&s](socket_t sock) {
+    httplib::default_socket_options(sock);
+    s.listening_fd = sock;
+  });
   int port = s.options.port;
   if (port == 0) {
     port = http.bind_to_any_port(s.options.host);
@@ -827,6 +836,7 @@ Result<int> ApiServer::start() {
         "cannot listen on " + s.options.host + ":" + std::to_string(port) + " (in use?)",
         ErrorKind::kUnavailable);
   }
+  if (s.listening_fd >= 0) ::listen(s.listening_fd, SOMAXCONN);
   s.listener = std::thread([&s] {
     s.http.listen_after_bind();
     s.listen_returned = true;

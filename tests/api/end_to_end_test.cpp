@@ -10,7 +10,7 @@ namespace {
 
 const Json kConfig = {{"training", {{"max_batches", 3}, {"episodes_per_batch", 4}}}};
 
-bool eventually(const std::function<bool()>& f, double seconds = 120) {
+bool eventually(const std::function<bool()>& f, double seconds = 60) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
     if (f()) return true;
