@@ -63,6 +63,9 @@ TEST(Api, TwentyConcurrentIdenticalSubmissionsMakeOneExperiment) {
   ApiProcess api(fresh_dir("idempotent"));
   ASSERT_TRUE(api.up());
   const Json body = {{"submission_id", "retry-me"}, {"name", "twenty"}, {"config", small_config()}};
+  // One request first, so that httplib's function-local statics are made before the threads run
+  // (the library is not built for ThreadSanitizer, which cannot see their once-guard).
+  ASSERT_TRUE(post_json(*api.client(), "/api/v1/experiments", Json::object()));
   std::vector<std::thread> threads;
   std::vector<int> status(20, 0);
   std::vector<std::string> ids(20);
