@@ -212,31 +212,37 @@ std::string shown(const std::string& s) {
 
 Json optional_text(const std::optional<std::string>& s) { return s ? Json(*s) : Json(nullptr); }
 
-Json experiment_json(const ExperimentRow& r) {
-  Json config;
-  try {
-    config = Json::parse(r.config_json);
-  } catch (const Json::exception&) {
-    config = nullptr;  // stored by this API from a dump; cannot happen
-  }
-  return Json{{"id", r.id},
-              {"name", r.name},
-              {"state", std::string(wire::state_name(r.state))},
-              {"phase", r.phase},
-              {"progress",
-               {{"batches_done", r.batches_done},
-                {"batches_total", r.batches_total},
-                {"phase_episodes_done", r.phase_episodes_done},
-                {"phase_episodes_total", r.phase_episodes_total}}},
-              {"attempts", r.attempts},
-              {"max_attempts", r.max_attempts},
-              {"learner_id", r.learner_id},
-              {"error", r.error},
-              {"created_at", r.created_at},
-              {"started_at", optional_text(r.started_at)},
-              {"finished_at", optional_text(r.finished_at)},
-              {"submission_id", optional_text(r.submission_id)},
-              {"config", config}};
+// An experiment's answer as text. The stored configuration is this API's own compact dump
+// (submission.cpp), so it is spliced in as it is: parsing and dumping 5 kB of configuration on
+// every status read made the read a quarter as fast as serving the same bytes (scripts/bench_api).
+std::string experiment_text(const ExperimentRow& r) {
+  std::string text = dump(Json{{"id", r.id},
+                               {"name", r.name},
+                               {"state", std::string(wire::state_name(r.state))},
+                               {"phase", r.phase},
+                               {"progress",
+                                {{"batches_done", r.batches_done},
+                                 {"batches_total", r.batches_total},
+                                 {"phase_episodes_done", r.phase_episodes_done},
+                                 {"phase_episodes_total", r.phase_episodes_total}}},
+                               {"attempts", r.attempts},
+                               {"max_attempts", r.max_attempts},
+                               {"learner_id", r.learner_id},
+                               {"error", r.error},
+                               {"created_at", r.created_at},
+                               {"started_at", optional_text(r.started_at)},
+                               {"finished_at", optional_text(r.finished_at)},
+                               {"submission_id", optional_text(r.submission_id)}});
+  text.pop_back();  // the closing brace
+  text += ",\"config\":";
+  text += r.config_json.empty() ? "null" : r.config_json;
+  text += '}';
+  return text;
+}
+
+void answer_experiment(httplib::Response& res, int status, const ExperimentRow& r) {
+  res.status = status;
+  res.set_content(experiment_text(r), "application/json");
 }
 
 // A strictly decimal integer query value in [lo, hi].
@@ -552,12 +558,12 @@ struct ApiServer::Impl {
     switch (done->outcome) {
       case SubmitOutcome::kCreated:
         res.set_header("Location", "/api/v1/experiments/" + row.id);
-        answer_json(res, 201, experiment_json(row));
+        answer_experiment(res, 201, row);
         if (hooks.changed) hooks.changed(row.id);
         return;
       case SubmitOutcome::kSameSubmission:
         res.set_header("Location", "/api/v1/experiments/" + row.id);
-        return answer_json(res, 200, experiment_json(row));
+        return answer_experiment(res, 200, row);
       case SubmitOutcome::kConflict:
         return answer_error(res, 409, "RESOURCE_CONFLICT",
                             "submission_id " + shown(*s->submission_id) +
@@ -592,16 +598,23 @@ struct ApiServer::Impl {
     // One row more than asked for tells whether there is a next page.
     auto rows = db.experiments(state, after, static_cast<int>(limit) + 1);
     if (!rows) return answer_error(res, rows.error_value());
-    Json out{{"experiments", Json::array()}};
     const std::size_t n = std::min<std::size_t>(rows->size(), static_cast<std::size_t>(limit));
-    for (std::size_t i = 0; i < n; ++i) out["experiments"].push_back(experiment_json((*rows)[i]));
+    std::string body = "{\"experiments\":[";
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i > 0) body += ',';
+      body += experiment_text((*rows)[i]);
+    }
+    body += ']';
     if (rows->size() > n)
-      out["next_page_token"] = make_page_token(db.token_secret(), scope, (*rows)[n - 1].seq);
-    answer_json(res, 200, out);
+      body += ",\"next_page_token\":" +
+              dump(Json(make_page_token(db.token_secret(), scope, (*rows)[n - 1].seq)));
+    body += '}';
+    res.status = 200;
+    res.set_content(body, "application/json");
   }
 
   void get(const std::string& id, httplib::Response& res) {
-    if (auto row = find(id, res)) answer_json(res, 200, experiment_json(*row));
+    if (auto row = find(id, res)) answer_experiment(res, 200, *row);
   }
 
   void stop(const std::string& id, httplib::Response& res) {
@@ -616,7 +629,7 @@ struct ApiServer::Impl {
                           "experiment " + id + " is " + std::string(wire::state_name(row->state)) +
                               "; only PENDING or RUNNING experiments can be stopped");
     if (hooks.changed) hooks.changed(id);
-    answer_json(res, 200, experiment_json(*row));
+    answer_experiment(res, 200, *row);
   }
 
   void remove(const std::string& id, httplib::Response& res) {
