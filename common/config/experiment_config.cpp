@@ -1,6 +1,7 @@
 // Configuration loading and dumping over the parameter tables of each room.
 #include "config/experiment_config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <set>
@@ -102,6 +103,89 @@ Status ordered(const char* low_name, double low, const char* high_name, double h
                       ")");
 }
 
+// The strategies `also` may name: a make_policy_from_spec name that needs no file.
+bool untuned_strategy(const std::string& s) {
+  if (s == "random" || s == "ball" || s == "pointing" || s == "panning" || s == "greedy")
+    return true;
+  return s.rfind("always-", 0) == 0 && action_named(std::string_view(s).substr(7)).has_value();
+}
+
+Result<std::vector<std::string>> read_names(const nlohmann::json& v, const std::string& where,
+                                            bool (*allowed)(const std::string&),
+                                            const char* allowed_text) {
+  using R = Result<std::vector<std::string>>;
+  if (!v.is_array()) return R::failure(where + " must be an array of strategy names");
+  std::vector<std::string> out;
+  for (const auto& item : v) {
+    if (!item.is_string()) return R::failure(where + " must hold strings");
+    const std::string s = item.get<std::string>();
+    if (!allowed(s))
+      return R::failure(where + " must hold " + allowed_text + ", got '" +
+                        (s.size() > 64 ? s.substr(0, 64) + "..." : s) + "'");
+    if (std::find(out.begin(), out.end(), s) != out.end())
+      return R::failure(where + " names '" + s + "' twice");
+    out.push_back(s);
+  }
+  return out;
+}
+
+bool baseline_strategy(const std::string& s) {
+  return s == "pointing" || s == "panning" || s == "greedy";
+}
+
+Status read_evaluation(const nlohmann::json& j, EvaluationParams& e) {
+  if (!j.contains("evaluation")) return ok_status();
+  const auto& obj = j.at("evaluation");
+  if (!obj.is_object()) return error_status("evaluation must be an object");
+  for (const auto& [key, v] : obj.items()) {
+    const std::string where = "evaluation." + key;
+    if (key == "enabled") {
+      if (!v.is_boolean()) return error_status(where + " must be true or false");
+      e.enabled = v.get<bool>();
+    } else if (key == "tuning_seed" || key == "evaluation_seed") {
+      if (!v.is_number_unsigned()) return error_status(where + " must be a non-negative integer");
+      (key == "tuning_seed" ? e.tuning_seed : e.evaluation_seed) = v.get<std::uint64_t>();
+    } else if (key == "tuning_episodes" || key == "evaluation_episodes") {
+      const double x = v.is_number() ? v.get<double>() : NAN;
+      if (!v.is_number() || !std::isfinite(x) || x < 1 || x > kMaxEvaluationEpisodes ||
+          x != std::floor(x))
+        return error_status(where + " must be a whole number between 1 and " +
+                            std::to_string(kMaxEvaluationEpisodes) +
+                            (v.is_number() ? ", got " + format_number(x) : std::string()));
+      (key == "tuning_episodes" ? e.tuning_episodes : e.evaluation_episodes) = static_cast<int>(x);
+    } else if (key == "baselines" || key == "also") {
+      auto names = key == "baselines"
+                       ? read_names(v, where, baseline_strategy, "pointing, panning or greedy")
+                       : read_names(v, where, untuned_strategy,
+                                    "random, ball, always-ACTION, pointing, panning or greedy");
+      if (!names) return names.error_value();
+      (key == "baselines" ? e.baselines : e.also) = std::move(names.value());
+    } else if (key == "tuning_values") {
+      if (!v.is_array()) return error_status(where + " must be an array of numbers");
+      if (v.size() > kMaxTuningValues)
+        return error_status(where + " may hold at most " + std::to_string(kMaxTuningValues) +
+                            " values, got " + std::to_string(v.size()));
+      e.tuning_values.clear();
+      for (const auto& item : v) {
+        const double x = item.is_number() ? item.get<double>() : NAN;
+        if (!item.is_number() || !std::isfinite(x) || x < 0 || x > 100)
+          return error_status(where + " must hold numbers between 0 and 100" +
+                              (item.is_number() ? ", got " + format_number(x) : std::string()));
+        e.tuning_values.push_back(x);
+      }
+    } else {
+      return error_status("unknown configuration key " + where);
+    }
+  }
+  // The evaluation table is keyed by strategy name: a tuned and an untuned copy of one baseline
+  // would be two rows of the same name.
+  for (const auto& s : e.also)
+    if (std::find(e.baselines.begin(), e.baselines.end(), s) != e.baselines.end())
+      return error_status("evaluation.also names '" + s +
+                          "', which evaluation.baselines already tunes and evaluates");
+  return ok_status();
+}
+
 std::string transitions_text(const EpisodeConfig& c) {
   return std::to_string(max_transitions_per_episode(c)) + " transitions per episode (" +
          "episode.time_limit_s " + format_number(c.episode.time_limit_s) +
@@ -178,9 +262,9 @@ Status check_episode_memory(const ExperimentConfig& c, std::uint64_t episodes,
 Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
   using R = Result<ExperimentConfig>;
   if (!j.is_object()) return R::failure("configuration must be a JSON object");
-  static const std::set<std::string> top = {"name",     "seed",    "opponent", "world",
-                                            "filter",   "control", "reward",   "episode",
-                                            "training", "panning", "pointing", "greedy"};
+  static const std::set<std::string> top = {
+      "name",    "seed",     "opponent", "world",    "filter", "control",   "reward",
+      "episode", "training", "panning",  "pointing", "greedy", "evaluation"};
   for (const auto& [key, value] : j.items())
     if (!top.count(key)) return R::failure("unknown configuration key " + key);
   ExperimentConfig c;
@@ -197,15 +281,16 @@ Result<ExperimentConfig> config_from_json(const nlohmann::json& j) {
     if (!j["opponent"].is_boolean()) return R::failure("opponent must be true or false");
     c.episode.opponent = j["opponent"].get<bool>();
   }
-  for (const Status& s : {read_section(j, "world", c.episode.world, kWorld),
-                          read_section(j, "filter", c.episode.filter, kFilter),
-                          read_section(j, "control", c.episode.control, kControl),
-                          read_section(j, "reward", c.episode.reward, kReward),
-                          read_section(j, "episode", c.episode.episode, kEpisode),
-                          read_section(j, "training", c.training, kTraining),
-                          read_section(j, "panning", c.panning, kThreshold),
-                          read_section(j, "pointing", c.pointing, kThreshold),
-                          read_section(j, "greedy", c.greedy, kGreedy)}) {
+  for (const Status& s :
+       {read_section(j, "world", c.episode.world, kWorld),
+        read_section(j, "filter", c.episode.filter, kFilter),
+        read_section(j, "control", c.episode.control, kControl),
+        read_section(j, "reward", c.episode.reward, kReward),
+        read_section(j, "episode", c.episode.episode, kEpisode),
+        read_section(j, "training", c.training, kTraining),
+        read_section(j, "panning", c.panning, kThreshold),
+        read_section(j, "pointing", c.pointing, kThreshold),
+        read_section(j, "greedy", c.greedy, kGreedy), read_evaluation(j, c.evaluation)}) {
     if (!s) return R::failure(s.error());
   }
   c.panning.pan_limit_rad = c.pointing.pan_limit_rad = c.episode.world.pan_limit_rad;
@@ -233,7 +318,16 @@ nlohmann::json config_to_json(const ExperimentConfig& c) {
           {"training", write_section(c.training, kTraining)},
           {"panning", write_section(c.panning, kThreshold)},
           {"pointing", write_section(c.pointing, kThreshold)},
-          {"greedy", write_section(c.greedy, kGreedy)}};
+          {"greedy", write_section(c.greedy, kGreedy)},
+          {"evaluation",
+           {{"enabled", c.evaluation.enabled},
+            {"tuning_seed", c.evaluation.tuning_seed},
+            {"tuning_episodes", c.evaluation.tuning_episodes},
+            {"evaluation_seed", c.evaluation.evaluation_seed},
+            {"evaluation_episodes", c.evaluation.evaluation_episodes},
+            {"baselines", c.evaluation.baselines},
+            {"also", c.evaluation.also},
+            {"tuning_values", c.evaluation.tuning_values}}}};
 }
 
 }  // namespace activesense

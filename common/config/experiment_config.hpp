@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "episode/episode_params.hpp"
 #include "policy/sensing_policy.hpp"
@@ -41,6 +42,27 @@ void for_each_training_param(P& p, F&& f) {
   f("entropy_squares", p.entropy_squares, 0, 1);
 }
 
+// What follows training in an experiment (the paper's section V, as scripts/run did it in
+// process): each baseline tuned on the tuning seed (every candidate of evaluation's
+// tune_candidates, best = highest mean return), then the learned policy, the tuned baselines and
+// the `also` strategies (untuned) evaluated on the same evaluation seeds. It does not change
+// training: `activesense train` leaves it out of its config.json.
+struct EvaluationParams {
+  bool enabled = true;
+  std::uint64_t tuning_seed = 1001;
+  int tuning_episodes = 300;
+  std::uint64_t evaluation_seed = 2001;
+  int evaluation_episodes = 1000;
+  std::vector<std::string> baselines = {"pointing", "panning", "greedy"};  // tuned
+  std::vector<std::string> also = {"ball"};  // untuned: random | ball | always-ACTION | a baseline
+  // Thresholds the panning and pointing sweeps try (nats); empty: tune_candidates' default grid.
+  // Not for greedy (its weight grid is fixed).
+  std::vector<double> tuning_values;
+};
+
+inline constexpr int kMaxEvaluationEpisodes = 1'000'000;
+inline constexpr std::size_t kMaxTuningValues = 100;
+
 struct ExperimentConfig {
   std::string name = "paper";
   std::uint64_t seed = 1;
@@ -49,6 +71,7 @@ struct ExperimentConfig {
   ThresholdParams panning{1.0};
   ThresholdParams pointing{1.0};
   GreedyParams greedy;
+  EvaluationParams evaluation;
 };
 
 // What one experiment may hold in memory: a learner keeps every transition of the experiment

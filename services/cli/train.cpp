@@ -116,6 +116,8 @@ int train_command(const std::vector<std::string>& args) {
   std::filesystem::create_directories(out / "policies", ec);
   if (ec) return fail("--out: cannot create " + out.string() + ": " + ec.message());
   nlohmann::json config_json = config_to_json(config);
+  // The evaluation section does not change training; left out, config.json stays as it was.
+  config_json.erase("evaluation");
   if (Status s = write_json(out / "config.json", config_json); !s) return fail(s.error(), 1);
   std::ofstream curve_csv(out / "learning_curve.csv"), curve_jsonl(out / "learning_curve.jsonl");
   if (!curve_csv || !curve_jsonl) return fail("cannot write the learning curve in " + out.string());

@@ -194,5 +194,97 @@ TEST(ConfigFiles, EveryBadFileIsAnErrorNamingThePath) {
   }
 }
 
+TEST(ConfigEvaluation, DefaultsAreScriptsRunsAndRoundTrip) {
+  auto c = parse("{}");
+  ASSERT_TRUE(c) << c.error();
+  const EvaluationParams& e = c->evaluation;
+  EXPECT_TRUE(e.enabled);
+  EXPECT_EQ(e.tuning_seed, 1001u);
+  EXPECT_EQ(e.tuning_episodes, 300);
+  EXPECT_EQ(e.evaluation_seed, 2001u);
+  EXPECT_EQ(e.evaluation_episodes, 1000);
+  EXPECT_EQ(e.baselines, (std::vector<std::string>{"pointing", "panning", "greedy"}));
+  EXPECT_EQ(e.also, (std::vector<std::string>{"ball"}));
+  EXPECT_TRUE(e.tuning_values.empty());
+  auto set = parse(R"({"evaluation": {"enabled": false, "tuning_seed": 7, "tuning_episodes": 3,
+      "evaluation_seed": 18446744073709551615, "evaluation_episodes": 4, "baselines": ["panning"],
+      "also": ["random", "always-ball", "pointing"], "tuning_values": [0.5, 2]}})");
+  ASSERT_TRUE(set) << set.error();
+  EXPECT_FALSE(set->evaluation.enabled);
+  EXPECT_EQ(set->evaluation.evaluation_seed, UINT64_MAX);
+  EXPECT_EQ(set->evaluation.also.size(), 3u);
+  EXPECT_EQ(set->evaluation.tuning_values, (std::vector<double>{0.5, 2.0}));
+  const auto j = config_to_json(set.value());
+  auto back = config_from_json(j);
+  ASSERT_TRUE(back) << back.error();
+  EXPECT_EQ(config_to_json(back.value()), j);
+  EXPECT_EQ(j["evaluation"]["baselines"], nlohmann::json::parse(R"(["panning"])"));
+  // Empty lists are allowed: nothing tuned, or nothing but the learned policy evaluated.
+  EXPECT_TRUE(parse(R"({"evaluation": {"baselines": [], "also": []}})"));
+}
+
+TEST(ConfigEvaluation, BadValuesNameTheField) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"evaluation": 1})", "evaluation must be an object"},
+      {R"({"evaluation": {"enabled": 1}})", "evaluation.enabled must be true or false"},
+      {R"({"evaluation": {"tuning_seed": -1}})",
+       "evaluation.tuning_seed must be a non-negative integer"},
+      {R"({"evaluation": {"evaluation_seed": 1.5}})",
+       "evaluation.evaluation_seed must be a non-negative integer"},
+      {R"({"evaluation": {"tuning_episodes": 0}})",
+       "evaluation.tuning_episodes must be a whole number between 1 and 1000000, got 0"},
+      {R"({"evaluation": {"evaluation_episodes": 1e12}})",
+       "evaluation.evaluation_episodes must be a whole number between 1 and 1000000, got "
+       "1000000000000"},
+      {R"({"evaluation": {"evaluation_episodes": 2.5}})",
+       "evaluation.evaluation_episodes must be a whole number between 1 and 1000000, got 2.5"},
+      {R"({"evaluation": {"tuning_episodes": "300"}})",
+       "evaluation.tuning_episodes must be a whole number between 1 and 1000000"},
+      {R"({"evaluation": {"baselines": "pointing"}})",
+       "evaluation.baselines must be an array of strategy names"},
+      {R"({"evaluation": {"baselines": ["ball"]}})",
+       "evaluation.baselines must hold pointing, panning or greedy, got 'ball'"},
+      {R"({"evaluation": {"baselines": ["pointing", "pointing"]}})",
+       "evaluation.baselines names 'pointing' twice"},
+      {R"({"evaluation": {"also": [3]}})", "evaluation.also must hold strings"},
+      {R"({"evaluation": {"also": ["../../etc/passwd.json"]}})",
+       "evaluation.also must hold random, ball, always-ACTION, pointing, panning or greedy, got "
+       "'../../etc/passwd.json'"},
+      {R"({"evaluation": {"also": ["always-sideways"]}})", "got 'always-sideways'"},
+      {R"({"evaluation": {"also": ["learned"]}})", "got 'learned'"},
+      {R"({"evaluation": {"also": ["pointing"]}})",
+       "evaluation.also names 'pointing', which evaluation.baselines already tunes and evaluates"},
+      {R"({"evaluation": {"tuning_values": 0.5}})",
+       "evaluation.tuning_values must be an array of numbers"},
+      {R"({"evaluation": {"tuning_values": [-1]}})",
+       "evaluation.tuning_values must hold numbers between 0 and 100, got -1"},
+      {R"({"evaluation": {"tuning_values": [null]}})",
+       "evaluation.tuning_values must hold numbers between 0 and 100"},
+      {R"({"evaluation": {"tuning_values": [1e999]}})", "number overflow"},
+      {R"({"evaluation": {"tuning_episodes": 1e999}})", "number overflow"},
+      {R"({"evaluation": {"bogus": true}})", "unknown configuration key evaluation.bogus"},
+  };
+  for (const auto& [text, message] : cases) {
+    const auto j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_discarded()) {  // an overflowing number is refused by the parser already
+      EXPECT_EQ(message, "number overflow") << text;
+      continue;
+    }
+    const auto r = config_from_json(j);
+    ASSERT_FALSE(r) << text;
+    EXPECT_TRUE(mentions(r.error(), message)) << text << ": " << r.error();
+  }
+  // A very long name is cut in the message, not echoed whole.
+  const std::string long_name(100000, 'x');
+  const auto r = config_from_json({{"evaluation", {{"also", {long_name}}}}});
+  ASSERT_FALSE(r);
+  EXPECT_LT(r.error().size(), 300u);
+  nlohmann::json many = nlohmann::json::array();
+  for (int i = 0; i < 101; ++i) many.push_back(1.0);
+  const auto m = config_from_json({{"evaluation", {{"tuning_values", many}}}});
+  ASSERT_FALSE(m);
+  EXPECT_EQ(m.error(), "evaluation.tuning_values may hold at most 100 values, got 101");
+}
+
 }  // namespace
 }  // namespace activesense
