@@ -40,7 +40,8 @@ add_library(as_training training/samples.cpp training/trainer.cpp)
 target_link_libraries(as_training PUBLIC as_config as_episode as_lspi)
 
 # Strategy comparisons and baseline sweeps (the paper's section V).
-add_library(as_evaluation evaluation/evaluation.cpp)
+add_library(as_evaluation evaluation/evaluation.cpp evaluation/paired.cpp
+                          evaluation/experiment_evaluation.cpp)
 target_link_libraries(as_evaluation PUBLIC as_config as_episode)
 
 # The DDS transport (wrapper, QoS presets): carries the proto types, knows no message.

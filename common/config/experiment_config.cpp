@@ -103,12 +103,7 @@ Status ordered(const char* low_name, double low, const char* high_name, double h
                       ")");
 }
 
-// The strategies `also` may name: a make_policy_from_spec name that needs no file.
-bool untuned_strategy(const std::string& s) {
-  if (s == "random" || s == "ball" || s == "pointing" || s == "panning" || s == "greedy")
-    return true;
-  return s.rfind("always-", 0) == 0 && action_named(std::string_view(s).substr(7)).has_value();
-}
+bool untuned_strategy(const std::string& s) { return is_fileless_strategy(s); }
 
 Result<std::vector<std::string>> read_names(const nlohmann::json& v, const std::string& where,
                                             bool (*allowed)(const std::string&),
@@ -195,6 +190,12 @@ std::string transitions_text(const EpisodeConfig& c) {
 }
 
 }  // namespace
+
+bool is_fileless_strategy(std::string_view s) {
+  if (s == "random" || s == "ball" || s == "pointing" || s == "panning" || s == "greedy")
+    return true;
+  return s.substr(0, 7) == "always-" && action_named(s.substr(7)).has_value();
+}
 
 std::uint64_t max_transitions_per_episode(const EpisodeConfig& c) {
   const double frames = std::llround(c.episode.time_limit_s * c.world.frame_rate_hz);

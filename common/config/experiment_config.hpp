@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "episode/episode_params.hpp"
@@ -59,6 +60,10 @@ struct EvaluationParams {
   // Not for greedy (its weight grid is fixed).
   std::vector<double> tuning_values;
 };
+
+// random | ball | pointing | panning | greedy | always-ACTION: the strategies of
+// make_policy_from_spec that read no file (an experiment's `also`, a worker's evaluation task).
+bool is_fileless_strategy(std::string_view name);
 
 inline constexpr int kMaxEvaluationEpisodes = 1'000'000;
 inline constexpr std::size_t kMaxTuningValues = 100;

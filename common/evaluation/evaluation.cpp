@@ -109,6 +109,20 @@ nlohmann::json evaluation_to_json(const Evaluation& e) {
   return {{"policy", e.policy}, {"summary", summary_to_json(e.summary)}, {"profile", profile}};
 }
 
+void TuneResult::add(TunePoint p) {
+  points.push_back(std::move(p));
+  const int i = static_cast<int>(points.size()) - 1;
+  if (best < 0 || points[i].summary.return_mean > points[best].summary.return_mean) best = i;
+}
+
+nlohmann::json tune_points_to_json(const TuneResult& r,
+                                   nlohmann::json (*summary_json)(const Summary&)) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& p : r.points)
+    out.push_back({{"params", p.params}, {"summary", summary_json(p.summary)}});
+  return out;
+}
+
 Result<std::vector<nlohmann::json>> tune_candidates(const std::string& strategy,
                                                     const std::vector<double>& values) {
   using R = Result<std::vector<nlohmann::json>>;

@@ -61,8 +61,12 @@ struct TunePoint {
 struct TuneResult {
   std::string strategy;
   std::vector<TunePoint> points;
-  int best = -1;  // highest mean return
+  int best = -1;  // highest mean return (the first of equals)
+  void add(TunePoint p);
 };
+// [{"params", "summary"}, ...] with each summary written by summary_json.
+nlohmann::json tune_points_to_json(const TuneResult& r,
+                                   nlohmann::json (*summary_json)(const Summary&));
 // The candidates of a sweep: thresholds for panning and pointing (nats), weight triples for
 // greedy. `values` overrides the thresholds (ignored for greedy).
 Result<std::vector<nlohmann::json>> tune_candidates(const std::string& strategy,

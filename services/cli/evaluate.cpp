@@ -247,9 +247,7 @@ int tune_baseline_command(const std::vector<std::string>& args) {
                               common->seed, common->episodes, common->threads);
     if (!evaluated) return fail(evaluated.error(), exit_code(evaluated.kind()));
     const Evaluation& e = evaluated.value();
-    sweep.points.push_back({params, e.summary});
-    if (sweep.best < 0 || e.summary.return_mean > sweep.points[sweep.best].summary.return_mean)
-      sweep.best = static_cast<int>(i);
+    sweep.add({params, e.summary});
     print_summary_row(std::cout, params[*strategy].dump(), e.summary);
     std::cerr << "tune-baseline: " << i + 1 << "/" << candidates->size() << " settings\n";
   }
@@ -262,11 +260,9 @@ int tune_baseline_command(const std::vector<std::string>& args) {
                         {"seed", common->seed},
                         {"episodes", common->episodes},
                         {"opponent", common->config.episode.opponent},
-                        {"points", nlohmann::json::array()},
+                        {"points", tune_points_to_json(sweep, summary_to_json)},
                         {"tuned", best.params},
                         {"best", summary_to_json(best.summary)}};
-    for (const auto& p : sweep.points)
-      j["points"].push_back({{"params", p.params}, {"summary", summary_to_json(p.summary)}});
     std::ofstream out(*path);
     if (!out) return fail("cannot write " + *path, 1);
     out << j.dump(2) << '\n';
