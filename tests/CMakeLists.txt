@@ -67,7 +67,8 @@ activesense_test(test_training SOURCES training/training_test.cpp LIBS as_traini
 activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp evaluation/paired_test.cpp
                  evaluation/experiment_evaluation_test.cpp LIBS as_evaluation)
 activesense_test(test_dds SOURCES dds/dds_test.cpp LIBS as_wire LABELS services)
-activesense_test(test_worker SOURCES dds/worker_test.cpp LIBS as_episode_wire LABELS services)
+activesense_test(test_worker SOURCES dds/worker_test.cpp LIBS as_evaluation as_episode_wire
+                 LABELS services)
 add_dependencies(test_worker activesense-worker)
 activesense_test(test_submit_dds SOURCES dds/submit_dds_test.cpp LIBS as_wire LABELS services)
 add_dependencies(test_submit_dds activesense)
@@ -84,3 +85,6 @@ activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
+activesense_test(test_evaluation_phase SOURCES services/evaluation_phase_test.cpp
+                 LIBS as_episode_wire SQLite::SQLite3 LABELS services)
+add_dependencies(test_evaluation_phase activesense activesense-learner activesense-worker)

@@ -17,6 +17,7 @@
 #include <set>
 #include <string>
 
+#include "evaluation_phase.hpp"
 #include "lease_scheduler.hpp"
 #include "store.hpp"
 #include "training/trainer.hpp"
@@ -88,7 +89,9 @@ class ExperimentRun {
   TimePoint orders_wait_until{};
   bool uncommitted = false;  // the open transaction holds episodes of this run
   bool reload_due = false;   // a transaction was lost and reload_batch() has not succeeded yet
-  std::size_t reported_in_batch = 0;  // what the last progress status said
+  std::size_t reported_in_batch = 0;  // what the last progress status said (or of the phase)
+  // After the last batch: the tuning and evaluation phases (none with evaluation.enabled false).
+  std::unique_ptr<EvaluationPhase> evaluation;
   std::uint64_t reported_rejected = 0;
 
  private:

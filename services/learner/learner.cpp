@@ -57,6 +57,10 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto store = Store::open((std::filesystem::path(o.state_dir) / "samples.sqlite").string());
   if (!store) return store.error_value();
   l->store_ = std::move(store.value());
+  auto evaluations =
+      EvaluationStore::open((std::filesystem::path(o.state_dir) / "evaluation.sqlite").string());
+  if (!evaluations) return evaluations.error_value();
+  l->evaluation_store_ = std::move(evaluations.value());
   if (const auto dropped = l->store_->dropped_at_open(); dropped > 0)
     log("the store had " + std::to_string(dropped) +
         " episodes whose samples were lost (a power loss?); they will be run again");
@@ -76,10 +80,11 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto br = dds::open_writer<activesense_msg_BatchReport>(P);
   auto st = dds::open_writer<activesense_msg_ExperimentStatus>(P);
   auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P);
+  auto ev = dds::open_writer<activesense_msg_Evaluation>(P);
   for (const std::string* err :
        {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
         po ? nullptr : &po.error(), br ? nullptr : &br.error(), st ? nullptr : &st.error(),
-        hbo ? nullptr : &hbo.error()})
+        hbo ? nullptr : &hbo.error(), ev ? nullptr : &ev.error()})
     if (err) return R::failure(*err, ErrorKind::kUnavailable);
   l->experiments_in_ = std::move(e.value());
   l->episodes_in_ = std::move(ep.value());
@@ -88,6 +93,7 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   l->reports_out_ = std::move(br.value());
   l->status_out_ = std::move(st.value());
   l->heartbeat_out_ = std::move(hbo.value());
+  l->evaluations_out_ = std::move(ev.value());
   auto ws = dds::WaitSet::create(P);
   if (!ws) return ws.error_value();
   l->waitset_ = std::move(ws.value());
@@ -106,20 +112,6 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   for (std::size_t i = 0; i < files.size(); ++i)
     if (Status s = l->accept(files[i]); !s) return s.error_value(o.experiment_files[i] + ": ");
   return R(std::move(l));
-}
-
-template <class Write>
-auto Learner::with_retries(Write write) -> decltype(write()) {
-  // Only the store's own failures (kUnavailable) may pass; bad input fails the same way again.
-  auto result = write();
-  for (int attempt = 1;
-       !result && result.kind() == ErrorKind::kUnavailable && attempt < kStoreAttempts; ++attempt) {
-    log(result.error() + "; trying again (" + std::to_string(attempt + 1) + " of " +
-        std::to_string(kStoreAttempts) + ")");
-    std::this_thread::sleep_for(kStoreBackoff / 10 * (1 << attempt));
-    result = write();
-  }
-  return result;
 }
 
 void Learner::submitted_over_dds(const std::string& id_text, const std::string& config_json,
@@ -270,7 +262,6 @@ void Learner::complete_batch(ExperimentRun& r, Clock::time_point now) {
 }
 
 void Learner::record_end(ExperimentRun& r) {
-  const std::string& id = r.stored.id.str();
   const auto dir = experiment_dir(r.stored.id);
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -282,6 +273,12 @@ void Learner::record_end(ExperimentRun& r) {
           write_text(dir / "warm_start.json", warm_start_to_json(r.trainer().warm_start()).dump());
       !s)
     return fail_run(r, s.error());
+  if (start_evaluation(r)) return;
+  record_succeeded(r);
+}
+
+void Learner::record_succeeded(ExperimentRun& r) {
+  const std::string& id = r.stored.id.str();
   if (Status s = with_retries(
           [&] { return store_->set_state(r.stored.id, ExperimentState::kSucceeded, ""); });
       !s)
@@ -308,6 +305,7 @@ void Learner::fail_run(ExperimentRun& r, const std::string& error) {
   r.stored.state = ExperimentState::kFailed;
   r.stored.error = error;
   scheduler_.release_all(r.leases);
+  if (r.evaluation) scheduler_.release_all(r.evaluation->leases);
   if (Status s = with_retries(
           [&] { return store_->set_state(r.stored.id, ExperimentState::kFailed, error); });
       !s)
@@ -340,6 +338,10 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       ExperimentRun& r = *run;
       if (!r.running()) continue;
       all_ended = false;
+      if (r.evaluation) {  // training is over: its phases
+        step_evaluation(r, now, progress_due);
+        continue;
+      }
       if (r.reload_due) {
         if (Status s = r.reload_batch(*store_); !s)
           store_failed(r, s.error(), now);
@@ -378,6 +380,8 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     timed_out = !waitset_.wait(wait_s);
   }
   commit(Clock::now());
+  // An exiting learner's last results reach the readers it has (the API, a waiting submitter).
+  if (Status s = evaluations_out_.wait_for_acks(2.0); !s) log(s.error());
   log("stopping");
   return ok_status();
 }

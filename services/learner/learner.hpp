@@ -38,6 +38,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "dds/dds.hpp"
@@ -98,15 +99,24 @@ class Learner {
 
   // Batches and orders.
   void complete_batch(ExperimentRun& run, Clock::time_point now);
-  // The experiment's last batch is learned: writes its result files, records SUCCEEDED (or fails
-  // the run if any of that cannot be written).
+  // The experiment's last batch is learned: writes its result files, then starts the evaluation
+  // phases or records SUCCEEDED (or fails the run if any of that cannot be written).
   void record_end(ExperimentRun& r);
+  void record_succeeded(ExperimentRun& r);
   void assign_work(ExperimentRun& run, Clock::time_point now);
   void fail_run(ExperimentRun& run, const std::string& error);
   // STATE_DIR/experiments/ID: only ever of a wire::ExperimentId.
   std::filesystem::path experiment_dir(const wire::ExperimentId& id) const;
   static Status write_text(const std::filesystem::path& p, const std::string& text);
   static void log(const std::string& m);
+
+  // Phases after training (learner_evaluation.cpp). False when the experiment has none.
+  bool start_evaluation(ExperimentRun& r);
+  // An episode of an evaluation task (task >= 1), decoded; an error is the store's.
+  Status evaluation_arrival(ExperimentRun& r, const wire::EpisodeFacts& m);
+  void step_evaluation(ExperimentRun& r, Clock::time_point now, bool progress_due);
+  void assign_evaluation_work(ExperimentRun& r, Clock::time_point now);
+  void finish_evaluation(ExperimentRun& r);
 
   // Messages (learner_messages.cpp): the only code that builds or reads DDS messages.
   void publish_policy(ExperimentRun& run);
@@ -118,7 +128,10 @@ class Learner {
                       bool to_file);
   void publish_refusal(const std::string& id_text, const std::string& error);
   void publish_report(const ExperimentRun& run, int batch, const std::string& report_json);
-  bool send_order(const ExperimentRun& run, const LeaseScheduler::Order& order);
+  // task_json: empty for training episodes, else the evaluation task the episodes belong to.
+  bool send_order(const ExperimentRun& run, const LeaseScheduler::Order& order,
+                  const std::string& task_json = {});
+  void publish_evaluation(const ExperimentRun& run, const std::string& results_json);
   void publish_heartbeat(std::uint64_t sequence);
   void take_experiments();
   void take_heartbeats(Clock::time_point now);
@@ -131,6 +144,7 @@ class Learner {
 
   Options options_;
   std::unique_ptr<Store> store_;
+  std::unique_ptr<EvaluationStore> evaluation_store_;
   std::unique_ptr<dds::Participant> participant_;
   Inbox inbox_;                   // before the reader whose listener fills it
   dds::GuardCondition arrivals_;  // raised when the inbox turns non-empty
@@ -143,6 +157,7 @@ class Learner {
   dds::Writer<activesense_msg_BatchReport> reports_out_;
   dds::Writer<activesense_msg_ExperimentStatus> status_out_;
   dds::Writer<activesense_msg_Heartbeat> heartbeat_out_;
+  dds::Writer<activesense_msg_Evaluation> evaluations_out_;
   dds::WaitSet waitset_;
   LeaseScheduler scheduler_;
   std::map<std::string, std::unique_ptr<ExperimentRun>, std::less<>> runs_;
@@ -152,5 +167,20 @@ class Learner {
   std::uint64_t refused_submissions_ = 0;  // hostile ids and conflicting re-submissions
   std::uint64_t experiments_seen_ = 0;     // started, resumed or failed at the start
 };
+
+// In the header: learner_evaluation.cpp retries its store calls the same way.
+template <class Write>
+auto Learner::with_retries(Write write) -> decltype(write()) {
+  // Only the store's own failures (kUnavailable) may pass; bad input fails the same way again.
+  auto result = write();
+  for (int attempt = 1;
+       !result && result.kind() == ErrorKind::kUnavailable && attempt < kStoreAttempts; ++attempt) {
+    log(result.error() + "; trying again (" + std::to_string(attempt + 1) + " of " +
+        std::to_string(kStoreAttempts) + ")");
+    std::this_thread::sleep_for(kStoreBackoff / 10 * (1 << attempt));
+    result = write();
+  }
+  return result;
+}
 
 }  // namespace activesense::learner

@@ -54,13 +54,13 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg, Clock::
     return ok_status();
   }
   const wire::EpisodeFacts& m = decoded->facts;
-  // An evaluation task's episode (possibly facts only) never enters the training store, A or b;
-  // the evaluation phase takes it.
-  if (m.task != 0) return ok_status();
   const auto it = runs_.find(m.experiment_id);
   if (it == runs_.end())  // counted only: no store write
     return reject(nullptr, "unknown experiment '" + std::string(m.experiment_id) + "'");
   ExperimentRun& r = *it->second;
+  // An evaluation task's episode (possibly facts only) never enters the training store, A or b;
+  // the evaluation phase takes it.
+  if (m.task != 0) return evaluation_arrival(r, m);
   std::string why;
   switch (r.check(m, why)) {
     case ExperimentRun::Verdict::kIgnore:

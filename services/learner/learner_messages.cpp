@@ -38,6 +38,11 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                              static_cast<std::uint64_t>(run->trainer().episodes_per_batch());
     m.phase_episodes_done = std::min(m.episodes_stored, m.phase_episodes_total);
   }
+  if (run && run->evaluation && !wire::is_final(e.state)) {  // after training: its phases
+    m.phase = run->evaluation->phase();
+    m.phase_episodes_done = run->evaluation->episodes_done();
+    m.phase_episodes_total = run->evaluation->episodes_total();
+  }
   if (Status s = status_out_.write(wire::to_message(m)); !s) log(s.error());
   if (!to_file) return;
   // The same as a file for operators and tests.
@@ -48,6 +53,9 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                             {"batches_total", m.batches_total},
                             {"policy_version", m.policy_version},
                             {"episodes_stored", m.episodes_stored},
+                            {"phase", wire::phase_name(m.phase)},
+                            {"phase_episodes_done", m.phase_episodes_done},
+                            {"phase_episodes_total", m.phase_episodes_total},
                             {"rejected_samples", m.rejected_samples},
                             {"rejected_unknown_experiment", rejected_unknown_},
                             {"refused_submissions", refused_submissions_}};
@@ -81,16 +89,22 @@ void Learner::publish_report(const ExperimentRun& r, int batch, const std::strin
   if (Status s = reports_out_.write(wire::to_message(m)); !s) log(s.error());
 }
 
-bool Learner::send_order(const ExperimentRun& r, const LeaseScheduler::Order& o) {
+bool Learner::send_order(const ExperimentRun& r, const LeaseScheduler::Order& o,
+                         const std::string& task_json) {
   const dds::Writer<activesense_msg_WorkOrder>* out = order_writer(o.worker);
   if (!out) return false;
-  const wire::WorkOrder m{r.stored.id,          o.worker, o.order_id, r.trainer().policy_version(),
-                          r.stored.config_json, o.indices};
+  const wire::WorkOrder m{r.stored.id,          o.worker,  o.order_id, r.trainer().policy_version(),
+                          r.stored.config_json, o.indices, task_json};
   if (Status s = out->write(wire::to_message(m)); !s) {
     log(s.error());
     return false;
   }
   return true;
+}
+
+void Learner::publish_evaluation(const ExperimentRun& r, const std::string& results_json) {
+  const wire::Evaluation m{r.stored.id, options_.learner_id, r.stored.attempt, results_json};
+  if (Status s = evaluations_out_.write(wire::to_message(m)); !s) log(s.error());
 }
 
 void Learner::publish_heartbeat(std::uint64_t sequence) {

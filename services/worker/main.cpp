@@ -15,12 +15,14 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
 #include "config/experiment_config.hpp"
 #include "episode/batch.hpp"
 #include "episode/episode_wire.hpp"
+#include "evaluation/experiment_evaluation.hpp"
 #include "service_flags.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
@@ -96,8 +98,23 @@ class HeartbeatThread {
 
 struct KnownPolicy {
   std::int64_t version = -1;
-  std::unique_ptr<SensingPolicy> policy;  // never null once version >= 0
+  std::unique_ptr<SensingPolicy> policy;   // never null once version >= 0
+  std::optional<LinearPolicyData> linear;  // its basis and weights (none for version 0)
 };
+
+// The policy an evaluation task runs: "learned" is the experiment's policy at the order's
+// version acting greedily (the policy file's ε = 0, as `activesense evaluate` runs it), anything
+// else a fileless strategy under the task's settings.
+Result<std::unique_ptr<SensingPolicy>> task_policy(const EvaluationTask& t,
+                                                   const ExperimentConfig& config,
+                                                   const KnownPolicy* known) {
+  using R = Result<std::unique_ptr<SensingPolicy>>;
+  if (t.strategy != kLearnedStrategy) return make_policy_from_spec(t.strategy, config);
+  if (!known || !known->linear) return R::failure("strategy learned needs a learned policy");
+  LinearPolicyData greedy = *known->linear;
+  greedy.epsilon = 0.0;
+  return R(make_linear_policy(std::move(greedy)));
+}
 
 int run_worker(const std::vector<std::string>& args) {
   const std::set<std::string> with_value = {"id", "policy-wait-s", "heartbeat-interval-s",
@@ -165,6 +182,7 @@ int run_worker(const std::vector<std::string>& args) {
       if (p->version <= k.version) return;
       k.version = p->version;
       k.policy = wire::make_sensing_policy(p.value());
+      k.linear = p->linear;
     });
     // A take hands out samples instance by instance (an instance per experiment), not in the
     // order they were written: sorted by order id before the filter of seen ids, or an order of
@@ -242,18 +260,48 @@ int run_worker(const std::vector<std::string>& args) {
                     (k ? std::to_string(k->version) : std::string("none")));
         continue;
       }
-      const ExperimentConfig& config = *cfg.value();
+      // A training order runs the policy it names on the experiment's seeds; an evaluation
+      // order its task's strategy and settings on the task's seeds, published as facts only.
+      ExperimentConfig config = *cfg.value();
+      std::optional<EvaluationTask> task;
+      std::unique_ptr<SensingPolicy> policy;
+      if (!o.task_json.empty()) {
+        auto t = task_from_json(o.task_json);
+        if (!t) {
+          log(id, "skipped " + order_name + ": " + t.error());
+          continue;
+        }
+        if (Status applied = apply_tuned(config, t->settings); !applied) {
+          log(id, "skipped " + order_name + ": task_json: settings: " + applied.error());
+          continue;
+        }
+        auto p = task_policy(t.value(), config, k);
+        if (!p) {
+          log(id, "skipped " + order_name + ": " + p.error());
+          continue;
+        }
+        task = std::move(t.value());
+        policy = std::move(p.value());
+      }
+      const SensingPolicy& acting = policy ? *policy : *k->policy;
       for (std::uint64_t index : o.episode_indices) {
         if (service::stop_requested().load()) break;
-        auto own = k->policy->clone();
-        auto run = run_episode(config.episode, *own, episode_seed(config.seed, index));
+        auto own = acting.clone();
+        auto run =
+            run_episode(config.episode, *own, episode_seed(task ? task->seed : config.seed, index));
         if (!run) {
           // Only an impossible start placement fails an episode, and validation refuses those.
           log(id, "skipped the rest of " + order_name + ": " + run.error());
           break;
         }
-        const EpisodeResult& e = run.value();
-        encode_episode({o.experiment.str(), index, id, o.policy_version}, e, message);
+        EpisodeResult& e = run.value();
+        if (task) {
+          e.states.clear();  // an evaluation needs only the facts
+          e.actions.clear();
+          e.rewards.clear();
+        }
+        encode_episode({o.experiment.str(), index, id, o.policy_version, task ? task->task : 0}, e,
+                       message);
         if (Status s = episodes_out->write(message.msg); !s) log(id, s.error());
         const auto done = ++episodes_done;
         if (max_episodes > 0 && static_cast<long>(done) >= max_episodes) {

@@ -55,7 +55,8 @@ struct Files {
   std::string log(const std::string& name) const { return (dir / name).string(); }
 };
 
-constexpr const char* kConfig = R"({"name": "sub", "training": {"max_batches": 2}})";
+constexpr const char* kConfig = R"({"evaluation": {"enabled": false},
+        "name": "sub", "training": {"max_batches": 2}})";
 
 TEST(SubmitDds, HostileIdsAndBadTimeoutsExitTwoNamingTheFlag) {
   Files f;

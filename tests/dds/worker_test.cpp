@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "episode/batch.hpp"
+#include "evaluation/experiment_evaluation.hpp"
 #include "support/child_process.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
@@ -33,7 +34,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 // A domain per test: ctest runs them side by side, and one's episodes must not reach another.
-constexpr std::uint32_t kDomain = 140, kSlowDomain = 143;
+constexpr std::uint32_t kDomain = 140, kSlowDomain = 143, kEvaluationDomain = 178;
 
 // The worker binary as a child process with its stderr in a log file; killed if still running,
 // its log removed.
@@ -209,6 +210,107 @@ TEST(Worker, SkipsBadOrdersAndGarbagePoliciesAndStillServesGoodOrders) {
   EXPECT_EQ(text.find("w2"), std::string::npos) << text;  // another worker's order: silently not
   worker.terminate();
   EXPECT_EQ(worker.wait(20), 0) << worker.log();
+}
+
+TEST(Worker, RunsEvaluationTasksAsEvaluateDoesAndSkipsBadOnes) {
+  const std::string log = log_path("evaluation");
+  Worker worker(
+      {"--domain", std::to_string(kEvaluationDomain), "--id", "ev", "--policy-wait-s", "2"}, log);
+  auto L = FakeLearner::create("ev", kEvaluationDomain);
+  ASSERT_TRUE(L);
+  ASSERT_TRUE(eventually([&] {
+    return L->orders.matched_readers() > 0 && L->policies.matched_readers() > 0;
+  })) << worker.log();
+  const char* config = R"({"name": "exp", "seed": 9, "episode": {"time_limit_s": 20}})";
+  const LinearPolicyData learned = always_own_goal();
+  L->policy({id("exp"), 2, learned});
+  L->policy({id("zero"), 0, std::nullopt});
+  const auto task = [](const std::string& rest) {
+    return R"({"task": 3, "seed": 77, "protocol": "random", )" + rest + "}";
+  };
+  // Bad tasks: each logged and skipped; the worker goes on.
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"not JSON", "task_json: not a JSON object"},
+      {task(R"("strategy": "../../etc/passwd.json", "settings": {})"),
+       "task_json: strategy must be learned"},
+      {task(R"("strategy": "ball", "settings": {}, "colour": 1)"), "task_json: unknown key colour"},
+      {R"({"task": 0, "strategy": "ball", "settings": {}, "seed": 1, "protocol": "random"})",
+       "task_json: task must be a whole number"},
+      {R"({"task": 3, "strategy": "ball", "settings": {}, "seed": 1, "protocol": "robot"})",
+       "task_json: protocol must be random"},
+      {task(R"("strategy": "pointing", "settings": {"pointing":
+            {"goal_bearing_entropy_threshold": -1}})"),
+       "task_json: settings: pointing.goal_bearing_entropy_threshold must be between 0 and 100"},
+      {task(R"("strategy": "pointing", "settings": {"seed": "x"})"),
+       "task_json: settings: seed must be a non-negative integer"},
+      {task(R"("strategy": "pointing", "settings": 5)"), "task_json: settings must be an object"},
+  };
+  for (const auto& [text, message] : bad) {
+    wire::WorkOrder o{id("exp"), "ev", 0, 2, config, {0}};
+    o.task_json = text;
+    L->order(o);
+  }
+  {
+    wire::WorkOrder o{id("zero"), "ev", 0, 0, config, {0}};
+    o.task_json = task(R"("strategy": "learned", "settings": {})");
+    L->order(o);  // the random policy of version 0 is no learned policy
+  }
+  // Good tasks: a tuned baseline and the learned policy (acting greedily).
+  const nlohmann::json settings = {{"pointing", {{"goal_bearing_entropy_threshold", 0.5}}}};
+  {
+    wire::WorkOrder o{id("exp"), "ev", 0, 2, config, {0, 1}};
+    o.task_json = task_to_json({3, "pointing", settings, 77});
+    L->order(o);
+    o.episode_indices = {1};
+    o.task_json = task_to_json({4, "learned", nlohmann::json::object(), 78});
+    L->order(o);
+  }
+  std::map<std::pair<std::uint32_t, std::uint64_t>, wire::EpisodeFacts> got;
+  std::vector<std::string> ids;  // the facts' strings live in the sample: kept apart
+  const auto take = [&] {
+    L->episodes.take([&](const activesense_msg_EpisodeResult& m) {
+      auto v = wire::decode_episode(m);
+      ASSERT_TRUE(v) << v.error();
+      EXPECT_EQ(v->transitions(), 0u) << "an evaluation episode carries its facts only";
+      EXPECT_TRUE(v->states.empty());
+      EXPECT_EQ(v->facts.policy_version, 2);
+      wire::EpisodeFacts f = v->facts;
+      f.experiment_id = f.worker_id = {};
+      got[{f.task, f.episode_index}] = f;
+    });
+    return got.size();
+  };
+  ASSERT_TRUE(eventually([&] { return take() >= 3; }, 120)) << worker.log();
+  EXPECT_EQ(got.size(), 3u);
+  // Each equal to the episode `activesense evaluate --seed` runs in process, to the bit.
+  ExperimentConfig c = config_from_json(nlohmann::json::parse(config)).value();
+  ExperimentConfig tuned = c;
+  ASSERT_TRUE(apply_tuned(tuned, settings));
+  auto pointing = make_policy_from_spec("pointing", tuned).value();
+  LinearPolicyData greedy = learned;
+  greedy.epsilon = 0.0;
+  auto linear = make_linear_policy(greedy);
+  const std::vector<std::tuple<std::uint32_t, std::uint64_t, const SensingPolicy*, std::uint64_t,
+                               const ExperimentConfig*>>
+      expected = {{3, 0, pointing.get(), 77, &tuned},
+                  {3, 1, pointing.get(), 77, &tuned},
+                  {4, 1, linear.get(), 78, &c}};
+  for (const auto& [t, index, policy, seed, cfg] : expected) {
+    auto runs = run_episodes(cfg->episode, *policy, seed, index, 1, 1);
+    ASSERT_TRUE(runs) << runs.error();
+    const EpisodeResult& e = runs.value()[0];
+    ASSERT_TRUE(got.count({t, index})) << "task " << t << " episode " << index;
+    const wire::EpisodeFacts& f = got[{t, index}];
+    EXPECT_EQ(f.seed, episode_seed(seed, index));
+    EXPECT_EQ(f.total_return, e.total_return) << "task " << t << " episode " << index;
+    EXPECT_EQ(f.duration_s, e.duration_s);
+    EXPECT_EQ(f.outcome, static_cast<std::uint8_t>(e.outcome));
+  }
+  const std::string text = worker.log();
+  for (const auto& [order, message] : bad)
+    EXPECT_NE(text.find(message), std::string::npos) << "missing '" << message << "' in\n" << text;
+  EXPECT_NE(text.find("strategy learned needs a learned policy"), std::string::npos) << text;
+  EXPECT_TRUE(worker.running());
 }
 
 TEST(Worker, HeartbeatsKeepComingWhileALongEpisodeRuns) {

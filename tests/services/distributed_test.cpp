@@ -11,7 +11,8 @@ namespace {
 using namespace service_test;
 
 constexpr const char* kSmall =
-    R"({"name": "dist", "seed": 4, "training": {"episodes_per_batch": 6, "max_batches": 3,
+    R"({"evaluation": {"enabled": false},
+        "name": "dist", "seed": 4, "training": {"episodes_per_batch": 6, "max_batches": 3,
         "max_iterations": 8}})";
 
 TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
@@ -40,7 +41,8 @@ TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
 TEST(Distributed, AWorkerKilledMidBatchCostsOnlyTime) {
   Fixture f("killworker", 112);
   const std::string config =
-      f.write("c.json", R"({"name": "kw", "seed": 5, "training": {"episodes_per_batch": 10,
+      f.write("c.json", R"({"evaluation": {"enabled": false},
+        "name": "kw", "seed": 5, "training": {"episodes_per_batch": 10,
                     "max_batches": 2, "max_iterations": 6}})");
   auto learner = f.learner(config, "state", {"--episodes-per-order", "1"});
   auto victim = f.worker("victim");
@@ -57,7 +59,8 @@ TEST(Distributed, AWorkerKilledMidBatchCostsOnlyTime) {
 TEST(Distributed, ALearnerKilledAndRestartedEndsWithTheSameWeights) {
   Fixture f("killlearner", 113);
   const std::string config =
-      f.write("c.json", R"({"name": "kl", "seed": 6, "training": {"episodes_per_batch": 6,
+      f.write("c.json", R"({"evaluation": {"enabled": false},
+        "name": "kl", "seed": 6, "training": {"episodes_per_batch": 6,
                     "max_batches": 4, "max_iterations": 6}})");
   const auto expected = train_weights(f, config);
   auto w1 = f.worker("a");
@@ -79,7 +82,8 @@ TEST(Distributed, ALearnerKilledAndRestartedEndsWithTheSameWeights) {
 TEST(Distributed, ALateWorkerGetsThePolicyAndContributes) {
   Fixture f("late", 114);
   const std::string config =
-      f.write("c.json", R"({"name": "late", "seed": 7, "training": {"episodes_per_batch": 8,
+      f.write("c.json", R"({"evaluation": {"enabled": false},
+        "name": "late", "seed": 7, "training": {"episodes_per_batch": 8,
                     "max_batches": 3, "max_iterations": 6}})");
   auto learner = f.learner(config, "state", {"--episodes-per-order", "1"});
   // The early worker leaves after the first batch, so only the late one can finish the run.

@@ -65,9 +65,11 @@ std::size_t occurrences(const std::string& text, const std::string& what) {
 TEST(LearnerService, AWarmStartOverDdsStartsFromThoseWeightsAsTrainDoes) {
   Fixture f("warm", 130);
   const std::string first =
-      f.write("first.json", R"({"name": "first", "seed": 11, "training": {"episodes_per_batch": 6,
+      f.write("first.json", R"({"evaluation": {"enabled": false},
+        "name": "first", "seed": 11, "training": {"episodes_per_batch": 6,
                         "max_batches": 2, "max_iterations": 6}})");
-  const std::string second_text = R"({"name": "second", "seed": 12, "training":
+  const std::string second_text = R"({"evaluation": {"enabled": false},
+        "name": "second", "seed": 12, "training":
       {"episodes_per_batch": 6, "max_batches": 2, "max_iterations": 6}})";
   const std::string second = f.write("second.json", second_text);
   Process prior(ACTIVESENSE_CLI, {"train", "--out", f.path("prior"), "--config", first},
@@ -163,17 +165,20 @@ TEST(LearnerService, HostileIdsAreRefusedAndNeverBecomePaths) {
 
 TEST(LearnerService, AConflictingResubmissionIsRefusedAndTheFirstExperimentRunsOnUntouched) {
   Fixture f("conflict", 133);
-  const std::string text = R"({"name": "cf", "seed": 9, "training": {"episodes_per_batch": 8,
+  const std::string text = R"({"evaluation": {"enabled": false},
+        "name": "cf", "seed": 9, "training": {"episodes_per_batch": 8,
                                "max_batches": 3, "max_iterations": 6}})";
   const std::string config = f.write("cf.json", text);
   const auto expected = train_weights(f, config);
   auto learner = serving_learner(f, "state", {"--experiment", config});
   Submitter submitter(133);
   // The same experiment again, differently spaced: idempotent.
-  ASSERT_TRUE(submitter.submit("cf", R"({"training": {"max_iterations": 6, "max_batches": 3,
+  ASSERT_TRUE(submitter.submit("cf", R"({"evaluation": {"enabled": false},
+        "training": {"max_iterations": 6, "max_batches": 3,
       "episodes_per_batch": 8}, "seed": 9, "name": "cf"})"));
   // Another configuration, and the same one with a warm start: conflicts.
-  ASSERT_TRUE(submitter.submit("cf", R"({"name": "cf", "seed": 10})"));
+  ASSERT_TRUE(submitter.submit("cf", R"({"evaluation": {"enabled": false},
+        "name": "cf", "seed": 10})"));
   EXPECT_TRUE(submitter.wait_status("cf", [](const Submitter::Seen& s) {
     return s.error.rfind("conflict: ", 0) == 0 && s.state == "RUNNING";
   })) << f.log("learner.log");
@@ -203,7 +208,8 @@ TEST(LearnerService, AConflictingResubmissionIsRefusedAndTheFirstExperimentRunsO
 TEST(LearnerService, AFullDiskIsRetriedThenFailsTheExperimentWithTheReason) {
   Fixture f("fulldisk", 134);
   const std::string config =
-      f.write("c.json", R"({"name": "full", "seed": 3, "training": {"episodes_per_batch": 6,
+      f.write("c.json", R"({"evaluation": {"enabled": false},
+        "name": "full", "seed": 3, "training": {"episodes_per_batch": 6,
                              "max_batches": 2}})");
   fs::create_directories(f.path("state"));
   fs::create_symlink("/dev/full", f.path("state/samples.sqlite-payload"));
@@ -232,7 +238,8 @@ TEST(LearnerService, SubmitDdsWaitEndsWithExitOneWhenItsSubmissionIsAConflict) {
   // experiment's own submitter.
   const std::string config =
       f.write("cc.json",
-              R"({"name": "cc", "seed": 9, "training": {"episodes_per_batch": 8, "max_batches": 2,
+              R"({"evaluation": {"enabled": false},
+        "name": "cc", "seed": 9, "training": {"episodes_per_batch": 8, "max_batches": 2,
           "max_iterations": 6}})");
   auto learner = serving_learner(f, "state");
   Process first(ACTIVESENSE_CLI,
@@ -241,7 +248,8 @@ TEST(LearnerService, SubmitDdsWaitEndsWithExitOneWhenItsSubmissionIsAConflict) {
   ASSERT_TRUE(wait_status(f, "state", "cc", [](const nlohmann::json& s) {
     return s["state"] == "RUNNING";
   })) << f.log("learner.log");
-  const std::string other = f.write("other.json", R"({"name": "cc", "seed": 10})");
+  const std::string other = f.write("other.json", R"({"evaluation": {"enabled": false},
+        "name": "cc", "seed": 10})");
   Process submit(ACTIVESENSE_CLI,
                  {"submit-dds", other, "--domain", f.domain, "--wait", "--status-timeout", "30"},
                  f.path("submit.log"));
@@ -259,7 +267,8 @@ TEST(LearnerService, SubmitDdsWaitEndsWithExitOneWhenItsSubmissionIsAConflict) {
 TEST(LearnerService, AResumedExperimentWhoseLastBatchWasLearnedEndsWithoutAnotherBatch) {
   Fixture f("lastbatch", 147);
   const std::string config =
-      f.write("lb.json", R"({"name": "lb", "seed": 4, "training": {"episodes_per_batch": 6,
+      f.write("lb.json", R"({"evaluation": {"enabled": false},
+        "name": "lb", "seed": 4, "training": {"episodes_per_batch": 6,
                      "max_batches": 2, "max_iterations": 6}})");
   {
     auto learner = f.learner(config, "state");

@@ -1,0 +1,199 @@
+// An experiment is the whole protocol: after training, the learner runs phase tuning and phase
+// evaluation as work orders on real worker processes (Cyclone DDS on loopback, DDS domains
+// 175-177), and the results it publishes equal what `activesense tune-baseline` and `activesense
+// evaluate` give in process on the same seeds and settings, bit for bit on returns: with one
+// worker, with two, and with a learner killed (SIGKILL) in the evaluation phase and restarted.
+#include <sqlite3.h>
+
+#include "service_harness.hpp"
+#include "wire/messages.hpp"
+
+namespace activesense {
+namespace {
+
+using namespace service_test;
+
+// Tiny: two batches of three, one baseline with two candidates, three strategies evaluated.
+constexpr const char* kConfig =
+    R"({"name": "ev", "seed": 4, "training": {"episodes_per_batch": 3, "max_batches": 2,
+        "max_iterations": 6}, "episode": {"time_limit_s": 20},
+        "evaluation": {"tuning_episodes": 3, "evaluation_episodes": 4, "baselines": ["pointing"],
+                       "tuning_values": [0.5, 1.5], "also": ["ball"]}})";
+
+nlohmann::json without_transitions(nlohmann::json summary) {
+  summary.erase("transitions");
+  return summary;
+}
+
+// What the in-process commands give: the sweep of tune-baseline and the table of evaluate (the
+// learned policy being the learner's final policy file).
+struct InProcess {
+  nlohmann::json tuned, evaluated;
+};
+InProcess in_process(const Fixture& f, const std::string& config, const std::string& policy) {
+  InProcess out;
+  Process tune(ACTIVESENSE_CLI,
+               {"tune-baseline", "--strategy", "pointing", "--values", "0.5,1.5", "--episodes", "3",
+                "--seed", "1001", "--config", config, "--out", f.path("tuned.json")},
+               f.path("tune.log"));
+  EXPECT_EQ(tune.wait(120), 0) << f.log("tune.log");
+  out.tuned = read_json(f.path("tuned.json"));
+  Process evaluate(ACTIVESENSE_CLI,
+                   {"evaluate", "--episodes", "4", "--seed", "2001", "--config", config,
+                    "--policies", policy + ",pointing,ball", "--tuned", f.path("tuned.json"),
+                    "--json", f.path("evaluated.json")},
+                   f.path("evaluate.log"));
+  EXPECT_EQ(evaluate.wait(120), 0) << f.log("evaluate.log");
+  out.evaluated = read_json(f.path("evaluated.json"));
+  return out;
+}
+
+void expect_same_results(const nlohmann::json& results, const InProcess& expected) {
+  ASSERT_TRUE(results.is_object()) << results;
+  ASSERT_TRUE(expected.tuned.is_object() && expected.evaluated.is_object());
+  ASSERT_EQ(results["tuning"].size(), 1u);
+  const auto& sweep = results["tuning"][0];
+  EXPECT_EQ(sweep["strategy"], "pointing");
+  ASSERT_EQ(sweep["points"].size(), expected.tuned["points"].size());
+  for (std::size_t i = 0; i < sweep["points"].size(); ++i) {
+    EXPECT_EQ(sweep["points"][i]["params"], expected.tuned["points"][i]["params"]);
+    EXPECT_EQ(sweep["points"][i]["summary"],
+              without_transitions(expected.tuned["points"][i]["summary"]))
+        << "tuning point " << i;
+  }
+  EXPECT_EQ(sweep["points"][sweep["best"].get<int>()]["params"], expected.tuned["tuned"]);
+  const std::vector<std::string> names = {"learned", "pointing", "ball"};
+  ASSERT_EQ(results["evaluation"].size(), names.size());
+  ASSERT_EQ(expected.evaluated["results"].size(), names.size());
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    EXPECT_EQ(results["evaluation"][i]["policy"], names[i]);
+    // JSON numbers compare as doubles: equal here is equal to the bit.
+    EXPECT_EQ(results["evaluation"][i]["summary"],
+              without_transitions(expected.evaluated["results"][i]["summary"]))
+        << names[i];
+  }
+  ASSERT_EQ(results["paired"].size(), 2u);
+  EXPECT_EQ(results["paired"][0]["a"], "learned");
+  EXPECT_EQ(results["paired"][0]["b"], "pointing");
+  EXPECT_EQ(results["paired"][1]["b"], "ball");
+  EXPECT_EQ(results["paired"][0]["episodes"], 4);
+  const double learned = results["evaluation"][0]["summary"]["return_mean"].get<double>();
+  const double ball = results["evaluation"][2]["summary"]["return_mean"].get<double>();
+  EXPECT_NEAR(results["paired"][1]["return_difference"]["mean"].get<double>(), learned - ball,
+              1e-9);
+}
+
+// The Evaluations the learner publishes, read from before it starts (a learner that exits takes
+// its samples with it).
+class EvaluationReader {
+ public:
+  explicit EvaluationReader(int domain_id) {
+    dds::DomainOptions o;
+    o.domain_id = static_cast<std::uint32_t>(domain_id);
+    auto p = dds::Participant::create(o);
+    EXPECT_TRUE(p) << p.error();
+    participant_ = std::move(p.value());
+    auto r = dds::open_reader<activesense_msg_Evaluation>(*participant_);
+    EXPECT_TRUE(r) << r.error();
+    reader_ = std::move(r.value());
+  }
+  // The results of `id`, or null after a timeout.
+  nlohmann::json results(const std::string& id, double seconds = 10) {
+    const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+    while (Clock::now() < end) {
+      reader_.take([&](const activesense_msg_Evaluation& m) {
+        auto e = wire::decode_evaluation(m);
+        EXPECT_TRUE(e) << e.error();
+        if (e) seen_[e->experiment.str()] = nlohmann::json::parse(e->results_json);
+      });
+      if (seen_.count(id)) return seen_[id];
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return nullptr;
+  }
+
+ private:
+  std::unique_ptr<dds::Participant> participant_;
+  dds::Reader<activesense_msg_Evaluation> reader_;
+  std::map<std::string, nlohmann::json> seen_;
+};
+
+// Rows of the learner's evaluation store for tasks at or above `first_task`.
+long evaluation_rows(const Fixture& f, const std::string& state, int first_task) {
+  sqlite3* db = nullptr;
+  long n = -1;
+  if (sqlite3_open_v2(f.path(state + "/evaluation.sqlite").c_str(), &db, SQLITE_OPEN_READONLY,
+                      nullptr) == SQLITE_OK) {
+    sqlite3_stmt* s = nullptr;
+    if (sqlite3_prepare_v2(db, "SELECT count(*) FROM evaluation_episodes WHERE task >= ?;", -1, &s,
+                           nullptr) == SQLITE_OK) {
+      sqlite3_bind_int(s, 1, first_task);
+      if (sqlite3_step(s) == SQLITE_ROW) n = sqlite3_column_int64(s, 0);
+    }
+    sqlite3_finalize(s);
+  }
+  sqlite3_close(db);
+  return n;
+}
+
+TEST(EvaluationPhase, OneAndTwoWorkersGiveTheInProcessResults) {
+  Fixture f("evaluation", 175);
+  const std::string config = f.write("ev.json", kConfig);
+  InProcess expected;
+  for (int workers : {1, 2}) {
+    const std::string state = numbered("state", workers);
+    EvaluationReader published(175);
+    auto learner = f.learner(config, state);
+    std::vector<std::unique_ptr<Process>> ws;
+    for (int i = 0; i < workers; ++i) ws.push_back(f.worker(numbered("w", i)));
+    ASSERT_EQ(learner->wait(180), 0) << f.log("learner.log");
+    EXPECT_EQ(status_of(f, state, "ev")["state"], "SUCCEEDED") << f.log("learner.log");
+    const std::string policy = f.path(state + "/experiments/ev/policy.json");
+    if (workers == 1) expected = in_process(f, config, policy);
+    const auto results = read_json(f.path(state + "/experiments/ev/evaluation.json"));
+    expect_same_results(results, expected);
+    EXPECT_EQ(published.results("ev"), results);
+    // Every evaluation episode stored once: 2 x 3 tuning, 3 x 4 evaluation.
+    EXPECT_EQ(evaluation_rows(f, state, 1), 6 + 12);
+  }
+}
+
+TEST(EvaluationPhase, ALearnerKilledInTheEvaluationPhaseResumesIt) {
+  Fixture f("evaluation-kill", 176);
+  const std::string config = f.write("ev.json", kConfig);
+  auto worker = f.worker("w");
+  {
+    auto learner = f.learner(config, "state", {"--episodes-per-order", "1"});
+    // Tasks 1-2 are the tuning sweep; 3 and on the evaluation.
+    const auto end = Clock::now() + std::chrono::seconds(180);
+    while (evaluation_rows(f, "state", 3) < 1 && Clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    learner->kill9();
+  }
+  const long stored_at_kill = evaluation_rows(f, "state", 3);
+  ASSERT_GE(stored_at_kill, 1) << f.log("learner.log");
+  EXPECT_LT(stored_at_kill, 12) << "killed in the evaluation phase, not after it";
+  auto again = f.learner("", "state");
+  ASSERT_EQ(again->wait(180), 0) << f.log("learner.log");
+  EXPECT_NE(f.log("learner.log").find("resuming experiment 'ev'"), std::string::npos);
+  EXPECT_EQ(status_of(f, "state", "ev")["state"], "SUCCEEDED");
+  const auto expected = in_process(f, config, f.path("state/experiments/ev/policy.json"));
+  expect_same_results(read_json(f.path("state/experiments/ev/evaluation.json")), expected);
+  EXPECT_EQ(evaluation_rows(f, "state", 1), 6 + 12);
+}
+
+TEST(EvaluationPhase, DisabledEndsRightAfterTraining) {
+  Fixture f("evaluation-off", 177);
+  const std::string config =
+      f.write("off.json", R"({"name": "off", "seed": 2, "training": {"episodes_per_batch": 2,
+                  "max_batches": 1, "max_iterations": 4}, "evaluation": {"enabled": false}})");
+  auto learner = f.learner(config, "state");
+  auto worker = f.worker("w");
+  ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
+  EXPECT_EQ(status_of(f, "state", "off")["state"], "SUCCEEDED");
+  EXPECT_FALSE(fs::exists(f.path("state/experiments/off/evaluation.json")));
+  EXPECT_EQ(evaluation_rows(f, "state", 1), 0);
+}
+
+}  // namespace
+}  // namespace activesense
