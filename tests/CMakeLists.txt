@@ -81,7 +81,8 @@ activesense_test(test_distributed SOURCES services/distributed_test.cpp LIBS as_
                  SQLite::SQLite3 LABELS services)
 add_dependencies(test_distributed activesense activesense-learner activesense-worker)
 activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
-                 learner/experiment_run_test.cpp LIBS as_learner as_episode_wire LABELS services)
+                 learner/experiment_run_test.cpp learner/evaluation_phase_test.cpp LIBS as_learner
+                 as_episode_wire LABELS services)
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)

@@ -13,7 +13,9 @@
 //
 // Decisions:
 // - States are wire::ExperimentState; an accepted experiment is RUNNING at once (the learner has
-//   no queue), SUCCEEDED after its last batch, FAILED with the reason in `error`. Statuses carry
+//   no queue), SUCCEEDED after its last batch (with evaluation.enabled, after its tuning and
+//   evaluation phases: learner_evaluation.cpp, evaluation_phase, evaluation_store), FAILED with
+//   the reason in `error`. Statuses carry
 //   state_name(state) in their string field.
 // - Memory follows the store. Episodes are counted when added to the open transaction; when a
 //   payload write or a commit fails, the store rolls the whole transaction back and every run

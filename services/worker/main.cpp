@@ -2,8 +2,11 @@
 // its own (so an episode longer than the learner's worker timeout does not make it look dead),
 // keeps the latest valid policy of every experiment (TRANSIENT_LOCAL: a late worker has it at
 // once), runs the episodes of the work orders addressed to it under exactly the policy version the
-// order names (never before it has that policy), and publishes each finished episode whole. A bad
-// order or policy is logged and skipped. Holds nothing durable.
+// order names (never before it has that policy), and publishes each finished episode whole. An
+// evaluation order (task_json: common/evaluation/experiment_evaluation) runs its task's strategy
+// under its settings on the task's seeds, seeded as `activesense evaluate` seeds them, and
+// publishes each episode's facts only. A bad order, task or policy is logged and skipped. Holds
+// nothing durable.
 #include <unistd.h>
 
 #include <algorithm>
@@ -35,7 +38,8 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kHelp = R"(usage: activesense-worker [FLAGS]
 
 Runs the episodes the learner orders, with the policy it publishes, and publishes every finished
-episode (all its transitions) on DDS. Stops cleanly on SIGTERM.
+episode (all its transitions) on DDS; for evaluation orders (tuning and evaluating baselines and
+the learned policy) the episodes' outcomes and returns only. Stops cleanly on SIGTERM.
 
   --id NAME            worker id: 1-128 of [A-Za-z0-9._-], starting with a letter or digit
                        (default: HOSTNAME-PID)
