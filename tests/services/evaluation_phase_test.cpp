@@ -94,9 +94,25 @@ class EvaluationReader {
     EXPECT_TRUE(p) << p.error();
     participant_ = std::move(p.value());
     auto r = dds::open_reader<activesense_msg_Evaluation>(*participant_);
-    EXPECT_TRUE(r) << r.error();
+    auto st = dds::open_reader<activesense_msg_ExperimentStatus>(*participant_);
+    EXPECT_TRUE(r && st);
     reader_ = std::move(r.value());
+    statuses_ = std::move(st.value());
   }
+  // Waits for the process to exit, noting every distinct (phase, done, total) of its statuses.
+  int wait(Process& p, double seconds) {
+    const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+    int rc = -1;
+    while (Clock::now() < end && (rc = p.wait(0.005)) == -1) take_statuses();
+    take_statuses();
+    return rc;
+  }
+  struct Progress {
+    std::string phase;
+    std::uint64_t done, total;
+    bool operator==(const Progress&) const = default;
+  };
+  const std::vector<Progress>& progress() const { return progress_; }
   // The results of `id`, or null after a timeout.
   nlohmann::json results(const std::string& id, double seconds = 10) {
     const auto end = Clock::now() + std::chrono::duration<double>(seconds);
@@ -113,8 +129,21 @@ class EvaluationReader {
   }
 
  private:
+  void take_statuses() {
+    statuses_.take([&](const activesense_msg_ExperimentStatus& m) {
+      auto st = wire::decode_status(m);
+      EXPECT_TRUE(st) << st.error();
+      if (!st) return;
+      EXPECT_LE(st->phase_episodes_done, st->phase_episodes_total);
+      const Progress now{std::string(wire::phase_name(st->phase)), st->phase_episodes_done,
+                         st->phase_episodes_total};
+      if (progress_.empty() || !(progress_.back() == now)) progress_.push_back(now);
+    });
+  }
   std::unique_ptr<dds::Participant> participant_;
   dds::Reader<activesense_msg_Evaluation> reader_;
+  dds::Reader<activesense_msg_ExperimentStatus> statuses_;
+  std::vector<Progress> progress_;
   std::map<std::string, nlohmann::json> seen_;
 };
 
@@ -146,8 +175,19 @@ TEST(EvaluationPhase, OneAndTwoWorkersGiveTheInProcessResults) {
     auto learner = f.learner(config, state);
     std::vector<std::unique_ptr<Process>> ws;
     for (int i = 0; i < workers; ++i) ws.push_back(f.worker(numbered("w", i)));
-    ASSERT_EQ(learner->wait(180), 0) << f.log("learner.log");
+    ASSERT_EQ(published.wait(*learner, 180), 0) << f.log("learner.log");
     EXPECT_EQ(status_of(f, state, "ev")["state"], "SUCCEEDED") << f.log("learner.log");
+    // The statuses went through the phases in order, each counting up to its total.
+    std::vector<std::string> phases;
+    for (const auto& p : published.progress()) {
+      if (phases.empty() || phases.back() != p.phase) phases.push_back(p.phase);
+      if (p.phase == "tuning") {
+        EXPECT_EQ(p.total, 6u);
+      } else if (p.phase == "evaluation") {
+        EXPECT_EQ(p.total, 12u);
+      }
+    }
+    EXPECT_EQ(phases, (std::vector<std::string>{"training", "tuning", "evaluation", "done"}));
     const std::string policy = f.path(state + "/experiments/ev/policy.json");
     if (workers == 1) expected = in_process(f, config, policy);
     const auto results = read_json(f.path(state + "/experiments/ev/evaluation.json"));
