@@ -87,8 +87,12 @@ void Learner::step_evaluation(ExperimentRun& r, Clock::time_point now, bool prog
     publish_status(r);
   }
   if (now >= r.orders_wait_until) assign_evaluation_work(r, now);
-  if (progress_due && p.episodes_done() != r.reported_in_batch) {
+  // Progress, as in training: committed counts, rejections included.
+  const std::uint64_t rejected = r.stored.rejected + rejected_unknown_;
+  if (progress_due &&
+      (p.episodes_done() != r.reported_in_batch || rejected != r.reported_rejected)) {
     r.reported_in_batch = p.episodes_done();
+    r.reported_rejected = rejected;
     publish_status(r);
   }
 }

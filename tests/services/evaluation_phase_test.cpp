@@ -3,8 +3,10 @@
 // 175-177), and the results it publishes equal what `activesense tune-baseline` and `activesense
 // evaluate` give in process on the same seeds and settings, bit for bit on returns: with one
 // worker, with two, and with a learner killed (SIGKILL) in the evaluation phase and restarted.
+// Forged evaluation episodes are rejected with the reason and counted, never stored (domain 179).
 #include <sqlite3.h>
 
+#include "episode/batch.hpp"
 #include "service_harness.hpp"
 #include "wire/messages.hpp"
 
@@ -233,6 +235,79 @@ TEST(EvaluationPhase, DisabledEndsRightAfterTraining) {
   EXPECT_EQ(status_of(f, "state", "off")["state"], "SUCCEEDED");
   EXPECT_FALSE(fs::exists(f.path("state/experiments/off/evaluation.json")));
   EXPECT_EQ(evaluation_rows(f, "state", 1), 0);
+}
+
+TEST(EvaluationPhase, ForgedEvaluationEpisodesAreRejectedAndStoreNothing) {
+  Fixture f("evaluation-forged", 179);
+  const std::string config =
+      f.write("fg.json", R"({"name": "fg", "seed": 3, "training": {"episodes_per_batch": 2,
+                 "max_batches": 1, "max_iterations": 4}, "episode": {"time_limit_s": 20},
+                 "evaluation": {"tuning_episodes": 2, "evaluation_episodes": 2,
+                                "baselines": ["pointing"], "tuning_values": [1], "also": []}})");
+  auto learner = f.learner(config, "state");
+  dds::DomainOptions o;
+  o.domain_id = 179;
+  auto p = dds::Participant::create(o);
+  ASSERT_TRUE(p) << p.error();
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
+  ASSERT_TRUE(w) << w.error();
+  const auto deadline = Clock::now() + std::chrono::seconds(20);
+  while (w->matched_readers() == 0 && Clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_GT(w->matched_readers(), 0);
+  // Facts only, as a worker sends an evaluation episode.
+  const auto send = [&](std::uint32_t task, std::uint64_t index, std::uint64_t seed,
+                        std::int64_t version) {
+    EpisodeResult e;
+    e.seed = seed;
+    e.outcome = Outcome::kGoal;
+    e.total_return = 1e6;
+    wire::EpisodeMessage m;
+    encode_episode({"fg", index, "forger", version, task}, e, m);
+    ASSERT_TRUE(w->write(m.msg));
+    ASSERT_TRUE(w->wait_for_acks(10.0));
+  };
+  const auto rejected = [&](int n) {
+    return wait_status(f, "state", "fg", [n](const nlohmann::json& s) {
+      return s["rejected_samples"].get<int>() >= n;
+    });
+  };
+  ASSERT_TRUE(wait_status(f, "state", "fg", [](const nlohmann::json& s) {
+    return s["state"] == "RUNNING";
+  })) << f.log("learner.log");
+  send(1, 0, episode_seed(1001, 0), 0);  // during training
+  ASSERT_TRUE(rejected(1)) << f.log("learner.log");
+  {
+    // Two episodes: the training batch, then the learner waits in phase tuning.
+    Process trainer(ACTIVESENSE_WORKER, {"--domain", f.domain, "--id", "t", "--max-episodes", "2"},
+                    f.path("worker-t.log"));
+    ASSERT_EQ(trainer.wait(120), 0) << f.log("worker-t.log");
+  }
+  ASSERT_TRUE(wait_status(f, "state", "fg", [](const nlohmann::json& s) {
+    return s["phase"] == "tuning";
+  })) << f.log("learner.log");
+  send(7, 0, episode_seed(1001, 0), 1);  // no such task in phase tuning
+  send(1, 5, episode_seed(1001, 5), 1);  // outside the task's two episodes
+  send(1, 0, episode_seed(1001, 1), 1);  // another index's seed
+  send(1, 0, episode_seed(1001, 0), 0);  // not the final policy version
+  ASSERT_TRUE(rejected(5)) << f.log("learner.log");
+  EXPECT_EQ(evaluation_rows(f, "state", 1), 0);
+  auto honest = f.worker("honest");
+  ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
+  const auto s = status_of(f, "state", "fg");
+  EXPECT_EQ(s["state"], "SUCCEEDED");
+  EXPECT_EQ(s["rejected_samples"], 5);
+  EXPECT_EQ(evaluation_rows(f, "state", 1), 2 + 2 * 2);  // tuning; learned and pointing
+  const auto results = read_json(f.path("state/experiments/fg/evaluation.json"));
+  for (const auto& row : results["evaluation"])
+    EXPECT_LT(row["summary"]["return_mean"].get<double>(), 1e5) << "no forged return counted";
+  const std::string log = f.log("learner.log");
+  for (const char* why : {"an episode of evaluation task 1 during training",
+                          "evaluation task 7 is not one of phase tuning",
+                          "episode index 5 is outside evaluation task 1",
+                          "episode seed does not match its index in evaluation task 1",
+                          "evaluation task 1 runs under policy version 1, not 0"})
+    EXPECT_NE(log.find(why), std::string::npos) << why << " in\n" << log;
 }
 
 }  // namespace
