@@ -40,8 +40,7 @@ TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
 
 TEST(Distributed, AWorkerKilledMidBatchCostsOnlyTime) {
   Fixture f("killworker", 112);
-  const std::string config =
-      f.write("c.json", R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("c.json", R"({"evaluation": {"enabled": false},
         "name": "kw", "seed": 5, "training": {"episodes_per_batch": 10,
                     "max_batches": 2, "max_iterations": 6}})");
   auto learner = f.learner(config, "state", {"--episodes-per-order", "1"});
@@ -58,8 +57,7 @@ TEST(Distributed, AWorkerKilledMidBatchCostsOnlyTime) {
 
 TEST(Distributed, ALearnerKilledAndRestartedEndsWithTheSameWeights) {
   Fixture f("killlearner", 113);
-  const std::string config =
-      f.write("c.json", R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("c.json", R"({"evaluation": {"enabled": false},
         "name": "kl", "seed": 6, "training": {"episodes_per_batch": 6,
                     "max_batches": 4, "max_iterations": 6}})");
   const auto expected = train_weights(f, config);
@@ -81,8 +79,7 @@ TEST(Distributed, ALearnerKilledAndRestartedEndsWithTheSameWeights) {
 
 TEST(Distributed, ALateWorkerGetsThePolicyAndContributes) {
   Fixture f("late", 114);
-  const std::string config =
-      f.write("c.json", R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("c.json", R"({"evaluation": {"enabled": false},
         "name": "late", "seed": 7, "training": {"episodes_per_batch": 8,
                     "max_batches": 3, "max_iterations": 6}})");
   auto learner = f.learner(config, "state", {"--episodes-per-order", "1"});

@@ -64,8 +64,7 @@ std::size_t occurrences(const std::string& text, const std::string& what) {
 
 TEST(LearnerService, AWarmStartOverDdsStartsFromThoseWeightsAsTrainDoes) {
   Fixture f("warm", 130);
-  const std::string first =
-      f.write("first.json", R"({"evaluation": {"enabled": false},
+  const std::string first = f.write("first.json", R"({"evaluation": {"enabled": false},
         "name": "first", "seed": 11, "training": {"episodes_per_batch": 6,
                         "max_batches": 2, "max_iterations": 6}})");
   const std::string second_text = R"({"evaluation": {"enabled": false},
@@ -207,8 +206,7 @@ TEST(LearnerService, AConflictingResubmissionIsRefusedAndTheFirstExperimentRunsO
 
 TEST(LearnerService, AFullDiskIsRetriedThenFailsTheExperimentWithTheReason) {
   Fixture f("fulldisk", 134);
-  const std::string config =
-      f.write("c.json", R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("c.json", R"({"evaluation": {"enabled": false},
         "name": "full", "seed": 3, "training": {"episodes_per_batch": 6,
                              "max_batches": 2}})");
   fs::create_directories(f.path("state"));
@@ -236,9 +234,8 @@ TEST(LearnerService, SubmitDdsWaitEndsWithExitOneWhenItsSubmissionIsAConflict) {
   // is refused, and that `submit-dds --wait` must say so instead of following the first
   // experiment; the refusal, published on the id's status, must not end the wait of the first
   // experiment's own submitter.
-  const std::string config =
-      f.write("cc.json",
-              R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("cc.json",
+                                     R"({"evaluation": {"enabled": false},
         "name": "cc", "seed": 9, "training": {"episodes_per_batch": 8, "max_batches": 2,
           "max_iterations": 6}})");
   auto learner = serving_learner(f, "state");
@@ -266,8 +263,7 @@ TEST(LearnerService, SubmitDdsWaitEndsWithExitOneWhenItsSubmissionIsAConflict) {
 
 TEST(LearnerService, AResumedExperimentWhoseLastBatchWasLearnedEndsWithoutAnotherBatch) {
   Fixture f("lastbatch", 147);
-  const std::string config =
-      f.write("lb.json", R"({"evaluation": {"enabled": false},
+  const std::string config = f.write("lb.json", R"({"evaluation": {"enabled": false},
         "name": "lb", "seed": 4, "training": {"episodes_per_batch": 6,
                      "max_batches": 2, "max_iterations": 6}})");
   {
