@@ -65,9 +65,11 @@ target_link_libraries(as_test_support PUBLIC as_lspi ZLIB::ZLIB)
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp LIBS as_test_support)
 activesense_test(test_training SOURCES training/training_test.cpp LIBS as_training)
-activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp LIBS as_evaluation)
+activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp evaluation/paired_test.cpp
+                 evaluation/experiment_evaluation_test.cpp LIBS as_evaluation)
 activesense_test(test_dds SOURCES dds/dds_test.cpp LIBS as_wire LABELS services)
-activesense_test(test_worker SOURCES dds/worker_test.cpp LIBS as_episode_wire LABELS services)
+activesense_test(test_worker SOURCES dds/worker_test.cpp LIBS as_evaluation as_episode_wire
+                 LABELS services)
 add_dependencies(test_worker activesense-worker)
 activesense_test(test_submit_dds SOURCES dds/submit_dds_test.cpp LIBS as_wire LABELS services)
 add_dependencies(test_submit_dds activesense)
@@ -80,7 +82,8 @@ activesense_test(test_distributed SOURCES services/distributed_test.cpp LIBS as_
                  SQLite::SQLite3 LABELS services)
 add_dependencies(test_distributed activesense activesense-learner activesense-worker)
 activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
-                 learner/experiment_run_test.cpp LIBS as_learner as_episode_wire LABELS services)
+                 learner/experiment_run_test.cpp learner/evaluation_phase_test.cpp LIBS as_learner
+                 as_episode_wire LABELS services)
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
@@ -95,3 +98,6 @@ if(TARGET test_api_end_to_end)
   add_dependencies(test_api_end_to_end activesense-api activesense activesense-learner
                    activesense-worker)
 endif()
+activesense_test(test_evaluation_phase SOURCES services/evaluation_phase_test.cpp
+                 LIBS as_episode_wire SQLite::SQLite3 LABELS services)
+add_dependencies(test_evaluation_phase activesense activesense-learner activesense-worker)
