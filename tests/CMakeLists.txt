@@ -52,9 +52,6 @@ if(TARGET activesense-api)
     target_compile_definitions(test_cli_e2e PRIVATE
       ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")
     add_dependencies(test_cli_e2e activesense activesense-api)
-    if(EXISTS "${CMAKE_SOURCE_DIR}/common/evaluation/experiment_evaluation.hpp")
-      target_compile_definitions(test_cli_e2e PRIVATE ACTIVESENSE_EVALUATION_PHASES=1)
-    endif()
   endif()
 endif()
 

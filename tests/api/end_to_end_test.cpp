@@ -8,7 +8,16 @@
 namespace activesense::api_test {
 namespace {
 
-const Json kConfig = {{"training", {{"max_batches", 3}, {"episodes_per_batch", 4}}}};
+// The whole protocol, tiny: tuning one pointing threshold on 2 episodes, then the learned policy
+// and tuned pointing on 3 evaluation episodes (`train` ignores the section; its weights are the
+// same).
+const Json kConfig = {{"training", {{"max_batches", 3}, {"episodes_per_batch", 4}}},
+                      {"evaluation",
+                       {{"tuning_episodes", 2},
+                        {"evaluation_episodes", 3},
+                        {"baselines", {"pointing"}},
+                        {"tuning_values", {1.0}},
+                        {"also", Json::array()}}}};
 
 bool eventually(const std::function<bool()>& f, double seconds = 60) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -96,6 +105,19 @@ TEST(ApiEndToEnd, SubmitRunsToSucceededWithTheWeightsOfTrain) {
   auto w = api.client()->Get((path + "/warm-start").c_str());
   ASSERT_TRUE(w);
   EXPECT_EQ(w->status, 200);
+  // The evaluation ran on the workers: learned and tuned pointing on the same seeds, paired.
+  const Json evaluations = get_json(api, path + "/evaluations")["evaluations"];
+  ASSERT_EQ(evaluations.size(), 1u) << evaluations.dump();
+  const Json& results = evaluations[0];
+  ASSERT_EQ(results["evaluation"].size(), 2u) << results.dump();
+  EXPECT_EQ(results["evaluation"][0]["policy"], "learned");
+  EXPECT_EQ(results["evaluation"][0]["summary"]["episodes"], 3);
+  EXPECT_EQ(results["evaluation"][1]["summary"]["episodes"], 3);
+  ASSERT_EQ(results["tuning"].size(), 1u);
+  EXPECT_EQ(results["tuning"][0]["strategy"], "pointing");
+  ASSERT_EQ(results["paired"].size(), 1u);
+  EXPECT_EQ(results["paired"][0]["a"], "learned");
+  EXPECT_EQ(results["paired"][0]["episodes"], 3);
 }
 
 TEST(ApiEndToEnd, ApiKilledAfterA201AndMidRunStoresEveryBatchOnce) {

@@ -202,21 +202,12 @@ TEST(CliAgainstApi, WaitOutlivesAnApiRestartAndEndsOnStop) {
 }
 
 // The whole experiment on a real cluster: API, one learner, two workers; `submit --wait` follows it
-// to SUCCEEDED and prints the tables; the stored results and the policy agree. With the learner's
-// tuning and evaluation phases in the tree (the evaluation room; tests/CMakeLists.txt defines
-// ACTIVESENSE_EVALUATION_PHASES then — a define, not __has_include, which ccache does not track),
-// the run includes them.
-#if defined(ACTIVESENSE_EVALUATION_PHASES)
-constexpr bool kPhases = true;
+// to SUCCEEDED and prints the tables (tuning, Table 1, paired differences); the stored results and
+// the policy agree.
 constexpr const char* kClusterConfig =
     R"({"name": "cluster", "training": {"episodes_per_batch": 2, "max_batches": 2},
         "evaluation": {"tuning_episodes": 2, "evaluation_episodes": 3, "baselines": ["pointing"],
                        "also": [], "tuning_values": [0.5, 1.0]}})";
-#else
-constexpr bool kPhases = false;
-constexpr const char* kClusterConfig =
-    R"({"name": "cluster", "training": {"episodes_per_batch": 2, "max_batches": 2}})";
-#endif
 
 TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
   const std::string dir = fresh_dir("cluster");
@@ -247,10 +238,6 @@ TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
   ASSERT_EQ(p.code, 0) << p.err;
   EXPECT_NE(p.err.find("policy version 2"), std::string::npos) << p.err;
   // (Which phases the progress bar showed depends on timing; the fake API's test checks each.)
-  if (!kPhases) {
-    EXPECT_NE(out.find("no evaluation yet"), std::string::npos) << out;
-    return;
-  }
   for (const char* part : {"tuning of the baselines", "Table 1", "paired differences"})
     EXPECT_NE(out.find(part), std::string::npos) << part << "\n" << out;
   ASSERT_EQ(j["evaluations"]["evaluations"].size(), 1u) << r.out;
