@@ -95,3 +95,6 @@ if(TARGET test_api_end_to_end)
   add_dependencies(test_api_end_to_end activesense-api activesense activesense-learner
                    activesense-worker)
 endif()
+activesense_test(test_claims SOURCES services/claims_test.cpp LIBS as_episode_wire
+                 SQLite::SQLite3 LABELS services)
+add_dependencies(test_claims activesense-learner activesense-worker)

@@ -72,20 +72,24 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto ep = dds::open_reader<activesense_msg_EpisodeResult>(
       P, [raw = l.get()](dds_entity_t reader) { raw->inbox_.take(reader); });
   auto hb = dds::open_reader<activesense_msg_Heartbeat>(P);
+  auto ack = dds::open_reader<activesense_msg_Ack>(P);
   auto po = dds::open_writer<activesense_msg_Policy>(P);
   auto br = dds::open_writer<activesense_msg_BatchReport>(P);
+  auto ev = dds::open_writer<activesense_msg_Evaluation>(P);
   auto st = dds::open_writer<activesense_msg_ExperimentStatus>(P);
   auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P);
   for (const std::string* err :
        {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
-        po ? nullptr : &po.error(), br ? nullptr : &br.error(), st ? nullptr : &st.error(),
-        hbo ? nullptr : &hbo.error()})
+        ack ? nullptr : &ack.error(), po ? nullptr : &po.error(), br ? nullptr : &br.error(),
+        ev ? nullptr : &ev.error(), st ? nullptr : &st.error(), hbo ? nullptr : &hbo.error()})
     if (err) return R::failure(*err, ErrorKind::kUnavailable);
   l->experiments_in_ = std::move(e.value());
   l->episodes_in_ = std::move(ep.value());
   l->heartbeats_in_ = std::move(hb.value());
+  l->acks_in_ = std::move(ack.value());
   l->policies_out_ = std::move(po.value());
   l->reports_out_ = std::move(br.value());
+  l->evaluations_out_ = std::move(ev.value());
   l->status_out_ = std::move(st.value());
   l->heartbeat_out_ = std::move(hbo.value());
   auto ws = dds::WaitSet::create(P);
@@ -98,7 +102,11 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto stored = l->store_->experiments();
   if (!stored) return stored.error_value();
   for (const auto& s : stored.value()) {
-    if (s.state != ExperimentState::kRunning) continue;
+    if (s.released) continue;  // another learner's now
+    if (s.state != ExperimentState::kRunning) {
+      l->track(s);  // its results go out again until acknowledged
+      continue;
+    }
     log("resuming experiment '" + s.id.str() + "' from the store");
     if (Status r = l->start_run(s, true); !r)
       log("cannot resume '" + s.id.str() + "': " + r.error());
@@ -122,17 +130,102 @@ auto Learner::with_retries(Write write) -> decltype(write()) {
   return result;
 }
 
-void Learner::submitted_over_dds(const std::string& id_text, const std::string& config_json,
-                                 const std::string& warm_start_json) {
-  auto id = wire::ExperimentId::parse(id_text, "experiment_id");
-  if (!id) {
-    ++refused_submissions_;
-    log("refused a submission: " + id.error());
-    publish_refusal(id_text, std::string(error_kind_name(id.kind())) + ": " + id.error());
+void Learner::claimed(const wire::Experiment& e) {
+  const bool mine = e.learner_id == wire::kAnyLearner || e.learner_id == options_.learner_id;
+  if (!mine) return release(e);
+  if (e.state == ExperimentState::kStopped) return stop_run(e);
+  if (Status s = accept({e.id, e.config_json, e.warm_start_json, e.learner_id, e.attempt}); !s)
+    log("experiment '" + e.id.str() + "': " + s.error());
+}
+
+void Learner::release(const wire::Experiment& e) {
+  if (open_) commit(Clock::now());
+  std::optional<StoredExperiment> held;
+  if (auto it = runs_.find(e.id.str()); it != runs_.end()) {
+    held = it->second->stored;
+  } else if (auto k = store_->experiment(e.id); k && k->has_value()) {
+    held = **k;
+  }
+  // Not ours, released already, or a sample older than our claim: nothing changes.
+  if (!held || held->released || e.attempt < held->attempt) return;
+  if (Status s =
+          with_retries([&] { return store_->set_claim(e.id, held->claim, held->attempt, true); });
+      !s)
+    log("experiment '" + e.id.str() + "': cannot record its release (" + s.error() +
+        "); a restarted learner resumes it until it hears the claim again");
+  if (auto it = runs_.find(e.id.str()); it != runs_.end()) {
+    scheduler_.release_all(it->second->leases);
+    runs_.erase(it);
+  }
+  deliveries_.erase(e.id.str());
+  released_.insert(e.id.str());
+  log("experiment '" + e.id.str() + "' (attempt " + std::to_string(held->attempt) +
+      ") is released: " +
+      (e.learner_id.empty() ? std::string("unassigned")
+                            : "learner '" + e.learner_id + "' runs it") +
+      " from attempt " + std::to_string(e.attempt));
+}
+
+void Learner::stop_run(const wire::Experiment& e) {
+  const auto it = runs_.find(e.id.str());
+  if (it == runs_.end() || !it->second->running()) return;  // nothing of it runs here
+  ExperimentRun& r = *it->second;
+  if (e.attempt < r.stored.attempt) return;  // an older sample
+  if (open_) commit(Clock::now());
+  log("experiment '" + e.id.str() + "' stopped on request");
+  if (e.attempt > r.stored.attempt) {
+    r.stored.attempt = e.attempt;
+    if (Status s =
+            with_retries([&] { return store_->set_claim(e.id, e.learner_id, e.attempt, false); });
+        !s)
+      log(s.error());
+    track(r.stored);
+  }
+  r.stored.state = ExperimentState::kStopped;
+  r.stored.error = "stopped on request";
+  scheduler_.release_all(r.leases);
+  if (Status s = with_retries(
+          [&] { return store_->set_state(e.id, ExperimentState::kStopped, r.stored.error); });
+      !s)
+    log("experiment '" + e.id.str() + "': cannot record that it stopped (" + s.error() + ")");
+  publish_status(r);
+}
+
+Status Learner::adopt_attempt(StoredExperiment& e, const Submission& s) {
+  if (Status st = with_retries([&] { return store_->set_claim(e.id, s.claim, s.attempt, false); });
+      !st)
+    return st.error_value("cannot store the claim: ");
+  log("experiment '" + e.id.str() + "': attempt " + std::to_string(s.attempt) + " (was " +
+      std::to_string(e.attempt) + ")");
+  e.attempt = s.attempt;
+  e.claim = s.claim;
+  e.released = false;
+  released_.erase(e.id.str());
+  track(e);
+  return ok_status();
+}
+
+void Learner::track(const StoredExperiment& e) {
+  if (e.released || e.claim == wire::kAnyLearner) {
+    deliveries_.erase(e.id.str());
     return;
   }
-  if (Status s = accept({id.value(), config_json, warm_start_json}); !s)
-    log("experiment '" + id->str() + "': " + s.error());
+  Delivery d{e.id, e.attempt, 0, false};
+  auto reports = store_->report_count(e.id);
+  auto evaluation = store_->evaluation(e.id);
+  if (!reports || !evaluation)
+    log("experiment '" + e.id.str() + "': cannot read what it holds to republish");
+  if (reports) d.reports = reports.value();
+  if (evaluation) d.evaluation = evaluation->has_value();
+  // Republished at once: a restarted learner's results reach an API that waits for them.
+  last_republish_ = {};
+  deliveries_.insert_or_assign(e.id.str(), d);
+}
+
+bool Learner::delivered(const Delivery& d) const {
+  const auto a = acks_.find(d.id.str());
+  if (a == acks_.end()) return d.reports == 0 && !d.evaluation;
+  return a->second.batches_stored >= d.reports && (!d.evaluation || a->second.evaluation_stored);
 }
 
 namespace {
@@ -148,7 +241,14 @@ Status Learner::accept(const Submission& s) {
   // experiment write cannot take episodes with it (nor they it).
   if (open_) commit(Clock::now());
   if (auto it = runs_.find(s.id.str()); it != runs_.end()) {
-    if (same_experiment(it->second->stored, s)) return ok_status();  // a re-sent Experiment
+    if (same_experiment(it->second->stored, s)) {
+      StoredExperiment& held = it->second->stored;
+      if (s.attempt <= held.attempt) return ok_status();  // a re-sent (or older) Experiment
+      // A later attempt of ours: the run goes on and everything it sends carries the new one.
+      if (Status st = adopt_attempt(held, s); !st) return st;
+      publish_status(*it->second);
+      return ok_status();
+    }
     ++refused_submissions_;
     const std::string e = "conflict: experiment '" + s.id.str() +
                           "' is running with another configuration or warm start; the new one "
@@ -158,7 +258,8 @@ Status Learner::accept(const Submission& s) {
     return error_status(e, ErrorKind::kConflict);
   }
   const StoredExperiment fresh{
-      s.id, s.config_json, s.warm_start_json, ExperimentState::kRunning, "", 0};
+      s.id,    s.config_json, s.warm_start_json, ExperimentState::kRunning, "", 0, s.attempt,
+      s.claim, false};
   auto added = with_retries([&] { return store_->add_experiment(fresh); });
   if (!added) return added.error_value("cannot store the experiment: ");
   if (added.value()) {
@@ -182,6 +283,18 @@ Status Learner::accept(const Submission& s) {
                           refused_tag(s);
     publish_status(k, nullptr, e, false);
     return error_status(e, ErrorKind::kConflict);
+  }
+  if (k.released || s.attempt > k.attempt) {
+    if (s.attempt <= k.attempt) return ok_status();  // the attempt this learner let go
+    // Claimed again: the store holds its episodes and batches whatever the attempt.
+    StoredExperiment again = k;
+    if (Status st = adopt_attempt(again, s); !st) return st;
+    if (again.state == ExperimentState::kRunning) {
+      log("resuming experiment '" + s.id.str() + "' from the store");
+      return start_run(again, true);
+    }
+    publish_status(again, nullptr, "", false);  // ended: its results go out under the attempt
+    return ok_status();
   }
   log("experiment '" + s.id.str() + "' is already " + state + "; ignored");
   publish_status(k, nullptr,
@@ -209,6 +322,7 @@ Status Learner::start_run(const StoredExperiment& stored, bool replay) {
     return made.error_value();
   }
   ExperimentRun& r = *(runs_[stored.id.str()] = std::move(made.value()));
+  track(stored);
   if (replay) {
     // Retrying resumes where the last attempt stopped: replay goes on from the trainer's batch.
     if (Status s = with_retries([&] { return r.replay(*store_); }); !s) {
@@ -243,16 +357,23 @@ void Learner::complete_batch(ExperimentRun& r, Clock::time_point now) {
   const BatchOutcome& o = **outcome;
   r.store_failures = 0;
   scheduler_.release_all(r.leases);
-  const std::string text = o.report_json.dump();
   const int batch = o.report.batch;
+  // The policy learned after the batch, under the experiment's id (the API serves it to robots
+  // as it comes), and after the last batch the warm start a later experiment can start from.
+  PolicyFile policy = r.trainer().policy_file();
+  policy.experiment = r.stored.id.str();
+  const StoredReport report{
+      batch, o.report_json.dump(), policy_to_json(policy).dump(),
+      r.trainer().finished() ? warm_start_to_json(r.trainer().warm_start()).dump() : ""};
   // The report is the one record of this batch besides its episodes; without it memory (the
   // trainer has learned) and store would disagree, so the experiment ends rather than go on.
-  if (Status s = with_retries([&] { return store_->add_batch_report(r.stored.id, batch, text); });
-      !s)
+  if (Status s = with_retries([&] { return store_->add_batch_report(r.stored.id, report); }); !s)
     return fail_run(
         r, "cannot store the report of batch " + std::to_string(batch + 1) + ": " + s.error());
+  if (auto d = deliveries_.find(r.stored.id.str()); d != deliveries_.end())
+    d->second.reports = std::max(d->second.reports, batch + 1);
   publish_policy(r);
-  publish_report(r, batch, text);
+  publish_report(r.stored, report);
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   const std::string& id = r.stored.id.str();
   log("experiment '" + id + "': " + o.log_line + ", " + std::to_string(ms) + " ms");
@@ -291,9 +412,23 @@ void Learner::record_end(ExperimentRun& r) {
   publish_status(r);
 }
 
+Status Learner::publish_evaluation(ExperimentRun& r, const std::string& results_json) {
+  if (Status s = with_retries([&] { return store_->add_evaluation(r.stored.id, results_json); });
+      !s)
+    return s.error_value("cannot store the evaluation: ");
+  if (auto d = deliveries_.find(r.stored.id.str()); d != deliveries_.end())
+    d->second.evaluation = true;
+  publish_evaluation_message(r.stored, results_json);
+  return ok_status();
+}
+
 void Learner::assign_work(ExperimentRun& r, Clock::time_point now) {
   scheduler_.expire(r.leases, now);
   if (r.reload_due || now < r.orders_wait_until) return;
+  scheduler_.raise_order_ids(
+      static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                     std::chrono::system_clock::now().time_since_epoch())
+                                     .count()));
   const auto orders = scheduler_.plan(
       r.leases, r.scan_from(), r.batch_end(), [&r](std::uint64_t i) { return r.is_stored(i); }, now,
       [this](const std::string& worker) { return order_writer(worker) != nullptr; });
@@ -327,13 +462,15 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     const auto now = Clock::now();
     take_experiments();
     take_heartbeats(now);
+    take_acks();
     // Arrivals go into the store in transactions of up to kCommitEvery: under a stream of
     // episodes every wake-up finds only a few, and a commit per wake-up rewrote the same B-tree
     // pages each time (a commit writes whole 16 kB pages to the WAL).
     store_arrivals(now, timed_out);
     if (open_ && now - opened_ >= kCommitEvery) commit(now);
     drop_silent_order_writers(now);
-    bool all_ended = experiments_seen_ > 0;
+    // (Ended experiments with results to deliver count as seen: a restart may hold only those.)
+    bool all_ended = experiments_seen_ > 0 || !deliveries_.empty();
     const bool progress_due =
         now - last_progress > std::chrono::duration<double>(options_.status_interval_s);
     for (auto& [id, run] : runs_) {
@@ -362,6 +499,9 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       }
     }
     if (progress_due) last_progress = now;
+    republish(now);
+    for (const auto& [id, d] : deliveries_)
+      if (!delivered(d)) all_ended = false;
     if (now - last_beat > std::chrono::milliseconds(500)) {
       publish_heartbeat(++beat);
       last_beat = now;

@@ -30,6 +30,21 @@
 //   experiment's next status carries its own error again). An id that is not a valid
 //   wire::ExperimentId is refused the same way (FAILED, "invalid argument: ..."), on DDS only:
 //   it never becomes a path or a row.
+// - Claims (the API assigns experiments; see wire/messages.hpp): the learner runs an Experiment
+//   only when it says RUNNING and names this learner or kAnyLearner ("*", the direct mode of
+//   submit-dds and --experiment files: one learner per domain). A sample of the same or a later
+//   attempt naming another learner (or none) releases it: the run ends at once and silently (no
+//   status, no report, no republishing; late episodes are ignored), and the store marks it
+//   released, so a restart does not resume it. STOPPED ends the run as STOPPED (final, with its
+//   status). A later attempt naming this learner again resumes from the store (its episodes and
+//   batches hold whatever the attempt: results never depend on who computed them), or, when the
+//   experiment had ended, republishes its results under the new attempt. Older attempts are
+//   stale samples and change nothing.
+// - Republishing: every batch report is stored with the policy learned after it and, on the last
+//   batch, the warm start; an evaluation is stored by publish_evaluation. For experiments claimed
+//   by name (never "*": no API acknowledges the direct mode), everything the latest Ack does not
+//   cover is republished every republish_interval_s, also by a restarted learner from its store,
+//   until acknowledged or released. --exit-when-done waits for those acknowledgements too.
 #pragma once
 
 #include <atomic>
@@ -37,6 +52,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -61,6 +77,16 @@ struct Options {
   double status_interval_s = 0.5;  // progress statuses inside a batch at most this often
   int solver_threads = 1;
   std::vector<std::string> experiment_files;  // submitted at start, as if by submit-dds
+  double republish_interval_s = 2.0;          // unacknowledged reports and evaluations, this often
+};
+
+// What of an experiment claimed by name the learner holds for the API: its stored reports and
+// evaluation, republished until an Ack covers them.
+struct Delivery {
+  wire::ExperimentId id;
+  std::int32_t attempt = 1;
+  int reports = 0;          // batch reports stored (batches 0 .. reports - 1)
+  bool evaluation = false;  // an evaluation is stored
 };
 
 class Learner {
@@ -76,11 +102,18 @@ class Learner {
   using Clock = std::chrono::steady_clock;
   explicit Learner(Options o);
 
-  // Submissions (learner.cpp).
+  // Submissions and claims (learner.cpp).
   Status accept(const Submission& s);
-  void submitted_over_dds(const std::string& id_text, const std::string& config_json,
-                          const std::string& warm_start_json);
+  // An Experiment sample: run it, stop it, or let it go (see the claims in the header).
+  void claimed(const wire::Experiment& e);
+  void release(const wire::Experiment& e);
+  void stop_run(const wire::Experiment& e);
+  // A later attempt of a claim this learner holds: stored, and its results go out under it.
+  Status adopt_attempt(StoredExperiment& e, const Submission& s);
   Status start_run(const StoredExperiment& stored, bool replay);
+  // Keeps (or forgets) what of e is republished until acknowledged.
+  void track(const StoredExperiment& e);
+  bool delivered(const Delivery& d) const;
 
   // Ingest (learner_ingest.cpp): arrivals into the store's open transaction, and what a failed
   // one undoes.
@@ -103,6 +136,10 @@ class Learner {
   void record_end(ExperimentRun& r);
   void assign_work(ExperimentRun& run, Clock::time_point now);
   void fail_run(ExperimentRun& run, const std::string& error);
+  // Stores and publishes an experiment's evaluation (results_json: a JSON object, the evaluation
+  // room's format), then republishes it until acknowledged. For the evaluation phase: an error
+  // is the store's (after retries); the caller fails the run.
+  Status publish_evaluation(ExperimentRun& run, const std::string& results_json);
   // STATE_DIR/experiments/ID: only ever of a wire::ExperimentId.
   std::filesystem::path experiment_dir(const wire::ExperimentId& id) const;
   static Status write_text(const std::filesystem::path& p, const std::string& text);
@@ -117,7 +154,11 @@ class Learner {
   void publish_status(const StoredExperiment& e, const ExperimentRun* run, const std::string& error,
                       bool to_file);
   void publish_refusal(const std::string& id_text, const std::string& error);
-  void publish_report(const ExperimentRun& run, int batch, const std::string& report_json);
+  void publish_report(const StoredExperiment& claim, const StoredReport& report);
+  void publish_evaluation_message(const StoredExperiment& claim, const std::string& results_json);
+  // Everything of the deliveries the acknowledgements do not cover, when due.
+  void republish(Clock::time_point now);
+  void take_acks();
   bool send_order(const ExperimentRun& run, const LeaseScheduler::Order& order);
   void publish_heartbeat(std::uint64_t sequence);
   void take_experiments();
@@ -137,10 +178,12 @@ class Learner {
   dds::Reader<activesense_msg_Experiment> experiments_in_;
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
+  dds::Reader<activesense_msg_Ack> acks_in_;
   // One writer per live worker, in that worker's order partition (wire::order_partition).
   std::map<std::string, dds::Writer<activesense_msg_WorkOrder>> orders_out_;
   dds::Writer<activesense_msg_Policy> policies_out_;
   dds::Writer<activesense_msg_BatchReport> reports_out_;
+  dds::Writer<activesense_msg_Evaluation> evaluations_out_;
   dds::Writer<activesense_msg_ExperimentStatus> status_out_;
   dds::Writer<activesense_msg_Heartbeat> heartbeat_out_;
   dds::WaitSet waitset_;
@@ -151,6 +194,10 @@ class Learner {
   std::uint64_t rejected_unknown_ = 0;     // samples of no known experiment
   std::uint64_t refused_submissions_ = 0;  // hostile ids and conflicting re-submissions
   std::uint64_t experiments_seen_ = 0;     // started, resumed or failed at the start
+  std::map<std::string, wire::Ack, std::less<>> acks_;  // the latest Ack per experiment
+  std::map<std::string, Delivery, std::less<>> deliveries_;
+  std::set<std::string, std::less<>> released_;  // released by this process: late episodes ignored
+  Clock::time_point last_republish_{};
 };
 
 }  // namespace activesense::learner

@@ -58,8 +58,12 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg, Clock::
   // the evaluation phase takes it.
   if (m.task != 0) return ok_status();
   const auto it = runs_.find(m.experiment_id);
-  if (it == runs_.end())  // counted only: no store write
-    return reject(nullptr, "unknown experiment '" + std::string(m.experiment_id) + "'");
+  if (it == runs_.end()) {
+    // Late episodes of an experiment released to another learner change nothing here.
+    if (released_.count(m.experiment_id) > 0) return ok_status();
+    return reject(nullptr,
+                  "unknown experiment '" + std::string(m.experiment_id) + "'");  // counted only
+  }
   ExperimentRun& r = *it->second;
   std::string why;
   switch (r.check(m, why)) {

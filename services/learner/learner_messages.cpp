@@ -1,6 +1,7 @@
 // Every DDS message the learner builds or reads, in one place, through the wire contract
-// (common/wire): policies, statuses, batch reports, work orders and heartbeats out; experiments and
-// heartbeats in. Episodes come in through the inbox and are decoded by the ingest.
+// (common/wire): policies, statuses, batch reports, evaluations, work orders and heartbeats out;
+// experiments, acknowledgements and heartbeats in. Episodes come in through the inbox and are
+// decoded by the ingest.
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
@@ -19,6 +20,7 @@ void Learner::publish_policy(ExperimentRun& r) {
 
 void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run,
                              const std::string& error_override, bool to_file) {
+  if (e.released) return;  // another learner's: nothing more from this one
   const std::string& id = e.id.str();
   const std::string state(wire::state_name(e.state));
   const std::string& error = error_override.empty() ? e.error : error_override;
@@ -65,20 +67,55 @@ void Learner::publish_refusal(const std::string& id_text, const std::string& err
   if (Status s = status_out_.write(*m); !s) log(s.error());
 }
 
-void Learner::publish_report(const ExperimentRun& r, int batch, const std::string& report_json) {
-  // The policy learned after the batch, under the experiment's id (what the API serves robots),
-  // and after the last batch the warm start a later experiment can start from.
-  PolicyFile policy = r.trainer().policy_file();
-  policy.experiment = r.stored.id.str();
-  const wire::BatchReport m{
-      r.stored.id,
-      batch,
-      report_json,
-      options_.learner_id,
-      r.stored.attempt,
-      policy_to_json(policy).dump(),
-      r.trainer().finished() ? warm_start_to_json(r.trainer().warm_start()).dump() : ""};
+void Learner::publish_report(const StoredExperiment& e, const StoredReport& r) {
+  if (e.released) return;
+  const wire::BatchReport m{e.id,      r.batch,       r.report_json,    options_.learner_id,
+                            e.attempt, r.policy_json, r.warm_start_json};
   if (Status s = reports_out_.write(wire::to_message(m)); !s) log(s.error());
+}
+
+void Learner::publish_evaluation_message(const StoredExperiment& e,
+                                         const std::string& results_json) {
+  if (e.released) return;
+  const wire::Evaluation m{e.id, options_.learner_id, e.attempt, results_json};
+  if (Status s = evaluations_out_.write(wire::to_message(m)); !s) log(s.error());
+}
+
+void Learner::republish(Clock::time_point now) {
+  if (deliveries_.empty() ||
+      now - last_republish_ < std::chrono::duration<double>(options_.republish_interval_s))
+    return;
+  last_republish_ = now;
+  for (const auto& [id, d] : deliveries_) {
+    const auto a = acks_.find(id);
+    const int from = a == acks_.end() ? 0 : a->second.batches_stored;
+    StoredExperiment claim{d.id, "", "",        wire::ExperimentState::kRunning,
+                           "",   0,  d.attempt, options_.learner_id,
+                           false};
+    if (from < d.reports) {
+      auto reports = store_->batch_reports(d.id, from);
+      if (!reports) {
+        log("experiment '" + id + "': cannot read its reports to republish: " + reports.error());
+        continue;
+      }
+      for (const StoredReport& r : reports.value())
+        if (!r.policy_json.empty()) publish_report(claim, r);  // a schema-4 row has none
+    }
+    if (d.evaluation && (a == acks_.end() || !a->second.evaluation_stored)) {
+      auto results = store_->evaluation(d.id);
+      if (results && results->has_value()) publish_evaluation_message(claim, **results);
+    }
+  }
+}
+
+void Learner::take_acks() {
+  acks_in_.take([&](const activesense_msg_Ack& m) {
+    auto a = wire::decode_ack(m);
+    if (!a) return log("ignored an acknowledgement: " + a.error());
+    // The API is the system of record: its latest word holds, also when it says less than before
+    // (a database restored from a backup gets everything again).
+    acks_.insert_or_assign(a->experiment.str(), a.value());
+  });
 }
 
 bool Learner::send_order(const ExperimentRun& r, const LeaseScheduler::Order& o) {
@@ -101,7 +138,7 @@ void Learner::publish_heartbeat(std::uint64_t sequence) {
 void Learner::take_experiments() {
   experiments_in_.take([&](const activesense_msg_Experiment& m) {
     auto e = wire::decode_experiment(m);
-    if (e) return submitted_over_dds(e->id.str(), e->config_json, e->warm_start_json);
+    if (e) return claimed(e.value());
     // Refused as submitted_over_dds refuses a bad id: counted, logged, answered under the id sent.
     ++refused_submissions_;
     log("refused a submission: " + e.error());

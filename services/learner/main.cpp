@@ -19,13 +19,17 @@ state directory it resumes every running experiment from its store.
 
   --state-dir DIR        where the store and per-experiment files live (default learner-state)
   --experiment LIST      comma-separated experiment configuration files to run (id: their "name")
-  --id NAME              this learner's id in heartbeats (default learner)
+  --id NAME              this learner's id: in heartbeats, and the claims it runs (default
+                         learner; letters, digits, '.', '_', '-', at most 128)
   --lease-s S            re-issue an order not finished within S seconds (default 60)
   --worker-timeout-s S   a worker without a heartbeat for S seconds is gone (default 3)
   --episodes-per-order N episodes in one work order (default 2)
   --status-interval-s S  progress statuses inside a batch at most every S seconds (default 0.5)
   --solver-threads T     LSPI threads (default: all cores); weights do not depend on T
-  --exit-when-done       exit once every experiment has ended
+  --republish-interval-s S  republish what the API has not acknowledged every S seconds
+                         (default 2; experiments claimed by this learner's id only)
+  --exit-when-done       exit once every experiment has ended (and what it claimed by id is
+                         acknowledged)
 )";
 
 }  // namespace
@@ -34,9 +38,9 @@ int run_learner(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
   const std::set<std::string> with_value = {
-      "state-dir",      "experiment",       "id",
-      "lease-s",        "worker-timeout-s", "episodes-per-order",
-      "solver-threads", "status-interval-s"};
+      "state-dir",      "experiment",        "id",
+      "lease-s",        "worker-timeout-s",  "episodes-per-order",
+      "solver-threads", "status-interval-s", "republish-interval-s"};
   auto flags = service::parse_service_flags(args, with_value, {"exit-when-done"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-learner: " << m << '\n';
@@ -61,7 +65,8 @@ int run_learner(int argc, char** argv) {
     double* field;
   };
   for (const D& d : {D{"lease-s", &o.lease_s}, D{"worker-timeout-s", &o.worker_timeout_s},
-                     D{"status-interval-s", &o.status_interval_s}})
+                     D{"status-interval-s", &o.status_interval_s},
+                     D{"republish-interval-s", &o.republish_interval_s}})
     if (auto v = flags->get(d.name)) {
       auto n = cli::parse_number<double>(d.name, *v, 0.001, 1e6);
       if (!n) return fail(n.error());

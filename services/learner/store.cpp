@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <limits>
 #include <memory>
 
 namespace activesense::learner {
@@ -18,7 +19,9 @@ namespace {
 
 // 2: episode payloads in the payload file. 3: episode rows keyed by one integer (see kIndexBits).
 // 4: experiment states as wire::ExperimentState names (RUNNING, SUCCEEDED, FAILED, ...).
-constexpr int kSchemaVersion = 4;
+// 5: claims (the learner id as claimed, attempt, released), each report's policy and warm start,
+// and evaluations; a schema-4 store is migrated (kMigrateFrom4).
+constexpr int kSchemaVersion = 5;
 
 // An episode row's key is its experiment's number shifted left by kIndexBits plus its episode
 // index: one integer B-tree, where a (TEXT experiment id, index) primary key kept a second index
@@ -33,7 +36,9 @@ CREATE TABLE IF NOT EXISTS experiments (
   number INTEGER PRIMARY KEY, id TEXT NOT NULL UNIQUE,
   config_json TEXT NOT NULL, warm_start_json TEXT NOT NULL,
   state TEXT NOT NULL, error TEXT NOT NULL DEFAULT '', rejected INTEGER NOT NULL DEFAULT 0,
-  created_at TEXT NOT NULL DEFAULT (datetime('now')));
+  created_at TEXT NOT NULL DEFAULT (datetime('now')),
+  claim TEXT NOT NULL DEFAULT '*', attempt INTEGER NOT NULL DEFAULT 1,
+  released INTEGER NOT NULL DEFAULT 0);
 CREATE TABLE IF NOT EXISTS episode_rows (
   key INTEGER PRIMARY KEY, policy_version INTEGER NOT NULL,
   worker_id TEXT NOT NULL, seed INTEGER NOT NULL, outcome INTEGER NOT NULL,
@@ -47,7 +52,22 @@ CREATE VIEW IF NOT EXISTS episodes AS
   FROM episode_rows r JOIN experiments x ON x.number = r.key >> 40;
 CREATE TABLE IF NOT EXISTS batches (
   experiment_id TEXT NOT NULL, batch INTEGER NOT NULL, report_json TEXT NOT NULL,
+  policy_json TEXT NOT NULL DEFAULT '', warm_start_json TEXT NOT NULL DEFAULT '',
   PRIMARY KEY (experiment_id, batch));
+CREATE TABLE IF NOT EXISTS evaluations (
+  experiment_id TEXT NOT NULL PRIMARY KEY, results_json TEXT NOT NULL);
+)";
+// Schema 4 to 5 in one transaction: the new columns with their defaults (an old experiment is a
+// direct-mode claim, attempt 1; an old report has no policy, so it is never republished).
+constexpr const char* kMigrateFrom4 = R"(
+BEGIN;
+ALTER TABLE experiments ADD COLUMN claim TEXT NOT NULL DEFAULT '*';
+ALTER TABLE experiments ADD COLUMN attempt INTEGER NOT NULL DEFAULT 1;
+ALTER TABLE experiments ADD COLUMN released INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE batches ADD COLUMN policy_json TEXT NOT NULL DEFAULT '';
+ALTER TABLE batches ADD COLUMN warm_start_json TEXT NOT NULL DEFAULT '';
+PRAGMA user_version=5;
+COMMIT;
 )";
 static_assert(kMaxEpisodeIndex == 1099511627775ULL, "the view's mask");
 
@@ -110,9 +130,16 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path, double check
   if (version > kSchemaVersion)
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", newer than this learner's " + std::to_string(kSchemaVersion));
-  if (version != 0 && version < kSchemaVersion)
+  if (version != 0 && version < 4)
     return R::failure("store " + path + " has schema version " + std::to_string(version) +
                       ", written by an older learner; start this one with a new state directory");
+  if (version == 4) {
+    if (Status s = st->exec(kMigrateFrom4); !s) {
+      (void)st->exec("ROLLBACK;");
+      return R::failure("store " + path + ": cannot migrate schema 4 to 5: " + s.error());
+    }
+    version = kSchemaVersion;
+  }
   if (Status s = st->exec(kSchema); !s) return R::failure(s.error());
   if (version == 0)
     if (Status s =
@@ -275,13 +302,16 @@ Status Store::exec(const char* sql) {
 
 Result<bool> Store::add_experiment(const StoredExperiment& e) {
   Stmt q(db_,
-         "INSERT OR IGNORE INTO experiments (id, config_json, warm_start_json, state, error) "
-         "VALUES (?, ?, ?, ?, ?);");
+         "INSERT OR IGNORE INTO experiments (id, config_json, warm_start_json, state, error, "
+         "claim, attempt, released) VALUES (?, ?, ?, ?, ?, ?, ?, ?);");
   q.text(1, e.id.str());
   q.text(2, e.config_json);
   q.text(3, e.warm_start_json);
   q.text(4, std::string(wire::state_name(e.state)));
   q.text(5, e.error);
+  q.text(6, e.claim);
+  q.i64(7, e.attempt);
+  q.i64(8, e.released ? 1 : 0);
   if (sqlite3_step(q.s) != SQLITE_DONE)
     return Result<bool>::failure(db_error(db_, "store"), ErrorKind::kUnavailable);
   return sqlite3_changes(db_) > 0;
@@ -289,8 +319,11 @@ Result<bool> Store::add_experiment(const StoredExperiment& e) {
 
 namespace {
 
-// One row of `experiments` (id, config_json, warm_start_json, state, error, rejected): an id or a
-// state the learner could not have written is an error, never a path or a guess.
+// One row of `experiments` (kExperimentColumns): an id, a state or a claim the learner could not
+// have written is an error, never a path or a guess.
+#define ACTIVESENSE_EXPERIMENT_COLUMNS \
+  "id, config_json, warm_start_json, state, error, rejected, claim, attempt, released"
+
 Result<StoredExperiment> experiment_row(Stmt& q) {
   using R = Result<StoredExperiment>;
   auto id = wire::ExperimentId::parse(q.col_text(0), "stored experiment id");
@@ -301,9 +334,22 @@ Result<StoredExperiment> experiment_row(Stmt& q) {
     return R::failure(
         "store: experiment '" + id->str() + "' has the unknown state '" + state_text + "'",
         ErrorKind::kInternal);
-  return StoredExperiment{id.value(),    q.col_text(1),
-                          q.col_text(2), state.value(),
-                          q.col_text(4), static_cast<std::uint64_t>(sqlite3_column_int64(q.s, 5))};
+  const std::string claim = q.col_text(6);
+  const auto attempt = sqlite3_column_int64(q.s, 7);
+  if (!wire::check_assigned_learner(claim) || claim.empty() || attempt < 1 ||
+      attempt > std::numeric_limits<std::int32_t>::max())
+    return R::failure("store: experiment '" + id->str() + "' has the impossible claim '" + claim +
+                          "', attempt " + std::to_string(attempt),
+                      ErrorKind::kInternal);
+  return StoredExperiment{id.value(),
+                          q.col_text(1),
+                          q.col_text(2),
+                          state.value(),
+                          q.col_text(4),
+                          static_cast<std::uint64_t>(sqlite3_column_int64(q.s, 5)),
+                          static_cast<std::int32_t>(attempt),
+                          claim,
+                          sqlite3_column_int64(q.s, 8) != 0};
 }
 
 }  // namespace
@@ -311,8 +357,7 @@ Result<StoredExperiment> experiment_row(Stmt& q) {
 Result<std::vector<StoredExperiment>> Store::experiments() {
   using R = Result<std::vector<StoredExperiment>>;
   Stmt q(db_,
-         "SELECT id, config_json, warm_start_json, state, error, rejected FROM experiments "
-         "ORDER BY created_at, id;");
+         "SELECT " ACTIVESENSE_EXPERIMENT_COLUMNS " FROM experiments ORDER BY created_at, id;");
   std::vector<StoredExperiment> out;
   int rc;
   while ((rc = sqlite3_step(q.s)) == SQLITE_ROW) {
@@ -326,9 +371,7 @@ Result<std::vector<StoredExperiment>> Store::experiments() {
 
 Result<std::optional<StoredExperiment>> Store::experiment(const wire::ExperimentId& id) {
   using R = Result<std::optional<StoredExperiment>>;
-  Stmt q(db_,
-         "SELECT id, config_json, warm_start_json, state, error, rejected FROM experiments "
-         "WHERE id = ?;");
+  Stmt q(db_, "SELECT " ACTIVESENSE_EXPERIMENT_COLUMNS " FROM experiments WHERE id = ?;");
   q.text(1, id.str());
   const int rc = sqlite3_step(q.s);
   if (rc == SQLITE_DONE) return std::optional<StoredExperiment>();
@@ -344,6 +387,18 @@ Status Store::set_state(const wire::ExperimentId& id, wire::ExperimentState stat
   q.text(1, std::string(wire::state_name(state)));
   q.text(2, error);
   q.text(3, id.str());
+  return sqlite3_step(q.s) == SQLITE_DONE
+             ? ok_status()
+             : error_status(db_error(db_, "store"), ErrorKind::kUnavailable);
+}
+
+Status Store::set_claim(const wire::ExperimentId& id, const std::string& claim,
+                        std::int32_t attempt, bool released) {
+  Stmt q(db_, "UPDATE experiments SET claim = ?, attempt = ?, released = ? WHERE id = ?;");
+  q.text(1, claim);
+  q.i64(2, attempt);
+  q.i64(3, released ? 1 : 0);
+  q.text(4, id.str());
   return sqlite3_step(q.s) == SQLITE_DONE
              ? ok_status()
              : error_status(db_error(db_, "store"), ErrorKind::kUnavailable);
@@ -528,16 +583,63 @@ Result<std::vector<StoredIndex>> Store::stored_indices(const wire::ExperimentId&
   return out;
 }
 
-Status Store::add_batch_report(const wire::ExperimentId& experiment, int batch,
-                               const std::string& json) {
+Status Store::add_batch_report(const wire::ExperimentId& experiment, const StoredReport& r) {
   Stmt q(db_,
-         "INSERT OR REPLACE INTO batches (experiment_id, batch, report_json) VALUES (?, ?, ?);");
+         "INSERT OR REPLACE INTO batches (experiment_id, batch, report_json, policy_json, "
+         "warm_start_json) VALUES (?, ?, ?, ?, ?);");
   q.text(1, experiment.str());
-  q.i64(2, batch);
-  q.text(3, json);
+  q.i64(2, r.batch);
+  q.text(3, r.report_json);
+  q.text(4, r.policy_json);
+  q.text(5, r.warm_start_json);
   return sqlite3_step(q.s) == SQLITE_DONE
              ? ok_status()
              : error_status(db_error(db_, "store"), ErrorKind::kUnavailable);
+}
+
+Result<std::vector<StoredReport>> Store::batch_reports(const wire::ExperimentId& experiment,
+                                                       int from_batch) {
+  using R = Result<std::vector<StoredReport>>;
+  Stmt q(db_,
+         "SELECT batch, report_json, policy_json, warm_start_json FROM batches "
+         "WHERE experiment_id = ? AND batch >= ? ORDER BY batch;");
+  q.text(1, experiment.str());
+  q.i64(2, from_batch);
+  std::vector<StoredReport> out;
+  int rc;
+  while ((rc = sqlite3_step(q.s)) == SQLITE_ROW)
+    out.push_back({static_cast<int>(sqlite3_column_int64(q.s, 0)), q.col_text(1), q.col_text(2),
+                   q.col_text(3)});
+  if (rc != SQLITE_DONE) return R::failure(db_error(db_, "store"), ErrorKind::kUnavailable);
+  return out;
+}
+
+Result<int> Store::report_count(const wire::ExperimentId& experiment) {
+  Stmt q(db_, "SELECT count(*) FROM batches WHERE experiment_id = ?;");
+  q.text(1, experiment.str());
+  if (sqlite3_step(q.s) != SQLITE_ROW)
+    return Result<int>::failure(db_error(db_, "store"), ErrorKind::kUnavailable);
+  return static_cast<int>(sqlite3_column_int64(q.s, 0));
+}
+
+Status Store::add_evaluation(const wire::ExperimentId& experiment,
+                             const std::string& results_json) {
+  Stmt q(db_, "INSERT OR REPLACE INTO evaluations (experiment_id, results_json) VALUES (?, ?);");
+  q.text(1, experiment.str());
+  q.text(2, results_json);
+  return sqlite3_step(q.s) == SQLITE_DONE
+             ? ok_status()
+             : error_status(db_error(db_, "store"), ErrorKind::kUnavailable);
+}
+
+Result<std::optional<std::string>> Store::evaluation(const wire::ExperimentId& experiment) {
+  using R = Result<std::optional<std::string>>;
+  Stmt q(db_, "SELECT results_json FROM evaluations WHERE experiment_id = ?;");
+  q.text(1, experiment.str());
+  const int rc = sqlite3_step(q.s);
+  if (rc == SQLITE_DONE) return std::optional<std::string>();
+  if (rc != SQLITE_ROW) return R::failure(db_error(db_, "store"), ErrorKind::kUnavailable);
+  return std::optional<std::string>(q.col_text(0));
 }
 
 }  // namespace activesense::learner

@@ -11,7 +11,10 @@
 // after any failed call the store holds exactly what it held at the last successful commit and
 // the caller only has to forget what it counted since begin(). Experiment ids are only ever
 // wire::ExperimentId (validated); states are wire::ExperimentState, stored as their upper-case
-// names (schema 4; a store of an older schema is refused, see open()).
+// names. Schema 5 adds each experiment's claim (the learner id it was claimed under, "*" in the
+// direct mode; the attempt; whether it was released to another learner), each batch report's
+// policy and warm start, and evaluations: what the learner republishes until the API acknowledges
+// it. A schema-4 store is migrated forward at open(); older ones are refused.
 #pragma once
 
 #include <sqlite3.h>
@@ -44,6 +47,17 @@ struct StoredExperiment {
   std::string error;
   std::uint64_t rejected = 0;
   std::int32_t attempt = 1;  // the claim's attempt (wire::Experiment::attempt)
+  std::string claim = std::string(wire::kAnyLearner);  // the learner id it was claimed under
+  bool released =
+      false;  // claimed by another learner since: this one neither runs nor publishes it
+};
+
+// A batch report as stored: what BatchReport carries besides the claim.
+struct StoredReport {
+  int batch = 0;
+  std::string report_json;
+  std::string policy_json;      // the policy file after the batch ("" in a migrated schema-4 row)
+  std::string warm_start_json;  // the last batch's only
 };
 
 struct StoredEpisode {
@@ -76,6 +90,8 @@ class Store {
   Status set_state(const wire::ExperimentId& id, wire::ExperimentState state,
                    const std::string& error);
   Status set_rejected(const wire::ExperimentId& id, std::uint64_t rejected);
+  Status set_claim(const wire::ExperimentId& id, const std::string& claim, std::int32_t attempt,
+                   bool released);
 
   // Stores a decoded episode message as it came (its flat arrays go to the payload file). False
   // when (experiment, index) is already stored: the duplicate is dropped. An error for an
@@ -93,7 +109,13 @@ class Store {
   // The same without reading payloads: which of them are stored, under which policy version.
   Result<std::vector<StoredIndex>> stored_indices(const wire::ExperimentId& experiment,
                                                   std::uint64_t first, std::uint64_t count);
-  Status add_batch_report(const wire::ExperimentId& experiment, int batch, const std::string& json);
+  Status add_batch_report(const wire::ExperimentId& experiment, const StoredReport& report);
+  // The stored reports of batches from_batch and later, in batch order.
+  Result<std::vector<StoredReport>> batch_reports(const wire::ExperimentId& experiment,
+                                                  int from_batch);
+  Result<int> report_count(const wire::ExperimentId& experiment);
+  Status add_evaluation(const wire::ExperimentId& experiment, const std::string& results_json);
+  Result<std::optional<std::string>> evaluation(const wire::ExperimentId& experiment);
   // Groups the writes in between into one transaction (one commit for many episodes); commit()
   // writes the episodes' bytes to the payload file first. A failed commit rolls back.
   Status begin();

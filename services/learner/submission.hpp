@@ -16,6 +16,7 @@
 #include "status/result.hpp"
 #include "store.hpp"
 #include "wire/experiment_id.hpp"
+#include "wire/messages.hpp"
 
 namespace activesense::learner {
 
@@ -23,6 +24,9 @@ struct Submission {
   wire::ExperimentId id;
   std::string config_json;
   std::string warm_start_json;  // empty: none
+  // The claim it came with: kAnyLearner (files, submit-dds) or this learner's id, and the attempt.
+  std::string claim = std::string(wire::kAnyLearner);
+  std::int32_t attempt = 1;
 };
 
 Result<Submission> submission_from_file(const std::string& path);

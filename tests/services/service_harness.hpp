@@ -235,6 +235,7 @@ class Submitter {
         const std::string key = s.experiment_id ? s.experiment_id : "";
         if (key == id && pred(seen)) hit = true;
         last_[key] = seen;
+        history_.emplace_back(key, seen);
       });
       if (hit) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -242,12 +243,15 @@ class Submitter {
     return false;
   }
   const std::map<std::string, Seen>& last() const { return last_; }
+  // Every status seen by wait_status, in arrival order: (experiment id, status).
+  const std::vector<std::pair<std::string, Seen>>& history() const { return history_; }
 
  private:
   std::unique_ptr<dds::Participant> participant_;
   dds::Writer<activesense_msg_Experiment> writer_;
   dds::Reader<activesense_msg_ExperimentStatus> reader_;
   std::map<std::string, Seen> last_;
+  std::vector<std::pair<std::string, Seen>> history_;
 };
 
 }  // namespace activesense::service_test

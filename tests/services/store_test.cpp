@@ -2,7 +2,8 @@
 // back bit for bit after a reopen, duplicates keep neither a row nor bytes, a rolled-back
 // transaction leaves nothing (rows and payload bytes), a payload write that fails (a full disk:
 // the payload file is /dev/full) rolls back, rows whose payload bytes are missing are dropped at
-// open, and states are stored by their names.
+// open, states are stored by their names, claims, reports (with policy and warm start) and
+// evaluations come back, and a schema-4 store is migrated to schema 5 with its rows kept.
 #include "store.hpp"
 
 #include <gtest/gtest.h>
@@ -383,6 +384,105 @@ TEST(Store, AStoreOfSchema3IsRefused) {
   auto s = Store::open(db);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().find("schema version 3"), std::string::npos) << s.error();
+}
+
+TEST(Store, ClaimsReportsAndEvaluationsComeBackAfterReopening) {
+  TempDir d;
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    StoredExperiment e = experiment("named");
+    e.claim = "learner-a";
+    e.attempt = 3;
+    ASSERT_TRUE(s.value()->add_experiment(e).value());
+    ASSERT_TRUE(s.value()->add_batch_report(id("named"), {0, "{\"batch\":0}", "{\"p\":1}", ""}));
+    ASSERT_TRUE(s.value()->add_batch_report(id("named"), {1, "{\"batch\":1}", "{\"p\":2}", "{}"}));
+    ASSERT_TRUE(s.value()->add_evaluation(id("named"), "{\"evaluation\": []}"));
+    ASSERT_TRUE(s.value()->set_claim(id("named"), "learner-a", 4, true));
+  }
+  auto s = Store::open(db);
+  ASSERT_TRUE(s) << s.error();
+  auto e = s.value()->experiment(id("named"));
+  ASSERT_TRUE(e && e->has_value());
+  EXPECT_EQ((*e)->claim, "learner-a");
+  EXPECT_EQ((*e)->attempt, 4);
+  EXPECT_TRUE((*e)->released);
+  EXPECT_EQ(s.value()->report_count(id("named")).value(), 2);
+  auto from_one = s.value()->batch_reports(id("named"), 1);
+  ASSERT_TRUE(from_one) << from_one.error();
+  ASSERT_EQ(from_one->size(), 1u);
+  EXPECT_EQ(from_one->front().batch, 1);
+  EXPECT_EQ(from_one->front().policy_json, "{\"p\":2}");
+  EXPECT_EQ(from_one->front().warm_start_json, "{}");
+  auto ev = s.value()->evaluation(id("named"));
+  ASSERT_TRUE(ev && ev->has_value());
+  EXPECT_EQ(**ev, "{\"evaluation\": []}");
+  EXPECT_FALSE(s.value()->evaluation(id("other")).value().has_value());
+  // A claim the learner could not have written is an error, never a guess.
+  {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
+    sqlite3_exec(raw, "UPDATE experiments SET claim = '../x' WHERE id = 'named';", nullptr, nullptr,
+                 nullptr);
+    sqlite3_close(raw);
+  }
+  auto bad = s.value()->experiment(id("named"));
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().find("impossible claim '../x'"), std::string::npos) << bad.error();
+}
+
+TEST(Store, ASchema4StoreIsMigratedWithItsRowsKept) {
+  TempDir d;
+  const std::string db = (d.path / "samples.sqlite").string();
+  {
+    // The tables as schema 4 made them, with one experiment and one report.
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
+    const char* v4 = R"(
+      CREATE TABLE experiments (
+        number INTEGER PRIMARY KEY, id TEXT NOT NULL UNIQUE,
+        config_json TEXT NOT NULL, warm_start_json TEXT NOT NULL,
+        state TEXT NOT NULL, error TEXT NOT NULL DEFAULT '', rejected INTEGER NOT NULL DEFAULT 0,
+        created_at TEXT NOT NULL DEFAULT (datetime('now')));
+      CREATE TABLE episode_rows (
+        key INTEGER PRIMARY KEY, policy_version INTEGER NOT NULL,
+        worker_id TEXT NOT NULL, seed INTEGER NOT NULL, outcome INTEGER NOT NULL,
+        miss_distance_cm REAL, total_return REAL NOT NULL, duration_s REAL NOT NULL,
+        payload_offset INTEGER NOT NULL, states_bytes INTEGER NOT NULL,
+        actions_bytes INTEGER NOT NULL, rewards_bytes INTEGER NOT NULL);
+      CREATE TABLE batches (
+        experiment_id TEXT NOT NULL, batch INTEGER NOT NULL, report_json TEXT NOT NULL,
+        PRIMARY KEY (experiment_id, batch));
+      INSERT INTO experiments (id, config_json, warm_start_json, state, rejected)
+        VALUES ('old', '{}', '', 'SUCCEEDED', 2);
+      INSERT INTO batches VALUES ('old', 0, '{"batch": 0}');
+      PRAGMA user_version=4;)";
+    ASSERT_EQ(sqlite3_exec(raw, v4, nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(raw);
+  }
+  {
+    auto s = Store::open(db);
+    ASSERT_TRUE(s) << s.error();
+    auto e = s.value()->experiment(id("old"));
+    ASSERT_TRUE(e && e->has_value()) << (e ? "" : e.error());
+    EXPECT_EQ((*e)->state, wire::ExperimentState::kSucceeded);
+    EXPECT_EQ((*e)->rejected, 2u);
+    EXPECT_EQ((*e)->claim, "*");  // the direct mode it came through
+    EXPECT_EQ((*e)->attempt, 1);
+    EXPECT_FALSE((*e)->released);
+    auto reports = s.value()->batch_reports(id("old"), 0);
+    ASSERT_TRUE(reports) << reports.error();
+    ASSERT_EQ(reports->size(), 1u);
+    EXPECT_EQ(reports->front().report_json, "{\"batch\": 0}");
+    EXPECT_EQ(reports->front().policy_json, "");  // never republished
+    ASSERT_TRUE(s.value()->add_evaluation(id("old"), "{}"));
+  }
+  EXPECT_EQ(count_rows(db, "PRAGMA user_version;"), 5);
+  // Opened again it is simply a schema-5 store.
+  auto again = Store::open(db);
+  ASSERT_TRUE(again) << again.error();
+  EXPECT_TRUE(again.value()->evaluation(id("old")).value().has_value());
 }
 
 }  // namespace
