@@ -46,6 +46,7 @@ Status ExperimentRun::replay(Store& store) {
     for (auto& e : eps.value()) batch.push_back(std::move(e.episode));
     auto rep = trainer_->complete_batch(batch);
     if (!rep) return rep.error_value("replaying the stored batches: ");
+    replayed_report = batch_report_to_json(rep.value());
   }
   return reload_batch(store);
 }

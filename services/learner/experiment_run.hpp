@@ -88,6 +88,9 @@ class ExperimentRun {
   TimePoint orders_wait_until{};
   bool uncommitted = false;  // the open transaction holds episodes of this run
   bool reload_due = false;   // a transaction was lost and reload_batch() has not succeeded yet
+  // The report of the last batch replay() learned: stored by the learner if the store lacks it
+  // (a learner killed between learning a batch and storing its report).
+  std::optional<nlohmann::json> replayed_report;
   std::size_t reported_in_batch = 0;  // what the last progress status said
   std::uint64_t reported_rejected = 0;
 

@@ -229,6 +229,16 @@ bool Learner::delivered(const Delivery& d) const {
 }
 
 namespace {
+// The report of the batch the trainer learned last: with the policy learned after it, under the
+// experiment's id (the API serves it to robots as it comes), and after the last batch the warm
+// start a later experiment can start from.
+StoredReport report_after(const ExperimentRun& r, int batch, const nlohmann::json& report_json) {
+  PolicyFile policy = r.trainer().policy_file();
+  policy.experiment = r.stored.id.str();
+  return {batch, report_json.dump(), policy_to_json(policy).dump(),
+          r.trainer().finished() ? warm_start_to_json(r.trainer().warm_start()).dump() : ""};
+}
+
 // Names the refused submission in the conflict answer, which every waiter on the id reads: only
 // the submitter of that configuration treats it as its own refusal (wire/submission_fingerprint).
 std::string refused_tag(const Submission& s) {
@@ -332,6 +342,23 @@ Status Learner::start_run(const StoredExperiment& stored, bool replay) {
     log("experiment '" + stored.id.str() + "': replayed " +
         std::to_string(r.trainer().next_batch()) + " batches, policy version " +
         std::to_string(r.trainer().policy_version()));
+    // Killed between learning a batch and storing its report: the replay has that batch's report
+    // (only the last can be missing: a batch's report is stored before the next batch begins).
+    auto reports = store_->report_count(stored.id);
+    if (r.replayed_report && reports && reports.value() < r.trainer().next_batch()) {
+      const StoredReport missing =
+          report_after(r, r.trainer().next_batch() - 1, *r.replayed_report);
+      if (Status s = with_retries([&] { return store_->add_batch_report(stored.id, missing); });
+          !s) {
+        fail_run(r, "cannot store the report of batch " + std::to_string(missing.batch + 1) + ": " +
+                        s.error());
+        return s;
+      }
+      log("experiment '" + stored.id.str() + "': stored the missing report of batch " +
+          std::to_string(missing.batch + 1));
+      track(r.stored);
+      publish_report(r.stored, missing);
+    }
     if (r.trainer().finished()) {
       // Killed after its last batch was learned but before its end was recorded: the replay has
       // the final weights. Record the end now; a trainer past its last batch must not be handed
@@ -358,13 +385,7 @@ void Learner::complete_batch(ExperimentRun& r, Clock::time_point now) {
   r.store_failures = 0;
   scheduler_.release_all(r.leases);
   const int batch = o.report.batch;
-  // The policy learned after the batch, under the experiment's id (the API serves it to robots
-  // as it comes), and after the last batch the warm start a later experiment can start from.
-  PolicyFile policy = r.trainer().policy_file();
-  policy.experiment = r.stored.id.str();
-  const StoredReport report{
-      batch, o.report_json.dump(), policy_to_json(policy).dump(),
-      r.trainer().finished() ? warm_start_to_json(r.trainer().warm_start()).dump() : ""};
+  const StoredReport report = report_after(r, batch, o.report_json);
   // The report is the one record of this batch besides its episodes; without it memory (the
   // trainer has learned) and store would disagree, so the experiment ends rather than go on.
   if (Status s = with_retries([&] { return store_->add_batch_report(r.stored.id, report); }); !s)

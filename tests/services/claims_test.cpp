@@ -3,7 +3,8 @@
 // nowhere); reassigned to another learner and attempt, the first learner lets it go silently and
 // the second ends it; STOPPED ends it STOPPED with no more orders; reports are republished until
 // an Ack covers them, also by a restarted learner from its store, and --exit-when-done waits for
-// that acknowledgement.
+// that acknowledgement (a malformed Ack is ignored); a report lost to a kill between learning and
+// storing it is stored at the restart; bad --id and --republish-interval-s values exit 2.
 #include <sqlite3.h>
 
 #include "service_harness.hpp"
@@ -222,6 +223,18 @@ TEST(Claims, ReportsAreRepublishedUntilAcknowledgedAlsoAfterARestart) {
   EXPECT_TRUE(api.refused.empty()) << api.refused.front();
   EXPECT_NE(api.last_warm_start.find("\"A_column_major\""), std::string::npos);
   EXPECT_EQ(a->wait(0.5), -1);
+  // A malformed Ack is ignored with the reason logged (and acknowledges nothing).
+  activesense_msg_Ack bad{};
+  const std::string rp = "rp";
+  bad.experiment_id = dds::borrow_string(rp);
+  bad.batches_stored = -5;
+  ASSERT_TRUE(api.acks.write(bad));
+  ASSERT_TRUE(eventually([&] {
+    return f.log("learner-a.log")
+               .find(
+                   "ignored an acknowledgement: Ack: batches_stored must be "
+                   ">= 0, got -5") != std::string::npos;
+  })) << f.log("learner-a.log");
   // Killed before any acknowledgement: restarted, it republishes from its store.
   a->kill9();
   api.copies.clear();
@@ -242,6 +255,65 @@ TEST(Claims, ReportsAreRepublishedUntilAcknowledgedAlsoAfterARestart) {
   // Everything acknowledged: the learner has nothing left to deliver and exits.
   ASSERT_TRUE(api.ack("rp", 2));
   EXPECT_EQ(a->wait(30), 0) << f.log("learner-a.log");
+}
+
+TEST(Claims, AReportLostToAKillBetweenLearningAndStoringIsStoredAtTheRestart) {
+  Fixture f("claims-lost-report", 169);
+  const std::string config = f.write("lost.json", config_of("lost", 2));
+  {
+    auto learner = f.learner(config, "x-state");
+    auto worker = f.worker("w");
+    ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
+  }
+  // As if killed after learning the last batch but before storing its report.
+  {
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open(f.path("x-state/samples.sqlite").c_str(), &h), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(h,
+                           "UPDATE experiments SET state = 'RUNNING' WHERE id = 'lost'; DELETE "
+                           "FROM batches WHERE experiment_id = 'lost' AND batch = 1;",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(h);
+  }
+  auto again = f.learner("", "x-state");  // no workers: the replay has it all
+  ASSERT_EQ(again->wait(60), 0) << f.log("learner.log");
+  EXPECT_NE(f.log("learner.log").find("stored the missing report of batch 2"), std::string::npos)
+      << f.log("learner.log");
+  EXPECT_EQ(store_value(f, "x", "SELECT count(*) FROM batches WHERE experiment_id = 'lost';"), 2);
+  EXPECT_EQ(store_value(f, "x",
+                        "SELECT json_extract(policy_json, '$.policy_version') FROM batches "
+                        "WHERE experiment_id = 'lost' AND batch = 1;"),
+            2);
+  EXPECT_GT(store_value(f, "x",
+                        "SELECT length(warm_start_json) FROM batches WHERE experiment_id = "
+                        "'lost' AND batch = 1;"),
+            1000);
+}
+
+TEST(Claims, ABadLearnerIdOrRepublishIntervalExitsTwoNamingTheFlag) {
+  Fixture f("claims-flags", 170);
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--id", "../x"}, "--id must start with a letter or a digit, got '../x'"},
+      {{"--id", "*"}, "--id must start with a letter or a digit, got '*'"},
+      {{"--id", "l*"}, "--id may hold only"},
+      {{"--id", ""}, "--id must not be empty"},
+      {{"--id", std::string(129, 'l')}, "--id must be at most 128 characters"},
+      {{"--republish-interval-s", "0"}, "--republish-interval-s must be a number between 0.001"},
+      {{"--republish-interval-s", "nan"}, "--republish-interval-s must be a number"},
+      {{"--republish-interval-s", "-1"}, "--republish-interval-s must be a number"},
+      {{"--republish-interval-s", "inf"}, "--republish-interval-s must be a number"},
+      {{"--republish-interval-s", "1e9"}, "--republish-interval-s must be a number"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    std::vector<std::string> args = {"--domain", f.domain, "--state-dir", f.path("state")};
+    args.insert(args.end(), cases[i].first.begin(), cases[i].first.end());
+    const std::string log = numbered("flags", static_cast<int>(i)) + ".log";
+    Process p(ACTIVESENSE_LEARNER, args, f.path(log));
+    EXPECT_EQ(p.wait(20), 2) << cases[i].second << "\n" << f.log(log);
+    EXPECT_NE(f.log(log).find(cases[i].second), std::string::npos) << f.log(log);
+  }
+  EXPECT_FALSE(fs::exists(f.path("state")));
 }
 
 }  // namespace
