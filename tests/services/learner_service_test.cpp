@@ -288,6 +288,8 @@ TEST(LearnerService, AResumedExperimentWhoseLastBatchWasLearnedEndsWithoutAnothe
 
 TEST(LearnerService, BadExperimentFilesExitTwoNamingTheFieldBeforeAnythingIsCreated) {
   Fixture f("badfiles", 135);
+  // /tmp is shared with other users' runs: only a file this test could have made counts.
+  const bool beside_existed = fs::exists(f.dir.parent_path() / "x");
   const std::vector<std::pair<std::string, std::string>> files = {
       {R"({"name": 5})", "name must be a string"},
       {R"({"name": "../../x"})", "name (the experiment id)"},
@@ -324,7 +326,10 @@ TEST(LearnerService, BadExperimentFilesExitTwoNamingTheFieldBeforeAnythingIsCrea
   EXPECT_EQ(endless.wait(60), 2);
   EXPECT_NE(f.log("endless.log").find("larger than"), std::string::npos) << f.log("endless.log");
   EXPECT_FALSE(fs::exists(f.path("state")));
-  EXPECT_FALSE(fs::exists(f.dir.parent_path() / "x"));
+  EXPECT_FALSE(fs::exists(f.dir / "x"));
+  if (!beside_existed) {
+    EXPECT_FALSE(fs::exists(f.dir.parent_path() / "x"));
+  }
 }
 
 }  // namespace
