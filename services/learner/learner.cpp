@@ -154,7 +154,7 @@ void Learner::release(const wire::Experiment& e) {
     log("experiment '" + e.id.str() + "': cannot record its release (" + s.error() +
         "); a restarted learner resumes it until it hears the claim again");
   if (auto it = runs_.find(e.id.str()); it != runs_.end()) {
-    scheduler_.release_all(it->second->leases);
+    end_leases(*it->second);
     runs_.erase(it);
   }
   deliveries_.erase(e.id.str());
@@ -183,13 +183,16 @@ void Learner::stop_run(const wire::Experiment& e) {
   }
   r.stored.state = ExperimentState::kStopped;
   r.stored.error = "stopped on request";
-  scheduler_.release_all(r.leases);
+  end_leases(r);
   if (Status s = with_retries(
           [&] { return store_->set_state(e.id, ExperimentState::kStopped, r.stored.error); });
       !s)
     log("experiment '" + e.id.str() + "': cannot record that it stopped (" + s.error() + ")");
   publish_status(r);
 }
+
+// Every order of the run ends (its workers have room for others' orders again).
+void Learner::end_leases(ExperimentRun& r) { scheduler_.release_all(r.leases); }
 
 Status Learner::adopt_attempt(StoredExperiment& e, const Submission& s) {
   if (Status st = with_retries([&] { return store_->set_claim(e.id, s.claim, s.attempt, false); });

@@ -108,6 +108,8 @@ class Learner {
   void claimed(const wire::Experiment& e);
   void release(const wire::Experiment& e);
   void stop_run(const wire::Experiment& e);
+  // Ends every lease of the run (training's, and any phase's after it).
+  void end_leases(ExperimentRun& r);
   // A later attempt of a claim this learner holds: stored, and its results go out under it.
   Status adopt_attempt(StoredExperiment& e, const Submission& s);
   Status start_run(const StoredExperiment& stored, bool replay);
