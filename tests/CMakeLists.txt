@@ -98,3 +98,6 @@ endif()
 activesense_test(test_evaluation_phase SOURCES services/evaluation_phase_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_evaluation_phase activesense activesense-learner activesense-worker)
+activesense_test(test_claims SOURCES services/claims_test.cpp LIBS as_episode_wire
+                 SQLite::SQLite3 LABELS services)
+add_dependencies(test_claims activesense-learner activesense-worker)

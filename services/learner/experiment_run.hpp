@@ -89,6 +89,9 @@ class ExperimentRun {
   TimePoint orders_wait_until{};
   bool uncommitted = false;  // the open transaction holds episodes of this run
   bool reload_due = false;   // a transaction was lost and reload_batch() has not succeeded yet
+  // The report of the last batch replay() learned: stored by the learner if the store lacks it
+  // (a learner killed between learning a batch and storing its report).
+  std::optional<nlohmann::json> replayed_report;
   std::size_t reported_in_batch = 0;  // what the last progress status said (or of the phase)
   // After the last batch: the tuning and evaluation phases (none with evaluation.enabled false).
   std::unique_ptr<EvaluationPhase> evaluation;

@@ -128,7 +128,7 @@ void Learner::finish_evaluation(ExperimentRun& r) {
   std::filesystem::create_directories(dir, ec);
   if (Status s = write_text(dir / "evaluation.json", results->dump(2)); !s)
     return fail_run(r, s.error());
-  publish_evaluation(r, text);
+  if (Status s = publish_evaluation(r, text); !s) return fail_run(r, s.error());
   record_succeeded(r);
 }
 

@@ -55,8 +55,12 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg, Clock::
   }
   const wire::EpisodeFacts& m = decoded->facts;
   const auto it = runs_.find(m.experiment_id);
-  if (it == runs_.end())  // counted only: no store write
-    return reject(nullptr, "unknown experiment '" + std::string(m.experiment_id) + "'");
+  if (it == runs_.end()) {
+    // Late episodes of an experiment released to another learner change nothing here.
+    if (released_.count(m.experiment_id) > 0) return ok_status();
+    return reject(nullptr,
+                  "unknown experiment '" + std::string(m.experiment_id) + "'");  // counted only
+  }
   ExperimentRun& r = *it->second;
   // An evaluation task's episode (possibly facts only) never enters the training store, A or b;
   // the evaluation phase takes it.
