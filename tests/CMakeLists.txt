@@ -88,6 +88,11 @@ activesense_test(test_api SOURCES api/api_test.cpp api/assignment_test.cpp api/b
                  LIBS as_api SQLite::SQLite3 LABELS services)
 if(TARGET test_api)
   add_dependencies(test_api activesense-api activesense)
+  # GCC 12's libstdc++ <regex> (the exposition-format parser) trips a false maybe-uninitialized
+  # inside std::function under -O2 with the sanitizers; the warning is the library's, not ours.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(test_api PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endif()
 activesense_test(test_api_end_to_end SOURCES api/end_to_end_test.cpp LIBS as_api SQLite::SQLite3
                  LABELS services)

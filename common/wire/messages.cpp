@@ -107,21 +107,26 @@ Result<ExperimentState> wanted_state(const char* s) {
   return *state;
 }
 
-// A policy file of `experiment` at `version` (what a robot will download).
-Status check_policy_json(std::string_view text, const ExperimentId& experiment,
-                         std::int64_t version) {
+// A policy file of `experiment` learned after `batch` (what a robot will download): version
+// batch + 1, or batch + 2 when the experiment was warm-started (version 1 is then the warm start,
+// which acts from the first batch on); its version.
+Result<std::int64_t> check_policy_json(std::string_view text, const ExperimentId& experiment,
+                                       std::int32_t batch) {
+  using R = Result<std::int64_t>;
   auto j = nlohmann::json::parse(text, nullptr, false);
-  if (j.is_discarded()) return error_status("policy_json is not JSON");
+  if (j.is_discarded()) return R::failure("policy_json is not JSON");
   auto file = policy_from_json(j);
-  if (!file) return error_status("policy_json: " + file.error());
+  if (!file) return R::failure("policy_json: " + file.error());
   if (file->experiment != experiment.str())
-    return error_status("policy_json is experiment '" + file->experiment + "''s, not '" +
-                        experiment.str() + "''s");
-  if (file->policy_version != version)
-    return error_status("policy_json has policy version " + std::to_string(file->policy_version) +
-                        ", batch " + std::to_string(version - 1) + " learns version " +
-                        std::to_string(version));
-  return ok_status();
+    return R::failure("policy_json is experiment '" + file->experiment + "''s, not '" +
+                      experiment.str() + "''s");
+  const std::int64_t first = std::int64_t{batch} + 1;
+  if (file->policy_version != first && file->policy_version != first + 1)
+    return R::failure("policy_json has policy version " + std::to_string(file->policy_version) +
+                      ", batch " + std::to_string(batch) + " learns version " +
+                      std::to_string(first) + " (or " + std::to_string(first + 1) +
+                      " when warm-started)");
+  return file->policy_version;
 }
 
 }  // namespace
@@ -574,13 +579,15 @@ Result<BatchReport> decode_batch_report(const activesense_msg_BatchReport& m) {
   if (Status s = attempt_ok(m.attempt, "BatchReport: "); !s) return s.error_value();
   auto policy = text_field(m.policy_json, "policy_json", kMaxPolicyBytes);
   if (!policy) return policy.error_value("BatchReport: ");
-  if (Status s = check_policy_json(policy.value(), id.value(), std::int64_t{m.batch} + 1); !s)
-    return s.error_value("BatchReport: ");
+  auto version = check_policy_json(policy.value(), id.value(), m.batch);
+  if (!version) return version.error_value("BatchReport: ");
   auto warm = text_field(m.warm_start_json, "warm_start_json", kMaxWarmStartBytes);
   if (!warm) return warm.error_value("BatchReport: ");
-  return BatchReport{std::move(id.value()),        m.batch,   std::string(report.value()),
-                     std::string(learner.value()), m.attempt, std::string(policy.value()),
-                     std::string(warm.value())};
+  BatchReport r{std::move(id.value()),        m.batch,   std::string(report.value()),
+                std::string(learner.value()), m.attempt, std::string(policy.value()),
+                std::string(warm.value())};
+  r.policy_version = version.value();
+  return r;
 }
 
 // ---- ExperimentStatus

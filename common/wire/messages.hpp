@@ -216,8 +216,11 @@ struct BatchReport {
   std::string report_json;
   std::string learner_id = {};       // a process id
   std::int32_t attempt = 1;          // >= 1
-  std::string policy_json = {};      // the policy file, version batch + 1; <= kMaxPolicyBytes
+  std::string policy_json = {};      // the policy file learned after the batch; <= kMaxPolicyBytes
   std::string warm_start_json = {};  // last batch only (else empty); <= kMaxWarmStartBytes
+  // Filled in by decoding, from policy_json: batch + 1, or batch + 2 when the experiment was
+  // warm-started (its version 1 is the warm start).
+  std::int64_t policy_version = 0;
 };
 activesense_msg_BatchReport to_message(const BatchReport& r);
 activesense_msg_BatchReport to_message(const BatchReport&& r) = delete;

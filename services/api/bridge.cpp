@@ -216,7 +216,7 @@ void Bridge::read_reports() {
       continue;
     }
     auto stored = db_->store_batch(r.experiment.str(), r.batch, r.report_json, r.policy_json,
-                                   r.warm_start_json);
+                                   r.policy_version, r.warm_start_json);
     if (!stored) {
       log("cannot store batch " + std::to_string(r.batch) + " of " + r.experiment.str() + ": " +
           stored.error());

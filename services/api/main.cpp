@@ -1,7 +1,13 @@
 // activesense-api: the REST front-end and system of record (see server.hpp, results_db.hpp,
 // bridge.hpp). Flags as the other services (services/shared); exit 2 for bad flags or a database
 // it must not open (a newer schema), 1 for a failure while running, 0 after SIGTERM/SIGINT.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <csignal>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <thread>
@@ -79,6 +85,14 @@ int run_api(int argc, char** argv) {
   service::install_stop_handlers();
   // A client gone mid-answer must not end the process.
   std::signal(SIGPIPE, SIG_IGN);
+  // One API per database: a second one would assign the same experiments again (SQLite would
+  // let both write). The lock is the kernel's, so it ends with the process, however it ends.
+  const std::string lock_path = db_path + ".lock";
+  const int lock_fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd < 0) return fail("cannot open " + lock_path + ": " + std::strerror(errno));
+  if (::flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
+    return fail("another activesense-api already uses the database " + db_path + " (" + lock_path +
+                " is locked)");
   auto db = api::ResultsDb::open(db_path, o.threads);
   if (!db) return fail(db.error());
   api::Metrics metrics;

@@ -700,6 +700,7 @@ Result<ChangeOutcome> ResultsDb::apply_status(const std::string& id, const std::
 
 Result<bool> ResultsDb::store_batch(const std::string& id, std::int64_t batch,
                                     const std::string& report_json, const std::string& policy_json,
+                                    std::int64_t policy_version,
                                     const std::string& warm_start_json) {
   std::lock_guard lock(writer_mutex_);
   Conn& c = *writer_;
@@ -720,7 +721,7 @@ Result<bool> ResultsDb::store_batch(const std::string& id, std::int64_t batch,
         "INSERT OR IGNORE INTO policies (experiment_id, version, bytes, sha256, stored_at) "
         "VALUES (?, ?, ?, ?, ?);");
     p.text(1, id)
-        .i64(2, batch + 1)
+        .i64(2, policy_version)
         .blob(3, policy_json)
         .text(4, sha256_hex(policy_json))
         .text(5, now);

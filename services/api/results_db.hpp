@@ -156,11 +156,12 @@ class ResultsDb {
   // A status of the assigned learner and attempt (else kWrongState); a final state is set once.
   Result<ChangeOutcome> apply_status(const std::string& id, const std::string& learner_id,
                                      std::int64_t attempt, const StatusUpdate& u);
-  // The batch, its policy (version batch + 1) and, on the last batch, the warm start: INSERT OR
-  // IGNORE, one transaction. False when the batch was already stored.
+  // The batch, its policy (at policy_version: batch + 1, or batch + 2 when warm-started) and, on
+  // the last batch, the warm start: INSERT OR IGNORE, one transaction. False when the batch was
+  // already stored.
   Result<bool> store_batch(const std::string& id, std::int64_t batch,
                            const std::string& report_json, const std::string& policy_json,
-                           const std::string& warm_start_json);
+                           std::int64_t policy_version, const std::string& warm_start_json);
   Result<bool> store_evaluation(const std::string& id, const std::string& results_json);
   // Batches stored without a gap from 0 (what the Ack acknowledges).
   Result<std::int64_t> batches_stored(const std::string& id);

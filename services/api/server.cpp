@@ -327,6 +327,10 @@ struct ApiServer::Impl {
                         std::to_string(options.threads + options.max_queue) +
                         " connections; retry later");
     }
+    // Two lengths make the body's end ambiguous (RFC 9112 6.3): a proxy and the API could split
+    // the stream differently (request smuggling). httplib reads the first; refuse them all.
+    if (req.get_header_value_count("Content-Length") > 1)
+      return refuse(400, "MALFORMED_REQUEST", "the request has more than one Content-Length");
     if (!m.route)
       return refuse(404, "ENDPOINT_NOT_FOUND",
                     "no route " + shown(req.path) + "; the API's routes are under /api/v1");
@@ -834,8 +838,12 @@ Result<int> ApiServer::start() {
       });
   // httplib 0.11.4 listens with a backlog of 5: a burst of connections (20 clients at once)
   // overflows it and waits out SYN retransmits. listen() again on the bound socket raises it.
+  // httplib's default options set SO_REUSEPORT, with which a second API on the same port started
+  // and took a share of the connections to an empty database: SO_REUSEADDR only (restarts still
+  // bind at once), so a port in use is an error.
   http.set_socket_options([&s](socket_t sock) {
-    httplib::default_socket_options(sock);
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
     s.listening_fd = sock;
   });
   int port = s.options.port;

@@ -7,6 +7,7 @@
 #include <thread>
 #include <utility>
 
+#include "heartbeat_thread.hpp"
 #include "wire/submission_fingerprint.hpp"
 
 namespace activesense::learner {
@@ -477,9 +478,13 @@ void Learner::fail_run(ExperimentRun& r, const std::string& error) {
 Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
   log("state directory " + options_.state_dir + ", DDS domain " +
       std::to_string(options_.domain.domain_id) + " on " + options_.domain.interface);
-  auto last_beat = Clock::now() - std::chrono::seconds(1);
+  // Beats from a thread of their own: a long LSPI solve or a replay after a re-claim must not look
+  // like a dead learner to the API, which would re-queue its experiments.
+  const std::atomic<std::uint64_t> no_episodes{0};
+  const service::HeartbeatThread beats(heartbeat_out_, options_.learner_id, wire::Role::kLearner,
+                                       kHeartbeatInterval_s, no_episodes,
+                                       [](const std::string& m) { log(m); });
   auto last_progress = Clock::now();
-  std::uint64_t beat = 0;
   bool timed_out = true;  // the last wait ended without a wake-up
   while (!stop.load()) {
     const auto now = Clock::now();
@@ -529,10 +534,6 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
     republish(now);
     for (const auto& [id, d] : deliveries_)
       if (!delivered(d)) all_ended = false;
-    if (now - last_beat > std::chrono::milliseconds(500)) {
-      publish_heartbeat(++beat);
-      last_beat = now;
-    }
     if (exit_when_done && all_ended) break;
     // Sleep until something arrives, or the open transaction is due; the timeout also bounds
     // lease checks and heartbeats.

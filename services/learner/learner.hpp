@@ -176,7 +176,6 @@ class Learner {
   // task_json: empty for training episodes, else the evaluation task the episodes belong to.
   bool send_order(const ExperimentRun& run, const LeaseScheduler::Order& order,
                   const std::string& task_json = {});
-  void publish_heartbeat(std::uint64_t sequence);
   void take_experiments();
   void take_heartbeats(Clock::time_point now);
   // The worker's order writer (made on first use), or null until its reader is matched.
@@ -185,6 +184,7 @@ class Learner {
 
   // The longest an arrived episode waits in an open store transaction (and so in statuses).
   static constexpr auto kCommitEvery = std::chrono::milliseconds(5);
+  static constexpr double kHeartbeatInterval_s = 0.5;
 
   Options options_;
   std::unique_ptr<Store> store_;

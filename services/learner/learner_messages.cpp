@@ -139,11 +139,6 @@ bool Learner::send_order(const ExperimentRun& r, const LeaseScheduler::Order& o,
   return true;
 }
 
-void Learner::publish_heartbeat(std::uint64_t sequence) {
-  const wire::Heartbeat hb{options_.learner_id, wire::Role::kLearner, sequence, 0};
-  if (Status s = heartbeat_out_.write(wire::to_message(hb)); !s) log("heartbeat: " + s.error());
-}
-
 void Learner::take_experiments() {
   experiments_in_.take([&](const activesense_msg_Experiment& m) {
     auto e = wire::decode_experiment(m);

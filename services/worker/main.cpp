@@ -26,6 +26,7 @@
 #include "episode/batch.hpp"
 #include "episode/episode_wire.hpp"
 #include "evaluation/experiment_evaluation.hpp"
+#include "heartbeat_thread.hpp"
 #include "service_flags.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
@@ -53,52 +54,6 @@ the learned policy) the episodes' outcomes and returns only. Stops cleanly on SI
 void log(const std::string& id, const std::string& m) {
   std::cerr << "activesense-worker[" << id << "]: " << m << '\n';
 }
-
-// Heartbeats every interval from their own thread until stopped (or dropped).
-class HeartbeatThread {
- public:
-  HeartbeatThread(const dds::Writer<activesense_msg_Heartbeat>& out, std::string id,
-                  double interval_s, const std::atomic<std::uint64_t>& episodes_done)
-      : out_(out),
-        id_(std::move(id)),
-        interval_(
-            std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(interval_s))),
-        episodes_done_(episodes_done),
-        thread_([this] { loop(); }) {}
-  HeartbeatThread(const HeartbeatThread&) = delete;
-  HeartbeatThread& operator=(const HeartbeatThread&) = delete;
-  ~HeartbeatThread() {
-    {
-      std::lock_guard lock(mutex_);
-      stopping_ = true;
-    }
-    wake_.notify_all();
-    thread_.join();
-  }
-
- private:
-  void loop() {
-    std::uint64_t beat = 0;
-    std::unique_lock lock(mutex_);
-    while (!stopping_) {
-      try {
-        const wire::Heartbeat hb{id_, wire::Role::kWorker, ++beat, episodes_done_.load()};
-        if (Status s = out_.write(wire::to_message(hb)); !s) log(id_, "heartbeat: " + s.error());
-      } catch (const std::exception&) {
-        // Out of memory for a string: the next beat may do; an escape would end the process.
-      }
-      wake_.wait_for(lock, interval_, [this] { return stopping_; });
-    }
-  }
-  const dds::Writer<activesense_msg_Heartbeat>& out_;
-  const std::string id_;
-  const Clock::duration interval_;
-  const std::atomic<std::uint64_t>& episodes_done_;
-  std::mutex mutex_;
-  std::condition_variable wake_;
-  bool stopping_ = false;
-  std::thread thread_;  // last: starts once everything it reads is in place
-};
 
 struct KnownPolicy {
   std::int64_t version = -1;
@@ -223,7 +178,8 @@ int run_worker(const std::vector<std::string>& args) {
 
   log(id, "started on DDS domain " + std::to_string(domain->domain_id) + " (" + domain->interface +
               ")");
-  HeartbeatThread heartbeats(beats_out.value(), id, heartbeat_s, episodes_done);
+  service::HeartbeatThread heartbeats(beats_out.value(), id, wire::Role::kWorker, heartbeat_s,
+                                      episodes_done, [&id](const std::string& m) { log(id, m); });
   wire::EpisodeMessage message;
   // Time spent with no order in hand: the share of a worker the learner's hand-out wastes.
   Clock::duration idle{};

@@ -1193,5 +1193,55 @@ TEST(Api, FlagsHelpAndBadFlags) {
   }
 }
 
+// Found by a user's probe: httplib's SO_REUSEPORT let a second API start on a port in use (and
+// take a share of the connections to an empty database), and nothing kept two APIs off one
+// database. Both now refuse to start; the first serves on.
+TEST(Api, ASecondApiOnTheSamePortOrDatabaseIsRefused) {
+  const fs::path dir = fresh_dir("second");
+  ApiProcess first(dir);
+  ASSERT_TRUE(first.up());
+  const fs::path other = fresh_dir("second-other");
+  ChildProcess same_port(ACTIVESENSE_API,
+                         {"--listen", "127.0.0.1:" + std::to_string(first.port()), "--db",
+                          (other / "x.sqlite").string(), "--domain", "150"},
+                         (other / "port.log").string());
+  EXPECT_NE(same_port.wait(20.0), 0) << same_port.log();
+  EXPECT_NE(same_port.log().find("cannot listen on 127.0.0.1:" + std::to_string(first.port())),
+            std::string::npos)
+      << same_port.log();
+  ChildProcess same_db(ACTIVESENSE_API,
+                       {"--listen", "127.0.0.1:0", "--db", first.db_path(), "--domain", "150"},
+                       (other / "db.log").string());
+  EXPECT_EQ(same_db.wait(20.0), 2) << same_db.log();
+  EXPECT_NE(same_db.log().find("another activesense-api already uses the database"),
+            std::string::npos)
+      << same_db.log();
+  auto r = first.client()->Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+// Two Content-Length headers (a request-smuggling shape) are refused before the body is read,
+// and nothing is stored.
+TEST(Api, TwoContentLengthsAreRefusedAndStoreNothing) {
+  ApiProcess api(fresh_dir("two-lengths"));
+  ASSERT_TRUE(api.up());
+  const std::string body = R"({"config": {}})";
+  const int fd =
+      raw_connection(api.port(),
+                     "POST /api/v1/experiments HTTP/1.1\r\nHost: x\r\nContent-Type: "
+                     "application/json\r\nContent-Length: " +
+                         std::to_string(body.size()) + "\r\nContent-Length: 2\r\n\r\n" + body);
+  ASSERT_GE(fd, 0);
+  std::string answer(4096, '\0');
+  const ssize_t n = read(fd, answer.data(), answer.size());
+  close(fd);
+  ASSERT_GT(n, 0);
+  answer.resize(static_cast<std::size_t>(n));
+  EXPECT_EQ(answer.rfind("HTTP/1.1 400", 0), 0u) << answer;
+  EXPECT_NE(answer.find("more than one Content-Length"), std::string::npos) << answer;
+  EXPECT_EQ(count_rows(api.db_path(), "experiments"), 0);
+}
+
 }  // namespace
 }  // namespace activesense::api_test

@@ -118,6 +118,22 @@ TEST(ApiEndToEnd, SubmitRunsToSucceededWithTheWeightsOfTrain) {
   ASSERT_EQ(results["paired"].size(), 1u);
   EXPECT_EQ(results["paired"][0]["a"], "learned");
   EXPECT_EQ(results["paired"][0]["episodes"], 3);
+  // Warm-started from it (found by a user's probe: its reports, whose policies are versions
+  // batch + 2, were refused and it ended SUCCEEDED with no batch stored): every batch and policy.
+  const Json warm_config = {{"training", {{"max_batches", 2}, {"episodes_per_batch", 4}}},
+                            {"evaluation", {{"enabled", false}}}};
+  const std::string warm = submit_ok(
+      *api.client(), Json{{"config", warm_config}, {"warm_start_from", {{"experiment_id", id}}}});
+  const std::string warm_path = "/api/v1/experiments/" + warm;
+  ASSERT_TRUE(eventually([&] { return get_json(api, warm_path)["state"] == "SUCCEEDED"; }))
+      << get_json(api, warm_path).dump() << cl.logs();
+  EXPECT_EQ(get_json(api, warm_path + "/batches")["batches"].size(), 2u);
+  std::vector<std::int64_t> versions;
+  const Json warm_policies = get_json(api, warm_path + "/policies");
+  for (const Json& p : warm_policies["policies"])
+    versions.push_back(p["version"].get<std::int64_t>());
+  EXPECT_EQ(versions, (std::vector<std::int64_t>{2, 3}));
+  EXPECT_EQ(latest_weights(api, warm).size(), expected.size());
 }
 
 TEST(ApiEndToEnd, ApiKilledAfterA201AndMidRunStoresEveryBatchOnce) {
