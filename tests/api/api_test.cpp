@@ -1233,11 +1233,14 @@ TEST(Api, TwoContentLengthsAreRefusedAndStoreNothing) {
                      "application/json\r\nContent-Length: " +
                          std::to_string(body.size()) + "\r\nContent-Length: 2\r\n\r\n" + body);
   ASSERT_GE(fd, 0);
-  std::string answer(4096, '\0');
-  const ssize_t n = read(fd, answer.data(), answer.size());
+  // The answer ends with the connection (Connection: close); it may come in several segments.
+  timeval limit{10, 0};  // a server that kept it open would fail the test, not hang it
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &limit, sizeof limit);
+  std::string answer;
+  char chunk[4096];
+  for (ssize_t n; (n = read(fd, chunk, sizeof chunk)) > 0;)
+    answer.append(chunk, static_cast<std::size_t>(n));
   close(fd);
-  ASSERT_GT(n, 0);
-  answer.resize(static_cast<std::size_t>(n));
   EXPECT_EQ(answer.rfind("HTTP/1.1 400", 0), 0u) << answer;
   EXPECT_NE(answer.find("more than one Content-Length"), std::string::npos) << answer;
   EXPECT_EQ(count_rows(api.db_path(), "experiments"), 0);
