@@ -56,4 +56,15 @@ Status check_process_id(std::string_view text, std::string_view field) {
   return check_name(text, field, kMaxProcessIdLength);
 }
 
+Status check_experiment_label(std::string_view text, std::string_view field) {
+  if (text.empty() || text.size() > kMaxExperimentLabelBytes)
+    return error_status(std::string(field) + " must be 1 to " +
+                        std::to_string(kMaxExperimentLabelBytes) + " bytes, got " +
+                        std::to_string(text.size()));
+  for (unsigned char c : text)
+    if (c < 0x20 || c == 0x7f)
+      return error_status(std::string(field) + " must not contain control characters");
+  return ok_status();
+}
+
 }  // namespace activesense::wire

@@ -3,7 +3,7 @@
 // never "", ".", "..", a hidden file, an absolute path or anything with a separator, quote or
 // wildcard). Parsing is the only way to make one; a made id is valid for good. A plain value type.
 // Process ids (a worker's or the learner's name, which becomes a DDS partition and a store column)
-// follow the same rule with up to 128 characters (a hostname and a pid fit).
+// follow the same rule with up to 128 characters (a hostname and a pid fit). Labels are free text.
 #pragma once
 
 #include <compare>
@@ -34,5 +34,11 @@ class ExperimentId {
 inline constexpr std::size_t kMaxProcessIdLength = 128;
 // A worker's or learner's id: ExperimentId's character set, 1 to kMaxProcessIdLength characters.
 Status check_process_id(std::string_view text, std::string_view field = "process id");
+
+// An experiment's label (the `name` a researcher gives it): shown in listings and tables, never a
+// key or a path, so any text of 1 to kMaxExperimentLabelBytes bytes without control characters.
+// One rule for the API and the command line, so the CLI refuses what the API would refuse.
+inline constexpr std::size_t kMaxExperimentLabelBytes = 200;
+Status check_experiment_label(std::string_view text, std::string_view field = "name");
 
 }  // namespace activesense::wire

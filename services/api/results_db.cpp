@@ -243,6 +243,31 @@ Result<int> change(ResultsDb::Conn& c, Query& q, const std::string& what) {
   return sqlite3_changes(c.db());
 }
 
+// One guarded UPDATE or DELETE: kDone when it changed the row, kWrongState when its WHERE (the
+// state, learner or attempt it expects) refused the change.
+Result<ChangeOutcome> guarded_change(ResultsDb::Conn& c, Query& q, const std::string& what) {
+  auto n = change(c, q, what);
+  if (!n) return n.error_value();
+  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+}
+
+// The same in a transaction that first tells an unknown id (kNotFound, a 404) from a change the
+// experiment's state refuses (kWrongState, a 409).
+Result<ChangeOutcome> change_known(ResultsDb::Conn& c, const std::string& id, Query& q,
+                                   const std::string& what) {
+  if (Status s = c.begin(); !s) return s.error_value();
+  auto row = experiment_on(c, id);
+  auto out = !row           ? Result<ChangeOutcome>(row.error_value())
+             : !row.value() ? Result<ChangeOutcome>(ChangeOutcome::kNotFound)
+                            : guarded_change(c, q, what);
+  if (!out || out.value() == ChangeOutcome::kNotFound) {
+    c.rollback();
+    return out;
+  }
+  if (Status s = c.commit(); !s) return s.error_value();
+  return out;
+}
+
 Status set_pragmas(ResultsDb::Conn& c, bool writer) {
   if (Status s = c.exec("PRAGMA foreign_keys=ON;"); !s) return s;
   if (writer) {
@@ -475,53 +500,19 @@ Result<std::vector<ExperimentRow>> ResultsDb::unfinished() {
 
 Result<ChangeOutcome> ResultsDb::stop(const std::string& id) {
   std::lock_guard lock(writer_mutex_);
-  Conn& c = *writer_;
-  if (Status s = c.begin(); !s) return s.error_value();
-  auto row = experiment_on(c, id);
-  if (!row) {
-    c.rollback();
-    return row.error_value();
-  }
-  if (!row.value()) {
-    c.rollback();
-    return ChangeOutcome::kNotFound;
-  }
-  auto q = c.query(
+  auto q = writer_->query(
       "UPDATE experiments SET state = 'STOPPED', finished_at = ? WHERE id = ? AND "
       "state IN ('PENDING', 'RUNNING');");
   q.text(1, now_rfc3339()).text(2, id);
-  auto n = change(c, q, "stop experiment");
-  if (!n) {
-    c.rollback();
-    return n.error_value();
-  }
-  if (Status s = c.commit(); !s) return s.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return change_known(*writer_, id, q, "stop experiment");
 }
 
 Result<ChangeOutcome> ResultsDb::remove(const std::string& id) {
   std::lock_guard lock(writer_mutex_);
-  Conn& c = *writer_;
-  if (Status s = c.begin(); !s) return s.error_value();
-  auto row = experiment_on(c, id);
-  if (!row) {
-    c.rollback();
-    return row.error_value();
-  }
-  if (!row.value()) {
-    c.rollback();
-    return ChangeOutcome::kNotFound;
-  }
-  auto q = c.query(
+  auto q = writer_->query(
       "DELETE FROM experiments WHERE id = ? AND state IN ('SUCCEEDED', 'FAILED', 'STOPPED');");
   q.text(1, id);
-  auto n = change(c, q, "delete experiment");
-  if (!n) {
-    c.rollback();
-    return n.error_value();
-  }
-  if (Status s = c.commit(); !s) return s.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return change_known(*writer_, id, q, "delete experiment");
 }
 
 Result<std::map<std::string, std::int64_t>> ResultsDb::count_by_state() {
@@ -631,9 +622,7 @@ Result<ChangeOutcome> ResultsDb::assign(const std::string& id, const std::string
       "started_at = coalesce(started_at, ?) WHERE id = ? AND attempts = ? AND "
       "state IN ('PENDING', 'RUNNING');");
   q.text(1, learner_id).text(2, now_rfc3339()).text(3, id).i64(4, expected_attempts);
-  auto n = change(c, q, "assign experiment");
-  if (!n) return n.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return guarded_change(c, q, "assign experiment");
 }
 
 Result<ChangeOutcome> ResultsDb::requeue(const std::string& id, std::int64_t expected_attempts) {
@@ -643,9 +632,7 @@ Result<ChangeOutcome> ResultsDb::requeue(const std::string& id, std::int64_t exp
       "UPDATE experiments SET state = 'PENDING', learner_id = '' WHERE id = ? AND attempts = ? "
       "AND state = 'RUNNING';");
   q.text(1, id).i64(2, expected_attempts);
-  auto n = change(c, q, "requeue experiment");
-  if (!n) return n.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return guarded_change(c, q, "requeue experiment");
 }
 
 Result<ChangeOutcome> ResultsDb::fail(const std::string& id, const std::string& reason) {
@@ -655,9 +642,7 @@ Result<ChangeOutcome> ResultsDb::fail(const std::string& id, const std::string& 
       "UPDATE experiments SET state = 'FAILED', error = ?, finished_at = ? WHERE id = ? AND "
       "state IN ('PENDING', 'RUNNING');");
   q.text(1, reason).text(2, now_rfc3339()).text(3, id);
-  auto n = change(c, q, "fail experiment");
-  if (!n) return n.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return guarded_change(c, q, "fail experiment");
 }
 
 Result<ChangeOutcome> ResultsDb::apply_status(const std::string& id, const std::string& learner_id,
@@ -693,9 +678,7 @@ Result<ChangeOutcome> ResultsDb::apply_status(const std::string& id, const std::
       .text(15, learner_id)
       .i64(16, attempt);
   if (u.state == wire::ExperimentState::kPending) return ChangeOutcome::kWrongState;
-  auto n = change(c, q, "apply status");
-  if (!n) return n.error_value();
-  return n.value() == 1 ? ChangeOutcome::kDone : ChangeOutcome::kWrongState;
+  return guarded_change(c, q, "apply status");
 }
 
 Result<bool> ResultsDb::store_batch(const std::string& id, std::int64_t batch,

@@ -77,15 +77,6 @@ Result<std::int64_t> whole_number(const nlohmann::json& v, const std::string& fi
                                        (v.is_number() ? v.dump() : std::string(type_of(v))));
 }
 
-Status check_name(const std::string& name) {
-  if (name.empty() || name.size() > kMaxNameBytes)
-    return error_status("name must be 1 to " + std::to_string(kMaxNameBytes) + " bytes, got " +
-                        std::to_string(name.size()));
-  for (unsigned char c : name)
-    if (c < 0x20 || c == 0x7f) return error_status("name must not contain control characters");
-  return ok_status();
-}
-
 Result<WarmStartFrom> parse_warm_start_from(const nlohmann::json& v) {
   using W = Result<WarmStartFrom>;
   if (!v.is_object())
@@ -136,7 +127,7 @@ Result<Submission> parse_submission(const nlohmann::json& body) {
     } else if (key == "name") {
       if (!value.is_string())
         return R::failure(std::string("name must be a string, got ") + type_of(value));
-      if (Status st = check_name(value.get<std::string>()); !st) return R::failure(st.error());
+      if (Status st = wire::check_experiment_label(value.get<std::string>()); !st) return R::failure(st.error());
       name = value.get<std::string>();
     } else if (key == "config") {
       config = &value;
@@ -163,7 +154,7 @@ Result<Submission> parse_submission(const nlohmann::json& body) {
   s.config_json = full.dump();
   s.batches_total = parsed->training.max_batches;
   s.name = name ? *name : parsed->name;
-  if (Status st = check_name(s.name); !st) return R::failure("config.name: " + st.error());
+  if (Status st = wire::check_experiment_label(s.name); !st) return R::failure("config.name: " + st.error());
   nlohmann::json canonical = {{"name", s.name}, {"config", full}, {"max_attempts", s.max_attempts}};
   if (s.warm_start_from) {
     canonical["warm_start_from"] = {{"experiment_id", s.warm_start_from->experiment_id}};

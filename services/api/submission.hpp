@@ -17,7 +17,6 @@ namespace activesense::api {
 
 inline constexpr int kDefaultMaxAttempts = 3;
 inline constexpr int kMaxMaxAttempts = 100;
-inline constexpr std::size_t kMaxNameBytes = 200;
 
 struct WarmStartFrom {
   std::string experiment_id;

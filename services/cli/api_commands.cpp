@@ -84,7 +84,7 @@ Downloads a policy file of an experiment (what a robot runs) and writes it to FI
 is checked to be a policy file before anything is written.
 
   -o, --out FILE     where to write it (required)
-  --version V        a policy version (0, 1, ...) or latest (default latest)
+  --version V        a policy version (1, 2, ...; see GET .../policies) or latest (default)
 )";
 
 constexpr const char* kStopHelp = R"(usage: activesense stop ID [FLAGS]
@@ -156,17 +156,6 @@ Result<wire::ExperimentId> one_id(const Parsed& p) {
     return Result<wire::ExperimentId>::failure("one experiment ID, got " +
                                                std::to_string(p.positional.size()) + " arguments");
   return wire::ExperimentId::parse(p.positional[0], "the experiment ID");
-}
-
-// A short text flag shown in the API's records: bounded, no control characters.
-Status check_label(const std::string& flag, const std::string& value) {
-  if (value.empty() || value.size() > 256)
-    return error_status("--" + flag + " must have 1 to 256 characters, got " +
-                        std::to_string(value.size()));
-  for (char c : value)
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
-      return error_status("--" + flag + " must not contain control characters");
-  return ok_status();
 }
 
 std::string random_submission_id() {
@@ -266,9 +255,13 @@ int print_results_of(ApiClient& client, const wire::ExperimentId& id, bool as_js
   if (!evaluations && evaluations.kind() != ErrorKind::kNotFound) return r.api(evaluations.error());
   const json eval_answer = evaluations ? evaluations.value() : json();
   if (as_json) {
+    // The lists themselves, not the API's envelopes ({"evaluations": [...]} once, not twice).
+    const json eval_list = eval_answer.is_object() && eval_answer.contains("evaluations")
+                               ? eval_answer["evaluations"]
+                               : json::array();
     std::cout << json{{"experiment", experiment.value()},
                       {"batches", batches.value()},
-                      {"evaluations", eval_answer}}
+                      {"evaluations", eval_list}}
                      .dump(2)
               << '\n';
     return 0;
@@ -352,7 +345,7 @@ int submit_command(const std::vector<std::string>& args) {
   if (!config_json) return r.usage(config_json.error());
   json body = {{"config", config_json.value()}};
   if (auto name = flags.get("name")) {
-    if (Status s = check_label("name", *name); !s) return r.usage(s.error());
+    if (Status s = wire::check_experiment_label(*name, "--name"); !s) return r.usage(s.error());
     body["name"] = *name;
   }
   std::string submission_id = random_submission_id();
@@ -493,10 +486,11 @@ int policy_command(const std::vector<std::string>& args) {
   if (!id) return r.usage(id.error());
   std::string version = "latest";
   if (auto v = p->flags.get("version"); v && *v != "latest") {
-    auto n = parse_number<long long>("version", *v, 0, 1'000'000'000'000LL);
+    // Versions count from 1, the policy learned from the first batch (as the API numbers them).
+    auto n = parse_number<long long>("version", *v, 1, 1'000'000'000'000LL);
     if (!n)
       return r.usage(
-          "--version must be latest or a whole number between 0 and 1000000000000, "
+          "--version must be latest or a whole number between 1 and 1000000000000, "
           "got '" +
           printable(*v, 80) + "'");
     version = std::to_string(n.value());

@@ -1,5 +1,5 @@
 // A small flag parser for the command line tools: --name value and --switch, with a clear message
-// for unknown flags, missing values and bad numbers (the caller exits with code 2).
+// for unknown flags, missing values, repeated flags and bad numbers (the caller exits with code 2).
 #pragma once
 
 #include <algorithm>
@@ -55,7 +55,9 @@ inline Result<Flags> parse_flags(const std::vector<std::string>& args,
         if (i + 1 >= args.size()) return Result<Flags>::failure("--" + name + " needs a value");
         value = args[++i];
       }
-      f.values[name] = value;
+      // A flag given twice is a mistake to report, not a silent "the last one wins".
+      if (!f.values.emplace(name, value).second)
+        return Result<Flags>::failure("--" + name + " is given twice");
     } else {
       return Result<Flags>::failure("unknown flag --" + name + " (see --help)");
     }

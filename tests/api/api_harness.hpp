@@ -62,6 +62,18 @@ class ApiProcess {
       if (in >> port_ && port_ > 0) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
+    // One request from the thread that made the API, before any test starts its client threads:
+    // it shows the API answers, and it makes Debian's cpp-httplib (not built for TSan) initialise
+    // its function-local static regexes (the response-line parser) here. Initialised first inside
+    // two client threads at once, the library's once-guard is invisible to ThreadSanitizer and the
+    // regex's construction reads as a race (seen in CI on the pagination test).
+    if (port_ > 0) {
+      httplib::Client probe("127.0.0.1", port_);
+      probe.set_connection_timeout(5, 0);
+      probe.set_read_timeout(20, 0);
+      const auto r = probe.Get("/healthz");
+      if (!r || r->status != 200) port_ = 0;
+    }
   }
   bool up() const { return port_ > 0; }
   int port() const { return port_; }

@@ -657,6 +657,8 @@ TEST(CliCommands, SubmitChecksTheConfigurationBeforeAnyRequest) {
            "submit " + write_file("ok.json", kConfig) + " --max-attempts nan",
            "submit " + write_file("ok.json", kConfig) + " --submission-id ../x",
            "submit " + write_file("ok.json", kConfig) + " --name ''",
+           // The API's limit on a label (200 bytes), refused here before any request.
+           "submit " + write_file("ok.json", kConfig) + " --name " + std::string(201, 'n'),
            "submit " + write_file("ok.json", kConfig) + " --poll-s inf",
            "submit " + write_file("ok.json", kConfig) + " --bogus",
            "submit " + write_file("ok.json", kConfig) + " -x"}) {
@@ -762,6 +764,9 @@ TEST(CliCommands, HostileIdsAndBadFlagsNeverReachTheServer) {
                                                           "policy exp-1",
                                                           "policy exp-1 -o /tmp/x --version -1",
                                                           "policy exp-1 -o /tmp/x --version abc",
+                                                          "policy exp-1 -o /tmp/x --version 0",
+                                                          "list --state PENDING --state RUNNING",
+                                                          "list --max-results 5 --max-results=6",
                                                           "policy exp-1 -o /nonexistent-dir/x",
                                                           "policy exp-1 -o " + testing::TempDir(),
                                                           "list --state DONE",
@@ -869,7 +874,9 @@ TEST(CliCommands, ResultsAsTablesAndAsJson) {
   const auto parsed = json::parse(j.out);
   EXPECT_EQ(parsed["batches"].size(), 2u);
   EXPECT_EQ(parsed["experiment"]["id"], id);
-  EXPECT_EQ(activesense::cli::evaluation_results(parsed["evaluations"]), results_json());
+  ASSERT_TRUE(parsed["evaluations"].is_array()) << j.out;
+  EXPECT_EQ(activesense::cli::evaluation_results(json{{"evaluations", parsed["evaluations"]}}),
+            results_json());
 }
 
 TEST(CliCommands, EveryCommandHasHelp) {
