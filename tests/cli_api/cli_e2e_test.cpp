@@ -240,8 +240,8 @@ TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
   // (Which phases the progress bar showed depends on timing; the fake API's test checks each.)
   for (const char* part : {"tuning of the baselines", "Table 1", "paired differences"})
     EXPECT_NE(out.find(part), std::string::npos) << part << "\n" << out;
-  ASSERT_EQ(j["evaluations"]["evaluations"].size(), 1u) << r.out;
-  const json& results = j["evaluations"]["evaluations"][0];
+  ASSERT_EQ(j["evaluations"].size(), 1u) << r.out;
+  const json& results = j["evaluations"][0];
   ASSERT_EQ(results["evaluation"].size(), 2u) << results.dump();  // learned, pointing
   EXPECT_EQ(results["evaluation"][0]["policy"], "learned");
   EXPECT_EQ(results["evaluation"][0]["summary"]["episodes"], 3);
