@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <csignal>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <thread>
@@ -33,6 +34,11 @@ version and evaluation in an SQLite database; meets learners and workers over DD
   --threads N            requests served at once (default 8)
   --max-queue N          connections waiting beyond them before 503 (default 64)
   --max-body-bytes N     largest request body (default 1048576)
+  --dashboard-dir DIR    the dashboard's files, served at / (default: PREFIX/share/activesense/
+                         dashboard next to an installed binary, else the source tree's
+                         services/api/dashboard)
+  --chart-js FILE        the chart library served as /dashboard/chart.js (default Debian's
+                         libjs-chart.js, /usr/share/javascript/chart.js/chart.min.js)
 )";
 
 }  // namespace
@@ -41,7 +47,8 @@ int run_api(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
   const std::set<std::string> with_value = {
-      "listen", "port-file", "db", "learner-timeout-s", "threads", "max-queue", "max-body-bytes"};
+      "listen",         "port-file",     "db",      "learner-timeout-s", "threads", "max-queue",
+      "max-body-bytes", "dashboard-dir", "chart-js"};
   auto flags = service::parse_service_flags(args, with_value, {});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
@@ -75,6 +82,23 @@ int run_api(int argc, char** argv) {
                                           0.1, 86400);
       !s)
     return fail(s.error());
+  // A directory or file named on the command line must be there; the defaults may be missing
+  // (the API then answers the dashboard's routes 404 and says so at start).
+  o.dashboard.dir = flags->get("dashboard-dir").value_or(api::default_dashboard_dir());
+  o.dashboard.chart_js_path =
+      flags->get("chart-js").value_or("/usr/share/javascript/chart.js/chart.min.js");
+  {
+    std::error_code ec;
+    if (flags->get("dashboard-dir") && !std::filesystem::is_directory(o.dashboard.dir, ec))
+      return fail("--dashboard-dir " + o.dashboard.dir + " is not a directory");
+    if (flags->get("chart-js") && !std::filesystem::is_regular_file(o.dashboard.chart_js_path, ec))
+      return fail("--chart-js " + o.dashboard.chart_js_path + " is not a file");
+    if (o.dashboard.dir.empty())
+      std::cerr << "activesense-api: no dashboard files found (see --dashboard-dir); / is a 404\n";
+    else if (!std::filesystem::is_regular_file(o.dashboard.chart_js_path, ec))
+      std::cerr << "activesense-api: " << o.dashboard.chart_js_path
+                << " is missing (apt-get install libjs-chart.js); the dashboard has no charts\n";
+  }
   auto domain = service::domain_options(flags.value());
   if (!domain) return fail(domain.error());
   const std::string db_path = flags->get("db").value_or("activesense.sqlite");

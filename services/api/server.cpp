@@ -104,6 +104,8 @@ enum class RouteId {
   kHealth,
   kVersion,
   kMetrics,
+  kDashboard,
+  kDashboardFile,
 };
 
 struct Route {
@@ -141,6 +143,8 @@ std::vector<Route> make_routes() {
   add(RouteId::kPolicy, "/api/v1/experiments/{id}/policies/{version}", get);
   add(RouteId::kWarmStart, "/api/v1/experiments/{id}/warm-start", get);
   add(RouteId::kWorkers, "/api/v1/workers", get);
+  add(RouteId::kDashboard, "/", get);
+  add(RouteId::kDashboardFile, "/dashboard/{file}", get);
   for (const char* prefix : {"", "/api/v1"}) {
     add(RouteId::kHealth, std::string(prefix) + "/healthz", get);
     add(RouteId::kVersion, std::string(prefix) + "/version", get);
@@ -161,7 +165,7 @@ Match match(const std::vector<Route>& routes, const std::string& path) {
     Match m{&r, {}};
     bool ok = true;
     for (std::size_t i = 0; i < parts.size() && ok; ++i) {
-      if (r.segments[i].front() == '{')
+      if (!r.segments[i].empty() && r.segments[i].front() == '{')
         ok = !parts[i].empty(), m.captures.push_back(parts[i]);
       else
         ok = r.segments[i] == parts[i];
@@ -333,7 +337,8 @@ struct ApiServer::Impl {
       return refuse(400, "MALFORMED_REQUEST", "the request has more than one Content-Length");
     if (!m.route)
       return refuse(404, "ENDPOINT_NOT_FOUND",
-                    "no route " + shown(req.path) + "; the API's routes are under /api/v1");
+                    "no route " + shown(req.path) +
+                        "; the API's routes are under /api/v1, the dashboard is at /");
     const auto& allowed = m.route->methods;
     if (std::find(allowed.begin(), allowed.end(), req.method) == allowed.end()) {
       res.set_header("Allow", join(allowed));
@@ -459,6 +464,8 @@ struct ApiServer::Impl {
 
   void dispatch(const Route& route, const std::vector<std::string>& captures,
                 const httplib::Request& req, const std::string& body, httplib::Response& res) {
+    if (route.id == RouteId::kDashboard) return dashboard_file("index.html", req, res);
+    if (route.id == RouteId::kDashboardFile) return dashboard_file(captures[0], req, res);
     std::string id;
     if (!captures.empty()) {
       id = captures[0];
@@ -496,7 +503,38 @@ struct ApiServer::Impl {
                                 {"schema_version", kSchemaVersion}});
       case RouteId::kMetrics:
         return metrics_text(res);
+      case RouteId::kDashboard:
+      case RouteId::kDashboardFile:
+        return;  // served above
     }
+  }
+
+  // A dashboard file: revalidated on every load (no-cache + ETag), so an upgraded dashboard is
+  // seen at once; the page may load only its own origin's scripts and styles and talk only to it.
+  void dashboard_file(const std::string& name, const httplib::Request& req,
+                      httplib::Response& res) {
+    auto file = read_dashboard_file(options.dashboard, name);
+    if (!file)
+      return answer_error(
+          res, 404, "RESOURCE_DOES_NOT_EXIST",
+          file.error() +
+              (options.dashboard.dir.empty() ? " (the API runs without --dashboard-dir)" : ""));
+    const std::string etag = "\"sha256-" + sha256_hex(file->bytes) + "\"";
+    res.set_header("ETag", etag);
+    res.set_header("Cache-Control", "no-cache");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    res.set_header("Referrer-Policy", "no-referrer");
+    res.set_header("Content-Security-Policy",
+                   "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+                   "connect-src 'self'; base-uri 'none'; form-action 'none'; "
+                   "frame-ancestors 'none'");
+    if (req.has_header("If-None-Match") &&
+        none_match(req.get_header_value("If-None-Match"), etag)) {
+      res.status = 304;
+      return;
+    }
+    res.status = 200;
+    res.set_content(std::move(file->bytes), file->content_type);
   }
 
   // The experiment, or an answer already given (404 or 503).

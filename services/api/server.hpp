@@ -1,10 +1,11 @@
 // The HTTP side of activesense-api (cpp-httplib 0.11.4): the /api/v1 routes over the results
-// database, errors in MLflow's vocabulary, and what Debian's cpp-httplib does not do by itself:
-// 405 with Allow (routes are matched here, segment by segment, before httplib routes), refusing
-// chunked or encoded request bodies before they are read, a JSON 500 without the exception's text,
-// a bounded request queue (503 + Retry-After beyond it), TCP_NODELAY and a 1 s keep-alive so that
-// stop() returns within about a second even with idle clients.
-// Thread safety: handlers run on the pool's threads; start/stop from one controlling thread.
+// database, the dashboard's static files (GET /, /dashboard/FILE), errors in MLflow's vocabulary,
+// and what Debian's cpp-httplib does not do by itself: 405 with Allow (routes are matched here,
+// segment by segment, before httplib routes), refusing chunked or encoded request bodies before
+// they are read, a JSON 500 without the exception's text, a bounded request queue (503 +
+// Retry-After beyond it), TCP_NODELAY and a 1 s keep-alive so that stop() returns within about a
+// second even with idle clients. Thread safety: handlers run on the pool's threads; start/stop from
+// one controlling thread.
 #pragma once
 
 #include <httplib.h>
@@ -15,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "dashboard_files.hpp"
 #include "metrics.hpp"
 #include "results_db.hpp"
 #include "status/result.hpp"
@@ -27,6 +29,7 @@ struct ServerOptions {
   int threads = 8;
   int max_queue = 64;  // connections waiting for a thread beyond `threads`
   std::size_t max_body_bytes = std::size_t{1} << 20;
+  DashboardFiles dashboard;  // GET / and /dashboard/FILE
 };
 
 // What the HTTP side asks of the rest of the process.
