@@ -106,3 +106,21 @@ add_dependencies(test_evaluation_phase activesense activesense-learner activesen
 activesense_test(test_claims SOURCES services/claims_test.cpp LIBS as_episode_wire
                  SQLite::SQLite3 LABELS services)
 add_dependencies(test_claims activesense-learner activesense-worker)
+
+# The dashboard in Debian's headless Chromium (tests/browser/dashboard_test.py: python3-selenium,
+# chromium-driver; scripts/setup installs them). Labelled "slow" so that scripts/test runs it in the
+# release build only, and "browser". Debian's own python3, where python3-selenium lives (a python3
+# earlier on PATH, e.g. pyenv's, lacks it). Screenshots and logs: build/…/tests/browser-artefacts.
+if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-worker)
+  find_program(ACTIVESENSE_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(NOT ACTIVESENSE_DEBIAN_PYTHON3)
+    set(ACTIVESENSE_DEBIAN_PYTHON3 /usr/bin/python3)  # fails loudly: run scripts/setup
+  endif()
+  add_test(NAME Browser.Dashboard
+           COMMAND ${ACTIVESENSE_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/dashboard_test.py
+                   --api $<TARGET_FILE:activesense-api>
+                   --learner $<TARGET_FILE:activesense-learner>
+                   --worker $<TARGET_FILE:activesense-worker>
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/browser-artefacts --domain 200)
+  set_tests_properties(Browser.Dashboard PROPERTIES LABELS "slow;browser" TIMEOUT 900)
+endif()

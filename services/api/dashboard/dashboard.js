@@ -13,7 +13,8 @@ const COLOURS = {learned: '#0072B2', pointing: '#E69F00', panning: '#009E73', gr
 const SPARE_COLOURS = ['#56B4E9', '#F0E442', '#000000'];
 const ID_PATTERN = /^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$/;
 
-const state = {experiments: [], selected: null, detailDone: false, timer: null, charts: {}};
+const state = {experiments: [], selected: null, detailDone: false, timer: null, charts: {},
+               tuned: new Set()};
 
 function $(id) { return document.getElementById(id); }
 
@@ -122,14 +123,20 @@ function baselineLines(evaluation, metric) {
       .map((s, i) => ({name: s.policy, value: s.summary[metric], colour: colourOf(s.policy, i)}));
 }
 
+// The configuration's baselines are tuned first; the others ("also") run as they are.
+function strategyLabel(name) {
+  if (name === 'learned') return 'learned (LSPI)';
+  return state.tuned.has(name) ? name + ' (tuned)' : name;
+}
+
 function drawChart(canvasId, batches, evaluation, metric, scale, unit) {
   if (typeof Chart === 'undefined') return;
   const labels = batches.map((b) => b.batch);
   const learned = batches.map((b) => scale * b.report.summary[metric]);
-  const datasets = [{label: 'learned (per batch)', data: learned, borderColor: COLOURS.learned,
+  const datasets = [{label: 'learned (LSPI, per batch)', data: learned, borderColor: COLOURS.learned,
                      backgroundColor: COLOURS.learned, pointRadius: 2, borderWidth: 2}];
   for (const line of baselineLines(evaluation, metric))
-    datasets.push({label: line.name + ' (tuned)', data: labels.map(() => scale * line.value),
+    datasets.push({label: strategyLabel(line.name), data: labels.map(() => scale * line.value),
                    borderColor: line.colour, backgroundColor: line.colour, borderDash: [6, 4],
                    pointRadius: 0, borderWidth: 2});
   const options = {
@@ -176,7 +183,7 @@ function renderEvaluation(evaluation) {
     const s = e.summary;
     const tr = document.createElement('tr');
     tr.dataset.policy = e.policy;
-    headerCell(tr, e.policy === 'learned' ? 'learned (LSPI)' : e.policy + ' (tuned)');
+    headerCell(tr, strategyLabel(e.policy));
     cell(tr, String(s.episodes), true);
     cell(tr, pctPm(s.success_ratio, s.success_ci95), true);
     cell(tr, pm(s.return_mean, s.return_ci95), true);
@@ -227,6 +234,8 @@ async function refreshDetail() {
       await Promise.all([allPages(path + '/batches', 'batches'), api(path + '/evaluations')]);
   if (id !== state.selected) return;
   const evaluation = evaluations.evaluations.length ? evaluations.evaluations[0] : null;
+  const section = (e.config && e.config.evaluation) || {};
+  state.tuned = new Set(section.baselines || []);
   $('detail').hidden = false;
   $('detail-heading').textContent = 'Experiment ' + (e.name ? e.name + ' (' + e.id + ')' : e.id);
   $('detail-status').textContent = e.state + ', ' + progressText(e) +
