@@ -85,6 +85,7 @@ activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)
 activesense_test(test_api SOURCES api/api_test.cpp api/assignment_test.cpp api/bridge_test.cpp
+                 api/dashboard_route_test.cpp
                  LIBS as_api SQLite::SQLite3 LABELS services)
 if(TARGET test_api)
   add_dependencies(test_api activesense-api activesense)
