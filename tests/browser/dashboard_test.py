@@ -156,6 +156,7 @@ def console_errors(driver):
 
 
 all_urls = []  # every request the browser made, over the whole test
+all_requests = []  # (url, headers) of each
 
 
 def requested_urls(driver):
@@ -164,7 +165,9 @@ def requested_urls(driver):
     for entry in driver.get_log("performance"):
         message = json.loads(entry["message"])["message"]
         if message.get("method") == "Network.requestWillBeSent":
-            urls.append(message["params"]["request"]["url"])
+            request = message["params"]["request"]
+            urls.append(request["url"])
+            all_requests.append((request["url"], request.get("headers", {})))
     all_urls.extend(urls)
     return urls
 
@@ -292,6 +295,21 @@ def main():
         check_curves(driver, cluster, running, "running (paused at %d batches)" % before, None)
         path = os.path.join(args.out, "dashboard-running-desktop.png")
         driver.save_screenshot(path)
+        # A token typed into the page goes with every API request from then on.
+        requested_urls(driver)
+        field = driver.find_element("id", "token")
+        field.send_keys("test-token-15")
+        driver.find_element("css selector", "#token-form button[type=submit]").click()
+        eventually(lambda: any("/api/v1/" in u for u in requested_urls(driver)), 10)
+        check(driver.execute_script("return sessionStorage.getItem('activesense.token')") ==
+              "test-token-15", "running: the token is kept in session storage")
+        mark = len(all_requests)
+        time.sleep(2.5)
+        requested_urls(driver)
+        api_headers = [h for u, h in all_requests[mark:] if "/api/v1/" in u]
+        check(api_headers and all(h.get("Authorization") == "Bearer test-token-15"
+                                  for h in api_headers),
+              "running: API requests carry Authorization: Bearer (%d in 2.5 s)" % len(api_headers))
         worker.send_signal(signal.SIGCONT)
         grew = eventually(lambda: (chart_points(driver, "chart-return") or [0])[0] > before, 300)
         check(grew, "running: the chart grew past %d points" % before)

@@ -102,7 +102,12 @@ function renderList() {
     a.textContent = e.name || e.id;
     if (e.id === state.selected) a.setAttribute('aria-current', 'true');
     th.appendChild(a);
-    if (e.name) th.append(' (' + e.id + ')');
+    if (e.name) {
+      const id = document.createElement('span');
+      id.className = 'id';
+      id.textContent = e.id;
+      th.append(' ', id);
+    }
     const st = cell(tr, e.state);
     st.className = 'state-' + e.state;
     cell(tr, progressText(e));
