@@ -328,6 +328,13 @@ def main():
         time.sleep(3)
         late = requested_urls(driver)
         check(not late, "ended: no request after polling stopped %s" % (late if late else ""))
+        # An id that is not there: the error is shown and polling stops (nothing else runs).
+        driver.get(cluster.url("/#exp-000000000000"))
+        shown = eventually(lambda: driver.execute_script(
+            "const p = document.getElementById('detail-error');"
+            "return !p.hidden && document.body.dataset.polling === 'no' && p.textContent"), 20)
+        check(bool(shown) and "RESOURCE_DOES_NOT_EXIST" in shown,
+              "an unknown experiment: %r shown, polling stopped" % shown)
         # The network check can fail: a request for another host (from a page without the
         # dashboard's Content-Security-Policy, which would refuse it) is in the log (and, by the
         # resolver rule, goes nowhere).

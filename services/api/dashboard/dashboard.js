@@ -160,7 +160,7 @@ function drawChart(canvasId, batches, evaluation, metric, scale, unit) {
   state.charts[canvasId] = new Chart($(canvasId), {type: 'line', data: {labels, datasets}, options});
 }
 
-function renderBatches(batches, episodesPerBatch) {
+function renderBatches(batches) {
   const tbody = $('batches').tBodies[0];
   tbody.replaceChildren();
   for (const b of batches) {
@@ -290,7 +290,10 @@ async function tick() {
     try {
       await refreshDetail();
     } catch (e) {
+      $('detail').hidden = false;
       showError('detail-error', e);
+      // An experiment that is not there (a mistyped or deleted id) will not appear by polling.
+      if (String(e.message).startsWith('RESOURCE_DOES_NOT_EXIST')) state.detailDone = true;
     }
   }
   const anyActive = state.experiments.some((e) => ACTIVE.has(e.state));
