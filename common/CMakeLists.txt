@@ -7,8 +7,13 @@ add_library(as_base INTERFACE)
 target_include_directories(as_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
 add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_file.cpp
-                      policy/state_json.cpp)
-target_link_libraries(as_policy PUBLIC as_base nlohmann_json::nlohmann_json)
+                      policy/state_json.cpp policy/decision.cpp)
+# Installed as activesense::policy (see "The policy package" below), so its include directory is
+# its own rather than as_base's, and it links nothing but nlohmann-json.
+target_include_directories(as_policy PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                            $<INSTALL_INTERFACE:include/activesense>)
+target_link_libraries(as_policy PUBLIC nlohmann_json::nlohmann_json)
+set_target_properties(as_policy PROPERTIES EXPORT_NAME policy OUTPUT_NAME activesense_policy)
 
 # What configures an experiment's episodes, without the code that runs them: the header-only
 # parameter structs (sim/params.hpp, estimation/filter_params.hpp, control/control_params.hpp,
@@ -90,5 +95,38 @@ foreach(t as_dds as_wire)
   activesense_forbid_links(${t} as_episode as_sim as_estimation as_control as_config
                            as_training Eigen3::Eigen)
 endforeach()
+# The policy room is what a robot links: nlohmann-json and nothing else of the project.
+activesense_forbid_links(as_policy as_params as_sim as_estimation as_control as_episode as_config
+                         as_lspi as_training as_evaluation as_dds as_wire as_proto
+                         CycloneDDS::ddsc SQLite::SQLite3 Eigen3::Eigen Threads::Threads)
 activesense_forbid_links(as_config as_episode as_sim as_estimation as_control as_lspi
                          as_training as_evaluation Eigen3::Eigen)
+
+# The policy package: `cmake --install BUILD --component policy --prefix P` installs the policy
+# room's headers (with the two headers they include, status/result.hpp and random/rng.hpp) under
+# P/include/activesense, its static library under P/lib and activesenseConfig.cmake (+ version
+# file) under P/lib/cmake/activesense; find_package(activesense) then gives activesense::policy.
+# It is the only component the project installs, so a plain `cmake --install` installs the same.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(activesense_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/activesense)
+install(TARGETS as_policy EXPORT activesensePolicyTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT policy)
+install(FILES policy/augmented_state.hpp policy/basis.hpp policy/decision.hpp
+              policy/policy_file.hpp policy/sensing_policy.hpp policy/state_json.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/activesense/policy COMPONENT policy)
+install(FILES status/result.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/activesense/status
+        COMPONENT policy)
+install(FILES random/rng.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/activesense/random
+        COMPONENT policy)
+install(EXPORT activesensePolicyTargets NAMESPACE activesense:: FILE activesenseTargets.cmake
+        DESTINATION ${activesense_cmake_dir} COMPONENT policy)
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/activesenseConfig.cmake.in
+                              ${CMAKE_CURRENT_BINARY_DIR}/activesenseConfig.cmake
+                              INSTALL_DESTINATION ${activesense_cmake_dir})
+# 0.x: a new minor version may change the format or the API, so only the same minor matches.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/activesenseConfigVersion.cmake
+                                 VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/activesenseConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/activesenseConfigVersion.cmake
+        DESTINATION ${activesense_cmake_dir} COMPONENT policy)

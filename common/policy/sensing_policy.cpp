@@ -5,6 +5,8 @@
 #include <cmath>
 #include <utility>
 
+#include "policy/decision.hpp"
+
 namespace activesense {
 namespace {
 
@@ -211,11 +213,7 @@ std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData d) {
 
 SensingAction greedy_action(const Basis& basis, const std::vector<double>& w,
                             const AugmentedState& s) {
-  const auto q = basis.q_values(s, w.data());
-  int best = 0;
-  for (int a = 1; a < kSensingActionCount; ++a)
-    if (q[a] > q[best]) best = a;
-  return action_at(best);
+  return decide(basis, w, s).action;
 }
 
 }  // namespace activesense

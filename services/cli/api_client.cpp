@@ -185,13 +185,15 @@ ApiClient::ApiClient(ApiClient&&) noexcept = default;
 ApiClient& ApiClient::operator=(ApiClient&&) noexcept = default;
 
 Result<ApiAnswer> ApiClient::request(const std::string& method, const std::string& path,
-                                     const std::string& json_body) {
+                                     const std::string& json_body,
+                                     const std::string& if_none_match) {
   using R = Result<ApiAnswer>;
   const std::string where = method + " " + url_.text() + kApiPrefix + printable(path, 200);
   httplib::Request req;
   req.method = method;
   req.path = kApiPrefix + path;
   req.headers.emplace("Accept", "application/json");
+  if (!if_none_match.empty()) req.headers.emplace("If-None-Match", if_none_match);
   if (!json_body.empty()) {
     req.headers.emplace("Content-Type", "application/json");
     req.body = json_body;
@@ -247,7 +249,9 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
   }
   ApiAnswer answer{res.status, std::move(body), res.get_header_value("Content-Type"),
                    res.get_header_value("ETag"), res.get_header_value("Location")};
-  if (answer.status >= 200 && answer.status < 300) return answer;
+  if ((answer.status >= 200 && answer.status < 300) ||
+      (answer.status == 304 && !if_none_match.empty()))
+    return answer;
   const ErrorKind kind = kind_of_status(answer.status);
   std::string retry;
   if (const std::string after = res.get_header_value("Retry-After"); !after.empty())

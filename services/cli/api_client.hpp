@@ -74,8 +74,10 @@ class ApiClient {
   // `path` is below /api/v1 and starts with '/'. A 2xx answer is the value; anything else an
   // error: kInvalidArgument (400, 413, 415), kNotFound (404), kConflict (409), kUnavailable
   // (no connection, timeouts, 429, 503), kInternal (other codes, bad answers).
+  // With `if_none_match` (an ETag), a 304 answer is a value too (status 304, no body).
   Result<ApiAnswer> request(const std::string& method, const std::string& path,
-                            const std::string& json_body = "");
+                            const std::string& json_body = "",
+                            const std::string& if_none_match = "");
   // The same, the 2xx answer's body parsed as JSON (an error when it is not JSON).
   Result<nlohmann::json> get_json(const std::string& path);
   Result<nlohmann::json> post_json(const std::string& path, const nlohmann::json& body,

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "api_client.hpp"
+#include "atomic_file.hpp"
 #include "commands.hpp"
 #include "config/experiment_config.hpp"
 #include "flags.hpp"
@@ -78,10 +79,14 @@ baselines, the Table-1 comparison with 95 % intervals and the paired differences
 )";
 
 constexpr const char* kPolicyHelp = R"(usage: activesense policy ID -o FILE [FLAGS]
+       activesense policy pull --experiment ID -o FILE [--every S]   (see policy pull --help)
+       activesense policy act --policy FILE [--state STATE.json]     (see policy act --help)
 
 Downloads a policy file of an experiment (what a robot runs) and writes it to FILE atomically
 (a temporary file renamed over FILE, so FILE is the old file or the whole new one). The answer
-is checked to be a policy file before anything is written.
+is checked to be a policy file before anything is written. `act` and `pull` are subcommands, not
+experiment ids (the API's ids are exp-<12 hex>; fetch an experiment named act or pull with
+`policy pull --experiment act -o FILE`).
 
   -o, --out FILE     where to write it (required)
   --version V        a policy version (1, 2, ...; see GET .../policies) or latest (default)
@@ -282,45 +287,6 @@ int print_results_of(ApiClient& client, const wire::ExperimentId& id, bool as_js
   return 0;
 }
 
-// Writes `bytes` to `path` through a temporary file in the same directory and a rename.
-Status write_atomically(const std::string& path, const std::string& bytes) {
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-  std::string tmp = (dir / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
-  const int fd = mkstemp(tmp.data());
-  if (fd < 0)
-    return error_status(
-        "cannot create a temporary file next to " + path + ": " + std::strerror(errno),
-        ErrorKind::kUnavailable);
-  const auto fail = [&](const std::string& what) {
-    const std::string why = std::strerror(errno);
-    close(fd);
-    unlink(tmp.c_str());
-    return error_status(what + " " + path + ": " + why, ErrorKind::kUnavailable);
-  };
-  std::size_t written = 0;
-  while (written < bytes.size()) {
-    const ssize_t n = write(fd, bytes.data() + written, bytes.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return fail("cannot write");
-    written += static_cast<std::size_t>(n);
-  }
-  if (fchmod(fd, 0644) != 0 || fsync(fd) != 0) return fail("cannot write");
-  if (close(fd) != 0) {
-    unlink(tmp.c_str());
-    return error_status("cannot write " + path + ": " + std::strerror(errno),
-                        ErrorKind::kUnavailable);
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    unlink(tmp.c_str());
-    return error_status("cannot rename the temporary file to " + path + ": " + why,
-                        ErrorKind::kUnavailable);
-  }
-  return ok_status();
-}
-
 }  // namespace
 
 int submit_command(const std::vector<std::string>& args) {
@@ -475,6 +441,13 @@ int results_command(const std::vector<std::string>& args) {
 }
 
 int policy_command(const std::vector<std::string>& args) {
+  // `act` and `pull` are words of their own, never an experiment id: the API mints ids
+  // "exp-<12 hex>", and one named act or pull (possible over DDS) is fetched with `policy pull
+  // --experiment act -o FILE`.
+  if (!args.empty() && (args[0] == "act" || args[0] == "pull")) {
+    const std::vector<std::string> rest(args.begin() + 1, args.end());
+    return args[0] == "act" ? policy_act_command(rest) : policy_pull_command(rest);
+  }
   const Reporter r{"policy"};
   auto p = parse_command(args, {"version", "out"}, {});
   if (!p) return r.usage(p.error());

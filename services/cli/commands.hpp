@@ -19,6 +19,9 @@ int list_command(const std::vector<std::string>& args);
 int status_command(const std::vector<std::string>& args);
 int results_command(const std::vector<std::string>& args);
 int policy_command(const std::vector<std::string>& args);
+// `policy act` and `policy pull` (policy_robot.cpp): what a robot's bridge process runs.
+int policy_act_command(const std::vector<std::string>& args);
+int policy_pull_command(const std::vector<std::string>& args);
 int stop_command(const std::vector<std::string>& args);
 int delete_command(const std::vector<std::string>& args);
 

@@ -28,7 +28,7 @@ commands of the experiment service (activesense-api over HTTP; --api URL or ACTI
   list       list the experiments
   status     an experiment's state, phase and progress
   results    an experiment's learning curve and evaluation tables
-  policy     download a policy file
+  policy     download a policy file; `policy pull` keeps one current, `policy act` runs one
   stop       stop a pending or running experiment
   delete     delete a finished experiment
 
