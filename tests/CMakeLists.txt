@@ -25,6 +25,28 @@ activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
+# `policy act` and `policy pull` as processes, pull against a running service (DDS domain 191).
+activesense_test(test_policy_cli SOURCES policy/robot_cli_test.cpp LIBS as_policy SQLite::SQLite3
+                 PkgConfig::HTTPLIB)
+if(TARGET test_policy_cli)
+  add_dependencies(test_policy_cli activesense activesense-api activesense-learner
+                   activesense-worker)
+endif()
+# The installed package built against by tests/policy_consumer (DDS domain 190). Release builds
+# only: under the sanitizers the installed library carries their instrumentation, which a
+# consumer built with plain flags cannot link (the package is installed from a release build).
+if(NOT ACTIVESENSE_SANITIZE AND NOT ACTIVESENSE_TSAN)
+  activesense_test(test_policy_install SOURCES policy/install_test.cpp LIBS as_policy
+                   SQLite::SQLite3 PkgConfig::HTTPLIB)
+  string(TOLOWER "${CMAKE_BUILD_TYPE}" activesense_build_type_lower)
+  target_compile_definitions(test_policy_install PRIVATE
+    ACTIVESENSE_CMAKE="${CMAKE_COMMAND}" ACTIVESENSE_BUILD_DIR="${CMAKE_BINARY_DIR}"
+    ACTIVESENSE_CONSUMER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/policy_consumer"
+    ACTIVESENSE_CXX_COMPILER="${CMAKE_CXX_COMPILER}"
+    ACTIVESENSE_BUILD_TYPE_LOWER="${activesense_build_type_lower}")
+  add_dependencies(test_policy_install as_policy activesense activesense-api activesense-learner
+                   activesense-worker)
+endif()
 activesense_test(test_episode SOURCES episode/episode_test.cpp LIBS as_config as_episode)
 activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config as_episode
                  LABELS slow)

@@ -1,0 +1,84 @@
+// What the robot-side tests share: a cluster on loopback DDS (activesense-api, a learner,
+// workers) that runs a small experiment, shell commands with their output in files, and reading
+// a policy file without ever throwing.
+#pragma once
+
+#include <sys/wait.h>
+
+#include <functional>
+#include <map>
+
+#include "api/api_harness.hpp"
+
+namespace activesense::robot_test {
+
+using namespace activesense::api_test;
+
+inline bool eventually(const std::function<bool()>& f, double seconds = 120) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (f()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return f();
+}
+
+inline std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+inline std::string quoted(const std::string& s) { return "'" + s + "'"; }
+
+// `command` through /bin/sh; its exit code (-1 when it did not exit normally).
+inline int shell(const std::string& command) {
+  const int status = std::system(command.c_str());
+  return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+inline std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) out.push_back(line);
+  return out;
+}
+
+// The API, one learner and the named workers on a DDS domain of the test's own (190-199).
+struct Cluster {
+  fs::path dir;
+  std::string domain;
+  std::unique_ptr<ApiProcess> api;
+  std::map<std::string, std::unique_ptr<ChildProcess>> processes;
+
+  Cluster(const std::string& name, int domain_id)
+      : dir(fresh_dir(name)), domain(std::to_string(domain_id)) {
+    api = std::make_unique<ApiProcess>(dir, std::vector<std::string>{"--domain", domain});
+    processes["learner"] = std::make_unique<ChildProcess>(
+        ACTIVESENSE_LEARNER,
+        std::vector<std::string>{"--domain", domain, "--id", "learner", "--state-dir",
+                                 (dir / "state-learner").string(), "--worker-timeout-s", "1.5",
+                                 "--solver-threads", "1"},
+        (dir / "learner.log").string());
+  }
+  void worker(const std::string& id) {
+    processes[id] = std::make_unique<ChildProcess>(
+        ACTIVESENSE_WORKER, std::vector<std::string>{"--domain", domain, "--id", id},
+        (dir / (id + ".log")).string());
+  }
+  void kill(const std::string& id) { processes.erase(id); }  // SIGKILL
+  std::string url() const { return "http://127.0.0.1:" + std::to_string(api->port()); }
+  Json get(const std::string& path) const { return body_of(api->client()->Get(path.c_str())); }
+  std::string logs() const {
+    std::string out;
+    for (const auto& [id, p] : processes) out += "--- " + id + "\n" + p->log();
+    return out;
+  }
+};
+
+// Training only, no evaluation: `batches` batches of 4 episodes.
+inline Json run_config(int batches) {
+  return Json{{"training", {{"max_batches", batches}, {"episodes_per_batch", 4}}},
+              {"evaluation", {{"enabled", false}}}};
+}
+
+}  // namespace activesense::robot_test
