@@ -8,8 +8,10 @@
 #include <set>
 
 #include "policy/basis.hpp"
+#include "policy/decision.hpp"
 #include "policy/policy_file.hpp"
 #include "policy/sensing_policy.hpp"
+#include "policy/state_json.hpp"
 
 namespace activesense {
 namespace {
@@ -250,6 +252,39 @@ TEST(JsonFile, EveryWayAPathCanBeWrongIsAnError) {
   const auto ok = read_json_file(write("p-ok.json", R"({"a": [1, 2]})"), "test");
   ASSERT_TRUE(ok) << ok.error();
   EXPECT_EQ((*ok)["a"][1], 2);
+}
+
+TEST(Decision, IsTheGreedyActionAndTheBasisQValues) {
+  Basis b;
+  std::vector<double> w(b.size());
+  for (int i = 0; i < b.size(); ++i) w[i] = std::cos(0.91 * i);
+  for (double d : {10.0, 22.0, 37.5, 80.0}) {
+    const AugmentedState s = state_at(d);
+    const PolicyDecision decision = decide(b, w, s);
+    EXPECT_EQ(decision.action, greedy_action(b, w, s));
+    EXPECT_EQ(decision.q_values, b.q_values(s, w.data()));
+    const auto j = decision_to_json(decision);
+    EXPECT_EQ(j["action"], std::string(name_of(decision.action)));
+    EXPECT_EQ(j["q"].get<std::vector<double>>(),
+              std::vector<double>(decision.q_values.begin(), decision.q_values.end()));
+  }
+  // Ties go to the lowest action index.
+  EXPECT_EQ(decide(b, std::vector<double>(b.size(), 0.0), state_at(30)).action,
+            SensingAction::kLookAtBall);
+}
+
+TEST(Decision, AnOpponentBasisNeedsTheOpponentFields) {
+  Basis opponent;
+  opponent.opponent = true;
+  auto j = state_to_json(state_at(40));
+  EXPECT_TRUE(state_for_basis(opponent, j));
+  EXPECT_TRUE(state_for_basis(Basis{}, j));
+  j.erase("opponent_free_distance_cm");
+  auto r = state_for_basis(opponent, j);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("missing \"opponent_free_distance_cm\""), std::string::npos)
+      << r.error();
+  EXPECT_TRUE(state_for_basis(Basis{}, j));  // without the opponent the fields are not used
 }
 
 }  // namespace
