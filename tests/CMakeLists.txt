@@ -25,14 +25,14 @@ activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
-# `policy act` and `policy pull` as processes, pull against a running service (DDS domain 191).
+# `policy act` and `policy pull` as processes, pull against a running service (DDS domain 198).
 activesense_test(test_policy_cli SOURCES policy/robot_cli_test.cpp LIBS as_policy SQLite::SQLite3
                  PkgConfig::HTTPLIB)
 if(TARGET test_policy_cli)
   add_dependencies(test_policy_cli activesense activesense-api activesense-learner
                    activesense-worker)
 endif()
-# The installed package built against by tests/policy_consumer (DDS domain 190). Release builds
+# The installed package built against by tests/policy_consumer (DDS domain 197). Release builds
 # only: under the sanitizers the installed library carries their instrumentation, which a
 # consumer built with plain flags cannot link (the package is installed from a release build).
 if(NOT ACTIVESENSE_SANITIZE AND NOT ACTIVESENSE_TSAN)

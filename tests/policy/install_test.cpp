@@ -30,7 +30,7 @@ std::set<std::string> files_under(const fs::path& root) {
 }
 
 TEST(PolicyPackage, AnOutOfTreeConsumerDecidesAsTheLearnerBitForBit) {
-  Cluster cl("robot-install", 190);
+  Cluster cl("robot-install", 197);
   ASSERT_TRUE(cl.api->up());
 
   // Install into a fresh prefix: only the policy room.

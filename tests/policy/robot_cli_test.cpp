@@ -247,7 +247,7 @@ int count_of(const std::string& text, const std::string& word) {
 }
 
 TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
-  Cluster cl("robot-pull", 191);
+  Cluster cl("robot-pull", 198);
   ASSERT_TRUE(cl.api->up());
   const int batches = 6;
   const std::string id = submit_ok(*cl.api->client(), Json{{"config", run_config(batches)}});
