@@ -48,6 +48,11 @@ std::string_view outcome_name(Outcome o) {
   return "unknown";
 }
 
+bool is_blind_ball_look(SensingAction action, bool ball_seen, bool ball_hidden_by_opponent,
+                        bool holding) {
+  return action == SensingAction::kLookAtBall && !ball_seen && !ball_hidden_by_opponent && !holding;
+}
+
 double miss_reward(const RewardParams& r, double m) {
   if (!(m < r.miss_far_distance_cm)) return r.miss_far;
   return r.miss_at_post +
@@ -97,6 +102,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
   double since_ball_seen_s = 0.0;
   int blind_ball_looks = 0;
   bool ball_seen_this_decision = false;
+  bool ball_hidden_this_decision = false;  // the opponent was seen where the ball was looked for
   SensingAction action = SensingAction::kLookAtBall;
   Estimate est = filter.estimate();
 
@@ -127,8 +133,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
       if (!result.actions.empty()) {
         // Close the previous sample. Looking at the ball for a whole decision without seeing it
         // counts toward the blind-look rule; anything else breaks the run.
-        const bool blind =
-            action == SensingAction::kLookAtBall && !ball_seen_this_decision && !motion.holding();
+        const bool blind = is_blind_ball_look(action, ball_seen_this_decision,
+                                              ball_hidden_this_decision, motion.holding());
         blind_ball_looks = blind ? blind_ball_looks + 1 : 0;
         if (!outcome && blind_ball_looks >= cfg.episode.lost_ball_after_blind_looks) {
           outcome = Outcome::kLostBall;
@@ -145,6 +151,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
       action = policy.choose(s, policy_rng);
       result.actions.push_back(action);
       ball_seen_this_decision = false;
+      ball_hidden_this_decision = false;
       if (trace.out) {
         nlohmann::json j = {{"decision", result.actions.size() - 1},
                             {"t_s", frame * dt},
@@ -181,6 +188,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
       if (d.object == ObjectId::kOpponent) opp_det = &d;
     }
     ball_seen_this_decision |= ball_seen;
+    ball_hidden_this_decision |= fr.observation.ball_hidden_by_opponent;
     since_ball_seen_s = (ball_seen || motion.holding()) ? 0.0 : since_ball_seen_s + dt;
     const double shrink = wp.opponent_speed_cm_s * dt;
     opp.distance_cm = std::max(0.0, opp.distance_cm - shrink);
@@ -218,7 +226,13 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"blurred", fr.observation.blurred},
                                    {"detections", dets},
                                    {"action", name_of(action)},
-                                   {"event", static_cast<int>(fr.event)}}
+                                   {"event", static_cast<int>(fr.event)},
+                                   {"true_opponent", pose_json(world.opponent.pose)},
+                                   {"opponent_kicked", fr.opponent_kicked},
+                                   {"opponent_ball_hit_robot", fr.opponent_ball_hit_robot},
+                                   {"ball_hidden_by_opponent",
+                                    fr.observation.ball_hidden_by_opponent},
+                                   {"blind_ball_looks", blind_ball_looks}}
                         .dump()
                  << '\n';
     }

@@ -26,6 +26,13 @@ std::string_view outcome_name(Outcome o);
 // The reward of a miss, linear in the miss distance from the post (the paper's case 2).
 double miss_reward(const RewardParams& r, double miss_distance_cm);
 
+// The lost-ball rule's blind look: a decision that looked at the ball, saw no ball and did not hold
+// it. A look whose view was blocked by the opponent (ball_hidden_by_opponent in a frame of it: the
+// robot saw the opponent where it looked for the ball) is not blind; like any other non-blind
+// decision it breaks the run. The 4 s rule is unchanged: a ball hidden that long is lost.
+bool is_blind_ball_look(SensingAction action, bool ball_seen, bool ball_hidden_by_opponent,
+                        bool holding);
+
 struct EpisodeResult {
   std::uint64_t seed = 0;
   Outcome outcome = Outcome::kTimeLimit;

@@ -83,9 +83,10 @@ struct WorldParams {
   double opponent_speed_cm_s = 20.0;
   double opponent_kick_speed_cm_s = 180.0;
   double opponent_reach_cm = 6.0;
-  double opponent_kick_cooldown_s = 1.0;  // between two kicks of the opponent
-  double opponent_body_radius_cm = 12.0;  // the disc of its body that occludes the ball
-  double opponent_height_cm = 25.0;       // the camera sees it between the floor and this height
+  // The disc of a robot's body: it hides what lies behind the opponent, stops the ball at the
+  // opponent, and the two robots (same body) keep their centres at least two radii apart.
+  double opponent_body_radius_cm = 12.0;
+  double opponent_height_cm = 25.0;  // the camera sees it between the floor and this height
 
   // Contacts and grabs. A ball pushed by the body leaves with the body's velocity times this.
   double body_push_speed_ratio = 1.1;
@@ -109,6 +110,12 @@ struct WorldParams {
   double frame_dt_s() const { return 1.0 / frame_rate_hz; }
   double half_length_cm() const { return field_length_cm / 2.0; }
   double half_width_cm() const { return field_width_cm / 2.0; }
+  double robots_contact_distance_cm() const { return 2.0 * opponent_body_radius_cm; }
+  // How far apart the opponent starts from our robot: a body length, and never in contact.
+  double opponent_start_min_robot_distance_cm() const {
+    return body_length_cm > robots_contact_distance_cm() ? body_length_cm
+                                                         : robots_contact_distance_cm();
+  }
 };
 
 // Calls f(name, member, min, max) for every parameter.
@@ -175,7 +182,6 @@ void for_each_param(P& p, F&& f) {
   f("opponent_speed_cm_s", p.opponent_speed_cm_s, 0.0, 1000.0);
   f("opponent_kick_speed_cm_s", p.opponent_kick_speed_cm_s, 0.0, 10000.0);
   f("opponent_reach_cm", p.opponent_reach_cm, 0.0, 100.0);
-  f("opponent_kick_cooldown_s", p.opponent_kick_cooldown_s, 0.0, 3600.0);
   f("opponent_body_radius_cm", p.opponent_body_radius_cm, 0.0, 200.0);
   f("opponent_height_cm", p.opponent_height_cm, 0.0, 200.0);
   f("body_push_speed_ratio", p.body_push_speed_ratio, 0.0, 10.0);

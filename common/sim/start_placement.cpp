@@ -60,7 +60,7 @@ double worst_start_acceptance(const WorldParams& p, bool with_opponent) {
   if (!with_opponent) return ball;
   // The opponent must clear the ball and our robot; the union bound covers both discs.
   const double opponent = share_outside(ra, rb, p.ball_start_min_robot_distance_cm) +
-                          share_outside(ra, rb, p.body_length_cm) - 1.0;
+                          share_outside(ra, rb, p.opponent_start_min_robot_distance_cm()) - 1.0;
   return std::min(ball, opponent);
 }
 
@@ -94,7 +94,9 @@ Status check_start_placement(const WorldParams& p, bool with_opponent) {
     return error_status(
         "with the opponent, world.ball_start_min_robot_distance_cm (" +
         number_text(p.ball_start_min_robot_distance_cm) + ") and world.body_length_cm (" +
-        number_text(p.body_length_cm) + ") leave room for the opponent in fewer than 1 % of " +
+        number_text(p.body_length_cm) + ") or twice world.opponent_body_radius_cm (" +
+        number_text(p.opponent_body_radius_cm) +
+        ") leave room for the opponent in fewer than 1 % of " +
         "draws on a field of world.field_length_cm " + number_text(p.field_length_cm) +
         " x world.field_width_cm " + number_text(p.field_width_cm) +
         " with world.start_min_wall_distance_cm " + number_text(p.start_min_wall_distance_cm));

@@ -32,6 +32,32 @@ bool segment_hits_disc(Vec2 from, Vec2 to, Vec2 centre, double radius) {
   return (centre - closest).norm() < radius;
 }
 
+// Bodies are solid: the robots meet as discs of opponent_body_radius_cm each (the opponent has our
+// body; the disc is the one that hides what lies behind it). A body that would overlap the other
+// slides radially out of it; when that would leave the walls' box it stays where it was, which was
+// clear of the other body.
+Vec2 keep_clear_of(Vec2 before, Vec2 moved, Vec2 other, const WorldParams& p) {
+  const double contact = p.robots_contact_distance_cm();
+  const Vec2 away = moved - other;
+  if (away.norm() >= contact) return moved;
+  const Vec2 dir = away.norm() > 1e-9 ? away * (1.0 / away.norm()) : unit((before - other).angle());
+  const Vec2 slid = other + dir * contact;
+  const double mx = p.half_length_cm() - p.body_width_cm / 2.0;
+  const double my = p.half_width_cm() - p.body_width_cm / 2.0;
+  if (std::abs(slid.x) > mx || std::abs(slid.y) > my) return before;
+  return slid;
+}
+
+// A ball meeting a body as it meets a wall: outward normal n (unit) at the contact, the body's
+// velocity; the normal part of the relative velocity reverses, both parts scale by the restitution.
+Vec2 bounce_velocity(Vec2 ball_v, Vec2 body_v, Vec2 n, double restitution) {
+  const Vec2 rel = ball_v - body_v;
+  const double vn = rel.x * n.x + rel.y * n.y;
+  if (vn >= 0.0) return ball_v;  // already leaving the body
+  const Vec2 tangential = rel - n * vn;
+  return body_v + (tangential - n * vn) * restitution;
+}
+
 void move_robot(World& w, const WorldParams& p, const Commands& c, Rng& rng, Pose& odometry) {
   const double dt = p.frame_dt_s();
   RobotState& r = w.robot;
@@ -58,12 +84,18 @@ void move_robot(World& w, const WorldParams& p, const Commands& c, Rng& rng, Pos
   truth.y_cm = odometry.y_cm * w.bias.translation_scale + along * dir.y + across * dir.x;
   truth.theta_rad =
       odometry.theta_rad * w.bias.turn_scale + w.bias.heading_drift_rad_per_m * dist_m + heading;
+  const Vec2 before = r.pose.position();
   r.pose = compose(r.pose, truth);
-  // The walls stop the body; the legs still report the commanded motion.
+  // The walls and the opponent's body stop the body; the legs still report the commanded motion.
   const double mx = p.half_length_cm() - p.body_width_cm / 2.0;
   const double my = p.half_width_cm() - p.body_width_cm / 2.0;
   r.pose.x_cm = std::clamp(r.pose.x_cm, -mx, mx);
   r.pose.y_cm = std::clamp(r.pose.y_cm, -my, my);
+  if (w.opponent.present) {
+    const Vec2 at = keep_clear_of(before, r.pose.position(), w.opponent.pose.position(), p);
+    r.pose.x_cm = at.x;
+    r.pose.y_cm = at.y;
+  }
 }
 
 void move_head(World& w, const WorldParams& p, const Commands& c) {
@@ -79,13 +111,72 @@ Vec2 grab_point(const RobotState& r, const WorldParams& p) {
   return to_field_frame(r.pose, {p.grab_window_ahead_cm, 0.0});
 }
 
+// An opponent's ball against our robot: the body, legs included, is a box in ball-centre
+// coordinates, from the back of the body to the grab window's centre depth (legs and chest, so
+// a ball stopped by the front lies where a grab can close on it), as wide as the body, both
+// widened by the ball radius. The ball leaves through the nearest face with the wall rule (normal
+// part reversed, both parts times wall_restitution, relative to the walking body) and is no longer
+// the opponent's: our robot has touched it. Returns whether the ball met the body.
+bool bounce_off_our_body(World& w, const WorldParams& p, Vec2 rel) {
+  BallState& b = w.ball;
+  const RobotState& r = w.robot;
+  const double back = -(p.body_length_cm / 2.0 + p.ball_radius_cm);
+  const double front = p.grab_window_ahead_cm;
+  const double side = p.body_width_cm / 2.0 + p.ball_radius_cm;
+  if (rel.x <= back || rel.x >= front || std::abs(rel.y) >= side) return false;
+  const double to_front = front - rel.x, to_back = rel.x - back, to_side = side - std::abs(rel.y);
+  Vec2 n{1.0, 0.0};
+  Vec2 pushed = rel;
+  if (to_front <= to_back && to_front <= to_side) {
+    pushed.x = front;
+  } else if (to_back <= to_side) {
+    pushed.x = back;
+    n = {-1.0, 0.0};
+  } else {
+    pushed.y = std::copysign(side, rel.y);
+    n = {0.0, std::copysign(1.0, rel.y)};
+  }
+  b.position_cm = to_field_frame(r.pose, pushed);
+  const Vec2 body_v = rotate({r.velocity.x_cm, r.velocity.y_cm}, r.pose.theta_rad);
+  b.velocity_cm_s =
+      bounce_velocity(b.velocity_cm_s, body_v, rotate(n, r.pose.theta_rad), p.wall_restitution);
+  b.kicked_by_opponent = false;
+  return true;
+}
+
+// The ball against the opponent's body, a disc of opponent_body_radius_cm, as against a wall. The
+// ball it has just kicked passes out of the disc first: the paper's kick direction is uniform, and
+// a robot kicking backward would turn with the ball, which the model folds into the kick frame.
+void ball_meets_opponent(World& w, const WorldParams& p) {
+  BallState& b = w.ball;
+  const OpponentState& o = w.opponent;
+  if (!o.present || b.held) return;
+  const double contact = p.opponent_body_radius_cm + p.ball_radius_cm;
+  const Vec2 away = b.position_cm - o.pose.position();
+  const double d = away.norm();
+  if (b.leaving_opponent) {
+    if (d >= contact) b.leaving_opponent = false;
+    return;
+  }
+  if (d >= contact) return;
+  const Vec2 n = d > 1e-9 ? away * (1.0 / d) : unit(o.pose.theta_rad);
+  b.position_cm = o.pose.position() + n * contact;
+  b.velocity_cm_s = bounce_velocity(b.velocity_cm_s, {}, n, p.wall_restitution);
+}
+
 // Ball against the robot body. Returns kLegsTouchedBall when the ball centre enters a front-leg
 // square: the squares are the legs' contact zones for the ball centre (ball radius included).
-FrameEvent ball_contacts(World& w, const WorldParams& p) {
+// A ball the opponent kicked meets our robot as it meets a wall (see bounce_off_our_body) and
+// raises no event: the paper's case 3 is our robot failing to grab, not its being hit.
+FrameEvent ball_contacts(World& w, const WorldParams& p, bool& opponent_ball_hit) {
   BallState& b = w.ball;
   if (b.held) return FrameEvent::kNone;
   const RobotState& r = w.robot;
   const Vec2 rel = to_robot_frame(r.pose, b.position_cm);
+  if (b.kicked_by_opponent) {
+    opponent_ball_hit = bounce_off_our_body(w, p, rel);
+    return FrameEvent::kNone;
+  }
   const double leg_half = p.leg_size_cm / 2.0;
   for (double side : {1.0, -1.0}) {
     if (inside_square(rel, {p.leg_ahead_cm, side * p.leg_lateral_cm}, leg_half))
@@ -132,12 +223,16 @@ FrameEvent handle_request(World& w, const WorldParams& p, const Commands& c, Rng
       if (inside_square(rel, {p.grab_window_ahead_cm, 0.0}, p.grab_window_size_cm / 2.0)) {
         b.held = true;
         b.velocity_cm_s = {};
+        b.kicked_by_opponent = false;
+        b.leaving_opponent = false;
         return FrameEvent::kGrabbed;
       }
       // A grab that closes on nothing nudges a ball lying in front of the chin forward.
       if (rel.x > 0 && rel.x < p.grab_window_ahead_cm + p.grab_miss_nudge_reach_cm &&
-          std::abs(rel.y) < p.grab_miss_nudge_half_width_cm)
+          std::abs(rel.y) < p.grab_miss_nudge_half_width_cm) {
         b.velocity_cm_s = unit(r.pose.theta_rad) * p.grab_miss_nudge_speed_cm_s;
+        b.kicked_by_opponent = false;  // our robot moved it
+      }
       return FrameEvent::kGrabMissed;
     }
     case MotionRequest::kKickStraight:
@@ -161,25 +256,34 @@ FrameEvent handle_request(World& w, const WorldParams& p, const Commands& c, Rng
   return FrameEvent::kNone;
 }
 
-void move_opponent(World& w, const WorldParams& p, Rng& rng) {
+// The paper's opponent "moves straight to the ball and kicks it as soon as it reaches it": once.
+// After its kick it stands still where it kicked (the paper describes no second approach; a still
+// opponent keeps hiding and blocking what lies behind it). Our robot's body stops it (it slides
+// around it). Returns whether it kicked in this frame.
+bool move_opponent(World& w, const WorldParams& p, Rng& rng) {
   OpponentState& o = w.opponent;
-  if (!o.present) return;
+  if (!o.present || o.has_kicked) return false;
   const double dt = p.frame_dt_s();
-  o.kick_cooldown_s = std::max(0.0, o.kick_cooldown_s - dt);
   const Vec2 nose = to_field_frame(o.pose, {p.grab_window_ahead_cm, 0.0});
   const Vec2 to_ball = w.ball.position_cm - nose;
-  if (!w.ball.held && to_ball.norm() <= p.opponent_reach_cm && o.kick_cooldown_s <= 0.0) {
+  if (!w.ball.held && to_ball.norm() <= p.opponent_reach_cm) {
     // The opponent kicks in a uniformly random direction as soon as it reaches the ball.
     w.ball.velocity_cm_s = unit(rng.uniform(-kPi, kPi)) * p.opponent_kick_speed_cm_s;
-    o.kick_cooldown_s = p.opponent_kick_cooldown_s;
-    return;
+    w.ball.kicked_by_opponent = true;
+    w.ball.leaving_opponent = true;
+    o.has_kicked = true;
+    return true;
   }
   const Vec2 rel = w.ball.position_cm - o.pose.position();
   o.pose.theta_rad = rel.angle();
   const double step =
       std::min(p.opponent_speed_cm_s * dt, std::max(0.0, rel.norm() - p.grab_window_ahead_cm));
-  o.pose.x_cm += std::cos(o.pose.theta_rad) * step;
-  o.pose.y_cm += std::sin(o.pose.theta_rad) * step;
+  const Vec2 before = o.pose.position();
+  const Vec2 moved = before + unit(o.pose.theta_rad) * step;
+  const Vec2 at = keep_clear_of(before, moved, w.robot.pose.position(), p);
+  o.pose.x_cm = at.x;
+  o.pose.y_cm = at.y;
+  return false;
 }
 
 void add_detection(FrameObservation& obs, const Detection& d) {
@@ -206,8 +310,9 @@ void observe(const World& w, const WorldParams& p, const FieldGeometry& field, c
   };
 
   // Ball (on the floor: its contact point must be inside the vertical field of view).
-  if (!w.ball.held && object_in_view(w, p, w.ball.position_cm, 0.0, 0.0) &&
-      !occluded(w.ball.position_cm)) {
+  const bool ball_in_view = !w.ball.held && object_in_view(w, p, w.ball.position_cm, 0.0, 0.0);
+  const bool ball_behind_opponent = ball_in_view && occluded(w.ball.position_cm);
+  if (ball_in_view && !ball_behind_opponent) {
     const double d_cm = (w.ball.position_cm - eye).norm();
     const double pd = std::max(p.ball_detection_probability_min,
                                p.ball_detection_probability_at_0m -
@@ -238,6 +343,7 @@ void observe(const World& w, const WorldParams& p, const FieldGeometry& field, c
       rng.bernoulli(p.opponent_detection_probability)) {
     measure(ObjectId::kOpponent, w.opponent.pose.position(), p.marker_range_sd_cm,
             p.marker_bearing_sd_rad);
+    obs.ball_hidden_by_opponent = ball_behind_opponent;
   }
   // A false positive: a random object reported somewhere inside the field of view.
   if (rng.bernoulli(p.false_positive_probability)) {
@@ -307,7 +413,7 @@ Result<World> make_start_world(const WorldParams& p, bool with_opponent, Rng& rn
       if (++tries > kMaxStartPlacementTries) return gave_up("opponent");
       op = uniform_point(p.start_min_wall_distance_cm);
     } while ((op - w.ball.position_cm).norm() < p.ball_start_min_robot_distance_cm ||
-             (op - rp).norm() < p.body_length_cm);
+             (op - rp).norm() < p.opponent_start_min_robot_distance_cm());
     w.opponent.pose = {op.x, op.y, rng.uniform(-kPi, kPi)};
   }
   return w;
@@ -392,10 +498,13 @@ FrameResult step(World& w, const WorldParams& p, const FieldGeometry& field, con
     w.ball.position_cm = grab_point(w.robot, p);
   } else {
     roll_ball(w.ball, p, p.frame_dt_s());
+    // A ball at rest is nobody's kick any more.
+    if (w.ball.velocity_cm_s.squared_norm() == 0.0) w.ball.kicked_by_opponent = false;
   }
-  move_opponent(w, p, rng);
+  ball_meets_opponent(w, p);
+  out.opponent_kicked = move_opponent(w, p, rng);
   if (out.event == FrameEvent::kNone || out.event == FrameEvent::kGrabMissed) {
-    const FrameEvent contact = ball_contacts(w, p);
+    const FrameEvent contact = ball_contacts(w, p, out.opponent_ball_hit_robot);
     if (contact != FrameEvent::kNone) out.event = contact;
   }
   observe(w, p, field, c, rng, out.observation);

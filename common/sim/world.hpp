@@ -60,12 +60,17 @@ struct BallState {
   Vec2 position_cm;
   Vec2 velocity_cm_s;
   bool held = false;
+  // Rolling from the opponent's kick and not yet touched by our robot: meeting our body is a
+  // collision (a bounce), not our failed grab. Cleared at rest, at a grab and at our body.
+  bool kicked_by_opponent = false;
+  // Still inside the opponent's body disc after its kick: its own body does not stop the ball.
+  bool leaving_opponent = false;
 };
 
 struct OpponentState {
   bool present = false;
   Pose pose;
-  double kick_cooldown_s = 0.0;
+  bool has_kicked = false;  // the paper's opponent kicks once; afterwards it stands still
 };
 
 struct World {
@@ -99,6 +104,11 @@ struct FrameObservation {
   bool blurred = false;
   int detection_count = 0;
   std::array<Detection, 12> detections{};
+  // The ball lay in the view behind the opponent's body and the opponent was detected in this
+  // frame: the robot saw the opponent where it looked for the ball. Known to the robot (it has
+  // the opponent's detection in the ball's direction); the lost-ball rule reads it, the
+  // estimator does not.
+  bool ball_hidden_by_opponent = false;
 };
 
 enum class FrameEvent : std::uint8_t {
@@ -114,6 +124,10 @@ struct FrameResult {
   FrameObservation observation;
   FrameEvent event = FrameEvent::kNone;
   Vec2 kick_velocity_cm_s;  // with kKicked
+  // Ground truth for tests and traces: the opponent kicked in this frame; a ball the opponent
+  // kicked met our robot's body in this frame (and bounced off it).
+  bool opponent_kicked = false;
+  bool opponent_ball_hit_robot = false;
 };
 
 // Draws a start state as the spec says: robot and ball uniform with clearances, bias per episode.
