@@ -22,10 +22,13 @@ function(activesense_test name)
 endfunction()
 
 activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
+activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
 activesense_test(test_episode SOURCES episode/episode_test.cpp LIBS as_config as_episode)
+activesense_test(test_episode_opponent SOURCES episode/opponent_episode_test.cpp
+                 LIBS as_config as_episode LABELS slow)
 activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config as_episode
                  LABELS slow)
 activesense_test(test_config SOURCES config/config_test.cpp LIBS as_config)

@@ -230,6 +230,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"true_opponent", pose_json(world.opponent.pose)},
                                    {"opponent_kicked", fr.opponent_kicked},
                                    {"opponent_ball_hit_robot", fr.opponent_ball_hit_robot},
+                                   {"ball_kicked_by_opponent", world.ball.kicked_by_opponent},
                                    {"ball_hidden_by_opponent",
                                     fr.observation.ball_hidden_by_opponent},
                                    {"blind_ball_looks", blind_ball_looks}}

@@ -115,8 +115,9 @@ Vec2 grab_point(const RobotState& r, const WorldParams& p) {
 // coordinates, from the back of the body to the grab window's centre depth (legs and chest, so
 // a ball stopped by the front lies where a grab can close on it), as wide as the body, both
 // widened by the ball radius. The ball leaves through the nearest face with the wall rule (normal
-// part reversed, both parts times wall_restitution, relative to the walking body) and is no longer
-// the opponent's: our robot has touched it. Returns whether the ball met the body.
+// part reversed, both parts times wall_restitution, relative to the walking body); it stays the
+// opponent's ball (a bounce off our body and a wall back into our legs is still its kick).
+// Returns whether the ball met the body.
 bool bounce_off_our_body(World& w, const WorldParams& p, Vec2 rel) {
   BallState& b = w.ball;
   const RobotState& r = w.robot;
@@ -140,7 +141,6 @@ bool bounce_off_our_body(World& w, const WorldParams& p, Vec2 rel) {
   const Vec2 body_v = rotate({r.velocity.x_cm, r.velocity.y_cm}, r.pose.theta_rad);
   b.velocity_cm_s =
       bounce_velocity(b.velocity_cm_s, body_v, rotate(n, r.pose.theta_rad), p.wall_restitution);
-  b.kicked_by_opponent = false;
   return true;
 }
 
@@ -173,7 +173,11 @@ FrameEvent ball_contacts(World& w, const WorldParams& p, bool& opponent_ball_hit
   if (b.held) return FrameEvent::kNone;
   const RobotState& r = w.robot;
   const Vec2 rel = to_robot_frame(r.pose, b.position_cm);
-  if (b.kicked_by_opponent) {
+  // The opponent's ball is a collision while it rolls faster than our robot can move a ball (its
+  // top walking speed times the push ratio); slower, our robot walked into it: the usual rules.
+  const double our_fastest_push_cm_s =
+      std::hypot(p.max_forward_cm_s, p.max_sideways_cm_s) * p.body_push_speed_ratio;
+  if (b.kicked_by_opponent && b.velocity_cm_s.norm() > our_fastest_push_cm_s) {
     opponent_ball_hit = bounce_off_our_body(w, p, rel);
     return FrameEvent::kNone;
   }
@@ -202,6 +206,7 @@ FrameEvent ball_contacts(World& w, const WorldParams& p, bool& opponent_ball_hit
     }
   }
   if (pushed.x != rel.x || pushed.y != rel.y) {
+    b.kicked_by_opponent = false;  // our robot moved it
     b.position_cm = to_field_frame(r.pose, pushed);
     // The ball leaves with the body's velocity at the contact.
     const Vec2 v = rotate({r.velocity.x_cm, r.velocity.y_cm}, r.pose.theta_rad);

@@ -60,8 +60,9 @@ struct BallState {
   Vec2 position_cm;
   Vec2 velocity_cm_s;
   bool held = false;
-  // Rolling from the opponent's kick and not yet touched by our robot: meeting our body is a
-  // collision (a bounce), not our failed grab. Cleared at rest, at a grab and at our body.
+  // Rolling from the opponent's kick (bounces included) and not yet moved by our robot: while it
+  // is faster than our robot can push a ball, meeting our body is a collision (a bounce), not our
+  // failed grab. Cleared at rest, at a grab, a grab's nudge or a push of our body.
   bool kicked_by_opponent = false;
   // Still inside the opponent's body disc after its kick: its own body does not stop the ball.
   bool leaving_opponent = false;

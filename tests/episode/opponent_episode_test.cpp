@@ -1,0 +1,167 @@
+// The opponent in whole episodes (test (4) of issue 14), read from the episodes' frame traces over
+// many seeded episodes of two strategies: it kicks at most once, its body never overlaps ours, its
+// kicked ball rolling into our legs ends no episode as a kick failure, and a look at the ball
+// blocked by its body does not count toward the three-blind-looks rule. The messages state what
+// was measured.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "episode/batch.hpp"
+#include "episode/episode.hpp"
+
+namespace activesense {
+namespace {
+
+struct Measured {
+  int episodes = 0;
+  int episodes_with_a_kick = 0;
+  int most_kicks = 0;
+  double min_centre_distance_cm = 1e9;
+  int opponent_ball_hits = 0;           // frames the opponent's ball met our body
+  int kick_failures = 0;                // episodes ended as the paper's case 3
+  int fast_ball_leg_failures = 0;       // ... by a ball arriving faster than our robot moves it
+  int slow_opponent_ball_failures = 0;  // ... by the opponent's ball, slowed to walking pace
+  int blocked_looks = 0;  // ball looks without a ball but with the opponent in its way
+  int blocked_looks_counted_blind = 0;  // ... after which the blind-look run did not restart
+  int saved_from_blind_rule = 0;        // episodes the old rule (blocked = blind) would have ended
+  int lost_balls = 0;
+};
+
+Vec2 vec(const nlohmann::json& j) { return {j[0].get<double>(), j[1].get<double>()}; }
+
+void measure(const std::string& trace, const EpisodeResult& result, const WorldParams& wp,
+             const EpisodeParams& ep, Measured& m) {
+  std::istringstream in(trace);
+  std::string line;
+  int kicks = 0;
+  std::vector<nlohmann::json> frames;
+  // Per decision: looked at the ball, saw it, saw the opponent in its way.
+  bool looking = false, seen = false, hidden = false, check_reset = false;
+  int old_rule_run = 0;
+  bool old_rule_ended = false;
+  const auto close_decision = [&]() {
+    if (looking && !seen && hidden) {
+      ++m.blocked_looks;
+      check_reset = true;
+    }
+    const bool old_blind = looking && !seen;  // blocked looks counted as blind (before #14)
+    old_rule_run = old_blind ? old_rule_run + 1 : 0;
+    if (old_rule_run >= ep.lost_ball_after_blind_looks) old_rule_ended = true;
+  };
+  bool first_decision = true;
+  while (std::getline(in, line)) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (j.contains("decision")) {
+      if (!first_decision) close_decision();
+      first_decision = false;
+      looking = j["action"] == "ball";
+      seen = hidden = false;
+      continue;
+    }
+    if (check_reset) {
+      if (j["blind_ball_looks"].get<int>() != 0) ++m.blocked_looks_counted_blind;
+      check_reset = false;
+    }
+    kicks += j["opponent_kicked"].get<bool>();
+    m.opponent_ball_hits += j["opponent_ball_hit_robot"].get<bool>();
+    hidden |= j["ball_hidden_by_opponent"].get<bool>();
+    for (const auto& d : j["detections"]) seen |= d["object"].get<int>() == 0;
+    const double dist = (vec(j["true_pose"]) - vec(j["true_opponent"])).norm();
+    m.min_centre_distance_cm = std::min(m.min_centre_distance_cm, dist);
+    frames.push_back(j);
+  }
+  ++m.episodes;
+  m.most_kicks = std::max(m.most_kicks, kicks);
+  m.episodes_with_a_kick += kicks > 0;
+  if (!old_rule_ended) {
+    // This episode was not ended by the blind-look rule of before; nothing saved.
+  } else if (result.outcome != Outcome::kLostBall) {
+    ++m.saved_from_blind_rule;
+  }
+  m.lost_balls += result.outcome == Outcome::kLostBall;
+  if (result.outcome == Outcome::kKickFailure && frames.size() >= 2) {
+    ++m.kick_failures;
+    const auto& last = frames.back();
+    if (last["event"].get<int>() == static_cast<int>(FrameEvent::kLegsTouchedBall)) {
+      // The ball's roll over the contact frame (a wall bounce in it only shortens it): the
+      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s.
+      const auto& b = frames[frames.size() - 2];
+      const double speed = (vec(last["true_ball"]) - vec(b["true_ball"])).norm() * wp.frame_rate_hz;
+      if (speed > 40.0) ++m.fast_ball_leg_failures;
+      if (b["ball_kicked_by_opponent"].get<bool>() && speed <= 40.0)
+        ++m.slow_opponent_ball_failures;
+    }
+  }
+}
+
+Measured run(SensingPolicy& policy, std::uint64_t seed, int episodes) {
+  EpisodeConfig c;
+  c.opponent = true;
+  Measured m;
+  for (int e = 0; e < episodes; ++e) {
+    std::ostringstream trace;
+    const auto r = run_episode(c, policy, episode_seed(seed, e), TraceOptions{&trace});
+    EXPECT_TRUE(r) << r.error();
+    if (!r) continue;
+    measure(trace.str(), r.value(), c.world, c.episode, m);
+  }
+  return m;
+}
+
+void expect_the_papers_opponent(const Measured& m, const char* who) {
+  const WorldParams wp;
+  SCOPED_TRACE(who);
+  EXPECT_EQ(m.most_kicks, 1) << "most opponent kicks in one episode: " << m.most_kicks;
+  EXPECT_GT(m.episodes_with_a_kick, m.episodes / 5)
+      << m.episodes_with_a_kick << " of " << m.episodes << " episodes saw the opponent kick";
+  // Traces round positions to 0.01 cm.
+  EXPECT_GE(m.min_centre_distance_cm, wp.robots_contact_distance_cm() - 0.015)
+      << "closest centre distance " << m.min_centre_distance_cm << " cm";
+  EXPECT_EQ(m.fast_ball_leg_failures, 0)
+      << m.fast_ball_leg_failures << " of " << m.kick_failures
+      << " kick failures were a ball arriving faster than 40 cm/s into our legs";
+  EXPECT_EQ(m.blocked_looks_counted_blind, 0)
+      << m.blocked_looks_counted_blind << " of " << m.blocked_looks
+      << " blocked looks were counted as blind";
+  std::cout << who << ": " << m.episodes << " episodes, " << m.episodes_with_a_kick
+            << " with the opponent's (one) kick, closest centres " << m.min_centre_distance_cm
+            << " cm, " << m.opponent_ball_hits << " hits of our body by the opponent's ball, "
+            << m.kick_failures << " kick failures (" << m.slow_opponent_ball_failures
+            << " our robot walking into its slowed ball), " << m.blocked_looks << " blocked looks, "
+            << m.saved_from_blind_rule << " episodes the old rule would have ended as lost, "
+            << m.lost_balls << " lost balls\n";
+}
+
+TEST(OpponentEpisodes, AlwaysBallSeesOneKickSolidBodiesNoFalseKickFailuresNoBlockedBlindLooks) {
+  auto policy = make_always_policy(SensingAction::kLookAtBall);
+  const Measured m = run(*policy, 1401, 150);
+  expect_the_papers_opponent(m, "always-ball");
+  // The always-ball strategy does look through the opponent sometimes, or the rule went untested.
+  EXPECT_GT(m.blocked_looks, 0) << "no blocked look in " << m.episodes << " episodes";
+  EXPECT_GT(m.opponent_ball_hits, 0) << "the opponent's ball never met our body";
+}
+
+TEST(OpponentEpisodes, PointingSeesTheSameRules) {
+  ThresholdParams t;
+  auto policy = make_pointing_policy(t);
+  const Measured m = run(*policy, 1402, 150);
+  expect_the_papers_opponent(m, "pointing");
+}
+
+TEST(OpponentEpisodes, BlindLookRuleSparesABlockedLook) {
+  EXPECT_TRUE(is_blind_ball_look(SensingAction::kLookAtBall, false, false, false));
+  EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtBall, false, true, false));
+  EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtBall, true, false, false));
+  EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtBall, false, false, true));
+  EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtTargetGoal, false, false, false));
+}
+
+}  // namespace
+}  // namespace activesense
