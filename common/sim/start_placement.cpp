@@ -93,10 +93,11 @@ Status check_start_placement(const WorldParams& p, bool with_opponent) {
   if (with_opponent && worst_start_acceptance(p, true) < kMinStartAcceptance)
     return error_status(
         "with the opponent, world.ball_start_min_robot_distance_cm (" +
-        number_text(p.ball_start_min_robot_distance_cm) + ") and world.body_length_cm (" +
-        number_text(p.body_length_cm) + ") or twice world.opponent_body_radius_cm (" +
+        number_text(p.ball_start_min_robot_distance_cm) +
+        ") and the opponent's clearance from our robot (the larger of world.body_length_cm (" +
+        number_text(p.body_length_cm) + ") and twice world.opponent_body_radius_cm (" +
         number_text(p.opponent_body_radius_cm) +
-        ") leave room for the opponent in fewer than 1 % of " +
+        ")) leave room for the opponent in fewer than 1 % of " +
         "draws on a field of world.field_length_cm " + number_text(p.field_length_cm) +
         " x world.field_width_cm " + number_text(p.field_width_cm) +
         " with world.start_min_wall_distance_cm " + number_text(p.start_min_wall_distance_cm));

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "config/experiment_config.hpp"
 #include "episode/batch.hpp"
 #include "episode/episode.hpp"
 
@@ -161,6 +162,34 @@ TEST(OpponentEpisodes, BlindLookRuleSparesABlockedLook) {
   EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtBall, true, false, false));
   EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtBall, false, false, true));
   EXPECT_FALSE(is_blind_ball_look(SensingAction::kLookAtTargetGoal, false, false, false));
+}
+
+}  // namespace
+}  // namespace activesense
+
+namespace activesense {
+namespace {
+
+// Bad input for the opponent's configuration: the retired cooldown, a body too large to place, an
+// out-of-range radius.
+TEST(OpponentConfig, RefusesTheRetiredCooldownAndBodiesThatCannotBePlaced) {
+  const auto cooldown = config_from_json(
+      nlohmann::json::parse(R"({"opponent": true, "world": {"opponent_kick_cooldown_s": 1.0}})"));
+  ASSERT_FALSE(cooldown);
+  EXPECT_NE(cooldown.error().find("world.opponent_kick_cooldown_s"), std::string::npos)
+      << cooldown.error();
+  const auto huge = config_from_json(
+      nlohmann::json::parse(R"({"opponent": true, "world": {"opponent_body_radius_cm": 150}})"));
+  ASSERT_FALSE(huge);
+  EXPECT_NE(huge.error().find("opponent_body_radius_cm"), std::string::npos) << huge.error();
+  // Without the opponent the same body radius places nothing and is accepted.
+  EXPECT_TRUE(config_from_json(
+      nlohmann::json::parse(R"({"opponent": false, "world": {"opponent_body_radius_cm": 150}})")));
+  const auto negative = config_from_json(
+      nlohmann::json::parse(R"({"opponent": true, "world": {"opponent_body_radius_cm": -1}})"));
+  ASSERT_FALSE(negative);
+  EXPECT_NE(negative.error().find("opponent_body_radius_cm"), std::string::npos)
+      << negative.error();
 }
 
 }  // namespace
