@@ -245,7 +245,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
         terminal_reward = cfg.reward.kick_failure;
         break;
       case FrameEvent::kKicked: {
-        const KickResult k = roll_kicked_ball(world.ball.position_cm, fr.kick_velocity_cm_s, wp);
+        const KickResult k =
+            roll_kicked_ball(world.ball.position_cm, fr.kick_velocity_cm_s, wp, &world.opponent);
         outcome = k.goal ? Outcome::kGoal : Outcome::kMiss;
         result.miss_distance_cm = k.miss_distance_cm;
         terminal_reward = k.goal ? cfg.reward.goal : miss_reward(cfg.reward, k.miss_distance_cm);

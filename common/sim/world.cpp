@@ -466,15 +466,20 @@ int roll_ball(BallState& b, const WorldParams& p, double dt) {
   return 0;
 }
 
-KickResult roll_kicked_ball(Vec2 position, Vec2 velocity, const WorldParams& p) {
+KickResult roll_kicked_ball(Vec2 position, Vec2 velocity, const WorldParams& p,
+                            const OpponentState* opponent) {
   KickResult result;
-  BallState b{position, velocity, false};
+  World w;  // only the ball and the opponent take part
+  if (opponent != nullptr) w.opponent = *opponent;
+  BallState& b = w.ball;
+  b = {position, velocity, false};
   const double dt = p.frame_dt_s();
   const double line_x = p.half_length_cm();
   bool reached_line = false;
   for (int i = 0; i < 100000 && b.velocity_cm_s.squared_norm() > 0.0; ++i) {
     const double vx_before = b.velocity_cm_s.x;
     const int goal = roll_ball(b, p, dt);
+    ball_meets_opponent(w, p);
     if (goal == 1) {
       result.goal = true;
       result.miss_distance_cm = 0.0;

@@ -153,7 +153,10 @@ struct KickResult {
   bool goal = false;
   double miss_distance_cm = std::numeric_limits<double>::infinity();
 };
-KickResult roll_kicked_ball(Vec2 position_cm, Vec2 velocity_cm_s, const WorldParams& params);
+// With an opponent, the ball meets its body on the way as it meets a wall (a kick into the
+// opponent bounces off it); the miss distance stays the spec's straight-line one.
+KickResult roll_kicked_ball(Vec2 position_cm, Vec2 velocity_cm_s, const WorldParams& params,
+                            const OpponentState* opponent = nullptr);
 
 // One frame of free ball motion (rolling friction, wall bounces); returns +1 when the ball enters
 // the target goal, -1 when it enters the own goal, 0 otherwise.

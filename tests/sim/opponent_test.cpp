@@ -131,6 +131,20 @@ TEST(Opponent, TheBallBouncesOffItsBodyLikeOffAWall) {
   EXPECT_LT(w.ball.position_cm.x, -contact);
 }
 
+TEST(Opponent, OurKickIntoItsBodyBouncesOffInsteadOfScoring) {
+  WorldParams p;
+  OpponentState keeper;
+  keeper.present = true;
+  keeper.has_kicked = true;
+  keeper.pose = {160, 0, kPi};
+  EXPECT_TRUE(roll_kicked_ball({100, 0}, {180, 0}, p).goal);
+  const KickResult blocked = roll_kicked_ball({100, 0}, {180, 0}, p, &keeper);
+  EXPECT_FALSE(blocked.goal) << "the kick went through the opponent standing in the goal's way";
+  // Beside the opponent the same kick still scores.
+  keeper.pose = {160, 40, kPi};
+  EXPECT_TRUE(roll_kicked_ball({100, 0}, {180, 0}, p, &keeper).goal);
+}
+
 TEST(Opponent, ItsKickedBallIntoOurLegsBouncesAndIsNoKickFailure) {
   WorldParams p;
   const FieldGeometry f = make_field_geometry(p);
