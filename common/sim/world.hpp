@@ -60,12 +60,18 @@ struct BallState {
   Vec2 position_cm;
   Vec2 velocity_cm_s;
   bool held = false;
+  // Rolling from the opponent's kick (bounces included) and not yet moved by our robot: while it
+  // is faster than our robot can push a ball, meeting our body is a collision (a bounce), not our
+  // failed grab. Cleared at rest, at a grab, a grab's nudge or a push of our body.
+  bool kicked_by_opponent = false;
+  // Still inside the opponent's body disc after its kick: its own body does not stop the ball.
+  bool leaving_opponent = false;
 };
 
 struct OpponentState {
   bool present = false;
   Pose pose;
-  double kick_cooldown_s = 0.0;
+  bool has_kicked = false;  // the paper's opponent kicks once; afterwards it stands still
 };
 
 struct World {
@@ -99,6 +105,11 @@ struct FrameObservation {
   bool blurred = false;
   int detection_count = 0;
   std::array<Detection, 12> detections{};
+  // The ball lay in the view behind the opponent's body and the opponent was detected in this
+  // frame: the robot saw the opponent where it looked for the ball. Known to the robot (it has
+  // the opponent's detection in the ball's direction); the lost-ball rule reads it, the
+  // estimator does not.
+  bool ball_hidden_by_opponent = false;
 };
 
 enum class FrameEvent : std::uint8_t {
@@ -114,6 +125,10 @@ struct FrameResult {
   FrameObservation observation;
   FrameEvent event = FrameEvent::kNone;
   Vec2 kick_velocity_cm_s;  // with kKicked
+  // Ground truth for tests and traces: the opponent kicked in this frame; a ball the opponent
+  // kicked met our robot's body in this frame (and bounced off it).
+  bool opponent_kicked = false;
+  bool opponent_ball_hit_robot = false;
 };
 
 // Draws a start state as the spec says: robot and ball uniform with clearances, bias per episode.
@@ -138,7 +153,10 @@ struct KickResult {
   bool goal = false;
   double miss_distance_cm = std::numeric_limits<double>::infinity();
 };
-KickResult roll_kicked_ball(Vec2 position_cm, Vec2 velocity_cm_s, const WorldParams& params);
+// With an opponent, the ball meets its body on the way as it meets a wall (a kick into the
+// opponent bounces off it); the miss distance stays the spec's straight-line one.
+KickResult roll_kicked_ball(Vec2 position_cm, Vec2 velocity_cm_s, const WorldParams& params,
+                            const OpponentState* opponent = nullptr);
 
 // One frame of free ball motion (rolling friction, wall bounces); returns +1 when the ball enters
 // the target goal, -1 when it enters the own goal, 0 otherwise.
