@@ -51,12 +51,42 @@ std::vector<Vec2> robot_protocol_ball_positions() {
   return {{150.0, 0.0}, {120.0, 60.0}, {120.0, -60.0}, {80.0, 30.0}, {170.0, -40.0}};
 }
 
+namespace {
+
+template <std::size_t N>
+std::size_t bin_of(const std::array<double, N>& edges, double value) {
+  std::size_t bin = 0;
+  while (bin < N && value >= edges[bin]) ++bin;
+  return bin;
+}
+
+template <std::size_t N, std::size_t B>
+nlohmann::json profile_json(const std::array<double, N>& edges,
+                            const std::array<ActionProfile::Counts, B>& counts) {
+  static_assert(B == N + 1);
+  nlohmann::json profile = nlohmann::json::array();
+  for (std::size_t bin = 0; bin < B; ++bin) {
+    nlohmann::json row = {{"from_cm", bin == 0 ? 0.0 : edges[bin - 1]}};
+    row["to_cm"] = bin < N ? nlohmann::json(edges[bin]) : nlohmann::json(nullptr);
+    nlohmann::json actions = nlohmann::json::object();
+    for (int a = 0; a < kSensingActionCount; ++a)
+      actions[std::string(kSensingActionNames[a])] = counts[bin][a];
+    row["actions"] = actions;
+    profile.push_back(row);
+  }
+  return profile;
+}
+
+}  // namespace
+
 void ActionProfile::add(const EpisodeResult& e) {
   for (int t = 0; t < e.transition_count(); ++t) {
-    std::size_t bin = 0;
-    while (bin < kProfileEdgesCm.size() && e.states[t].ball_distance_cm >= kProfileEdgesCm[bin])
-      ++bin;
-    ++counts[bin][index_of(e.actions[t])];
+    const AugmentedState& s = e.states[t];
+    const int a = index_of(e.actions[t]);
+    ++counts[bin_of(kProfileEdgesCm, s.ball_distance_cm)][a];
+    const std::size_t o = bin_of(kOpponentEdgesCm, s.opponent_distance_cm);
+    ++by_opponent[o][a];
+    if (s.ball_distance_cm < kNearBallCm) ++by_opponent_near_ball[o][a];
   }
 }
 
@@ -89,24 +119,35 @@ Result<Evaluation> evaluate(const EpisodeConfig& config, const SensingPolicy& po
   }
   Evaluation e;
   e.policy = name;
+  e.opponent = config.opponent;
   e.summary = summarise(results);
   for (const auto& r : results) e.profile.add(r);
+  e.episodes = episode_records(results);
   return e;
 }
 
 nlohmann::json evaluation_to_json(const Evaluation& e) {
-  nlohmann::json profile = nlohmann::json::array();
-  for (std::size_t bin = 0; bin < e.profile.counts.size(); ++bin) {
-    nlohmann::json row = {{"from_cm", bin == 0 ? 0.0 : kProfileEdgesCm[bin - 1]}};
-    row["to_cm"] = bin < kProfileEdgesCm.size() ? nlohmann::json(kProfileEdgesCm[bin])
-                                                : nlohmann::json(nullptr);
-    nlohmann::json counts = nlohmann::json::object();
-    for (int a = 0; a < kSensingActionCount; ++a)
-      counts[std::string(kSensingActionNames[a])] = e.profile.counts[bin][a];
-    row["actions"] = counts;
-    profile.push_back(row);
+  nlohmann::json j = {{"policy", e.policy},
+                      {"summary", summary_to_json(e.summary)},
+                      {"profile", profile_json(kProfileEdgesCm, e.profile.counts)}};
+  if (e.opponent)
+    j["opponent_profile"] = {
+        {"all", profile_json(kOpponentEdgesCm, e.profile.by_opponent)},
+        {"ball_within_cm", kNearBallCm},
+        {"near_ball", profile_json(kOpponentEdgesCm, e.profile.by_opponent_near_ball)}};
+  j["episodes"] = episode_records_to_json(e.episodes);
+  return j;
+}
+
+Result<std::vector<PairedComparison>> paired_against_first(const std::vector<Evaluation>& results) {
+  std::vector<PairedComparison> out;
+  for (std::size_t i = 1; i < results.size(); ++i) {
+    auto c = paired_comparison(results[0].policy, results[0].episodes, results[i].policy,
+                               results[i].episodes);
+    if (!c) return c.error_value();
+    out.push_back(std::move(c.value()));
   }
-  return {{"policy", e.policy}, {"summary", summary_to_json(e.summary)}, {"profile", profile}};
+  return out;
 }
 
 void TuneResult::add(TunePoint p) {

@@ -15,6 +15,7 @@
 
 #include "config/experiment_config.hpp"
 #include "episode/batch.hpp"
+#include "evaluation/paired.hpp"
 
 namespace activesense {
 
@@ -31,17 +32,27 @@ std::vector<Pose> robot_protocol_robot_starts();
 std::vector<Vec2> robot_protocol_ball_positions();
 inline constexpr int kRobotProtocolRuns = 3;
 
-// How often a strategy chose each action, by estimated ball distance.
+// How often a strategy chose each action, by estimated ball distance d_b, and (the opponent
+// scenario) by o_d, the estimated distance of the opponent near the ball, over all decisions and
+// over those with the ball estimated within kNearBallCm (where the paper says the learned policy
+// watches the ball when the opponent is close).
 inline constexpr std::array<double, 4> kProfileEdgesCm = {30.0, 60.0, 100.0, 200.0};
+inline constexpr std::array<double, 4> kOpponentEdgesCm = {30.0, 60.0, 100.0, 200.0};
+inline constexpr double kNearBallCm = 60.0;
 struct ActionProfile {
-  std::array<std::array<long, kSensingActionCount>, kProfileEdgesCm.size() + 1> counts{};
+  using Counts = std::array<long, kSensingActionCount>;
+  std::array<Counts, kProfileEdgesCm.size() + 1> counts{};
+  std::array<Counts, kOpponentEdgesCm.size() + 1> by_opponent{};
+  std::array<Counts, kOpponentEdgesCm.size() + 1> by_opponent_near_ball{};
   void add(const EpisodeResult& e);
 };
 
 struct Evaluation {
   std::string policy;
+  bool opponent = false;  // the opponent profile is written only then
   Summary summary;
   ActionProfile profile;
+  std::vector<EpisodeRecord> episodes;  // in episode index order
 };
 
 // Runs `episodes` episodes (random starts) or the 45 of the robot protocol; fails as
@@ -51,7 +62,11 @@ Result<Evaluation> evaluate(const EpisodeConfig& config, const SensingPolicy& po
                             int episodes, int threads,
                             const std::function<void(int, int)>& progress = {});
 
+// {"policy", "summary", "profile", "opponent_profile" (with the opponent: {"all": [...],
+// "ball_within_cm": 60, "near_ball": [...]}), "episodes" (episode_records_to_json)}.
 nlohmann::json evaluation_to_json(const Evaluation& e);
+// The paired rows of `evaluate`: results[0] against each of the others, in order.
+Result<std::vector<PairedComparison>> paired_against_first(const std::vector<Evaluation>& results);
 
 // One point of a baseline sweep and the whole sweep.
 struct TunePoint {

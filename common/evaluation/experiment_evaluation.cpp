@@ -125,34 +125,16 @@ Result<nlohmann::json> experiment_results_json(const std::vector<TuneResult>& tu
     out["tuning"].push_back({{"strategy", r.strategy},
                              {"points", tune_points_to_json(r, facts_summary_to_json)},
                              {"best", r.best}});
-  const auto returns = [](const StrategyEpisodes& s) {
-    std::vector<double> v;
-    for (const auto& e : s.episodes) v.push_back(e.total_return);
-    return v;
-  };
-  const auto goals = [](const StrategyEpisodes& s) {
-    std::vector<bool> v;
-    for (const auto& e : s.episodes) v.push_back(e.outcome == Outcome::kGoal);
-    return v;
-  };
   for (const auto& s : evaluation)
     out["evaluation"].push_back(
         {{"policy", s.policy}, {"summary", facts_summary_to_json(summarise(s.episodes))}});
+  if (evaluation.empty()) return out;
+  const auto learned = episode_records(evaluation[0].episodes);
   for (std::size_t i = 1; i < evaluation.size(); ++i) {
-    const StrategyEpisodes& a = evaluation[0];
-    const StrategyEpisodes& b = evaluation[i];
-    auto d = paired_return_difference(returns(a), returns(b));
-    if (!d) return d.error_value(a.policy + " against " + b.policy + ": ");
-    auto m = mcnemar_on_goals(goals(a), goals(b));
-    if (!m) return m.error_value(a.policy + " against " + b.policy + ": ");
-    nlohmann::json ci = nlohmann::json(nullptr);
-    if (d->ci95_low) ci = {*d->ci95_low, *d->ci95_high};
-    out["paired"].push_back(
-        {{"a", a.policy},
-         {"b", b.policy},
-         {"episodes", d->episodes},
-         {"return_difference", {{"mean", d->mean}, {"ci95", ci}}},
-         {"goals", {{"a_only", m->a_only}, {"b_only", m->b_only}, {"mcnemar_p", m->p}}}});
+    const auto other = episode_records(evaluation[i].episodes);
+    auto c = paired_comparison(evaluation[0].policy, learned, evaluation[i].policy, other);
+    if (!c) return c.error_value();
+    out["paired"].push_back(paired_comparison_to_json(c.value(), learned, other));
   }
   return out;
 }

@@ -61,6 +61,12 @@ double student_t_quantile(double p, double df) {
   return 0.5 * (lo + hi);
 }
 
+double student_t_two_sided_p(double t, double df) {
+  if (std::isnan(t)) return 1.0;
+  if (std::isinf(t)) return 0.0;
+  return regularised_beta(df / 2.0, 0.5, df / (df + t * t));
+}
+
 Result<PairedReturnDifference> paired_return_difference(std::span<const double> a,
                                                         std::span<const double> b) {
   using R = Result<PairedReturnDifference>;
@@ -68,6 +74,10 @@ Result<PairedReturnDifference> paired_return_difference(std::span<const double> 
     return R::failure("paired returns: " + std::to_string(a.size()) + " against " +
                       std::to_string(b.size()) + " episodes");
   if (a.empty()) return R::failure("paired returns: no episodes");
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (!std::isfinite(a[i]) || !std::isfinite(b[i]))
+      return R::failure("paired returns: episode " + std::to_string(i) +
+                        "'s return is not a finite number");
   PairedReturnDifference out;
   out.episodes = static_cast<int>(a.size());
   const double n = static_cast<double>(a.size());
@@ -77,9 +87,14 @@ Result<PairedReturnDifference> paired_return_difference(std::span<const double> 
   if (a.size() < 2) return out;
   double squares = 0.0;  // two passes: the differences can be large beside their spread
   for (std::size_t i = 0; i < a.size(); ++i) squares += std::pow(a[i] - b[i] - out.mean, 2);
-  const double half = student_t_quantile(0.975, n - 1.0) * std::sqrt(squares / (n - 1.0) / n);
+  const double se = std::sqrt(squares / (n - 1.0) / n);
+  const double half = student_t_quantile(0.975, n - 1.0) * se;
   out.ci95_low = out.mean - half;
   out.ci95_high = out.mean + half;
+  if (se > 0.0)
+    out.p = student_t_two_sided_p(out.mean / se, n - 1.0);
+  else
+    out.p = out.mean == 0.0 ? 1.0 : 0.0;
   return out;
 }
 
@@ -95,9 +110,9 @@ double mcnemar_exact_p(int a_only, int b_only) {
   return std::min(1.0, 2.0 * tail);
 }
 
-Result<McNemar> mcnemar_on_goals(const std::vector<bool>& a, const std::vector<bool>& b) {
+Result<McNemar> mcnemar_exact(const std::vector<bool>& a, const std::vector<bool>& b) {
   if (a.size() != b.size())
-    return Result<McNemar>::failure("paired goals: " + std::to_string(a.size()) + " against " +
+    return Result<McNemar>::failure("McNemar: " + std::to_string(a.size()) + " against " +
                                     std::to_string(b.size()) + " episodes");
   McNemar m;
   for (std::size_t i = 0; i < a.size(); ++i) {
@@ -106,6 +121,105 @@ Result<McNemar> mcnemar_on_goals(const std::vector<bool>& a, const std::vector<b
   }
   m.p = mcnemar_exact_p(m.a_only, m.b_only);
   return m;
+}
+
+EpisodeRecord episode_record(const EpisodeResult& e, int index) {
+  return {index, e.seed, e.outcome, e.total_return, e.duration_s, e.transition_count()};
+}
+
+std::vector<EpisodeRecord> episode_records(const std::vector<EpisodeResult>& episodes) {
+  std::vector<EpisodeRecord> out;
+  out.reserve(episodes.size());
+  for (std::size_t i = 0; i < episodes.size(); ++i)
+    out.push_back(episode_record(episodes[i], static_cast<int>(i)));
+  return out;
+}
+
+namespace {
+
+std::vector<bool> events(const std::vector<EpisodeRecord>& episodes, Outcome outcome) {
+  std::vector<bool> v;
+  v.reserve(episodes.size());
+  for (const auto& e : episodes) v.push_back(e.outcome == outcome);
+  return v;
+}
+
+int count(const std::vector<EpisodeRecord>& episodes, Outcome outcome) {
+  int n = 0;
+  for (const auto& e : episodes) n += e.outcome == outcome;
+  return n;
+}
+
+nlohmann::json mcnemar_json(const McNemar& m, int a, int b) {
+  return {{"test", "McNemar exact"}, {"a", a},          {"b", b},
+          {"a_only", m.a_only},      {"b_only", m.b_only}, {"mcnemar_p", m.p}};
+}
+
+}  // namespace
+
+Result<PairedComparison> paired_comparison(const std::string& a,
+                                           const std::vector<EpisodeRecord>& ea,
+                                           const std::string& b,
+                                           const std::vector<EpisodeRecord>& eb) {
+  using R = Result<PairedComparison>;
+  const std::string who = a + " against " + b + ": ";
+  if (ea.size() != eb.size())
+    return R::failure(who + "not the same episodes (" + std::to_string(ea.size()) + " against " +
+                      std::to_string(eb.size()) + "), refused for pairing");
+  for (std::size_t i = 0; i < ea.size(); ++i)
+    if (ea[i].seed != eb[i].seed || ea[i].index != eb[i].index)
+      return R::failure(who + "episode " + std::to_string(i) + " is not the same episode (index " +
+                        std::to_string(ea[i].index) + " seed " + std::to_string(ea[i].seed) +
+                        " against index " + std::to_string(eb[i].index) + " seed " +
+                        std::to_string(eb[i].seed) + "), refused for pairing");
+  std::vector<double> ra, rb;
+  for (const auto& e : ea) ra.push_back(e.total_return);
+  for (const auto& e : eb) rb.push_back(e.total_return);
+  auto d = paired_return_difference(ra, rb);
+  if (!d) return d.error_value(who);
+  auto goals = mcnemar_exact(events(ea, Outcome::kGoal), events(eb, Outcome::kGoal));
+  if (!goals) return goals.error_value(who);
+  auto lost = mcnemar_exact(events(ea, Outcome::kLostBall), events(eb, Outcome::kLostBall));
+  if (!lost) return lost.error_value(who);
+  return PairedComparison{a, b, d.value(), goals.value(), lost.value()};
+}
+
+nlohmann::json paired_comparison_to_json(const PairedComparison& c,
+                                         const std::vector<EpisodeRecord>& ea,
+                                         const std::vector<EpisodeRecord>& eb) {
+  const PairedReturnDifference& d = c.return_difference;
+  nlohmann::json ci = nullptr, p = nullptr;
+  if (d.ci95_low && d.ci95_high) ci = {*d.ci95_low, *d.ci95_high};
+  if (d.p) p = *d.p;
+  return {{"a", c.a},
+          {"b", c.b},
+          {"episodes", d.episodes},
+          {"return_difference", {{"test", "paired t"}, {"mean", d.mean}, {"ci95", ci}, {"p", p}}},
+          {"goals", mcnemar_json(c.goals, count(ea, Outcome::kGoal), count(eb, Outcome::kGoal))},
+          {"lost_balls", mcnemar_json(c.lost_balls, count(ea, Outcome::kLostBall),
+                                      count(eb, Outcome::kLostBall))}};
+}
+
+nlohmann::json episode_records_to_json(const std::vector<EpisodeRecord>& episodes) {
+  static constexpr char kLetters[kOutcomeCount] = {'G', 'M', 'K', 'L', 'T'};
+  nlohmann::json index = nlohmann::json::array(), seed = nlohmann::json::array(),
+                 goal = nlohmann::json::array(), lost = nlohmann::json::array(),
+                 ret = nlohmann::json::array(), duration = nlohmann::json::array(),
+                 decisions = nlohmann::json::array();
+  std::string outcome;
+  for (const auto& e : episodes) {
+    index.push_back(e.index);
+    seed.push_back(e.seed);
+    outcome += kLetters[static_cast<int>(e.outcome)];
+    goal.push_back(e.outcome == Outcome::kGoal ? 1 : 0);
+    lost.push_back(e.outcome == Outcome::kLostBall ? 1 : 0);
+    ret.push_back(e.total_return);
+    duration.push_back(e.duration_s);
+    decisions.push_back(e.decisions);
+  }
+  return {{"index", index},   {"seed", seed},         {"outcome", outcome},
+          {"goal", goal},     {"lost_ball", lost},    {"return", ret},
+          {"duration_s", duration}, {"decisions", decisions}};
 }
 
 }  // namespace activesense

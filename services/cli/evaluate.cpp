@@ -1,6 +1,7 @@
 // `activesense evaluate` and `activesense tune-baseline`: strategies compared on the same seeds
-// (Table 1 columns with 95 % intervals, what each looks at by ball distance) and the sweeps that
-// tune the hand-made baselines to their best mean return.
+// (Table 1 columns with 95 % intervals, the first policy against each other one paired episode
+// by episode, what each looks at by ball distance, per-episode outcomes in the JSON) and the
+// sweeps that tune the hand-made baselines to their best mean return.
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -11,6 +12,7 @@
 #include "evaluation/evaluation.hpp"
 #include "flags.hpp"
 #include "policy/policy_file.hpp"
+#include "results_tables.hpp"
 #include "table.hpp"
 
 namespace activesense::cli {
@@ -20,7 +22,9 @@ constexpr const char* kEvaluateHelp = R"(usage: activesense evaluate [FLAGS]
 
 Runs every policy on the same episode seeds and prints the paper's Table 1 columns (goals,
 misses, miss distance mean ± sd, kick failures) plus lost balls, time limits and the mean return
-with 95 % intervals.
+with 95 % intervals; then the first policy against each of the others on the same episodes:
+the mean return difference (paired t: 95 % interval, p-value) and exact McNemar tests on goals
+and on lost balls.
 
   --policies LIST   comma-separated: random | ball | panning | pointing | greedy |
                     always-ACTION | PATH.json | ball-near:POLICY (a diagnostic: POLICY, but
@@ -35,7 +39,8 @@ with 95 % intervals.
   --opponent        with the opponent robot
   --threads T       episode threads (default: all cores)
   --profile         also print how often each policy looks at what, by ball distance
-  --json FILE       also write everything as JSON to FILE
+  --json FILE       also write everything as JSON to FILE, with every episode's index, seed,
+                    outcome, return, duration and decisions per policy, and the paired rows
   --help            this text
 )";
 
@@ -181,6 +186,16 @@ int evaluate_command(const std::vector<std::string>& args) {
     std::cout << "  " << e.policy << " " << std::fixed << std::setprecision(3)
               << e.summary.success_ratio() << " ± " << e.summary.success_ci95();
   std::cout << '\n';
+  auto paired = paired_against_first(results);
+  if (!paired) return fail(paired.error(), 1);
+  nlohmann::json paired_json = nlohmann::json::array();
+  for (std::size_t i = 0; i < paired->size(); ++i)
+    paired_json.push_back(paired_comparison_to_json((*paired)[i], results[0].episodes,
+                                                    results[i + 1].episodes));
+  if (!paired_json.empty()) {
+    std::cout << '\n';
+    print_paired(std::cout, paired_json);
+  }
   if (flags->has("profile"))
     for (const auto& e : results) print_profile(std::cout, e);
   if (auto path = flags->get("json")) {
@@ -198,6 +213,7 @@ int evaluate_command(const std::vector<std::string>& args) {
           {"goal_bearing_weight", config.greedy.goal_bearing_weight}}},
         {"results", nlohmann::json::array()}};
     for (const auto& e : results) j["results"].push_back(evaluation_to_json(e));
+    j["paired"] = paired_json;
     std::ofstream out(*path);
     if (!out) return fail("cannot write " + *path, 1);
     out << j.dump(2) << '\n';

@@ -220,6 +220,49 @@ json evaluation_results(const json& answer) {
   return last.is_object() ? last : json();
 }
 
+void print_paired(std::ostream& out, const json& paired) {
+  using A = TextTable::Align;
+  if (!paired.is_array()) return;
+  TextTable t({{"a", A::kLeft},
+               {"b", A::kLeft},
+               {"episodes"},
+               {"return a - b"},
+               {"95 % CI", A::kLeft},
+               {"t p"},
+               {"goals a/b"},
+               {"only a/b"},
+               {"McNemar p"},
+               {"lost a/b"},
+               {"only a/b"},
+               {"McNemar p"}});
+  static const json kEmpty = json::object();
+  const auto part = [](const json& row, const char* key) -> const json& {
+    const json* f = field(row, key);
+    return f ? *f : kEmpty;
+  };
+  const auto pair = [](const json& j, const char* a, const char* b) {
+    const std::string x = whole(j, a), y = whole(j, b);
+    return x == "-" && y == "-" ? std::string("-") : x + "/" + y;
+  };
+  for (const auto& row : paired) {
+    const json& diff = part(row, "return_difference");
+    const json& goals = part(row, "goals");
+    const json& lost = part(row, "lost_balls");
+    std::string ci = "-";
+    if (const json* c = field(diff, "ci95");
+        c && c->is_array() && c->size() == 2 && (*c)[0].is_number() && (*c)[1].is_number())
+      ci = "[" + format("%.2f", (*c)[0].get<double>()) + ", " +
+           format("%.2f", (*c)[1].get<double>()) + "]";
+    t.add_row({text(row, "a"), text(row, "b"), whole(row, "episodes"), fixed(diff, "mean", 2), ci,
+               general(diff, "p"), pair(goals, "a", "b"), pair(goals, "a_only", "b_only"),
+               general(goals, "mcnemar_p"), pair(lost, "a", "b"), pair(lost, "a_only", "b_only"),
+               general(lost, "mcnemar_p")});
+  }
+  out << "paired differences on the same episodes (return: paired t; goals and lost balls: exact "
+         "McNemar on the episodes where only one of the two had it)\n";
+  t.print(out, "  ");
+}
+
 void print_results(std::ostream& out, const json& results) {
   using A = TextTable::Align;
   if (const json* tuning = field(results, "tuning");
@@ -270,30 +313,8 @@ void print_results(std::ostream& out, const json& results) {
   }
   if (const json* paired = field(results, "paired");
       paired && paired->is_array() && !paired->empty()) {
-    TextTable t({{"a", A::kLeft},
-                 {"b", A::kLeft},
-                 {"episodes"},
-                 {"return a - b"},
-                 {"95 % CI", A::kLeft},
-                 {"goals a only"},
-                 {"goals b only"},
-                 {"McNemar p"}});
-    for (const auto& row : *paired) {
-      static const json kEmpty = json::object();
-      const json* d = field(row, "return_difference");
-      const json* g = field(row, "goals");
-      const json& diff = d ? *d : kEmpty;
-      const json& goals = g ? *g : kEmpty;
-      std::string ci = "-";
-      if (const json* c = field(diff, "ci95");
-          c && c->is_array() && c->size() == 2 && (*c)[0].is_number() && (*c)[1].is_number())
-        ci = "[" + format("%.2f", (*c)[0].get<double>()) + ", " +
-             format("%.2f", (*c)[1].get<double>()) + "]";
-      t.add_row({text(row, "a"), text(row, "b"), whole(row, "episodes"), fixed(diff, "mean", 2), ci,
-                 whole(goals, "a_only"), whole(goals, "b_only"), general(goals, "mcnemar_p")});
-    }
-    out << "\npaired differences on the same episodes (return: paired t; goals: exact McNemar)\n";
-    t.print(out, "  ");
+    out << '\n';
+    print_paired(out, *paired);
   }
 }
 

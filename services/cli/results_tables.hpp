@@ -46,6 +46,9 @@ void print_learning_curve(std::ostream& out, const nlohmann::json& batches);
 // or {"evaluations": [...]} whose last entry is it or holds it under "results" /
 // "results_json" (an object or its text). Null when there is none.
 nlohmann::json evaluation_results(const nlohmann::json& answer);
+// The paired rows (paired_comparison_to_json's) as a table: return difference with its interval
+// and t p-value, goals and lost balls with McNemar's p. `evaluate` prints its own with it too.
+void print_paired(std::ostream& out, const nlohmann::json& paired);
 // Tuning sweeps, the Table-1 comparison and the paired differences of a results object.
 void print_results(std::ostream& out, const nlohmann::json& results);
 

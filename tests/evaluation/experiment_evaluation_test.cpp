@@ -157,10 +157,29 @@ TEST(ResultsJson, TuningBestPairedRowsByHand) {
   EXPECT_EQ(p["goals"]["a_only"], 2);  // episodes 1 and 3
   EXPECT_EQ(p["goals"]["b_only"], 1);  // episode 2
   EXPECT_DOUBLE_EQ(p["goals"]["mcnemar_p"].get<double>(), 1.0);
+  EXPECT_EQ(p["lost_balls"]["a_only"], 0);
+  EXPECT_EQ(p["lost_balls"]["b_only"], 1);  // episode 1
+  EXPECT_DOUBLE_EQ(p["lost_balls"]["mcnemar_p"].get<double>(), 1.0);
+  ASSERT_TRUE(p["return_difference"]["p"].is_number());
+  // The same rows as paired_comparison gives for the two runs' records (one code, not two).
+  auto direct = paired_comparison("learned", episode_records(table[0].episodes), "pointing",
+                                  episode_records(table[1].episodes));
+  ASSERT_TRUE(direct);
+  EXPECT_EQ(p, paired_comparison_to_json(direct.value(), episode_records(table[0].episodes),
+                                         episode_records(table[1].episodes)));
   // Strategies run on different numbers of episodes cannot be paired.
   auto bad = experiment_results_json({}, {table[0], {"ball", {facts(Outcome::kGoal, 1)}}});
   ASSERT_FALSE(bad);
-  EXPECT_EQ(bad.error(), "learned against ball: paired returns: 4 against 1 episodes");
+  EXPECT_EQ(bad.error(),
+            "learned against ball: not the same episodes (4 against 1), refused for pairing");
+  // Nor can episodes on other seeds (a task run on another evaluation seed).
+  auto moved = table;
+  for (auto& e : moved[1].episodes) e.seed = 7;
+  auto other = experiment_results_json({}, moved);
+  ASSERT_FALSE(other);
+  EXPECT_NE(other.error().find("learned against pointing: episode 0 is not the same episode"),
+            std::string::npos)
+      << other.error();
 }
 
 TEST(ResultsJson, FactsGiveTheInProcessSummaryExceptTransitions) {
