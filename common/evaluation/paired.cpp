@@ -151,8 +151,8 @@ int count(const std::vector<EpisodeRecord>& episodes, Outcome outcome) {
 }
 
 nlohmann::json mcnemar_json(const McNemar& m, int a, int b) {
-  return {{"test", "McNemar exact"}, {"a", a},          {"b", b},
-          {"a_only", m.a_only},      {"b_only", m.b_only}, {"mcnemar_p", m.p}};
+  return {{"test", "McNemar exact"}, {"a", a},          {"b", b}, {"a_only", m.a_only},
+          {"b_only", m.b_only},      {"mcnemar_p", m.p}};
 }
 
 }  // namespace
@@ -217,9 +217,8 @@ nlohmann::json episode_records_to_json(const std::vector<EpisodeRecord>& episode
     duration.push_back(e.duration_s);
     decisions.push_back(e.decisions);
   }
-  return {{"index", index},   {"seed", seed},         {"outcome", outcome},
-          {"goal", goal},     {"lost_ball", lost},    {"return", ret},
-          {"duration_s", duration}, {"decisions", decisions}};
+  return {{"index", index},    {"seed", seed},  {"outcome", outcome},     {"goal", goal},
+          {"lost_ball", lost}, {"return", ret}, {"duration_s", duration}, {"decisions", decisions}};
 }
 
 }  // namespace activesense

@@ -39,8 +39,9 @@ and on lost balls.
   --opponent        with the opponent robot
   --threads T       episode threads (default: all cores)
   --profile         also print how often each policy looks at what, by ball distance
-  --json FILE       also write everything as JSON to FILE, with every episode's index, seed,
-                    outcome, return, duration and decisions per policy, and the paired rows
+  --json FILE       also write everything as JSON (one line) to FILE, with every episode's
+                    index, seed, outcome, return, duration and decisions per policy, the paired
+                    rows and, with --opponent, what each looks at by opponent distance o_d
   --help            this text
 )";
 
@@ -190,8 +191,8 @@ int evaluate_command(const std::vector<std::string>& args) {
   if (!paired) return fail(paired.error(), 1);
   nlohmann::json paired_json = nlohmann::json::array();
   for (std::size_t i = 0; i < paired->size(); ++i)
-    paired_json.push_back(paired_comparison_to_json((*paired)[i], results[0].episodes,
-                                                    results[i + 1].episodes));
+    paired_json.push_back(
+        paired_comparison_to_json((*paired)[i], results[0].episodes, results[i + 1].episodes));
   if (!paired_json.empty()) {
     std::cout << '\n';
     print_paired(std::cout, paired_json);
@@ -216,7 +217,8 @@ int evaluate_command(const std::vector<std::string>& args) {
     j["paired"] = paired_json;
     std::ofstream out(*path);
     if (!out) return fail("cannot write " + *path, 1);
-    out << j.dump(2) << '\n';
+    // On one line: indented, the per-episode columns take a line an episode (2.3 times the size).
+    out << j.dump() << '\n';
   }
   return 0;
 }

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 
 namespace {
@@ -180,12 +181,99 @@ TEST(Cli, TrainWritesAResultsFolderThatLspiAndEvaluateRead) {
   const auto ej = read_json(eval);
   ASSERT_EQ(ej["results"].size(), 2u);
   EXPECT_EQ(ej["results"][1]["summary"]["episodes"], 45);
+  EXPECT_EQ(ej["results"][1]["episodes"]["seed"], ej["results"][0]["episodes"]["seed"]);
+  EXPECT_EQ(ej["results"][1]["episodes"]["seed"].size(), 45u);
+  EXPECT_EQ(ej["paired"][0]["episodes"], 45);
+  EXPECT_FALSE(ej["results"][0].contains("opponent_profile"));
 
   // The opponent run warm-starts from it.
   const Output w = run("train --out " + dir + "-opp --overwrite --opponent --batches 1 --config " +
                        config + " --warm-start " + dir + "/warm_start.json");
   ASSERT_EQ(w.code, 0) << w.out;
   EXPECT_EQ(read_json(dir + "-opp/policy.json")["weights"].size(), 486u);
+}
+
+TEST(Cli, EvaluateListsEveryEpisodeAndPairsTheFirstPolicyWithTheOthers) {
+  const std::string path = testing::TempDir() + "/paired.json";
+  const Output o = run(
+      "evaluate --policies pointing,ball,random --episodes 12 --seed 5 --threads 2 --json " + path);
+  ASSERT_EQ(o.code, 0) << o.out;
+  EXPECT_NE(o.out.find("paired differences on the same episodes"), std::string::npos) << o.out;
+  const auto j = read_json(path);
+  ASSERT_EQ(j["results"].size(), 3u);
+  const auto& first = j["results"][0]["episodes"];
+  for (const auto& r : j["results"]) {
+    const auto& e = r["episodes"];
+    ASSERT_EQ(e["seed"].size(), 12u) << r["policy"];
+    EXPECT_EQ(e["seed"], first["seed"]) << r["policy"] << ": not the same episode seeds";
+    EXPECT_EQ(e["outcome"].get<std::string>().size(), 12u);
+    int goals = 0, lost = 0;
+    double sum = 0;
+    for (int i = 0; i < 12; ++i) {
+      EXPECT_EQ(e["index"][i], i);
+      goals += e["goal"][i].get<int>();
+      lost += e["lost_ball"][i].get<int>();
+      EXPECT_EQ(e["goal"][i] == 1, e["outcome"].get<std::string>()[i] == 'G');
+      EXPECT_GT(e["decisions"][i].get<int>(), 0);
+      sum += e["return"][i].get<double>();
+    }
+    EXPECT_EQ(goals, r["summary"]["goals"]) << r["policy"];
+    EXPECT_EQ(lost, r["summary"]["lost_balls"]) << r["policy"];
+    EXPECT_NEAR(sum / 12, r["summary"]["return_mean"].get<double>(), 1e-9) << r["policy"];
+  }
+  // Twelve different episodes, not one seed twelve times.
+  std::set<std::uint64_t> seeds;
+  for (const auto& s : first["seed"]) seeds.insert(s.get<std::uint64_t>());
+  EXPECT_EQ(seeds.size(), 12u);
+  // Pointing against ball and against random, counted again here from the episode columns.
+  ASSERT_EQ(j["paired"].size(), 2u);
+  for (int k = 0; k < 2; ++k) {
+    const auto& p = j["paired"][k];
+    const auto& b = j["results"][k + 1]["episodes"];
+    EXPECT_EQ(p["a"], "pointing");
+    EXPECT_EQ(p["b"], j["results"][k + 1]["policy"]);
+    int a_only = 0, b_only = 0;
+    double diff = 0;
+    for (int i = 0; i < 12; ++i) {
+      a_only += first["goal"][i] == 1 && b["goal"][i] == 0;
+      b_only += b["goal"][i] == 1 && first["goal"][i] == 0;
+      diff += first["return"][i].get<double>() - b["return"][i].get<double>();
+    }
+    EXPECT_EQ(p["goals"]["a_only"], a_only);
+    EXPECT_EQ(p["goals"]["b_only"], b_only);
+    EXPECT_NEAR(p["return_difference"]["mean"].get<double>(), diff / 12, 1e-9);
+    const double pv = p["return_difference"]["p"].get<double>();
+    EXPECT_TRUE(pv >= 0.0 && pv <= 1.0) << pv;
+  }
+  // One policy: nothing to pair, no paired table.
+  const Output one = run("evaluate --policies ball --episodes 2 --json " + path);
+  ASSERT_EQ(one.code, 0) << one.out;
+  EXPECT_EQ(one.out.find("paired differences"), std::string::npos);
+  EXPECT_TRUE(read_json(path)["paired"].empty());
+}
+
+TEST(Cli, EvaluateWithTheOpponentProfilesTheLooksByOpponentDistance) {
+  const std::string path = testing::TempDir() + "/opponent.json";
+  const Output o =
+      run("evaluate --opponent --policies ball,pointing --episodes 4 --threads 2 "
+          "--json " +
+          path);
+  ASSERT_EQ(o.code, 0) << o.out;
+  const auto j = read_json(path);
+  long decisions = 0, recorded = 0;
+  const auto& r = j["results"][0];
+  ASSERT_TRUE(r.contains("opponent_profile")) << r.dump().substr(0, 300);
+  ASSERT_EQ(r["opponent_profile"]["all"].size(), 5u);
+  for (const auto& bin : r["opponent_profile"]["all"])
+    for (const auto& [action, n] : bin["actions"].items()) decisions += n.get<long>();
+  for (const auto& d : r["episodes"]["decisions"]) recorded += d.get<long>();
+  EXPECT_EQ(decisions, recorded);
+  // always-ball looks at the ball in every bin.
+  for (const auto& bin : r["opponent_profile"]["all"])
+    for (const auto& [action, n] : bin["actions"].items())
+      if (action != "ball") {
+        EXPECT_EQ(n, 0) << action;
+      }
 }
 
 TEST(Cli, TuneBaselineKeepsTheBestSetting) {

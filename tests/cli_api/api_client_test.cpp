@@ -573,6 +573,28 @@ TEST(ResultsTables, ColumnsAlignOnTheirFinalCells) {
   EXPECT_NE(tuning[1].find("goal_bearing_entropy_threshold=1"), std::string::npos) << text;
 }
 
+TEST(ResultsTables, PairedRowsShowLostBallsAndPValues) {
+  // A row as paired_comparison_to_json writes it (evaluate prints its own with the same function).
+  const json paired = {
+      {{"a", "learned"},
+       {"b", "pointing"},
+       {"episodes", 6},
+       {"return_difference",
+        {{"test", "paired t"}, {"mean", 1.5}, {"ci95", {0.25, 2.75}}, {"p", 0.0123}}},
+       {"goals", {{"a", 2}, {"b", 1}, {"a_only", 2}, {"b_only", 1}, {"mcnemar_p", 1.0}}},
+       {"lost_balls", {{"a", 1}, {"b", 3}, {"a_only", 1}, {"b_only", 3}, {"mcnemar_p", 0.625}}}}};
+  std::ostringstream out;
+  activesense::cli::print_paired(out, paired);
+  const auto rows = block_after(out.str(), "paired differences");
+  ASSERT_EQ(rows.size(), 2u) << out.str();
+  for (const char* cell : {"[0.25, 2.75]", "0.0123", "2/1", "1/3", "0.625"})
+    EXPECT_NE(rows[1].find(cell), std::string::npos) << cell << "\n" << out.str();
+  // A row from before lost balls were paired shows dashes there, not an exception.
+  std::ostringstream old;
+  activesense::cli::print_paired(old, {{{"a", "x"}, {"b", "y"}, {"goals", {{"a_only", 1}}}}});
+  EXPECT_NE(old.str().find("-"), std::string::npos);
+}
+
 TEST(ResultsTables, MissingAndMistypedFieldsShowAsDashes) {
   std::ostringstream out;
   const json hostile = {{"evaluation", {{{"policy", 7}, {"summary", "no"}}, 3, nullptr}},

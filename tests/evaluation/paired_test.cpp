@@ -181,7 +181,8 @@ TEST(PairedComparison, RefusesRunsThatAreNotTheSameEpisodes) {
   const auto a = records("GMG", {4, -1, 4});
   auto shorter = paired_comparison("a", a, "b", records("GM", {4, -1}));
   ASSERT_FALSE(shorter);
-  EXPECT_EQ(shorter.error(), "a against b: not the same episodes (3 against 2), refused for pairing");
+  EXPECT_EQ(shorter.error(),
+            "a against b: not the same episodes (3 against 2), refused for pairing");
   auto other_seeds = paired_comparison("a", a, "b", records("GMG", {4, -1, 4}, 101));
   ASSERT_FALSE(other_seeds);
   EXPECT_EQ(other_seeds.error(),
@@ -207,8 +208,8 @@ TEST(EpisodeRecords, ColumnsOfOneLengthWithOneLetterAnOutcome) {
   r.push_back({4, 104, Outcome::kTimeLimit, -2, 30.0, 300});
   const auto j = episode_records_to_json(r);
   EXPECT_EQ(j["outcome"], "GMLKT");
-  for (const char* column : {"index", "seed", "goal", "lost_ball", "return", "duration_s",
-                             "decisions"})
+  for (const char* column :
+       {"index", "seed", "goal", "lost_ball", "return", "duration_s", "decisions"})
     EXPECT_EQ(j[column].size(), 5u) << column;
   EXPECT_EQ(j["goal"], nlohmann::json({1, 0, 0, 0, 0}));
   EXPECT_EQ(j["lost_ball"], nlohmann::json({0, 0, 1, 0, 0}));
