@@ -120,6 +120,13 @@ Result<McNemar> mcnemar_exact(const std::vector<bool>& a, const std::vector<bool
     if (b[i] && !a[i]) ++m.b_only;
   }
   m.p = mcnemar_exact_p(m.a_only, m.b_only);
+  if (a.empty()) return m;
+  std::vector<double> da(a.begin(), a.end()), db(b.begin(), b.end());
+  auto d = paired_return_difference(da, db);
+  if (!d) return d.error_value("McNemar: ");
+  m.rate_difference = d->mean;
+  m.ci95_low = d->ci95_low;
+  m.ci95_high = d->ci95_high;
   return m;
 }
 
@@ -150,11 +157,21 @@ int count(const std::vector<EpisodeRecord>& episodes, Outcome outcome) {
   return n;
 }
 
-nlohmann::json mcnemar_json(const McNemar& m, int a, int b) {
-  return {{"test", "McNemar exact"}, {"a", a},          {"b", b}, {"a_only", m.a_only},
-          {"b_only", m.b_only},      {"mcnemar_p", m.p}};
+nlohmann::json interval_json(const std::optional<double>& lo, const std::optional<double>& hi) {
+  if (lo && hi) return {*lo, *hi};
+  return nullptr;
 }
 
+nlohmann::json mcnemar_json(const McNemar& m, int a, int b) {
+  return {{"test", "McNemar exact"},
+          {"a", a},
+          {"b", b},
+          {"a_only", m.a_only},
+          {"b_only", m.b_only},
+          {"mcnemar_p", m.p},
+          {"rate_difference", m.rate_difference},
+          {"ci95", interval_json(m.ci95_low, m.ci95_high)}};
+}
 }  // namespace
 
 Result<PairedComparison> paired_comparison(const std::string& a,
@@ -188,9 +205,8 @@ nlohmann::json paired_comparison_to_json(const PairedComparison& c,
                                          const std::vector<EpisodeRecord>& ea,
                                          const std::vector<EpisodeRecord>& eb) {
   const PairedReturnDifference& d = c.return_difference;
-  nlohmann::json ci = nullptr, p = nullptr;
-  if (d.ci95_low && d.ci95_high) ci = {*d.ci95_low, *d.ci95_high};
-  if (d.p) p = *d.p;
+  const nlohmann::json ci = interval_json(d.ci95_low, d.ci95_high);
+  const nlohmann::json p = d.p ? nlohmann::json(*d.p) : nlohmann::json(nullptr);
   return {{"a", c.a},
           {"b", c.b},
           {"episodes", d.episodes},

@@ -40,6 +40,11 @@ struct McNemar {
   int a_only = 0;  // episodes where the event happened to a and not to b
   int b_only = 0;
   double p = 1.0;  // exact two-sided (binomial, 1/2, a_only + b_only trials)
+  // The difference in the event's rate, (a_only - b_only) / episodes, and its 95 % interval: the
+  // paired t interval of the per-episode differences (1, 0 or -1), i.e. the Wald interval of
+  // paired proportions with n - 1 and a t quantile. None below two episodes.
+  double rate_difference = 0.0;
+  std::optional<double> ci95_low, ci95_high;
 };
 double mcnemar_exact_p(int a_only, int b_only);
 // The event (a goal, a lost ball) per episode of a and of b; an error when the lengths differ.
@@ -70,7 +75,8 @@ Result<PairedComparison> paired_comparison(const std::string& a,
                                            const std::vector<EpisodeRecord>& episodes_b);
 // {"a", "b", "episodes", "return_difference": {"test": "paired t", "mean", "ci95": [lo, hi] |
 // null, "p"}, "goals": {"test": "McNemar exact", "a", "b", "a_only", "b_only", "mcnemar_p"},
-// "lost_balls": {same}}; "a" and "b" in goals and lost_balls are the two strategies' counts.
+// "lost_balls": {same}}; "a" and "b" in goals and lost_balls are the two strategies' counts, plus
+// "rate_difference" and its "ci95" ([lo, hi] | null).
 nlohmann::json paired_comparison_to_json(const PairedComparison& c,
                                          const std::vector<EpisodeRecord>& episodes_a,
                                          const std::vector<EpisodeRecord>& episodes_b);

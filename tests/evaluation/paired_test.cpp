@@ -76,6 +76,12 @@ TEST(McNemar, CountsOnlyTheDiscordantEpisodes) {
   EXPECT_EQ(m->a_only, 3);
   EXPECT_EQ(m->b_only, 1);
   EXPECT_NEAR(m->p, 2.0 * 5.0 / 16.0, 1e-12);  // 2 (C(4,0) + C(4,1)) / 2^4
+  // Differences 0, 1, 0, 1, -1, 1: mean 1/3, sample variance (4 - 6/9) / 5 = 2/3, df 5.
+  EXPECT_DOUBLE_EQ(m->rate_difference, 2.0 / 6.0);
+  const double half = 2.570581836 * std::sqrt(2.0 / 3.0 / 6.0);
+  ASSERT_TRUE(m->ci95_low && m->ci95_high);
+  EXPECT_NEAR(*m->ci95_low, 1.0 / 3.0 - half, 1e-8);
+  EXPECT_NEAR(*m->ci95_high, 1.0 / 3.0 + half, 1e-8);
   EXPECT_FALSE(mcnemar_exact(a, std::vector<bool>{true}));
 }
 
@@ -175,6 +181,9 @@ TEST(PairedComparison, GoalsLostBallsAndReturnsOnTheSameEpisodes) {
   EXPECT_EQ(j["return_difference"]["test"], "paired t");
   EXPECT_TRUE(j["return_difference"]["p"].is_number());
   EXPECT_EQ(j["return_difference"]["ci95"].size(), 2u);
+  EXPECT_DOUBLE_EQ(j["goals"]["rate_difference"].get<double>(), 1.0 / 6.0);
+  EXPECT_DOUBLE_EQ(j["lost_balls"]["rate_difference"].get<double>(), -2.0 / 6.0);
+  EXPECT_EQ(j["lost_balls"]["ci95"].size(), 2u);
 }
 
 TEST(PairedComparison, RefusesRunsThatAreNotTheSameEpisodes) {
