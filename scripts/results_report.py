@@ -12,6 +12,23 @@ import os
 import subprocess
 import sys
 
+sys.dont_write_bytecode = True  # no __pycache__ in the checkout
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results_pairing import (DIAGNOSTIC, CLAIMS_HEAD, claim_rows, fail, p_text, paired,  # noqa: E402
+                             paired_table, short, verdict, PairingError)
+
+
+def refuse(kind, error, tb):
+    """A pairing refused is a message and exit code 2, not a traceback."""
+    if issubclass(kind, PairingError):
+        sys.stderr.write(str(error) + "\n")
+        sys.stderr.flush()
+        os._exit(2)
+    sys.__excepthook__(kind, error, tb)
+
+
+sys.excepthook = refuse
+
 res, docs, wall, quick = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4] == "1"
 img = os.path.join(docs, "img")
 os.makedirs(img, exist_ok=True)
@@ -25,18 +42,6 @@ def load(name):
 def curve(name):
     with open(os.path.join(res, name, "learning_curve.csv")) as f:
         return list(csv.DictReader(f))
-
-
-DIAGNOSTIC = "diagnostic: learned, ball within 30 cm"
-
-
-def short(p):
-    p = p["policy"]
-    if p.startswith("ball-near:"):
-        return DIAGNOSTIC
-    if p.endswith(".json"):
-        return os.path.basename(os.path.dirname(p))
-    return p
 
 
 ev = load("eval-random.json")
@@ -119,17 +124,16 @@ def main_rows(name):
     return not name.startswith("learned-") and name != DIAGNOSTIC
 
 
-def beats(a, b, key, ci):
-    return a[key] - a[ci] > b[key] + b[ci]
-
-
 L = rand["learned"]
 claims = []
 for s in ("pointing", "panning", "greedy"):
-    b = rand[s]
-    claims.append("| learned vs %s | %s | %s |" % (
-        s, "yes" if beats(L, b, "success_ratio", "success_ci95") else "**no**",
-        "yes" if beats(L, b, "return_mean", "return_ci95") else "**no**"))
+    claims += claim_rows(ev, "learned", s, "learned vs %s" % s, (("goals", +1), ("return", +1)))
+# With the opponent: the adapted policy against the no-opponent one (the paper: about half the
+# lost balls) and against the policy learned from scratch (final policies, same episodes).
+claims += claim_rows(opp, "opponent-warm", "learned", "opponent: adapted vs no-opponent policy",
+                     (("lost", -1), ("return", +1)))
+claims += claim_rows(opp, "opponent-warm", "opponent-scratch", "opponent: adapted vs from scratch (final)",
+                     (("lost", -1), ("return", +1)))
 no_opp_lost = oppn["learned"]["lost_ball_fraction"]
 warm_lost = oppn["opponent-warm"]["lost_ball_fraction"]
 scratch_final = sum(float(r["return_mean"]) for r in scratch[-3:]) / min(3, len(scratch))
@@ -169,6 +173,47 @@ def share(evaluation, name, action, lo_cm, hi_cm=None):
             hit += sum(v for k, v in b["actions"].items() if action(k))
         return 100.0 * hit / total if total else float("nan")
     return float("nan")
+
+
+def opponent_looks(evaluation, name, part):
+    """Share of ball looks per o_d bin (opponent_profile[part]: "all" or "near_ball") and the
+    decisions in the bin."""
+    for r in evaluation["results"]:
+        if short(r) == name:
+            if "opponent_profile" not in r:
+                fail("%s has no opponent profile (evaluate without --opponent?)" % name)
+            out = []
+            for b in r["opponent_profile"][part]:
+                total = sum(b["actions"].values())
+                out.append((b["from_cm"], b["to_cm"], 100.0 * b["actions"]["ball"] / total if total else float("nan"), total))
+            return out
+    fail("no policy %s in the opponent evaluation" % name)
+
+
+def opponent_share(evaluation, name, part, lo_cm, hi_cm=None):
+    hit = total = 0
+    for lo, hi, share_pct, n in opponent_looks(evaluation, name, part):
+        if lo < lo_cm or (hi_cm is not None and (hi is None or hi > hi_cm)):
+            continue
+        total += n
+        hit += share_pct * n / 100.0 if n else 0
+    return (100.0 * hit / total if total else float("nan")), total
+
+
+def opponent_table(evaluation):
+    names = ("opponent-warm", "opponent-scratch", "learned")
+    first = opponent_looks(evaluation, names[0], "all")
+    head = "| o_d | " + " | ".join("%s: all / ball within %d cm" % (
+        n, [r for r in evaluation["results"] if short(r) == names[0]][0]["opponent_profile"]["ball_within_cm"])
+        for n in names) + " |"
+    out = [head, "|---" * (len(names) + 1) + "|"]
+    for i, (lo, hi, _, _) in enumerate(first):
+        cells = []
+        for n in names:
+            a, near = opponent_looks(evaluation, n, "all")[i], opponent_looks(evaluation, n, "near_ball")[i]
+            cells.append("%.0f %% of %d / %.0f %% of %d" % (a[2], a[3], near[2], near[3]))
+        out.append("| %d–%s cm | " % (lo, "" if hi is None else "%d" % hi) + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 is_ball = lambda k: k == "ball"
@@ -242,6 +287,16 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     100 * sum(r["summary"]["lost_ball_fraction"] for r in opp["results"]) / len(opp["results"]))
 
 last = learned[-1]
+reach_text = (("warm start reaches the scratch run's final return (%.2f, mean of its last three "
+               "batches) after %d episodes (scratch: %d)" % (scratch_final, reach, len(scratch) * per_batch))
+              if reach else "warm start **never** reaches the scratch run's final return (%.2f) within the run"
+              % scratch_final)
+lost_row = paired(opp, "opponent-warm", "learned", "opponent lost balls")["lost_balls"]
+lost_reading = "%s, McNemar p %s" % (verdict(lost_row["rate_difference"], lost_row["mcnemar_p"], -1),
+                                     p_text(lost_row["mcnemar_p"]))
+near_cm = [r for r in opp["results"] if short(r) == "opponent-warm"][0]["opponent_profile"]["ball_within_cm"]
+near_small = opponent_share(opp, "opponent-warm", "near_ball", 0, 30)
+near_large = opponent_share(opp, "opponent-warm", "near_ball", 100)
 md = """# Results: the paper's experiments, reproduced
 
 Generated by `scripts/results%s` (%d s on this machine); every number below comes from its output
@@ -260,8 +315,20 @@ evaluation seed 2001, and all strategies of one table run on the same episode se
 
 %s
 
-| claim (outside the 95 %% intervals) | success ratio | mean return |
-|---|---|---|
+Paired claims: every strategy runs on the same episode seeds, so each comparison is read from
+the paired tests `activesense evaluate` writes (success and lost balls: exact McNemar on the
+episodes where only one of the two had it, with the paired interval of the rate difference;
+return: paired t on the per-episode differences). A claim *holds* when its two-sided p is below
+0.05 in the claimed direction. The unpaired 95 %% intervals stay in the tables' columns.
+
+%s
+%s
+
+Warm start vs scratch, learning speed (from the learning curves: training episodes are not
+recorded one by one, so this row has no paired test): %s.
+
+All paired rows of this evaluation (learned against each other policy):
+
 %s
 
 Robustness (same evaluation seeds): the same protocol trained from seeds 2 and 3, for twice as
@@ -272,6 +339,8 @@ the three entropies (`learned-sq`, 486 features):
 %s
 
 ## The paper's real-robot protocol (3 robot starts × 5 ball positions within 2 m of the goal, 3 runs)
+
+%s
 
 %s
 
@@ -288,14 +357,26 @@ seeds.
 
 %s
 
+%s
+
 - The no-opponent policy with an opponent loses the ball in %.1f %% of the episodes; the adapted
-  policy (warm start from its A and b) in %.1f %% — %.0f %% as many (claim: at most 60 %%): **%s**.
-- Warm start reaches the scratch run's final return (%.2f, mean of its last three batches) %s.
+  policy (warm start from its A and b) in %.1f %% — %.0f %% as many (the paper: about half; the
+  paired test is in the claims table: %s).
+- Learning speed: %s.
+
+What the policies look at with the opponent near the ball: the share of decisions that look at
+the ball, by o_d (the estimated distance of the opponent from the ball; it starts at the cap and
+shrinks by the opponent's top speed while the robot looks elsewhere), over all decisions and
+over those with the ball estimated within %d cm (the paper: the learned policy looks at the ball
+when o_d is small). The adapted policy, ball within %d cm: %.0f %% ball looks at o_d under 30 cm
+(%d decisions), %.0f %% at 100 cm or more (%d decisions).
+
+%s
 
 ![lost balls with the opponent](img/fig3c.png)
 ![return with the opponent](img/fig3d.png)
 
-## What the learned policy does, and why the claims fail
+## What the learned policy does (analysis of the earlier world; to be rewritten from these numbers)
 
 %s
 
@@ -312,13 +393,14 @@ For comparison, tuned pointing:
     tuned["pointing"]["episodes"],
     "\n".join("| %s | `%s` | %.3f ± %.3f |" % (s, json.dumps(t["tuned"][s]), t["best"]["return_mean"],
                                               t["best"]["return_ci95"]) for s, t in tuned.items()),
-    L["episodes"], table(ev, main_rows), "\n".join(claims), 2 * len(learned),
-    table(ev, lambda n: n.startswith("learned")), table(robot, main_rows),
+    L["episodes"], table(ev, main_rows), CLAIMS_HEAD, "\n".join(claims), reach_text, paired_table(ev),
+    2 * len(learned),
+    table(ev, lambda n: n.startswith("learned")), table(robot, main_rows), paired_table(robot),
     len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
+    paired_table(opp),
     100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
-    "holds" if no_opp_lost and warm_lost <= 0.6 * no_opp_lost else "does not hold",
-    scratch_final,
-    ("after %d episodes (scratch: %d)" % (reach, len(scratch) * per_batch)) if reach else "**never** within the run",
+    lost_reading, reach_text,
+    near_cm, near_cm, near_small[0], near_small[1], near_large[0], near_large[1], opponent_table(opp),
     analysis, profile(ev, "learned"), profile(ev, "pointing"))
 with open(os.path.join(docs, "results.md"), "w") as f:
     f.write(md)

@@ -89,6 +89,9 @@ activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp L
 activesense_test(test_training SOURCES training/training_test.cpp LIBS as_training)
 activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp evaluation/paired_test.cpp
                  evaluation/experiment_evaluation_test.cpp LIBS as_evaluation)
+# The report's paired reading (scripts/results_pairing.py), with the standard library's unittest.
+add_test(NAME ResultsReport.PairingRefusesOtherEpisodes
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/evaluation/results_pairing_test.py)
 activesense_test(test_dds SOURCES dds/dds_test.cpp LIBS as_wire LABELS services)
 activesense_test(test_worker SOURCES dds/worker_test.cpp LIBS as_evaluation as_episode_wire
                  LABELS services)
