@@ -133,6 +133,10 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
     b.opponent = boolean(jb, "opponent", "basis.", false, true);
     b.held_block = boolean(jb, "held_block", "basis.", false, false);
     b.entropy_squares = boolean(jb, "entropy_squares", "basis.", false, false);
+    // The README tells other readers to check these two; this reader checks them as well.
+    const auto& intervals = field(jb, "distance_intervals", "basis.");
+    if (!intervals.is_number_integer() || intervals.get<std::int64_t>() != kDistanceIntervals)
+      return R::failure("basis.distance_intervals must be " + std::to_string(kDistanceIntervals));
     b.tiling_one_edges_cm =
         increasing_edges<kDistanceIntervals - 1>(jb, "tiling_one_edges_cm", "basis.");
     b.tiling_two_edges_cm =
@@ -153,6 +157,9 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
       if (!n.is_string()) return R::failure("basis.block_features must be an array of names");
     if (names.get<std::vector<std::string>>() != b.feature_names())
       return R::failure("basis block_features do not match basis " + b.id());
+    const auto& size = field(jb, "size", "basis.");
+    if (!size.is_number_integer() || size.get<std::int64_t>() != b.size())
+      return R::failure("basis.size must be " + std::to_string(b.size()) + " for basis " + b.id());
     const auto& weights = field(j, "weights", "");
     if (!weights.is_array()) return R::failure("weights must be an array of numbers");
     if (static_cast<int>(weights.size()) != b.size())

@@ -143,9 +143,12 @@ std::string etag_of_file(const std::string& path) {
   return hex.empty() ? "" : "\"sha256-" + hex + "\"";
 }
 
-// One poll: 0 when FILE is current afterwards, 1 when it could not be made so.
+// One poll: 0 when FILE is current afterwards, 1 when it could not be made so. The ETag offered
+// is the file's as it is now, not the one last written: a file deleted or damaged since (by
+// anyone) is then fetched and written again instead of being reported current.
 int poll_once(ApiClient& client, const wire::ExperimentId& id, const std::string& out,
-              std::string& etag, std::int64_t& version) {
+              std::int64_t& version) {
+  const std::string etag = etag_of_file(out);
   auto answer = client.request("GET", experiment_path(id, "/policies/latest"), "", etag);
   const auto fail = [&](const std::string& why) {
     std::cerr << "activesense policy pull: " << why << "; " << out << " kept as it is\n";
@@ -165,10 +168,9 @@ int poll_once(ApiClient& client, const wire::ExperimentId& id, const std::string
     return fail("the API answered a policy of experiment '" + printable(policy->experiment, 64) +
                 "', not " + id.str());
   if (Status s = write_atomically(out, answer->body); !s) return fail(s.error());
-  etag = answer->etag.empty() ? etag_of_file(out) : answer->etag;
   version = policy->policy_version;
   std::cerr << "activesense policy pull: wrote " << out << " (experiment " << id.str()
-            << ", policy version " << version << ", ETag " << printable(etag, 80) << ")\n";
+            << ", policy version " << version << ", ETag " << printable(answer->etag, 80) << ")\n";
   return 0;
 }
 
@@ -243,12 +245,10 @@ int policy_pull_command(const std::vector<std::string>& args) {
   auto url = resolve_api_url(api ? &*api : nullptr);
   if (!url) return usage("pull", url.error());
   ApiClient client(url.value());
-  std::string etag = etag_of_file(*out);
   std::int64_t version = 0;
-  if (!etag.empty())
-    if (auto f = read_policy_file(*out)) version = f->policy_version;
+  if (auto f = read_policy_file(*out)) version = f->policy_version;
   while (true) {
-    const int code = poll_once(client, *id, *out, etag, version);
+    const int code = poll_once(client, *id, *out, version);
     if (!every_s) return code;
     std::this_thread::sleep_for(std::chrono::duration<double>(*every_s));
   }

@@ -42,8 +42,11 @@ inline Json small_config(int max_batches = 2) {
 
 class ApiProcess {
  public:
+  // `probe`: one request before the constructor returns (see below). A test of what the API's
+  // threads hold turns it off: the probe's connection may still hold the one thread of
+  // `--threads 1` when the test's own connections arrive (seen in CI as a 200 instead of a 503).
   ApiProcess(const fs::path& dir, std::vector<std::string> extra = {},
-             const std::string& tag = "api")
+             const std::string& tag = "api", bool probe = true)
       : dir_(dir), port_file_(dir / (tag + ".port")) {
     // A refused request's connection is closed by the API while the client may still write.
     std::signal(SIGPIPE, SIG_IGN);
@@ -67,11 +70,11 @@ class ApiProcess {
     // its function-local static regexes (the response-line parser) here. Initialised first inside
     // two client threads at once, the library's once-guard is invisible to ThreadSanitizer and the
     // regex's construction reads as a race (seen in CI on the pagination test).
-    if (port_ > 0) {
-      httplib::Client probe("127.0.0.1", port_);
-      probe.set_connection_timeout(5, 0);
-      probe.set_read_timeout(20, 0);
-      const auto r = probe.Get("/healthz");
+    if (port_ > 0 && probe) {
+      httplib::Client probe_client("127.0.0.1", port_);
+      probe_client.set_connection_timeout(5, 0);
+      probe_client.set_read_timeout(20, 0);
+      const auto r = probe_client.Get("/healthz");
       if (!r || r->status != 200) port_ = 0;
     }
   }

@@ -1085,7 +1085,8 @@ TEST(Api, SigtermStopsTheApiWithIdleKeepAliveClients) {
 }
 
 TEST(Api, BeyondThreadsAndQueueTheApiAnswers503WithRetryAfter) {
-  ApiProcess api(fresh_dir("overload"), {"--threads", "1", "--max-queue", "1"});
+  ApiProcess api(fresh_dir("overload"), {"--threads", "1", "--max-queue", "1"}, "api",
+                 /*probe=*/false);
   ASSERT_TRUE(api.up());
   // Two connections that have sent half a request hold the one thread and the one queue place.
   const int a = raw_connection(api.port(), "GET /healthz HTTP/1.1\r\n");

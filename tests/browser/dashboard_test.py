@@ -335,6 +335,20 @@ def main():
             "return !p.hidden && document.body.dataset.polling === 'no' && p.textContent"), 20)
         check(bool(shown) and "RESOURCE_DOES_NOT_EXIST" in shown,
               "an unknown experiment: %r shown, polling stopped" % shown)
+        # A fragment that is not an id (bad percent-encoding, or not an id's characters) is
+        # reported and the list still shows (an exception here once left the page blank).
+        console_errors(driver)  # drained: the unknown id's 404 above is logged as an error
+        for bad in ("exp-%zz", "%E0%A4%A", "a" * 5000):
+            driver.get("about:blank")  # a fresh load, not a fragment change on the same page
+            driver.get(cluster.url("/#" + bad))
+            said = eventually(lambda: driver.execute_script(
+                "const p = document.getElementById('list-error');"
+                "return !p.hidden && document.querySelectorAll('#experiments tbody tr').length > 0"
+                " && p.textContent"), 20)
+            check(bool(said) and "not a valid experiment id" in said,
+                  "fragment %r: %r shown with the list" % (bad[:20], said))
+            errors = console_errors(driver)
+            check(not errors, "fragment %r: no console errors %s" % (bad[:20], errors or ""))
         # The network check can fail: a request for another host (from a page without the
         # dashboard's Content-Security-Policy, which would refuse it) is in the log (and, by the
         # resolver rule, goes nowhere).

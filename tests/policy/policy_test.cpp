@@ -202,6 +202,15 @@ TEST(PolicyFile, EveryBadFieldIsNamed) {
     return r ? std::string("accepted") : r.error();
   };
   EXPECT_EQ(refused([](auto& j) { j["experiment"] = 5; }), "experiment must be a string");
+  // The two checks the README asks of every reader (a review found this one skipped them).
+  EXPECT_EQ(refused([](auto& j) { j["basis"]["distance_intervals"] = 7; }),
+            "basis.distance_intervals must be 6");
+  EXPECT_EQ(refused([](auto& j) { j["basis"].erase("distance_intervals"); }),
+            "basis.distance_intervals is missing");
+  EXPECT_EQ(refused([](auto& j) { j["basis"]["size"] = 999; }),
+            "basis.size must be 324 for basis kwok-fox-2004");
+  EXPECT_EQ(refused([](auto& j) { j["basis"]["size"] = "324"; }),
+            "basis.size must be 324 for basis kwok-fox-2004");
   EXPECT_EQ(refused([](auto& j) { j["policy_version"] = 1e300; }),
             "policy_version must be a whole number >= 0");
   EXPECT_EQ(refused([](auto& j) { j["policy_version"] = -1; }),

@@ -316,12 +316,23 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
   EXPECT_NE(file_id(file), before);
   done = true;
   reader.join();
+  // A file damaged or deleted behind pull's back is fetched again, not reported current (a review
+  // found pull offering the ETag it last wrote, so a deleted file got 304s for ever).
+  {
+    auto latest = cl.api->client()->Get((path + "/policies/latest").c_str());
+    ASSERT_TRUE(latest);
+    { std::ofstream(file, std::ios::trunc) << "{garbage"; }
+    EXPECT_TRUE(eventually([&] { return read_text(file) == latest->body; })) << pull.log();
+    fs::remove(file);
+    EXPECT_TRUE(eventually([&] { return fs::exists(file) && read_text(file) == latest->body; }))
+        << pull.log();
+  }
   pull.terminate();
   pull.wait(10);
   EXPECT_GT(reads, 100);
   EXPECT_EQ(bad_reads, 0) << "first bad read: " << first_bad;
   const std::string log = pull.log();
-  EXPECT_GE(count_of(log, "wrote "), 2) << log;
+  EXPECT_GE(count_of(log, "wrote "), 4) << log;  // new versions, then the two repairs
   EXPECT_NE(log.find("policy version " + std::to_string(batches)), std::string::npos) << log;
   // The file is the API's latest, byte for byte; no temporary file is left next to it.
   auto latest = cl.api->client()->Get((path + "/policies/latest").c_str());

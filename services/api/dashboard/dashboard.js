@@ -271,6 +271,22 @@ function select(id) {
   renderList();
 }
 
+// The experiment the address names (#exp-…). A fragment that is not percent-decodable or not an
+// id is reported, not thrown: an exception here left the whole page blank (found in review).
+function experimentFromHash() {
+  const raw = location.hash.slice(1);
+  if (!raw) return {id: ''};
+  let text;
+  try {
+    text = decodeURIComponent(raw);
+  } catch (e) {
+    return {id: '', error: 'the address after # is not a valid experiment id (bad percent-encoding)'};
+  }
+  if (!ID_PATTERN.test(text))
+    return {id: '', error: 'the address after # is not a valid experiment id: ' + text.slice(0, 64)};
+  return {id: text};
+}
+
 async function tick() {
   state.timer = null;
   try {
@@ -279,8 +295,9 @@ async function tick() {
   } catch (e) {
     showError('list-error', e);
   }
-  const fromHash = decodeURIComponent(location.hash.slice(1));
-  if (fromHash) select(fromHash);
+  const fromHash = experimentFromHash();
+  if (fromHash.error) showError('list-error', fromHash.error);
+  if (fromHash.id) select(fromHash.id);
   else if (!state.selected && state.experiments.length) {
     const running = state.experiments.filter((e) => ACTIVE.has(e.state));
     select((running.length ? running : state.experiments).at(-1).id);
