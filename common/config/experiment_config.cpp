@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <set>
 #include <sstream>
+#include <string_view>
 
 #include "policy/augmented_state.hpp"
 #include "policy/basis.hpp"
@@ -19,6 +20,14 @@ std::string format_number(double v) {
   std::ostringstream os;
   os << std::setprecision(15) << v;  // 1000000, not 1e+06
   return os.str();
+}
+
+// Keys that once existed. Every stored configuration (the API's database, a learner's store)
+// holds every key of its day with its default, so a retired key is read and ignored, never
+// refused: refusing it would fail every experiment stored before it was retired. It is not
+// written back. world.opponent_kick_cooldown_s: the opponent kicks once (issue #14).
+bool is_retired_key(std::string_view section, std::string_view key) {
+  return section == "world" && key == "opponent_kick_cooldown_s";
 }
 
 // Reads the object `section` of j into params through its for_each table.
@@ -55,7 +64,7 @@ Status read_section(const nlohmann::json& j, const char* section, P& params, For
   });
   if (!error.empty()) return error_status(error);
   for (const auto& [key, value] : obj.items())
-    if (!known.count(key))
+    if (!known.count(key) && !is_retired_key(section, key))
       return error_status("unknown configuration key " + std::string(section) + "." + key);
   return ok_status();
 }

@@ -2,6 +2,9 @@
 // for unknown flags, missing values, repeated flags and bad numbers (the caller exits with code 2).
 #pragma once
 
+#include <stdlib.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -119,13 +122,23 @@ inline Status check_output_file(const std::string& flag, const std::string& path
   if (!parent.empty() && !fs::is_directory(parent, ec))
     return error_status("--" + flag + " " + path + ": directory " + parent.string() +
                         " does not exist");
-  const bool existed = fs::exists(path, ec);
-  {
-    std::ofstream probe(path, std::ios::app);
-    if (!probe)
-      return error_status("--" + flag + " " + path + " cannot be written: " + std::strerror(errno));
+  const auto cannot = [&] {
+    return error_status("--" + flag + " " + path + " cannot be written: " + std::strerror(errno));
+  };
+  if (fs::exists(path, ec)) {
+    std::ofstream probe(path, std::ios::app);  // appends nothing: the file is unchanged
+    if (!probe) return cannot();
+    return ok_status();
   }
-  if (!existed) fs::remove(path, ec);
+  // A file that does not exist yet is never created here, not even for a moment: a reader
+  // looping on the path (a robot on `policy pull`'s file) would see it empty. A hidden file of
+  // its own name in the same directory shows the directory takes files.
+  std::string probe = (parent.empty() ? fs::path(".") : parent).string() + "/." +
+                      fs::path(path).filename().string() + ".probe-XXXXXX";
+  const int fd = mkstemp(probe.data());
+  if (fd < 0) return cannot();
+  close(fd);
+  unlink(probe.c_str());
   return ok_status();
 }
 

@@ -170,14 +170,17 @@ TEST(OpponentEpisodes, BlindLookRuleSparesABlockedLook) {
 namespace activesense {
 namespace {
 
-// Bad input for the opponent's configuration: the retired cooldown, a body too large to place, an
-// out-of-range radius.
-TEST(OpponentConfig, RefusesTheRetiredCooldownAndBodiesThatCannotBePlaced) {
+// Bad input for the opponent's configuration: the retired cooldown (ignored), a body too large to
+// place, an out-of-range radius.
+TEST(OpponentConfig, IgnoresTheRetiredCooldownAndRefusesBodiesThatCannotBePlaced) {
+  // The retired cooldown is read and ignored: every configuration stored before it was retired
+  // (the API's database, a learner's store) holds it. It is not written back.
   const auto cooldown = config_from_json(
       nlohmann::json::parse(R"({"opponent": true, "world": {"opponent_kick_cooldown_s": 1.0}})"));
-  ASSERT_FALSE(cooldown);
-  EXPECT_NE(cooldown.error().find("world.opponent_kick_cooldown_s"), std::string::npos)
-      << cooldown.error();
+  ASSERT_TRUE(cooldown) << cooldown.error();
+  EXPECT_FALSE(config_to_json(cooldown.value())["world"].contains("opponent_kick_cooldown_s"));
+  EXPECT_FALSE(
+      config_from_json(nlohmann::json::parse(R"({"world": {"opponent_kick_cooldown": 1}})")));
   const auto huge = config_from_json(
       nlohmann::json::parse(R"({"opponent": true, "world": {"opponent_body_radius_cm": 150}})"));
   ASSERT_FALSE(huge);

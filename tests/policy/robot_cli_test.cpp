@@ -6,9 +6,12 @@
 // partial file; 304 while the experiment is stalled (its only worker killed), a new file when new
 // versions appear (a worker started again), a restarted pull costs a 304; bad flags (hostile ids,
 // --every 0/nan/-1, an unwritable -o) exit 2 naming the problem.
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 
 #include "policy/policy_file.hpp"
 #include "policy/state_json.hpp"
@@ -258,21 +261,36 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
 
   // A robot's reader: loops on the file while pull replaces it; every read must be a whole policy.
   std::atomic<bool> done{false};
-  std::atomic<long> reads{0}, bad_reads{0};
+  std::atomic<long> reads{0}, bad_reads{0}, read_errors{0};
   std::atomic<std::int64_t> last_version{0};
   std::string first_bad;
+  // Read with POSIX calls so that a failed read (counted apart) is told from a file whose bytes
+  // are not a whole policy (the failure this test is for); a bad read reports the file's size.
   std::thread reader([&] {
     while (!done) {
-      std::ifstream in(file, std::ios::binary);
-      if (in) {
-        const std::string text((std::istreambuf_iterator<char>(in)), {});
-        const Json j = Json::parse(text, nullptr, false);
-        auto p = j.is_discarded() ? Result<PolicyFile>::failure("not JSON") : policy_from_json(j);
-        ++reads;
-        if (!p || p->experiment != id) {
-          if (bad_reads++ == 0) first_bad = text.substr(0, 200);
+      const int fd = open(file.c_str(), O_RDONLY);
+      if (fd >= 0) {
+        struct stat st {};
+        const bool sized = fstat(fd, &st) == 0;
+        std::string text;
+        char chunk[4096];
+        ssize_t n = 0;
+        while ((n = read(fd, chunk, sizeof chunk)) > 0 || (n < 0 && errno == EINTR))
+          if (n > 0) text.append(chunk, static_cast<std::size_t>(n));
+        close(fd);
+        if (n < 0) {
+          ++read_errors;
         } else {
-          last_version = p->policy_version;
+          const Json j = Json::parse(text, nullptr, false);
+          auto p = j.is_discarded() ? Result<PolicyFile>::failure("not JSON") : policy_from_json(j);
+          ++reads;
+          if (!p || p->experiment != id) {
+            if (bad_reads++ == 0)
+              first_bad = "(" + std::to_string(text.size()) + " bytes read, file size " +
+                          (sized ? std::to_string(st.st_size) : "?") + ") " + text.substr(0, 200);
+          } else {
+            last_version = p->policy_version;
+          }
         }
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
@@ -306,6 +324,7 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
               last_version == std::int64_t(versions);
   }
   ASSERT_TRUE(stalled) << pull.log();
+  const std::int64_t stalled_version = last_version;
   ASSERT_NE(cl.get(path)["state"], "SUCCEEDED") << "the experiment ended before its worker died";
   EXPECT_EQ(file_id(file), before) << "a 304 rewrote the file";
 
@@ -313,7 +332,11 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
   ASSERT_TRUE(eventually([&] { return cl.get(path)["state"] == "SUCCEEDED"; }))
       << cl.get(path).dump() << cl.logs();
   ASSERT_TRUE(eventually([&] { return last_version == batches; })) << pull.log();
-  EXPECT_NE(file_id(file), before);
+  // (Not the file's inode: a freed inode number is reused, so after several replacements the
+  // file may have the number it had before — seen once in ten runs.)
+  const auto now = read_policy_file(file.string());
+  ASSERT_TRUE(now) << now.error();
+  EXPECT_GT(now->policy_version, stalled_version);
   done = true;
   reader.join();
   // A file damaged or deleted behind pull's back is fetched again, not reported current (a review
@@ -330,7 +353,8 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
   pull.terminate();
   pull.wait(10);
   EXPECT_GT(reads, 100);
-  EXPECT_EQ(bad_reads, 0) << "first bad read: " << first_bad;
+  EXPECT_EQ(bad_reads, 0) << "first bad read: " << first_bad << " (read errors: " << read_errors
+                          << ")";
   const std::string log = pull.log();
   EXPECT_GE(count_of(log, "wrote "), 4) << log;  // new versions, then the two repairs
   EXPECT_NE(log.find("policy version " + std::to_string(batches)), std::string::npos) << log;
