@@ -179,6 +179,14 @@ Result<PolicyFile> policy_from_json(const nlohmann::json& j) {
   }
 }
 
+std::string json_error_reason(const nlohmann::json::exception& e) {
+  std::string why = e.what();
+  if (const auto close = why.find("] "); close != std::string::npos) why = why.substr(close + 2);
+  for (char& ch : why)
+    if (static_cast<unsigned char>(ch) < 0x20 || static_cast<unsigned char>(ch) >= 0x7f) ch = '?';
+  return why;
+}
+
 Result<nlohmann::json> read_json_file(const std::string& path, const std::string& what) {
   using R = Result<nlohmann::json>;
   std::error_code ec;
@@ -211,13 +219,7 @@ Result<nlohmann::json> read_json_file(const std::string& path, const std::string
   try {
     return nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    // e.what() starts with "[json.exception.parse_error.101] "; the rest says where and why.
-    std::string why = e.what();
-    if (const auto close = why.find("] "); close != std::string::npos) why = why.substr(close + 2);
-    // Binary garbage is echoed in "last read: ..."; keep the message printable.
-    for (char& ch : why)
-      if (static_cast<unsigned char>(ch) < 0x20 || static_cast<unsigned char>(ch) >= 0x7f) ch = '?';
-    return R::failure(what + " file " + path + " is not valid JSON: " + why);
+    return R::failure(what + " file " + path + " is not valid JSON: " + json_error_reason(e));
   }
 }
 

@@ -20,6 +20,9 @@ inline constexpr int kPolicyFormatVersion = 1;
 // an exception. Here because every room that reads JSON files depends on this one.
 inline constexpr std::uintmax_t kMaxJsonFileBytes = std::uintmax_t{64} << 20;
 Result<nlohmann::json> read_json_file(const std::string& path, const std::string& what);
+// nlohmann's message without its "[json.exception.parse_error.101] " tag, every byte outside
+// printable ASCII replaced by '?' (a parse error echoes the bytes it last read, binary included).
+std::string json_error_reason(const nlohmann::json::exception& e);
 
 struct PolicyFile {
   std::string experiment;

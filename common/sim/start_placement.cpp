@@ -90,6 +90,18 @@ Status check_start_placement(const WorldParams& p, bool with_opponent) {
         number_text(p.ball_start_min_wall_distance_cm) +
         ": farther, a ball is placed in fewer than 1 % of draws from a robot at the centre");
   }
+  // The opponent kicks when the ball is within opponent_reach_cm of its nose (grab_window_ahead_cm
+  // ahead of its centre), but its body holds the ball off at body radius plus ball radius: a
+  // larger body than that leaves it pushing the ball for ever, never kicking.
+  if (with_opponent &&
+      p.opponent_body_radius_cm + p.ball_radius_cm > p.grab_window_ahead_cm + p.opponent_reach_cm)
+    return error_status("with the opponent, world.opponent_body_radius_cm (" +
+                        number_text(p.opponent_body_radius_cm) + ") plus world.ball_radius_cm (" +
+                        number_text(p.ball_radius_cm) +
+                        ") must be at most world.grab_window_ahead_cm (" +
+                        number_text(p.grab_window_ahead_cm) + ") plus world.opponent_reach_cm (" +
+                        number_text(p.opponent_reach_cm) +
+                        "): its body would hold the ball beyond its reach and it would never kick");
   if (with_opponent && worst_start_acceptance(p, true) < kMinStartAcceptance)
     return error_status(
         "with the opponent, world.ball_start_min_robot_distance_cm (" +

@@ -162,6 +162,12 @@ void ball_meets_opponent(World& w, const WorldParams& p) {
   const Vec2 n = d > 1e-9 ? away * (1.0 / d) : unit(o.pose.theta_rad);
   b.position_cm = o.pose.position() + n * contact;
   b.velocity_cm_s = bounce_velocity(b.velocity_cm_s, {}, n, p.wall_restitution);
+  // An opponent walking onto a ball at a wall would push it through the wall (and a ball at rest
+  // outside is never brought back): the wall wins, the ball is squeezed against it.
+  const double hx = p.half_length_cm() - p.ball_radius_cm;
+  const double hy = p.half_width_cm() - p.ball_radius_cm;
+  b.position_cm.x = std::clamp(b.position_cm.x, -hx, hx);
+  b.position_cm.y = std::clamp(b.position_cm.y, -hy, hy);
 }
 
 // Ball against the robot body. Returns kLegsTouchedBall when the ball centre enters a front-leg

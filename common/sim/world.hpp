@@ -106,9 +106,9 @@ struct FrameObservation {
   int detection_count = 0;
   std::array<Detection, 12> detections{};
   // The ball lay in the view behind the opponent's body and the opponent was detected in this
-  // frame: the robot saw the opponent where it looked for the ball. Known to the robot (it has
-  // the opponent's detection in the ball's direction); the lost-ball rule reads it, the
-  // estimator does not.
+  // frame. Decided from the world's truth (where the ball really is), so it is the simulator's
+  // verdict, not the robot's knowledge: the episode's lost-ball rule reads it (a look the
+  // opponent blocked is not a blind look), the estimator never does.
   bool ball_hidden_by_opponent = false;
 };
 

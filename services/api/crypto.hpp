@@ -1,14 +1,17 @@
-// Hashes, MACs, random bytes and base64url for the API (OpenSSL's libcrypto): ETags (sha256 of a
-// policy file), page tokens (HMAC-SHA256 under the database's secret), minted experiment ids.
+// MACs, random bytes and base64url for the API (OpenSSL's libcrypto): page tokens (HMAC-SHA256
+// under the database's secret), minted experiment ids; sha256 (fingerprints, ETags) is shared.
 #pragma once
 
 #include <optional>
 #include <string>
 #include <string_view>
 
+#include "policy_etag.hpp"
+
 namespace activesense::api {
 
-std::string sha256_hex(std::string_view data);
+// sha256_hex is services/shared/policy_etag.hpp's (one definition with the CLI's ETags).
+using service::sha256_hex;
 // The raw 32-byte MAC.
 std::string hmac_sha256(std::string_view key, std::string_view data);
 // Bytes from the operating system's generator (getrandom / /dev/urandom).

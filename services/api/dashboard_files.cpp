@@ -75,7 +75,8 @@ Result<std::string> read_all(int fd, const std::string& name) {
 Result<DashboardFile> read_dashboard_file(const DashboardFiles& files, const std::string& name) {
   if (name == "chart.js") {
     if (files.chart_js_path.empty()) return not_found(name);
-    auto bytes = read_all(::open(files.chart_js_path.c_str(), O_RDONLY | O_CLOEXEC), name);
+    auto bytes =
+        read_all(::open(files.chart_js_path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC), name);
     if (!bytes) return bytes.error_value();
     return DashboardFile{std::move(bytes.value()), "text/javascript; charset=utf-8"};
   }
@@ -83,7 +84,7 @@ Result<DashboardFile> read_dashboard_file(const DashboardFiles& files, const std
   if (files.dir.empty() || !is_plain_name(name) || type == nullptr) return not_found(name);
   const int dir_fd = ::open(files.dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dir_fd < 0) return not_found(name);
-  const int fd = ::openat(dir_fd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+  const int fd = ::openat(dir_fd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
   ::close(dir_fd);
   auto bytes = read_all(fd, name);
   if (!bytes) return not_found(name);

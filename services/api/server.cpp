@@ -519,7 +519,7 @@ struct ApiServer::Impl {
           res, 404, "RESOURCE_DOES_NOT_EXIST",
           file.error() +
               (options.dashboard.dir.empty() ? " (the API runs without --dashboard-dir)" : ""));
-    const std::string etag = "\"sha256-" + sha256_hex(file->bytes) + "\"";
+    const std::string etag = service::etag_of_sha256_hex(sha256_hex(file->bytes));
     res.set_header("ETag", etag);
     res.set_header("Cache-Control", "no-cache");
     res.set_header("X-Content-Type-Options", "nosniff");
@@ -770,7 +770,7 @@ struct ApiServer::Impl {
                           version ? "experiment " + id + " has no policy version " +
                                         std::to_string(*version) + " (see its /policies)"
                                   : "experiment " + id + " has no policy yet");
-    const std::string etag = "\"sha256-" + p.value()->sha256 + "\"";
+    const std::string etag = service::etag_of_sha256_hex(p.value()->sha256);
     res.set_header("ETag", etag);
     res.set_header("X-Policy-Version", std::to_string(p.value()->version));
     res.set_header("Vary", "Accept-Encoding");

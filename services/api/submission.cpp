@@ -6,6 +6,7 @@
 
 #include "config/experiment_config.hpp"
 #include "crypto.hpp"
+#include "policy/policy_file.hpp"
 #include "wire/experiment_id.hpp"
 
 namespace activesense::api {
@@ -38,9 +39,7 @@ Result<nlohmann::json> parse_json_strictly(std::string_view text, const std::str
   } catch (const nlohmann::json::exception& e) {
     // nlohmann's text names the byte position and what it expected; it quotes no input beyond
     // the last token read.
-    std::string m = e.what();
-    if (const auto p = m.find("] "); p != std::string::npos) m = m.substr(p + 2);
-    return R::failure(what + " is not valid JSON: " + m);
+    return R::failure(what + " is not valid JSON: " + json_error_reason(e));
   }
   if (!duplicate.empty())
     return R::failure(what + " has the key \"" + duplicate.substr(0, 64) +
@@ -127,7 +126,8 @@ Result<Submission> parse_submission(const nlohmann::json& body) {
     } else if (key == "name") {
       if (!value.is_string())
         return R::failure(std::string("name must be a string, got ") + type_of(value));
-      if (Status st = wire::check_experiment_label(value.get<std::string>()); !st) return R::failure(st.error());
+      if (Status st = wire::check_experiment_label(value.get<std::string>()); !st)
+        return R::failure(st.error());
       name = value.get<std::string>();
     } else if (key == "config") {
       config = &value;
@@ -154,7 +154,8 @@ Result<Submission> parse_submission(const nlohmann::json& body) {
   s.config_json = full.dump();
   s.batches_total = parsed->training.max_batches;
   s.name = name ? *name : parsed->name;
-  if (Status st = wire::check_experiment_label(s.name); !st) return R::failure("config.name: " + st.error());
+  if (Status st = wire::check_experiment_label(s.name); !st)
+    return R::failure("config.name: " + st.error());
   nlohmann::json canonical = {{"name", s.name}, {"config", full}, {"max_attempts", s.max_attempts}};
   if (s.warm_start_from) {
     canonical["warm_start_from"] = {{"experiment_id", s.warm_start_from->experiment_id}};

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -52,6 +53,28 @@ Status write_atomically(const std::string& path, const std::string& bytes) {
                         ErrorKind::kUnavailable);
   }
   return ok_status();
+}
+
+int remove_stale_temporaries(const std::string& path, double min_age_s) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
+  std::string prefix(1, '.');  // piece by piece, as above (GCC 12's false -Wrestrict)
+  prefix.append(target.filename().string()).append(".tmp-");
+  std::error_code ec;
+  int removed = 0;
+  const auto now = fs::file_time_type::clock::now();
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    // mkstemp's suffix is exactly six characters.
+    if (name.size() != prefix.size() + 6 || name.compare(0, prefix.size(), prefix) != 0) continue;
+    std::error_code e2;
+    if (!it->is_regular_file(e2) || e2) continue;
+    const auto written = it->last_write_time(e2);
+    if (e2 || std::chrono::duration<double>(now - written).count() < min_age_s) continue;
+    if (fs::remove(it->path(), e2) && !e2) ++removed;
+  }
+  return removed;
 }
 
 }  // namespace activesense::cli

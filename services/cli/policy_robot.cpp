@@ -3,7 +3,6 @@
 // bridge process); `pull` keeps a local policy file current from activesense-api with
 // If-None-Match, replacing it atomically. Bad flags and a bad --state exit 2 naming the problem;
 // on standard input a bad line is answered with an error line and the loop goes on.
-#include <openssl/evp.h>
 
 #include <chrono>
 #include <cstdio>
@@ -18,6 +17,7 @@
 #include "flags.hpp"
 #include "policy/decision.hpp"
 #include "policy/policy_file.hpp"
+#include "policy_etag.hpp"
 
 namespace activesense::cli {
 namespace {
@@ -79,13 +79,6 @@ Result<Flags> parse(std::vector<std::string> args, const std::set<std::string>& 
   return parse_flags(args, with_value, {"help"});
 }
 
-// The nlohmann message without its "[json.exception...] " tag, printable.
-std::string json_error_text(const nlohmann::json::exception& e) {
-  std::string why = e.what();
-  if (const auto close = why.find("] "); close != std::string::npos) why = why.substr(close + 2);
-  return printable(why, 300);
-}
-
 // One line of at most `max` bytes (the rest of a longer line is read and dropped); false at the
 // end of the input.
 bool read_bounded_line(std::istream& in, std::string& line, bool& too_long, std::size_t max) {
@@ -112,21 +105,10 @@ Result<AugmentedState> state_of_line(const Basis& basis, const std::string& line
   try {
     j = json::parse(line);
   } catch (const nlohmann::json::exception& e) {
-    return R::failure("not valid JSON: " + json_error_text(e), ErrorKind::kInvalidArgument);
+    return R::failure("not valid JSON: " + printable(json_error_reason(e), 300),
+                      ErrorKind::kInvalidArgument);
   }
   return state_for_basis(basis, j);
-}
-
-std::string sha256_hex(const std::string& bytes) {
-  unsigned char md[EVP_MAX_MD_SIZE];
-  unsigned int n = 0;
-  if (EVP_Digest(bytes.data(), bytes.size(), md, &n, EVP_sha256(), nullptr) != 1) return "";
-  std::string hex;
-  for (unsigned int i = 0; i < n; ++i) {
-    hex += "0123456789abcdef"[md[i] >> 4];
-    hex += "0123456789abcdef"[md[i] & 15];
-  }
-  return hex;
 }
 
 // The ETag the API would give the policy file at `path`, or "" when there is none to offer.
@@ -139,8 +121,7 @@ std::string etag_of_file(const std::string& path) {
   char chunk[1 << 16];
   for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) bytes.append(chunk, n);
   std::fclose(f);
-  const std::string hex = sha256_hex(bytes);
-  return hex.empty() ? "" : "\"sha256-" + hex + "\"";
+  return service::policy_etag(bytes);
 }
 
 // One poll: 0 when FILE is current afterwards, 1 when it could not be made so. The ETag offered
@@ -247,6 +228,10 @@ int policy_pull_command(const std::vector<std::string>& args) {
   ApiClient client(url.value());
   std::int64_t version = 0;
   if (auto f = read_policy_file(*out)) version = f->policy_version;
+  // A pull killed mid-write (kill -9, power loss) leaves its temporary file; the next one tidies.
+  if (const int n = remove_stale_temporaries(*out, 60.0); n > 0)
+    std::cerr << "activesense policy pull: removed " << n
+              << " temporary file(s) an interrupted pull left beside " << *out << '\n';
   while (true) {
     const int code = poll_once(client, *id, *out, version);
     if (!every_s) return code;

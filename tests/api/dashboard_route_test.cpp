@@ -1,6 +1,8 @@
 // GET / and /dashboard/FILE of a real activesense-api over a dashboard directory of the test's own
-// (with a symlink and a subdirectory planted in it): types, caching headers, 304, and hostile
-// paths, methods, query strings and flags, each refused with a JSON error.
+// (with a symlink, a FIFO and a subdirectory planted in it): types, caching headers, 304, and
+// hostile paths, methods, query strings and flags, each refused with a JSON error.
+#include <sys/stat.h>
+
 #include "api_harness.hpp"
 
 namespace activesense::api_test {
@@ -20,6 +22,8 @@ struct Dashboard {
     std::ofstream(files / "notes.txt") << "notes";
     std::ofstream(dir / "secret.js") << "outside";
     fs::create_symlink(dir / "secret.js", files / "link.js");
+    // A FIFO: opened without O_NONBLOCK it would hold the server thread until a writer came.
+    ::mkfifo((files / "pipe.js").c_str(), 0644);
     std::ofstream(chart) << "/* chart */";
   }
   std::vector<std::string> flags() const {
@@ -90,6 +94,7 @@ TEST(Dashboard, HostilePathsMethodsAndQueriesGetJsonErrors) {
       {"/dashboard/.hidden.js", "RESOURCE_DOES_NOT_EXIST"},
       {"/dashboard/notes.txt", "RESOURCE_DOES_NOT_EXIST"},
       {"/dashboard/link.js", "RESOURCE_DOES_NOT_EXIST"},
+      {"/dashboard/pipe.js", "RESOURCE_DOES_NOT_EXIST"},
       {"/dashboard/sub", "RESOURCE_DOES_NOT_EXIST"},
       {"/dashboard/a%00.js", "RESOURCE_DOES_NOT_EXIST"},
       {"/dashboard/%2fetc%2fpasswd", "ENDPOINT_NOT_FOUND"},

@@ -113,6 +113,14 @@ TEST(ConfigChecks, StartRegionsMustFitOnTheField) {
   ASSERT_FALSE(r);
   EXPECT_TRUE(mentions(r.error(), "with the opponent")) << r.error();
   EXPECT_TRUE(mentions(r.error(), "world.body_length_cm (200)")) << r.error();
+  // An opponent body that holds the ball beyond its reach would never kick (found in review:
+  // 12 + 4.2 <= 14 + 6 holds by default; 15.8 is the largest radius that kicks).
+  EXPECT_TRUE(parse(R"({"opponent": true, "world": {"opponent_body_radius_cm": 15.8}})"));
+  EXPECT_TRUE(parse(R"({"world": {"opponent_body_radius_cm": 16}})"));
+  r = parse(R"({"opponent": true, "world": {"opponent_body_radius_cm": 16}})");
+  ASSERT_FALSE(r);
+  EXPECT_TRUE(mentions(r.error(), "world.opponent_body_radius_cm (16)")) << r.error();
+  EXPECT_TRUE(mentions(r.error(), "never kick")) << r.error();
 }
 
 TEST(ConfigChecks, SizesAreBoundedByTheMemoryTheyNeed) {

@@ -232,6 +232,26 @@ TEST(PolicyPull, BadFlagsExitTwoBeforeAnyRequest) {
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_NE(r.err.find("cannot connect"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "p.json"));
+
+  // A pull killed mid-write leaves ".p.json.tmp-XXXXXX"; the next pull removes such files once
+  // they are a minute old (no write takes that long) and nothing else: not a fresh one (another
+  // pull may be writing it), not other names.
+  const auto planted = [&](const std::string& name, std::chrono::minutes age) {
+    write_file(dir / name, "{partial");
+    fs::last_write_time(dir / name, fs::file_time_type::clock::now() - age);
+    return dir / name;
+  };
+  const fs::path stale = planted(".p.json.tmp-Ab12Cd", std::chrono::minutes(90));
+  const fs::path fresh = planted(".p.json.tmp-Fr35hX", std::chrono::minutes(0));
+  const fs::path longer = planted(".p.json.tmp-Ab12Cd7", std::chrono::minutes(90));
+  const fs::path other = planted(".q.json.tmp-Ab12Cd", std::chrono::minutes(90));
+  const CliRun tidy = cli(dir, "policy pull --experiment exp-1 -o " + out + api);
+  EXPECT_EQ(tidy.code, 1) << tidy.err;
+  EXPECT_NE(tidy.err.find("removed 1 temporary file(s)"), std::string::npos) << tidy.err;
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_TRUE(fs::exists(fresh));
+  EXPECT_TRUE(fs::exists(longer));
+  EXPECT_TRUE(fs::exists(other));
 }
 
 struct FileId {

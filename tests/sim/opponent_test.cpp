@@ -131,6 +131,36 @@ TEST(Opponent, TheBallBouncesOffItsBodyLikeOffAWall) {
   EXPECT_LT(w.ball.position_cm.x, -contact);
 }
 
+// Found in review: the opponent's body pushed a ball lying at a wall out through the wall, where
+// a ball at rest stayed for good.
+TEST(Opponent, ItsBodyNeverPushesTheBallThroughAWall) {
+  WorldParams p;
+  const FieldGeometry f = make_field_geometry(p);
+  const double hx = p.half_length_cm() - p.ball_radius_cm;
+  const double hy = p.half_width_cm() - p.ball_radius_cm;
+  int outside = 0, cases = 0;
+  for (const Vec2 at : {Vec2{0, hy}, Vec2{0, -hy}, Vec2{hx, 120}, Vec2{-hx, -120}}) {
+    World w;
+    w.robot.pose = {0, 0, 0};
+    w.opponent.present = true;
+    w.opponent.has_kicked = true;
+    // The opponent's centre 10 cm from the ball on the field side (contact is 16.2 cm): the ball
+    // is pushed straight at the wall.
+    const Vec2 wall_normal = std::abs(at.x) == hx ? Vec2{-std::copysign(1.0, at.x), 0}
+                                                  : Vec2{0, -std::copysign(1.0, at.y)};
+    w.opponent.pose = {at.x + 10 * wall_normal.x, at.y + 10 * wall_normal.y, 0};
+    w.ball.position_cm = at;
+    Rng rng(5);
+    for (int frame = 0; frame < 5; ++frame) {
+      step(w, p, f, Commands{}, rng);
+      ++cases;
+      if (std::abs(w.ball.position_cm.x) > hx + 1e-9 || std::abs(w.ball.position_cm.y) > hy + 1e-9)
+        ++outside;
+    }
+  }
+  EXPECT_EQ(outside, 0) << outside << " of " << cases << " frames had the ball beyond a wall";
+}
+
 TEST(Opponent, OurKickIntoItsBodyBouncesOffInsteadOfScoring) {
   WorldParams p;
   OpponentState keeper;
