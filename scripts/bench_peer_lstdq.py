@@ -1,13 +1,17 @@
 #!/usr/bin/python3
 # Debian's python3 (not a pyenv one), so that numpy and scipy are the packages setup installs.
 """The peers for the LSTDQ benchmark: the same solve with scipy.sparse (CSR) and with dense numpy
-(OpenBLAS), best of 3, timed after loading. Usage: bench_peer_lstdq.py [DATA_DIR]
+(OpenBLAS), best of 3, timed after loading: wall clock, and the process's CPU time (which a
+loaded machine inflates less; OpenBLAS's threads add theirs to the dense figure).
+--sparse-only skips the dense peer (for many interleaved rounds). Usage: bench_peer_lstdq.py [DATA_DIR]
 (default tests/data/lstdq-synthetic, relative to the repository root)."""
 import gzip, pathlib, sys, time
 import numpy as np
 import scipy.sparse as sp
 
-d = sys.argv[1] if len(sys.argv) > 1 else str(
+args = [a for a in sys.argv[1:] if a != "--sparse-only"]
+sparse_only = len(args) < len(sys.argv) - 1
+d = args[0] if args else str(
     pathlib.Path(__file__).resolve().parent.parent / "tests" / "data" / "lstdq-synthetic")
 F = np.zeros((10000, 36))
 for st, f, v in np.loadtxt(gzip.open(d + "/features.csv.gz"), delimiter=",", skiprows=1):
@@ -47,8 +51,12 @@ def run_dense():
     b = P.T @ r
     return np.linalg.solve(A, b)
 
-for name, f in (("scipy.sparse", run_sparse), ("numpy dense", run_dense)):
-    best, w = 1e30, None
+peers = (("scipy.sparse", run_sparse),) + (() if sparse_only else (("numpy dense", run_dense),))
+for name, f in peers:
+    best, best_cpu, w = 1e30, 1e30, None
     for _ in range(3):
-        t0 = time.perf_counter(); w = f(); best = min(best, time.perf_counter() - t0)
-    print(f"peer {name}: {best:.4f} s (relative error {np.linalg.norm(w - w_ref) / np.linalg.norm(w_ref):.1e})")
+        t0, c0 = time.perf_counter(), time.process_time()
+        w = f()
+        best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    print(f"peer {name}: {best:.4f} s, CPU {best_cpu:.4f} s (relative error {np.linalg.norm(w - w_ref) / np.linalg.norm(w_ref):.1e})")

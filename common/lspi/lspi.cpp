@@ -35,12 +35,59 @@ struct Row {
   int count;
 };
 
+// Adds u_e ψᵀ into row phi_index[e] of P for the entries e of φ (count of them), from ψ's entry
+// `first` on for kUpperOnly (ψ is then φ itself: row e takes q ≥ e only). With distinct_rows
+// (φ's indices all differ) four rows are done at once, reading each ψ entry once for all four:
+// every entry of P still receives its products in the same order (rows differ, and each row's
+// products come in q order), so the bits are those of the row-by-row loop.
+template <bool kUpperOnly>
+inline void add_products(double* P, int k, const int* phi_index, const double* phi_value, int count,
+                         const Row& v, bool distinct_rows) {
+  int e = 0;
+  if (distinct_rows)
+    for (; e + 4 <= count; e += 4) {
+      // Offsets of the four rows: each product is then one address (column pointer + offset).
+      const std::size_t o0 = static_cast<std::size_t>(phi_index[e]) * k,
+                        o1 = static_cast<std::size_t>(phi_index[e + 1]) * k,
+                        o2 = static_cast<std::size_t>(phi_index[e + 2]) * k,
+                        o3 = static_cast<std::size_t>(phi_index[e + 3]) * k;
+      const double u0 = phi_value[e], u1 = phi_value[e + 1], u2 = phi_value[e + 2],
+                   u3 = phi_value[e + 3];
+      int q = 0;
+      if constexpr (kUpperOnly) {
+        // The triangle's corner: row e + j starts at entry e + j.
+        for (int j = 0; j < 3; ++j) {
+          double* column = P + v.index[e + j];
+          const double x = v.value[e + j];
+          column[o0] += u0 * x;
+          if (j >= 1) column[o1] += u1 * x;
+          if (j >= 2) column[o2] += u2 * x;
+        }
+        q = e + 3;
+      }
+      for (; q < v.count; ++q) {
+        double* column = P + v.index[q];
+        const double x = v.value[q];
+        column[o0] += u0 * x;
+        column[o1] += u1 * x;
+        column[o2] += u2 * x;
+        column[o3] += u3 * x;
+      }
+    }
+  for (; e < count; ++e) {
+    const double u = phi_value[e];
+    double* row = P + static_cast<std::size_t>(phi_index[e]) * k;
+    for (int q = kUpperOnly ? e : 0; q < v.count; ++q) row[v.index[q]] += u * v.value[q];
+  }
+}
+
 // Sums φ(s)ψᵀ over the samples into M (row-major k × k), where ψ is what row_vector(s, idx, val)
 // returns (writing into idx/val if it needs room), chunk by chunk as above. With kUpperOnly, ψ
 // must be φ itself with strictly ascending indices, and only M's upper triangle is summed (the
-// caller mirrors it): ΦᵀΦ is symmetric, so half its products are repeats.
+// caller mirrors it): ΦᵀΦ is symmetric, so half its products are repeats. distinct_rows: every
+// φ lists each feature once (see add_products).
 template <bool kUpperOnly = false, class RowVector>
-void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
+void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool distinct_rows,
                       std::vector<std::vector<double>>& partial, std::vector<double>& M,
                       RowVector row_vector) {
   const int k = p.feature_count;
@@ -66,14 +113,10 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads,
           rows[s - r0] =
               row_vector(s, idx.data() + (s - r0) * width, val.data() + (s - r0) * width);
         for (std::size_t s = r0; s < r1; ++s) {
-          const Row& v = rows[s - r0];
           const std::int64_t e0 = p.phi_offset[s];
-          for (std::int64_t e = e0; e < p.phi_offset[s + 1]; ++e) {
-            const double u = p.phi_value[e];
-            double* row = P.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
-            for (int q = kUpperOnly ? static_cast<int>(e - e0) : 0; q < v.count; ++q)
-              row[v.index[q]] += u * v.value[q];
-          }
+          add_products<kUpperOnly>(P.data(), k, p.phi_index.data() + e0, p.phi_value.data() + e0,
+                                   static_cast<int>(p.phi_offset[s + 1] - e0), rows[s - r0],
+                                   distinct_rows);
         }
       }
     }
@@ -127,32 +170,69 @@ NextStates distinct_next_states(const Problem& p) {
 }
 
 // The greedy action of w in every sample's next state (ties to the lowest action), or
-// kAbsorbing. Only the action is kept: φ(s′, π(s′)) is recomputed where it is summed, since
-// materialising it for all samples (144 MB at a million) cost more in page faults and memory
-// traffic than the recomputation.
+// kAbsorbing. When next states are shared (fewer distinct ones than samples; NextRows), the row
+// φ(s′, π(s′)) of each distinct one is kept too, and the sums read it from there. Otherwise only
+// the action is kept: φ(s′, π(s′)) is recomputed where it is summed, since materialising it for
+// all samples (144 MB at a million) cost more in page faults and memory traffic than the
+// recomputation.
+struct NextRows {
+  bool kept = false;
+  int width = 0;
+  std::vector<int> index;  // distinct state j's row: [j * width, j * width + count[j])
+  std::vector<double> value;
+  std::vector<int> count;
+};
+
 void greedy_actions(const Problem& p, const NextStates& next, const Eigen::VectorXd& w, int threads,
-                    std::vector<std::uint16_t>& distinct_best, std::vector<std::uint16_t>& best) {
+                    std::vector<std::uint16_t>& distinct_best, std::vector<std::uint16_t>& best,
+                    NextRows& rows) {
   const std::size_t d = next.distinct.size();
   distinct_best.resize(d);
+  // Kept when a row serves two samples or more on average: then the table is at most half the
+  // size that materialising per sample would take.
+  rows.kept = 2 * d <= p.size();
+  rows.width = p.max_next_nonzeros;
+  if (rows.kept) {
+    rows.index.resize(d * static_cast<std::size_t>(rows.width));
+    rows.value.resize(rows.index.size());
+    rows.count.resize(d);
+  }
   parallel(threads, [&](int t) {
-    std::vector<int> idx(static_cast<std::size_t>(p.max_next_nonzeros));
+    // Two buffers: the best action's row so far, and the one being tried.
+    std::vector<int> idx(2 * static_cast<std::size_t>(p.max_next_nonzeros));
     std::vector<double> val(idx.size());
     // Contiguous blocks: interleaved entries made the threads share cache lines of the outputs.
     const std::size_t j0 = d * t / threads, j1 = d * (t + 1) / threads;
     for (std::size_t j = j0; j < j1; ++j) {
       double best_q = -INFINITY;
       distinct_best[j] = 0;
+      int best_buffer = 0, best_count = 0;
       for (int a = 0; a < p.action_count; ++a) {
-        const int c = p.next_features(next.distinct[j], a, idx.data(), val.data());
+        const int buffer = a == 0 ? 0 : 1 - best_buffer;
+        int* bi = idx.data() + buffer * p.max_next_nonzeros;
+        double* bv = val.data() + buffer * p.max_next_nonzeros;
+        const int c = p.next_features(next.distinct[j], a, bi, bv);
         double q = 0.0;
-        for (int i = 0; i < c; ++i) q += w[idx[i]] * val[i];
-        if (q > best_q) {  // strict: ties stay with the lowest action
+        for (int i = 0; i < c; ++i) q += w[bi[i]] * bv[i];
+        if (a == 0) best_count = c;  // action 0 stands even if no q beats -inf (NaN)
+        if (q > best_q) {            // strict: ties stay with the lowest action
           best_q = q;
           distinct_best[j] = static_cast<std::uint16_t>(a);
+          best_buffer = buffer;
+          best_count = c;
         }
+      }
+      if (rows.kept) {
+        const std::size_t at = j * static_cast<std::size_t>(rows.width);
+        std::copy_n(idx.data() + best_buffer * p.max_next_nonzeros, best_count,
+                    rows.index.data() + at);
+        std::copy_n(val.data() + best_buffer * p.max_next_nonzeros, best_count,
+                    rows.value.data() + at);
+        rows.count[j] = best_count;
       }
     }
   });
+  if (rows.kept) return;  // the sums read the rows by slot
   best.resize(p.size());
   for (std::size_t s = 0; s < best.size(); ++s)
     best[s] = next.slot[s] < 0 ? kAbsorbing : distinct_best[static_cast<std::size_t>(next.slot[s])];
@@ -177,6 +257,7 @@ Status validate(const Problem& p) {
 // The policy-independent part: C = ΦᵀΦ, b = Φᵀr and the distinct next states.
 struct Fixed {
   std::vector<double> C;
+  bool ascending = true;  // every φ lists its features in strictly ascending order
   Eigen::VectorXd b;
   NextStates next;
 };
@@ -186,6 +267,7 @@ struct Fixed {
 struct Workspace {
   std::vector<double> D;
   std::vector<std::uint16_t> distinct_best, best_action;
+  NextRows next_rows;
   std::vector<std::vector<double>> partial;
 };
 
@@ -207,13 +289,14 @@ Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
   if (ascending) {
     // Every pair of distinct features of a sample lands above the diagonal exactly once, so the
     // mirrored sums are bit for bit what the full sum would give.
-    accumulate_outer<true>(p, widest, threads, ws.partial, f.C, own_row);
+    accumulate_outer<true>(p, widest, threads, true, ws.partial, f.C, own_row);
     for (int i = 0; i < k; ++i)
       for (int j = 0; j < i; ++j)
         f.C[static_cast<std::size_t>(i) * k + j] = f.C[static_cast<std::size_t>(j) * k + i];
   } else {
-    accumulate_outer(p, widest, threads, ws.partial, f.C, own_row);
+    accumulate_outer(p, widest, threads, false, ws.partial, f.C, own_row);
   }
+  f.ascending = ascending;
   f.b = Eigen::VectorXd::Zero(k);
   for (std::size_t s = 0; s < p.size(); ++s)
     for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
@@ -226,13 +309,25 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
                           const Options& o, const Prior* prior, Workspace& ws) {
   const int k = p.feature_count;
   std::vector<double>& D = ws.D;
-  greedy_actions(p, fixed.next, w, o.threads, ws.distinct_best, ws.best_action);
-  accumulate_outer(
-      p, p.max_next_nonzeros, o.threads, ws.partial, D, [&](std::size_t s, int* idx, double* val) {
-        const std::uint16_t a = ws.best_action[s];
-        const int c = a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
-        return Row{idx, val, c};
-      });
+  greedy_actions(p, fixed.next, w, o.threads, ws.distinct_best, ws.best_action, ws.next_rows);
+  const NextRows& kept = ws.next_rows;
+  if (kept.kept)
+    accumulate_outer(p, 1, o.threads, fixed.ascending, ws.partial, D,
+                     [&](std::size_t s, int*, double*) {
+                       const std::int32_t j = fixed.next.slot[s];
+                       if (j < 0) return Row{nullptr, nullptr, 0};
+                       const std::size_t at = static_cast<std::size_t>(j) * kept.width;
+                       return Row{kept.index.data() + at, kept.value.data() + at,
+                                  kept.count[static_cast<std::size_t>(j)]};
+                     });
+  else
+    accumulate_outer(p, p.max_next_nonzeros, o.threads, fixed.ascending, ws.partial, D,
+                     [&](std::size_t s, int* idx, double* val) {
+                       const std::uint16_t a = ws.best_action[s];
+                       const int c =
+                           a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
+                       return Row{idx, val, c};
+                     });
   Solution s;
   s.A.resize(k, k);
   for (int i = 0; i < k; ++i)

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 
 #include "random/rng.hpp"
@@ -173,47 +174,47 @@ TEST(Lspi, ResultsDoNotDependOnTheThreadCount) {
 enum class NextIds { kShared, kPerSample, kSpread };
 constexpr int kSpreadShift = 50;
 
-// A random problem over a table of states with three nonzero features per (state, action);
-// `reversed` stores each φ(s, a) in descending feature order.
-Problem table_problem(NextIds ids, bool reversed) {
-  constexpr int kStates = 40, kBlock = 6, kActions = 3, kNonzeros = 3;
+// A random problem over a table of states with kNonzeros (3 unless given) nonzero features per
+// (state, action); `reversed` stores each φ(s, a) in descending feature order.
+Problem table_problem(NextIds ids, bool reversed, int nonzeros = 3) {
+  constexpr int kStates = 40, kBlock = 6, kActions = 3;
   Rng rng(11);
   auto table = std::make_shared<std::vector<std::pair<int, double>>>();
   for (int st = 0; st < kStates; ++st) {
-    const int first = static_cast<int>(rng.below(kBlock - kNonzeros + 1));
-    for (int j = 0; j < kNonzeros; ++j) table->push_back({first + j, 0.5 + rng.uniform()});
+    const int first = static_cast<int>(rng.below(kBlock - nonzeros + 1));
+    for (int j = 0; j < nonzeros; ++j) table->push_back({first + j, 0.5 + rng.uniform()});
   }
   auto next_of = std::make_shared<std::vector<int>>();
   Problem p;
   p.feature_count = kBlock * kActions;
   p.action_count = kActions;
-  p.max_next_nonzeros = kNonzeros;
-  p.next_features = [table, next_of, ids](std::int64_t id, int a, int* idx, double* val) {
+  p.max_next_nonzeros = nonzeros;
+  p.next_features = [table, next_of, ids, nonzeros](std::int64_t id, int a, int* idx, double* val) {
     const int st = ids == NextIds::kPerSample ? (*next_of)[static_cast<std::size_t>(id)]
                    : ids == NextIds::kSpread  ? static_cast<int>(id >> kSpreadShift)
                                               : static_cast<int>(id);
-    for (int j = 0; j < kNonzeros; ++j) {
-      idx[j] = (*table)[st * kNonzeros + j].first + kBlock * a;
-      val[j] = (*table)[st * kNonzeros + j].second;
+    for (int j = 0; j < nonzeros; ++j) {
+      idx[j] = (*table)[st * nonzeros + j].first + kBlock * a;
+      val[j] = (*table)[st * nonzeros + j].second;
     }
-    return kNonzeros;
+    return nonzeros;
   };
   for (int t = 0; t < 3000; ++t) {
     const int st = static_cast<int>(rng.below(kStates)), a = static_cast<int>(rng.below(kActions));
     const int next = static_cast<int>(rng.below(kStates));
     const double r = rng.uniform() - 0.3;
-    int idx[kNonzeros];
-    double val[kNonzeros];
-    for (int j = 0; j < kNonzeros; ++j) {
-      const int from = reversed ? kNonzeros - 1 - j : j;
-      idx[j] = (*table)[st * kNonzeros + from].first + kBlock * a;
-      val[j] = (*table)[st * kNonzeros + from].second;
+    int idx[kBlock];
+    double val[kBlock];
+    for (int j = 0; j < nonzeros; ++j) {
+      const int from = reversed ? nonzeros - 1 - j : j;
+      idx[j] = (*table)[st * nonzeros + from].first + kBlock * a;
+      val[j] = (*table)[st * nonzeros + from].second;
     }
     next_of->push_back(next);
     const std::int64_t id = ids == NextIds::kPerSample ? t
                             : ids == NextIds::kSpread  ? std::int64_t{next} << kSpreadShift
                                                        : next;
-    p.add(idx, val, kNonzeros, r, t % 97 == 96, id);
+    p.add(idx, val, nonzeros, r, t % 97 == 96, id);
   }
   return p;
 }
@@ -238,6 +239,55 @@ TEST(Lspi, SharedNextStatesAndFeatureOrderLeaveTheAnswer) {
   // A's policy-independent part is symmetric either way.
   EXPECT_LT((shared->A - reversed->A).norm(), 1e-12 * shared->A.norm());
   EXPECT_LT((shared->weights - reversed->weights).norm(), 1e-9 * shared->weights.norm());
+}
+
+// Five nonzeros: the sums take four rows of φ at a time (and the fifth alone), reading the kept
+// rows of shared next states or recomputed ones; every path gives the same bits.
+TEST(Lspi, FourRowsAtATimeAndKeptNextRowsLeaveTheBits) {
+  Options o;
+  o.ridge = 1e-3;
+  const Eigen::VectorXd w0 = Eigen::VectorXd::Zero(18);
+  auto shared = lspi(table_problem(NextIds::kShared, false, 5), w0, o);
+  auto unique = lspi(table_problem(NextIds::kPerSample, false, 5), w0, o);
+  auto spread = lspi(table_problem(NextIds::kSpread, false, 5), w0, o);
+  o.threads = 2;
+  auto two = lspi(table_problem(NextIds::kShared, false, 5), w0, o);
+  ASSERT_TRUE(shared && unique && spread && two);
+  ASSERT_GT(shared->iterations, 1);
+  for (const auto* other : {&unique.value(), &spread.value(), &two.value()}) {
+    EXPECT_EQ(std::memcmp(shared->weights.data(), other->weights.data(), sizeof(double) * 18), 0);
+    EXPECT_EQ(std::memcmp(shared->A.data(), other->A.data(), sizeof(double) * 18 * 18), 0);
+    EXPECT_EQ(shared->iterations, other->iterations);
+  }
+  // Against the plain definition, summed sample by sample: A = Σ φ (φ − γ φ′)ᵀ (the returned A
+  // holds no ridge; it is added for the solve only).
+  const Problem p = table_problem(NextIds::kShared, false, 5);
+  Options plain;
+  plain.ridge = o.ridge;
+  auto one = lstdq(p, shared->weights, plain);
+  ASSERT_TRUE(one);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(18, 18);
+  int idx[6];
+  double val[6];
+  for (std::size_t s = 0; s < p.size(); ++s) {
+    Eigen::VectorXd phi = Eigen::VectorXd::Zero(18), next = Eigen::VectorXd::Zero(18);
+    for (auto e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
+      phi[p.phi_index[e]] = p.phi_value[e];
+    if (!p.absorbing[s]) {
+      int best = 0;
+      double best_q = -INFINITY;
+      for (int a = 0; a < p.action_count; ++a) {
+        const int c = p.next_features(p.next_state[s], a, idx, val);
+        double q = 0;
+        for (int i = 0; i < c; ++i) q += shared->weights[idx[i]] * val[i];
+        if (q > best_q) best_q = q, best = a;
+      }
+      const int c = p.next_features(p.next_state[s], best, idx, val);
+      for (int i = 0; i < c; ++i) next[idx[i]] = val[i];
+    }
+    A += phi * (phi - plain.gamma * next).transpose();
+  }
+  EXPECT_LT((one->A - A).norm(), 1e-12 * A.norm());
 }
 
 TEST(Lspi, WarmStartFromAPriorAandB) {
