@@ -23,13 +23,17 @@ void Inbox::take(dds_entity_t reader) {
     // The last `want` spares, newest first, receive the samples.
     activesense_msg_EpisodeResult* into[kChunk];
     dds_sample_info_t info[kChunk];
-    for (int i = 0; i < want; ++i) into[i] = &spare_[spare_.size() - 1 - i]->value;
+    for (int i = 0; i < want; ++i) into[i] = &spare_[spare_.size() - 1 - i]->sample.value;
     const int n = dds::Reader<activesense_msg_EpisodeResult>::take_into(reader, into, info, want);
     if (n <= 0) break;
     // Filled spares with valid data go to the inbox in arrival order; the rest stay spare.
     const auto filled = spare_.end() - n;
     for (int i = 0; i < n; ++i)
-      if (info[i].valid_data) arrived_.push_back(std::move(spare_.end()[-1 - i]));
+      if (info[i].valid_data) {
+        std::unique_ptr<Arrival>& a = spare_.end()[-1 - i];
+        a->decoded.emplace(wire::decode_episode(a->sample.value));
+        arrived_.push_back(std::move(a));
+      }
     spare_.erase(std::remove(filled, spare_.end(), nullptr), spare_.end());
     if (n < want) break;
   }
@@ -67,7 +71,10 @@ const std::vector<std::unique_ptr<Inbox::Arrival>>& Inbox::collect(dds_entity_t 
 void Inbox::recycle() {
   {
     std::lock_guard lock(mutex_);
-    for (auto& e : handling_) spare_.push_back(std::move(e));
+    for (auto& e : handling_) {
+      e->decoded.reset();  // its views end with the sample's reuse
+      spare_.push_back(std::move(e));
+    }
   }
   handling_.clear();
 }

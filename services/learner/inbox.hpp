@@ -1,25 +1,35 @@
 // The learner's inbox: episodes taken on Cyclone's receive thread wait here for the main thread,
 // which owns the store. The ingest hot path (scripts/bench_services `ingest` measures it): the
-// receive thread decodes and takes in one go into samples the inbox owns, and wakes the main
-// thread once per burst rather than once per sample (the waitset path cost twice the CPU per
-// episode and contended for the reader's lock). Bounded: when full, samples stay in the reader
-// and the main thread takes them itself.
+// receive thread decodes and takes in one go into samples the inbox owns, checks each there, and
+// wakes the main thread once per burst rather than once per sample (the waitset path cost twice the
+// CPU per episode and contended for the reader's lock). Bounded: when full, samples stay in the
+// reader and the main thread takes them itself.
 #pragma once
 
 #include <chrono>
 #include <cstddef>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "activesense.h"
 #include "dds/dds.hpp"
+#include "status/result.hpp"
+#include "wire/messages.hpp"
 
 namespace activesense::learner {
 
 class Inbox {
  public:
-  using Arrival = dds::OwnedSample<activesense_msg_EpisodeResult>;
+  // A received sample and its check (wire::decode_episode), made on the thread that took it:
+  // the receive thread has just copied the sample and reads it from its own cache, and the
+  // main thread (the one that stores, and the ingest's bottleneck) is spared the pass.
+  struct Arrival {
+    explicit Arrival(const dds_topic_descriptor_t* d) : sample(d) {}
+    dds::OwnedSample<activesense_msg_EpisodeResult> sample;
+    std::optional<Result<wire::EpisodeView>> decoded;  // views into sample.value
+  };
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
   // kWakeBatch are waiting.
   static constexpr auto kDrainEvery = std::chrono::milliseconds(4);

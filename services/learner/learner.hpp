@@ -125,7 +125,9 @@ class Learner {
   void store_arrivals(Clock::time_point now, bool timed_out);
   // m's arrays must stay valid until the store's next write_payload() (they are stored in place).
   // An error is the store's: the caller abandons the transaction.
-  Status handle_episode(const activesense_msg_EpisodeResult& m, Clock::time_point now);
+  // `decoded` is wire::decode_episode(m), made by the inbox.
+  Status handle_episode(const activesense_msg_EpisodeResult& m,
+                        const Result<wire::EpisodeView>& decoded, Clock::time_point now);
   Status reject(ExperimentRun* run, const std::string& why);
   void commit(Clock::time_point now);
   void abandon_transaction(const std::string& error, Clock::time_point now);

@@ -17,12 +17,12 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
       open_ = true;
       opened_ = now;
     }
-    if (stored) stored = handle_episode(arrived[i]->value, now);
+    if (stored) stored = handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, now);
     if (!stored) {
       // The rest of this drain is dropped with the transaction: their leases end, so they are
       // re-issued, and their runs count the failure.
       for (std::size_t j = i; j < arrived.size(); ++j) {
-        const auto v = wire::decode_episode(arrived[j]->value);
+        const auto& v = *arrived[j]->decoded;
         if (!v) continue;  // never stored, never leased
         const auto it = runs_.find(v->facts.experiment_id);
         if (it == runs_.end()) continue;
@@ -39,9 +39,9 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
   inbox_.recycle();
 }
 
-Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg, Clock::time_point) {
-  // Checked in place (no copy); the store writes the sample's arrays as they came.
-  const auto decoded = wire::decode_episode(msg);
+Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
+                               const Result<wire::EpisodeView>& decoded, Clock::time_point) {
+  // Checked in place (no copy) by the inbox; the store writes the sample's arrays as they came.
   if (!decoded) {
     const auto it =
         msg.experiment_id ? runs_.find(std::string_view(msg.experiment_id)) : runs_.end();
