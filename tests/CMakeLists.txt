@@ -153,3 +153,27 @@ if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-
                    --out ${CMAKE_CURRENT_BINARY_DIR}/browser-artefacts --domain 200)
   set_tests_properties(Browser.Dashboard PROPERTIES LABELS "slow;browser" TIMEOUT 900)
 endif()
+
+# deploy/ checked as files (container images cannot be built here): every manifest, the compose
+# file and the Dockerfile against the built binaries' flags, the API's routes (a running API on DDS
+# domain 221), the repository's files and deploy/cyclonedds/unicast.xml; then broken copies, one
+# fault each, that the checker must name; then the runtime stage's contents started on their own
+# (in a chroot when root). Debian's python3 with python3-yaml (scripts/setup).
+if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-worker)
+  find_program(ACTIVESENSE_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(NOT ACTIVESENSE_DEBIAN_PYTHON3)
+    set(ACTIVESENSE_DEBIAN_PYTHON3 /usr/bin/python3)  # fails loudly: run scripts/setup
+  endif()
+  set(activesense_deploy_check
+      ${ACTIVESENSE_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/check_deploy.py
+      --repo ${CMAKE_SOURCE_DIR}
+      --api $<TARGET_FILE:activesense-api> --learner $<TARGET_FILE:activesense-learner>
+      --worker $<TARGET_FILE:activesense-worker> --cli $<TARGET_FILE:activesense>)
+  add_test(NAME Deploy.FilesMatchTheProject COMMAND ${activesense_deploy_check} --domain 221)
+  add_test(NAME Deploy.CheckerNamesEveryFault COMMAND ${activesense_deploy_check} --domain 222
+           --self-test)
+  add_test(NAME Deploy.RuntimeStageRunsOnItsOwn COMMAND ${activesense_deploy_check} --domain 223
+           --runtime-dir ${CMAKE_CURRENT_BINARY_DIR}/deploy-runtime)
+  set_tests_properties(Deploy.FilesMatchTheProject Deploy.CheckerNamesEveryFault
+                       Deploy.RuntimeStageRunsOnItsOwn PROPERTIES LABELS deploy TIMEOUT 300)
+endif()

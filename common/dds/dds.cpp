@@ -9,8 +9,9 @@ std::string error_text(dds_return_t rc) { return dds_strretcode(rc); }
 
 std::string cyclone_config(const DomainOptions& o) {
   std::ostringstream x;
-  x << "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\""
-    << o.interface << "\"/></Interfaces>";
+  x << "<CycloneDDS><Domain id=\"any\"><General>";
+  if (!o.interface.empty())
+    x << "<Interfaces><NetworkInterface name=\"" << o.interface << "\"/></Interfaces>";
   if (!o.peers.empty()) x << "<AllowMulticast>false</AllowMulticast>";
   x << "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
     << "<MaxAutoParticipantIndex>" << o.max_participants_per_host << "</MaxAutoParticipantIndex>";
@@ -23,7 +24,15 @@ std::string cyclone_config(const DomainOptions& o) {
     << "B\"/><Watermarks><WhcLow>" << o.write_window_bytes / 2 << "B</WhcLow><WhcHigh>"
     << o.write_window_bytes << "B</WhcHigh><WhcHighInit>" << o.write_window_bytes
     << "B</WhcHighInit></Watermarks></Internal></Domain></CycloneDDS>";
+  // Cyclone reads a comma-separated list of sources in order, later values winning.
+  if (!o.config_file.empty()) x << ",file://" << o.config_file;
   return x.str();
+}
+
+std::string network_text(const DomainOptions& o) {
+  if (o.config_file.empty()) return o.interface;
+  return (o.interface.empty() ? std::string("the interface of ") : o.interface + " and ") +
+         o.config_file;
 }
 
 Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o) {
@@ -33,8 +42,10 @@ Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o)
   const dds_entity_t domain = dds_create_domain(o.domain_id, xml.c_str());
   // An existing domain of this id in the process (a second participant) is fine.
   if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET)
-    return R::failure("cannot create DDS domain " + std::to_string(o.domain_id) + " on interface " +
-                      o.interface + ": " + error_text(domain));
+    return R::failure("cannot create DDS domain " + std::to_string(o.domain_id) +
+                      (o.interface.empty() ? "" : " on interface " + o.interface) +
+                      (o.config_file.empty() ? "" : " with " + o.config_file) + ": " +
+                      error_text(domain));
   if (domain > 0) p->domain_ = Handle(domain);
   const dds_entity_t participant = dds_create_participant(o.domain_id, nullptr, nullptr);
   if (participant < 0)

@@ -37,7 +37,16 @@ struct DomainOptions {
   // datagrams to it.
   std::uint64_t write_window_bytes = 2'000'000;
   std::uint64_t receive_buffer_bytes = 4u << 20;
+  // An operator's Cyclone configuration file (deploy/cyclonedds/unicast.xml), read by Cyclone after
+  // the settings above: its values win, its lists (Peers) add to theirs, and it may use ${ENV}.
+  // Cyclone ignores CYCLONEDDS_URI once a domain is created with a configuration, so this is the
+  // one way in. With a file and an empty `interface`, the file (or Cyclone) picks the interface:
+  // two NetworkInterface elements would make Cyclone use both.
+  std::string config_file;
 };
+
+// Where a domain's traffic goes, for logs: the interface, and the configuration file if any.
+std::string network_text(const DomainOptions& o);
 
 // The Cyclone XML configuration these options stand for.
 std::string cyclone_config(const DomainOptions& options);

@@ -1,9 +1,11 @@
-// The flags every DDS service takes (domain, network interface, unicast peers, participant cap)
-// and a SIGTERM/SIGINT flag for clean shutdown. Header-only; services/ only.
+// The flags every DDS service takes (domain, network interface, unicast peers, participant cap, an
+// operator's Cyclone configuration file) and a SIGTERM/SIGINT flag for clean shutdown. Header-only; services/ only.
 #pragma once
 
 #include <atomic>
 #include <csignal>
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -26,6 +28,10 @@ inline constexpr const char* kDomainFlagsHelp =
   --dds-receive-buffer BYTES
                     socket receive buffer to ask for (default 4194304; the OS may
                     grant less, see net.core.rmem_max)
+  --dds-config FILE Cyclone DDS configuration applied after the flags above (its
+                    values win, its peers add to --peers; ${VAR} is expanded), e.g.
+                    deploy/cyclonedds/unicast.xml; without --interface the file
+                    names the interface. CYCLONEDDS_URI is not read
 )";
 
 inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
@@ -53,13 +59,28 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
                                                  std::uint64_t{64} << 10, std::uint64_t{1} << 30);
       !s)
     return R::failure(s.error());
+  if (auto v = f.get("dds-config")) {
+    std::error_code ec;
+    if (v->empty()) return R::failure("--dds-config must not be empty");
+    // Cyclone splits its configuration sources at commas.
+    if (v->find(',') != std::string::npos)
+      return R::failure("--dds-config " + *v + ": the path must not contain a comma");
+    if (!std::filesystem::is_regular_file(*v, ec))
+      return R::failure("--dds-config " + *v + " is not a file");
+    if (!std::ifstream(*v)) return R::failure("--dds-config " + *v + " cannot be read");
+    o.config_file = std::filesystem::absolute(*v, ec).lexically_normal().string();
+    if (ec || o.config_file.find(',') != std::string::npos)
+      return R::failure("--dds-config " + *v + ": cannot make the path absolute without a comma");
+    if (!f.get("interface")) o.interface.clear();
+  }
   return o;
 }
 
+
 inline const std::set<std::string>& domain_flag_names() {
   static const std::set<std::string> names = {
-      "config",           "domain",           "interface",         "peers",
-      "max-participants", "dds-write-window", "dds-receive-buffer"};
+      "config",           "domain",           "interface",          "peers",
+      "max-participants", "dds-write-window", "dds-receive-buffer", "dds-config"};
   return names;
 }
 

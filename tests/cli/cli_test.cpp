@@ -369,6 +369,10 @@ TEST(CliBadInput, ServiceFlagsRefuseNanAndBadConfigurationFiles) {
            {ACTIVESENSE_LEARNER, "--config " + garbage, "is not valid JSON"},
            {ACTIVESENSE_WORKER, "--policy-wait-s nan", "--policy-wait-s must be a number"},
            {ACTIVESENSE_WORKER, "--config " + settings, "--domain must be a number"},
+           {ACTIVESENSE_WORKER, "--dds-config /nonexistent/unicast.xml", "is not a file"},
+           {ACTIVESENSE_WORKER, "--dds-config " + testing::TempDir(), "is not a file"},
+           {ACTIVESENSE_LEARNER, "--dds-config a,b.xml", "must not contain a comma"},
+           {ACTIVESENSE_LEARNER, "--dds-config=", "--dds-config must not be empty"},
        }) {
     const Output o = run_binary(binary, args);
     EXPECT_EQ(o.code, 2) << binary << " " << args << ": " << o.out;

@@ -7,6 +7,10 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -185,6 +189,61 @@ TEST(Dds, FlowControlSettingsReachCycloneAndTheDomainStillCarriesData) {
     r->take([&](const activesense_msg_Heartbeat& m) { got = m.sequence_number; });
     return got == 42;
   }));
+}
+
+// deploy/'s unicast configuration reaches Cyclone through --dds-config: the file is read after the
+// generated settings (its values win), ${VAR} is expanded, and without an interface of ours the
+// file's is the only one (two would make Cyclone use both). Cyclone's own trace, written where the
+// file says, shows what it applied. DDS domain 220.
+TEST(Dds, AnOperatorsConfigurationFileIsAppliedAfterTheFlags) {
+  const std::string dir = testing::TempDir() + "/dds-config-test";
+  std::filesystem::create_directories(dir);
+  const std::string trace = dir + "/trace.log", file = dir + "/operator.xml";
+  std::filesystem::remove(trace);
+  {
+    std::ofstream out(file);
+    out << "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
+           "name=\"${ACTIVESENSE_TEST_DDS_INTERFACE}\"/></Interfaces></General><Discovery>"
+           "<MaxAutoParticipantIndex>${ACTIVESENSE_TEST_DDS_MAX:-77}</MaxAutoParticipantIndex>"
+           "</Discovery><Tracing><Verbosity>config</Verbosity><OutputFile>"
+        << trace << "</OutputFile></Tracing></Domain></CycloneDDS>";
+  }
+  ::setenv("ACTIVESENSE_TEST_DDS_INTERFACE", "lo", 1);
+  DomainOptions o;
+  o.domain_id = 220;
+  o.interface.clear();
+  o.max_participants_per_host = 64;
+  o.config_file = file;
+  const std::string xml = cyclone_config(o);
+  EXPECT_EQ(xml.find("NetworkInterface"), std::string::npos) << xml;
+  EXPECT_NE(xml.find(",file://" + file), std::string::npos) << xml;
+  EXPECT_EQ(network_text(o), "the interface of " + file);
+  {
+    auto p = Participant::create(o);
+    ASSERT_TRUE(p) << p.error();
+  }
+  std::ifstream in(trace);
+  ASSERT_TRUE(in) << "Cyclone wrote no trace: the file was not applied";
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("MaxAutoParticipantIndex/#text: 77"), std::string::npos) << text;
+  EXPECT_NE(text.find("NetworkInterface[@name]: lo"), std::string::npos) << text;
+  EXPECT_EQ(text.find("NetworkInterface[@name]: lo {0}"), std::string::npos)
+      << "the generated settings named an interface too:\n" << text;
+}
+
+TEST(Dds, AConfigurationFileCycloneRefusesFailsTheDomainWithItsName) {
+  const std::string file = testing::TempDir() + "/dds-config-bad.xml";
+  {
+    std::ofstream out(file);
+    out << "<CycloneDDS><Domain id=\"any\"><Discovery><MaxAutoParticipantIndex>many"
+           "</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>";
+  }
+  DomainOptions o;
+  o.domain_id = 220;
+  o.config_file = file;
+  auto p = Participant::create(o);
+  ASSERT_FALSE(p);
+  EXPECT_NE(p.error().find("with " + file), std::string::npos) << p.error();
 }
 
 }  // namespace

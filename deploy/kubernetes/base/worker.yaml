@@ -1,0 +1,69 @@
+# activesense-worker: stateless episode runners, as many as the cluster has cores for. One episode
+# runs on one core (the heartbeat thread is negligible), so each pod asks for one CPU and is capped
+# at one: `kubectl scale deployment/activesense-worker --replicas=N`, or the autoscaler below.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: activesense-worker
+  labels:
+    app.kubernetes.io/name: activesense
+    app.kubernetes.io/component: worker
+spec:
+  replicas: 4
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: activesense
+      app.kubernetes.io/component: worker
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: activesense
+        app.kubernetes.io/component: worker
+    spec:
+      # SIGTERM: the worker finishes the episode it is running and publishes it, starts no other,
+      # waits up to 2 s for the learner to acknowledge what it sent, and exits. It does not hand its
+      # other leased episodes back: its heartbeats stop, and after the learner's --worker-timeout-s
+      # (3 s) they go to other workers. An episode of the paper's configuration takes well under a
+      # second of one core, so 30 s leaves room for slow configurations.
+      terminationGracePeriodSeconds: 30
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+      containers:
+        - name: worker
+          image: activesense:latest
+          command: [activesense-worker]
+          args:
+            - --id
+            - $(POD_NAME)
+            - --domain
+            - "0"
+            - --dds-config
+            - /etc/activesense/cyclonedds/unicast.xml
+          env:
+            # The worker's id in heartbeats, orders and stored episodes: the pod's name.
+            - name: POD_NAME
+              valueFrom:
+                fieldRef:
+                  fieldPath: metadata.name
+          resources:
+            requests:
+              cpu: "1"
+              memory: 128Mi
+            limits:
+              cpu: "1"
+              memory: 512Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: [ALL]
+          volumeMounts:
+            - name: cyclonedds
+              mountPath: /etc/activesense/cyclonedds
+              readOnly: true
+      volumes:
+        - name: cyclonedds
+          configMap:
+            name: activesense-cyclonedds

@@ -1,0 +1,1089 @@
+#!/usr/bin/env python3
+"""Checks deploy/ against the project: the container build, the compose file, the Kubernetes
+manifests and their overlays (container images cannot be built on the project's machines, so the
+files are what is tested). Every YAML document must parse and have what its kind needs; every
+image, command, flag, port, volume, environment variable and configuration file the files name
+must exist in the project and be accepted by the built binaries (their --help, and their flag
+parser); the probes' paths are asked of a running activesense-api; the Cyclone configuration in
+the ConfigMap must be deploy/cyclonedds/unicast.xml byte for byte.
+
+  check_deploy.py --repo DIR --api BIN --learner BIN --worker BIN --cli BIN --domain D
+                  [--deploy DIR] [--self-test] [--runtime-dir DIR]
+
+--self-test feeds the checker broken copies of deploy/ (one fault each) and fails unless it names
+every fault; --runtime-dir runs deploy/container/collect-runtime on the binaries and starts each
+one from that directory alone (in a chroot when run as root). Debian's python3 with python3-yaml
+(scripts/setup installs it); the standard library otherwise.
+"""
+import argparse
+import copy
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+
+try:
+    import yaml
+except ImportError:  # fail, never skip: the check is part of the suite
+    print("check_deploy: python3-yaml is missing (run scripts/setup)", file=sys.stderr)
+    sys.exit(1)
+
+BINARIES = ("activesense-api", "activesense-learner", "activesense-worker", "activesense")
+FLAG_RE = re.compile(r"(?<![\w-])--([a-z][a-z0-9-]*)")
+K8S_VAR_RE = re.compile(r"\$\(([A-Za-z_][A-Za-z0-9_]*)\)")
+CYCLONE_VAR_RE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)")
+# Flags whose value is a file the process reads, and flags whose value it writes under.
+READ_FILE_FLAGS = {"dds-config", "config", "chart-js"}
+WRITE_PATH_FLAGS = {"db": "file", "state-dir": "dir", "port-file": "file"}
+
+
+class Context:
+    """What the checks compare against: the repository, the built binaries and what they say."""
+
+    def __init__(self, repo, binaries, domain):
+        self.repo = repo
+        self.binaries = binaries  # name -> path
+        self.domain = domain
+        self._help = {}
+        self._parse = {}
+        self._started = {}
+        self.cyclone_file = None  # set by check_deploy: the file services are started with
+        self._api = None
+        self._api_dir = None
+        self._routes = {}
+        self._code = None
+
+    def help_text(self, command):
+        """The --help of a binary, or of a CLI command (`activesense list`)."""
+        key = tuple(command)
+        if key not in self._help:
+            argv = [self.binaries[command[0]]] + list(command[1:]) + ["--help"]
+            r = subprocess.run(argv, capture_output=True, text=True, timeout=30)
+            self._help[key] = (r.returncode, r.stdout + r.stderr)
+        return self._help[key]
+
+    def parse_check(self, argv):
+        """Runs the binary on argv plus --help: the services parse every flag (names, values
+        present, --config merged) before they look at --help, so exit 0 means the flags parse."""
+        key = tuple(argv)
+        if key not in self._parse:
+            r = subprocess.run([self.binaries[argv[0]]] + list(argv[1:]) + ["--help"],
+                               capture_output=True, text=True, timeout=30)
+            self._parse[key] = (r.returncode, (r.stderr or r.stdout).strip())
+        return self._parse[key]
+
+    def start_check(self, argv, cyclone_file):
+        """Starts the service with argv as the container would, on this machine: container paths
+        moved under a temporary directory, the Cyclone file the deploy/ being checked holds, our
+        DDS domain, the API on a free loopback port and every peer on loopback. It must get as far
+        as saying it is up (flags and values accepted, its database or store open, the DDS domain
+        created with that file) and exit 0 on SIGTERM. Returns an error text or None."""
+        key = (tuple(K8S_VAR_RE.sub("x0", a) for a in argv), open(cyclone_file, "rb").read()
+               if os.path.isfile(cyclone_file) else b"")
+        if key in self._started:
+            return self._started[key]
+        tmp = tempfile.mkdtemp(prefix="check-deploy-run-")
+        try:
+            args = [argv[0]]
+            pairs = dict(flag_values(argv))
+            for a in argv[1:]:
+                if a.startswith("/etc/activesense/cyclonedds/"):
+                    a = cyclone_file
+                elif a.startswith(("/var/", "/tmp/", "/data/")):
+                    a = os.path.join(tmp, a.lstrip("/"))
+                    os.makedirs(os.path.dirname(a), exist_ok=True)
+                args.append(a)
+            for flag, value in (("listen", "127.0.0.1:0"), ("domain", str(self.domain))):
+                if flag in pairs or (flag == "domain"):
+                    if "--" + flag in args:
+                        args[args.index("--" + flag) + 1] = value
+                    else:
+                        args += ["--" + flag, value]
+            if argv[0] != "activesense-api":
+                args = [a for a in args if a != "--listen"]
+            env = dict(os.environ, ACTIVESENSE_DDS_INTERFACE="lo",
+                       ACTIVESENSE_DDS_PEER_API="127.0.0.1", ACTIVESENSE_DDS_PEER_LEARNER0="127.0.0.1",
+                       ACTIVESENSE_DDS_PEER_LEARNER1="127.0.0.1",
+                       ACTIVESENSE_DDS_PEER_LEARNER2="127.0.0.1",
+                       ACTIVESENSE_DDS_PEER_LEARNER3="127.0.0.1")
+            log = os.path.join(tmp, "log")
+            # What each prints once its database or store, DDS domain and endpoints are set up.
+            ready = {"activesense-api": "listening on http://", "activesense-learner":
+                     "state directory", "activesense-worker": "started on DDS domain"}[argv[0]]
+            with open(log, "w") as out:
+                proc = subprocess.Popen([self.binaries[args[0]]] +
+                                        [K8S_VAR_RE.sub("x0", a) for a in args[1:]], cwd=tmp,
+                                        env=env, stdout=out, stderr=subprocess.STDOUT)
+                deadline = time.monotonic() + 20
+                while proc.poll() is None and ready not in open(log).read() and \
+                        time.monotonic() < deadline:
+                    time.sleep(0.05)
+                if proc.poll() is not None:
+                    result = f"exited at once ({proc.returncode}): " + \
+                        open(log).read().strip()[-500:]
+                elif ready not in open(log).read():
+                    result = f"did not say '{ready}' within 20 s"
+                else:
+                    proc.terminate()
+                    try:
+                        code = proc.wait(timeout=20)
+                        text = open(log).read()
+                        result = None if code == 0 else (
+                            f"exit {code} after SIGTERM: " + text.strip()[-500:])
+                        # The learner and the worker name their network; the API says nothing.
+                        if result is None and "dds-config" in pairs and \
+                                argv[0] != "activesense-api" and cyclone_file not in text:
+                            result = "ran without naming " + cyclone_file + ": " + text[-300:]
+                    except subprocess.TimeoutExpired:
+                        result = "did not stop within 20 s of SIGTERM"
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+            self._started[key] = result
+            return result
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def code_text(self):
+        """services/ and common/ sources, for the environment variables the code reads."""
+        if self._code is None:
+            parts = []
+            for top in ("services", "common"):
+                for d, _, files in os.walk(os.path.join(self.repo, top)):
+                    for f in files:
+                        if f.endswith((".cpp", ".hpp", ".h", ".c")):
+                            with open(os.path.join(d, f), encoding="utf-8", errors="replace") as fh:
+                                parts.append(fh.read())
+            self._code = "\n".join(parts)
+        return self._code
+
+    def route_status(self, path):
+        """The status a running activesense-api answers GET path with (started once)."""
+        if path not in self._routes:
+            if self._api is None:
+                self._start_api()
+            url = self._api + path
+            try:
+                with urllib.request.urlopen(url, timeout=10) as r:
+                    self._routes[path] = r.status
+            except urllib.error.HTTPError as e:
+                self._routes[path] = e.code
+        return self._routes[path]
+
+    def _start_api(self):
+        self._api_dir = tempfile.mkdtemp(prefix="check-deploy-api-")
+        port_file = os.path.join(self._api_dir, "port")
+        self._api_proc = subprocess.Popen(
+            [self.binaries["activesense-api"], "--listen", "127.0.0.1:0", "--port-file", port_file,
+             "--db", os.path.join(self._api_dir, "db.sqlite"), "--domain", str(self.domain)],
+            stdout=subprocess.DEVNULL, stderr=open(os.path.join(self._api_dir, "log"), "w"))
+        for _ in range(300):
+            if os.path.exists(port_file):
+                text = open(port_file).read()
+                if text.endswith("\n"):
+                    self._api = "http://127.0.0.1:" + text.strip()
+                    return
+            if self._api_proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        raise RuntimeError("activesense-api did not start: " +
+                           open(os.path.join(self._api_dir, "log")).read())
+
+    def close(self):
+        if self._api is not None or self._api_dir is not None:
+            if getattr(self, "_api_proc", None) and self._api_proc.poll() is None:
+                self._api_proc.terminate()
+                self._api_proc.wait(timeout=30)
+            shutil.rmtree(self._api_dir, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading the files
+
+
+# libyaml's parser when python3-yaml has it (Debian's does): the pure-Python one is 20x slower.
+YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_parsed = {}
+
+
+def load_yaml_file(path, errors):
+    """Every document of a YAML file (None documents dropped), or [] with the error noted. Parsed
+    once per content; each caller gets its own copy (kustomize edits what it loads)."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+        if raw not in _parsed:
+            try:
+                _parsed[raw] = [d for d in yaml.load_all(raw.decode("utf-8"), Loader=YAML_LOADER)
+                                if d is not None]
+            except (yaml.YAMLError, UnicodeDecodeError) as e:
+                _parsed[raw] = e
+        if isinstance(_parsed[raw], Exception):
+            raise _parsed[raw]
+        return copy.deepcopy(_parsed[raw])
+    except (yaml.YAMLError, UnicodeDecodeError, OSError) as e:
+        errors.append(f"{path}: does not parse as YAML: {e}")
+        return []
+
+
+def rel(path, root):
+    return os.path.relpath(path, root)
+
+
+def kustomize(dir_path, deploy, errors, seen=None):
+    """The resources a kustomization names (recursively), with its replicas and patches applied
+    the way kustomize does for the fields these overlays use. Returns [(source, document)]."""
+    seen = seen or set()
+    kfile = os.path.join(dir_path, "kustomization.yaml")
+    where = rel(kfile, deploy)
+    if kfile in seen:
+        errors.append(f"{where}: includes itself")
+        return []
+    seen = seen | {kfile}
+    docs = load_yaml_file(kfile, errors)
+    if len(docs) != 1 or not isinstance(docs[0], dict):
+        errors.append(f"{where}: must be one mapping")
+        return []
+    k = docs[0]
+    if k.get("kind") != "Kustomization":
+        errors.append(f"{where}: kind must be Kustomization")
+    out = []
+    for r in k.get("resources") or []:
+        p = os.path.normpath(os.path.join(dir_path, r))
+        if os.path.isdir(p):
+            if not os.path.isfile(os.path.join(p, "kustomization.yaml")):
+                errors.append(f"{where}: resource {r} is a directory without kustomization.yaml")
+                continue
+            out += kustomize(p, deploy, errors, seen)
+        elif os.path.isfile(p):
+            out += [(rel(p, deploy), d) for d in load_yaml_file(p, errors)]
+        else:
+            errors.append(f"{where}: resource {r} does not exist")
+    if "namespace" in k:
+        for _, d in out:
+            if isinstance(d, dict):
+                d.setdefault("metadata", {})["namespace"] = k["namespace"]
+    for rep in k.get("replicas") or []:
+        hits = [d for _, d in out if isinstance(d, dict) and
+                d.get("kind") in ("Deployment", "StatefulSet") and
+                d.get("metadata", {}).get("name") == rep.get("name")]
+        if not hits:
+            errors.append(f"{where}: replicas names {rep.get('name')}, which no resource is")
+        if not isinstance(rep.get("count"), int) or rep.get("count") < 0:
+            errors.append(f"{where}: replicas of {rep.get('name')} must be a count")
+        for d in hits:
+            d.setdefault("spec", {})["replicas"] = rep.get("count")
+    for patch in k.get("patches") or []:
+        p = os.path.normpath(os.path.join(dir_path, patch.get("path", "")))
+        if not patch.get("path") or not os.path.isfile(p):
+            errors.append(f"{where}: patch {patch.get('path')} does not exist")
+            continue
+        target = patch.get("target") or {}
+        body = load_yaml_file(p, errors)
+        for b in body:
+            kind = target.get("kind", b.get("kind"))
+            name = target.get("name", b.get("metadata", {}).get("name"))
+            hits = [d for _, d in out if isinstance(d, dict) and d.get("kind") == kind and
+                    d.get("metadata", {}).get("name") == name]
+            if not hits:
+                errors.append(f"{where}: patch {patch['path']} targets {kind}/{name}, "
+                              "which no resource is")
+            for d in hits:
+                merge(d, {key: v for key, v in b.items() if key not in ("apiVersion", "kind")})
+    for img in k.get("images") or []:
+        if not any(c.get("image", "").split(":")[0] == img.get("name")
+                   for _, d in out for c in containers(d)):
+            errors.append(f"{where}: images names {img.get('name')}, which no container uses")
+    return out
+
+
+def merge(base, patch):
+    """A strategic merge as far as these patches need: mappings merged, anything else replaced."""
+    for k, v in patch.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            merge(base[k], v)
+        else:
+            base[k] = copy.deepcopy(v)
+
+
+def pod_spec(d):
+    if not isinstance(d, dict):
+        return None
+    if d.get("kind") in ("Deployment", "StatefulSet", "DaemonSet", "Job"):
+        return ((d.get("spec") or {}).get("template") or {}).get("spec")
+    return None
+
+
+def containers(d):
+    spec = pod_spec(d) or {}
+    return list(spec.get("containers") or []) + list(spec.get("initContainers") or [])
+
+
+# ----------------------------------------------------------------------------------------------
+# Commands: binaries, flags, paths
+
+
+def flag_values(argv):
+    """(flag, value) pairs of an argv (value None for a switch or the last flag)."""
+    out = []
+    i = 1
+    while i < len(argv):
+        a = argv[i]
+        m = re.fullmatch(r"--([a-z][a-z0-9-]*)(=(.*))?", a)
+        if m:
+            if m.group(2) is not None:
+                out.append((m.group(1), m.group(3)))
+            elif i + 1 < len(argv) and not argv[i + 1].startswith("--"):
+                out.append((m.group(1), argv[i + 1]))
+                i += 1
+            else:
+                out.append((m.group(1), None))
+        i += 1
+    return out
+
+
+def check_command(where, argv, env_names, ctx, errors):
+    """The binary exists as a built target, every flag is in its --help, and its parser accepts
+    the whole command line ($(VAR) references replaced by a plausible value)."""
+    if not argv or not all(isinstance(a, str) for a in argv):
+        errors.append(f"{where}: command must be a list of strings, got {argv!r}")
+        return []
+    binary = argv[0]
+    if binary not in ctx.binaries:
+        errors.append(f"{where}: command {binary} is not one of the built binaries "
+                      f"({', '.join(BINARIES)})")
+        return []
+    help_cmd = [binary] + ([argv[1]] if binary == "activesense" and len(argv) > 1 else [])
+    code, text = ctx.help_text(help_cmd)
+    if code != 0:
+        errors.append(f"{where}: {' '.join(help_cmd)} --help failed ({code}): {text.strip()}")
+        return []
+    offered = set(FLAG_RE.findall(text))
+    pairs = flag_values(argv)
+    for flag, _ in pairs:
+        if flag not in offered:
+            errors.append(f"{where}: {binary} has no flag --{flag} (not in its --help)")
+    for a in argv:
+        for var in K8S_VAR_RE.findall(a):
+            if var not in env_names:
+                errors.append(f"{where}: {a} names $({var}), which the container does not set")
+    if binary != "activesense":
+        concrete = [K8S_VAR_RE.sub("x0", a) for a in argv]
+        # Files the process would read exist only inside the container: the parser never opens
+        # them before --help, but --config it does, so that one must be a file of ours.
+        code, text = ctx.parse_check(concrete)
+        if code != 0:
+            errors.append(f"{where}: {binary} refuses these flags: {text}")
+        elif ctx.cyclone_file is not None:
+            problem = ctx.start_check(argv, ctx.cyclone_file)
+            if problem:
+                errors.append(f"{where}: {binary} started with these flags {problem}")
+    return pairs
+
+
+def mounted_at(path, mounts):
+    """The mount holding path (the longest mountPath prefix), or None."""
+    best = None
+    for m in mounts:
+        mp = m.get("mountPath", "").rstrip("/")
+        if path == mp or path.startswith(mp + "/"):
+            if best is None or len(mp) > len(best.get("mountPath", "").rstrip("/")):
+                best = m
+    return best
+
+
+# ----------------------------------------------------------------------------------------------
+# Kubernetes
+
+
+def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
+    """One set of manifests (the base, or an overlay's result) as kubectl would receive it."""
+    objs = {}
+    for src, d in source_docs:
+        if not isinstance(d, dict):
+            errors.append(f"{src}: a document must be a mapping")
+            continue
+        for field in ("apiVersion", "kind"):
+            if not isinstance(d.get(field), str):
+                errors.append(f"{src}: a document without {field}")
+        name = (d.get("metadata") or {}).get("name")
+        if not isinstance(name, str) or not re.fullmatch(r"[a-z0-9]([-a-z0-9.]*[a-z0-9])?", name):
+            errors.append(f"{src}: {d.get('kind')} needs metadata.name (a DNS name), got {name!r}")
+            continue
+        key = (d.get("kind"), name)
+        if key in objs:
+            errors.append(f"{label}: {d.get('kind')}/{name} is defined twice")
+        objs[key] = (src, d)
+
+    def where(src, d):
+        return f"{src} ({label}) {d.get('kind')}/{d['metadata']['name']}"
+
+    config_maps = {n: d for (k, n), (_, d) in objs.items() if k == "ConfigMap"}
+    pvcs = {n for (k, n) in objs if k == "PersistentVolumeClaim"}
+    workloads = [(s, d) for (k, _), (s, d) in objs.items() if k in ("Deployment", "StatefulSet")]
+    expected_api = {"Deployment": "apps/v1", "StatefulSet": "apps/v1", "Service": "v1",
+                    "ConfigMap": "v1", "PersistentVolumeClaim": "v1",
+                    "HorizontalPodAutoscaler": "autoscaling/v2"}
+    for (kind, _), (src, d) in objs.items():
+        if kind not in expected_api:
+            errors.append(f"{where(src, d)}: a kind these checks do not know")
+        elif d.get("apiVersion") != expected_api[kind]:
+            errors.append(f"{where(src, d)}: apiVersion must be {expected_api[kind]}")
+
+    for src, d in workloads:
+        w = where(src, d)
+        spec = d.get("spec") or {}
+        sel = (spec.get("selector") or {}).get("matchLabels") or {}
+        tlabels = ((spec.get("template") or {}).get("metadata") or {}).get("labels") or {}
+        if not sel:
+            errors.append(f"{w}: spec.selector.matchLabels is missing")
+        for k, v in sel.items():
+            if tlabels.get(k) != v:
+                errors.append(f"{w}: selector {k}={v} does not match the template's labels")
+        if not isinstance(spec.get("replicas", 1), int) or spec.get("replicas", 1) < 0:
+            errors.append(f"{w}: replicas must be a count")
+        pspec = pod_spec(d)
+        if not isinstance(pspec, dict) or not pspec.get("containers"):
+            errors.append(f"{w}: the pod template has no containers")
+            continue
+        volumes = {v.get("name"): v for v in pspec.get("volumes") or []}
+        claim_templates = {(t.get("metadata") or {}).get("name")
+                           for t in spec.get("volumeClaimTemplates") or []}
+        if d["kind"] == "StatefulSet":
+            svc = objs.get(("Service", spec.get("serviceName")))
+            if not svc:
+                errors.append(f"{w}: serviceName {spec.get('serviceName')} is no Service here")
+            elif (svc[1].get("spec") or {}).get("clusterIP") != "None":
+                errors.append(f"{w}: its Service {spec.get('serviceName')} must be headless "
+                              "(clusterIP: None) to give each pod a name")
+            for t in spec.get("volumeClaimTemplates") or []:
+                if not ((t.get("spec") or {}).get("resources") or {}).get("requests", {}).get(
+                        "storage"):
+                    errors.append(f"{w}: volumeClaimTemplate {t.get('metadata', {}).get('name')} "
+                                  "requests no storage")
+        for vname, v in volumes.items():
+            if "persistentVolumeClaim" in v:
+                claim = v["persistentVolumeClaim"].get("claimName")
+                if claim not in pvcs:
+                    errors.append(f"{w}: volume {vname} claims {claim}, which is no "
+                                  "PersistentVolumeClaim here")
+            if "configMap" in v and v["configMap"].get("name") not in config_maps:
+                errors.append(f"{w}: volume {vname} names ConfigMap {v['configMap'].get('name')}, "
+                              "which is not here")
+        sc = pspec.get("securityContext") or {}
+        if not sc.get("runAsNonRoot") or not isinstance(sc.get("runAsUser"), int) or \
+                sc.get("runAsUser") == 0:
+            errors.append(f"{w}: must run as a non-root user (runAsNonRoot, runAsUser != 0)")
+        elif image_user is not None and sc.get("runAsUser") != image_user:
+            errors.append(f"{w}: runAsUser {sc.get('runAsUser')} is not the image's user "
+                          f"{image_user} (deploy/Dockerfile)")
+        for c in pspec.get("containers") or []:
+            cw = f"{w} container {c.get('name')}"
+            if not c.get("name") or not c.get("image"):
+                errors.append(f"{cw}: needs a name and an image")
+            if c.get("image") and c["image"].split(":")[0].split("/")[-1] != "activesense":
+                errors.append(f"{cw}: image {c['image']} is not the one deploy/Dockerfile builds "
+                              "(activesense)")
+            if not c.get("command"):
+                errors.append(f"{cw}: needs a command (the image serves every service)")
+                continue
+            env = c.get("env") or []
+            env_names = [e.get("name") for e in env]
+            argv = list(c.get("command") or []) + [str(a) for a in c.get("args") or []]
+            pairs = check_command(cw, argv, set(env_names), ctx, errors)
+            mounts = c.get("volumeMounts") or []
+            for m in mounts:
+                if m.get("name") not in volumes and m.get("name") not in claim_templates:
+                    errors.append(f"{cw}: volumeMount {m.get('name')} names no volume of the pod")
+            # The configuration files it reads are in a mount or in the image; what it writes is
+            # on a writable mount (the root filesystem is read-only).
+            read_only_root = (c.get("securityContext") or {}).get("readOnlyRootFilesystem")
+            mounted_files = set()
+            for m in mounts:
+                v = volumes.get(m.get("name")) or {}
+                if "configMap" in v and v["configMap"].get("name") in config_maps:
+                    keys = (config_maps[v["configMap"]["name"]].get("data") or {}).keys()
+                    mounted_files |= {m["mountPath"].rstrip("/") + "/" + k for k in keys}
+            for flag, value in pairs:
+                if flag in READ_FILE_FLAGS and value is not None:
+                    if value not in mounted_files and value not in image_files:
+                        errors.append(f"{cw}: --{flag} {value} is neither in a mounted ConfigMap "
+                                      "nor in the image")
+                if flag in WRITE_PATH_FLAGS and value is not None:
+                    m = mounted_at(value, mounts)
+                    if m is None or m.get("readOnly"):
+                        if read_only_root or m is not None:
+                            errors.append(f"{cw}: --{flag} {value} is not on a writable volume")
+                    elif m.get("name") not in claim_templates and "persistentVolumeClaim" not in \
+                            (volumes.get(m.get("name")) or {}):
+                        errors.append(f"{cw}: --{flag} {value} is on volume {m.get('name')}, "
+                                      "which does not persist")
+            # Environment variables: read by our code, used in the command line, or expanded by
+            # Cyclone inside a configuration file the container reads.
+            cyclone_vars = set()
+            for flag, value in pairs:
+                if flag == "dds-config" and value in mounted_files:
+                    cyclone_vars |= set(CYCLONE_VAR_RE.findall(
+                        open_mounted(value, mounts, volumes, config_maps)))
+            used_in_argv = {v for a in argv for v in K8S_VAR_RE.findall(a)}
+            for e in env:
+                n = e.get("name")
+                if not isinstance(n, str):
+                    errors.append(f"{cw}: an env entry without a name")
+                    continue
+                if "value" not in e and "valueFrom" not in e:
+                    errors.append(f"{cw}: env {n} has neither value nor valueFrom")
+                if n in used_in_argv or n in cyclone_vars or f'"{n}"' in ctx.code_text():
+                    continue
+                errors.append(f"{cw}: env {n} is read by nothing (not by the code, the command "
+                              "line or the Cyclone configuration it loads)")
+            ports = {p.get("name"): p for p in c.get("ports") or []}
+            for probe_name in ("readinessProbe", "livenessProbe", "startupProbe"):
+                probe = c.get(probe_name)
+                if not probe:
+                    continue
+                hg = probe.get("httpGet")
+                if not hg:
+                    continue
+                port = hg.get("port")
+                p = ports.get(port) if isinstance(port, str) else next(
+                    (q for q in ports.values() if q.get("containerPort") == port), None)
+                if p is None:
+                    errors.append(f"{cw}: {probe_name} port {port} is no containerPort")
+                    continue
+                listen = dict(pairs).get("listen")
+                if argv[0] == "activesense-api":
+                    lport = int(listen.rsplit(":", 1)[1]) if listen else 8080
+                    if p.get("containerPort") != lport:
+                        errors.append(f"{cw}: {probe_name} port {p.get('containerPort')} is not "
+                                      f"where the API listens ({lport})")
+                    if listen and listen.rsplit(":", 1)[0] in ("127.0.0.1", "localhost"):
+                        errors.append(f"{cw}: the API listens on loopback only; probes and the "
+                                      "Service cannot reach it")
+                    status = ctx.route_status(hg.get("path", "/"))
+                    if status != 200:
+                        errors.append(f"{cw}: {probe_name} path {hg.get('path')} answers "
+                                      f"{status}, not 200, from activesense-api")
+                else:
+                    errors.append(f"{cw}: {probe_name} asks HTTP of {argv[0]}, which serves none")
+            if argv[0] == "activesense-api":
+                listen = dict(pairs).get("listen")
+                lport = int(listen.rsplit(":", 1)[1]) if listen else 8080
+                if not any(p.get("containerPort") == lport and p.get("protocol", "TCP") == "TCP"
+                           for p in ports.values()):
+                    errors.append(f"{cw}: no TCP containerPort {lport}, where the API listens")
+            if argv[0] == "activesense-worker":
+                res = c.get("resources") or {}
+                for part in ("requests", "limits"):
+                    if not (res.get(part) or {}).get("cpu"):
+                        errors.append(f"{cw}: a worker needs CPU {part}")
+            if argv[0] == "activesense-api" and d["kind"] == "Deployment":
+                if spec.get("replicas", 1) != 1:
+                    errors.append(f"{w}: one API per database: replicas must be 1")
+                if (spec.get("strategy") or {}).get("type") != "Recreate":
+                    errors.append(f"{w}: the API's database volume is used by one pod at a time: "
+                                  "strategy Recreate")
+
+    for (kind, name), (src, d) in objs.items():
+        w = where(src, d)
+        spec = d.get("spec") or {}
+        if kind == "Service":
+            sel = spec.get("selector") or {}
+            targets = [wd for _, wd in workloads if sel and all(
+                ((wd.get("spec") or {}).get("template", {}).get("metadata", {}).get("labels")
+                 or {}).get(k) == v for k, v in sel.items())]
+            if not targets:
+                errors.append(f"{w}: its selector matches no workload's pods")
+            if not spec.get("ports"):
+                errors.append(f"{w}: has no ports")
+            for p in spec.get("ports") or []:
+                tp = p.get("targetPort", p.get("port"))
+                proto = p.get("protocol", "TCP")
+                for t in targets:
+                    cports = [cp for c in containers(t) for cp in c.get("ports") or []]
+                    if not any((cp.get("name") == tp if isinstance(tp, str)
+                                else cp.get("containerPort") == tp) and
+                               cp.get("protocol", "TCP") == proto for cp in cports):
+                        errors.append(f"{w}: port {p.get('name')} targets {tp}/{proto}, which "
+                                      f"{t['kind']}/{t['metadata']['name']} does not expose")
+        elif kind == "PersistentVolumeClaim":
+            if not spec.get("accessModes") or not ((spec.get("resources") or {}).get(
+                    "requests") or {}).get("storage"):
+                errors.append(f"{w}: needs accessModes and a storage request")
+        elif kind == "ConfigMap":
+            if not isinstance(d.get("data"), dict) or not d["data"]:
+                errors.append(f"{w}: has no data")
+        elif kind == "HorizontalPodAutoscaler":
+            ref = spec.get("scaleTargetRef") or {}
+            target = objs.get((ref.get("kind"), ref.get("name")))
+            if not target:
+                errors.append(f"{w}: scales {ref.get('kind')}/{ref.get('name')}, which is not here")
+            lo, hi = spec.get("minReplicas", 1), spec.get("maxReplicas")
+            if not isinstance(hi, int) or not isinstance(lo, int) or not 1 <= lo <= hi:
+                errors.append(f"{w}: needs 1 <= minReplicas <= maxReplicas, got {lo}, {hi}")
+            for m in spec.get("metrics") or []:
+                if m.get("type") == "Resource" and (m.get("resource") or {}).get("name") == "cpu":
+                    if target and not all(((c.get("resources") or {}).get("requests") or {}).get(
+                            "cpu") for c in containers(target[1])):
+                        errors.append(f"{w}: CPU utilisation needs CPU requests on every "
+                                      "container it scales")
+    return objs
+
+
+def open_mounted(path, mounts, volumes, config_maps):
+    """The text of a file a ConfigMap mount provides at path."""
+    for m in mounts:
+        v = volumes.get(m.get("name")) or {}
+        if "configMap" in v and v["configMap"].get("name") in config_maps:
+            prefix = m["mountPath"].rstrip("/") + "/"
+            if path.startswith(prefix):
+                return (config_maps[v["configMap"]["name"]].get("data") or {}).get(
+                    path[len(prefix):], "")
+    return ""
+
+
+def check_cyclone_config(deploy, objs_sets, errors):
+    """The ConfigMap's unicast.xml is deploy/cyclonedds/unicast.xml, byte for byte."""
+    path = os.path.join(deploy, "cyclonedds", "unicast.xml")
+    try:
+        with open(path, "rb") as f:
+            file_bytes = f.read()
+    except OSError as e:
+        errors.append(f"cyclonedds/unicast.xml: {e}")
+        return
+    found = False
+    for label, objs in objs_sets:
+        for (kind, name), (src, d) in objs.items():
+            if kind == "ConfigMap" and "unicast.xml" in (d.get("data") or {}):
+                found = True
+                embedded = d["data"]["unicast.xml"].encode("utf-8")
+                if embedded != file_bytes:
+                    at = next((i for i, (a, b) in enumerate(zip(embedded, file_bytes)) if a != b),
+                              min(len(embedded), len(file_bytes)))
+                    errors.append(f"{src} ({label}) ConfigMap/{name}: unicast.xml differs from "
+                                  f"cyclonedds/unicast.xml from byte {at} ({len(embedded)} bytes "
+                                  f"against {len(file_bytes)})")
+    if not found:
+        errors.append("no ConfigMap carries unicast.xml")
+
+
+# ----------------------------------------------------------------------------------------------
+# The Dockerfile and the compose file
+
+
+def check_dockerfile(deploy, ctx, errors):
+    """COPY sources exist (in the build context, the repository's root, or an earlier stage's
+    output); the runtime stage runs as a numeric non-root user. Returns (files in the image, uid)."""
+    path = os.path.join(deploy, "Dockerfile")
+    try:
+        text = open(path, encoding="utf-8").read()
+    except OSError as e:
+        errors.append(f"Dockerfile: {e}")
+        return set(), None
+    lines = re.sub(r"\\\n", " ", text).splitlines()
+    stages, image_files, user, last_from = [], set(), None, None
+    for n, line in enumerate(lines, 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        word, _, rest = s.partition(" ")
+        word = word.upper()
+        if word == "FROM":
+            m = re.fullmatch(r"(\S+)(\s+AS\s+(\S+))?", rest.strip(), re.IGNORECASE)
+            if not m:
+                errors.append(f"Dockerfile line {n}: FROM {rest}")
+                continue
+            if not m.group(1).startswith("debian:12"):
+                errors.append(f"Dockerfile line {n}: stage from {m.group(1)}, not Debian 12")
+            last_from = m.group(3) or f"stage{len(stages)}"
+            stages.append(last_from)
+            image_files, user = set(), None
+        elif word == "COPY":
+            parts = rest.split()
+            opts = [p for p in parts if p.startswith("--")]
+            args = [p for p in parts if not p.startswith("--")]
+            if len(args) < 2:
+                errors.append(f"Dockerfile line {n}: COPY needs a source and a destination")
+                continue
+            src, dest = args[:-1], args[-1]
+            frm = next((o.split("=", 1)[1] for o in opts if o.startswith("--from=")), None)
+            if frm is not None:
+                if frm not in stages[:-1]:
+                    errors.append(f"Dockerfile line {n}: COPY --from={frm}, no earlier stage")
+            else:
+                for s_ in src:
+                    if not os.path.exists(os.path.join(ctx.repo, s_)):
+                        errors.append(f"Dockerfile line {n}: COPY source {s_} is not in the "
+                                      "repository")
+            if len(src) == 1:
+                image_files.add(dest.rstrip("/") if not dest.endswith("/") else
+                                dest + os.path.basename(src[0]))
+        elif word == "USER":
+            user = rest.strip()
+        elif word == "RUN":
+            for b in re.findall(r"/build/(services/\S+/activesense[-a-z]*)", rest):
+                name = os.path.basename(b)
+                if name not in ctx.binaries:
+                    errors.append(f"Dockerfile line {n}: {b} is no built binary")
+                elif not ctx.binaries[name].endswith(b):
+                    errors.append(f"Dockerfile line {n}: {name} is built at "
+                                  f"{ctx.binaries[name]}, not at /build/{b}")
+            for script in re.findall(r"(?:bash|sh)\s+(\S+)", rest):
+                if not script.startswith("/") and not os.path.isfile(os.path.join(ctx.repo,
+                                                                                   script)):
+                    errors.append(f"Dockerfile line {n}: runs {script}, which is not in the "
+                                  "repository")
+    uid = None
+    if user is None:
+        errors.append("Dockerfile: the runtime stage sets no USER (it would run as root)")
+    else:
+        m = re.fullmatch(r"(\d+)(:\d+)?", user)
+        if not m or int(m.group(1)) == 0:
+            errors.append(f"Dockerfile: USER {user} must be a numeric non-root uid")
+        else:
+            uid = int(m.group(1))
+    return image_files, uid
+
+
+def check_compose(deploy, ctx, image_files, errors):
+    path = os.path.join(deploy, "compose.yaml")
+    docs = load_yaml_file(path, errors)
+    if len(docs) != 1 or not isinstance(docs[0], dict):
+        errors.append("compose.yaml: must be one mapping")
+        return
+    c = docs[0]
+    services = c.get("services") or {}
+    declared = set((c.get("volumes") or {}).keys())
+    roles = set()
+    for name, s in services.items():
+        w = f"compose.yaml service {name}"
+        if not isinstance(s, dict):
+            errors.append(f"{w}: must be a mapping")
+            continue
+        if (s.get("image") or "").split(":")[0] != "activesense":
+            errors.append(f"{w}: image {s.get('image')} is not activesense (deploy/Dockerfile)")
+        cmd = s.get("command")
+        if not isinstance(cmd, list):
+            errors.append(f"{w}: command must be a list (the image serves every service)")
+            continue
+        env = s.get("environment") or {}
+        if isinstance(env, list):
+            env = dict(e.split("=", 1) if "=" in e else (e, "") for e in env)
+        pairs = check_command(w, [str(x) for x in cmd], set(env), ctx, errors)
+        roles.add(cmd[0])
+        cyclone_vars = set()
+        for flag, value in pairs:
+            if flag in READ_FILE_FLAGS and value is not None and value not in image_files:
+                errors.append(f"{w}: --{flag} {value} is not a file the image holds")
+            if flag == "dds-config" and value is not None:
+                f = os.path.join(deploy, "cyclonedds", os.path.basename(value))
+                if os.path.isfile(f):
+                    cyclone_vars |= set(CYCLONE_VAR_RE.findall(open(f).read()))
+        for n in env:
+            if n not in cyclone_vars and f'"{n}"' not in ctx.code_text():
+                errors.append(f"{w}: environment {n} is read by nothing")
+        vols = []
+        for v in s.get("volumes") or []:
+            src_ = v.split(":")[0] if isinstance(v, str) else (v or {}).get("source")
+            target = v.split(":")[1] if isinstance(v, str) and ":" in v else (
+                (v or {}).get("target") if isinstance(v, dict) else None)
+            vols.append(target)
+            if src_ and not src_.startswith(("/", ".")) and src_ not in declared:
+                errors.append(f"{w}: volume {src_} is not declared under volumes")
+        for flag, value in pairs:
+            if flag in WRITE_PATH_FLAGS and value is not None:
+                if not any(t and (value == t or value.startswith(t.rstrip("/") + "/"))
+                           for t in vols):
+                    errors.append(f"{w}: --{flag} {value} is on no volume (lost with the "
+                                  "container)")
+        if cmd[0] == "activesense-api":
+            listen = dict(pairs).get("listen", "127.0.0.1:8080")
+            lport = listen.rsplit(":", 1)[1]
+            if listen.rsplit(":", 1)[0] in ("127.0.0.1", "localhost"):
+                errors.append(f"{w}: the API listens on loopback only; the published port "
+                              "cannot reach it")
+            for p in s.get("ports") or []:
+                if str(p).rsplit(":", 1)[-1] != lport:
+                    errors.append(f"{w}: port {p} does not lead to where the API listens "
+                                  f"({lport})")
+        hc = (s.get("healthcheck") or {}).get("test")
+        if hc:
+            if not isinstance(hc, list) or hc[0] not in ("CMD", "CMD-SHELL"):
+                errors.append(f"{w}: healthcheck test must be a CMD list")
+            elif hc[0] == "CMD":
+                check_command(f"{w} healthcheck", [str(x) for x in hc[1:]], set(), ctx, errors)
+    for role in ("activesense-api", "activesense-learner", "activesense-worker"):
+        if role not in roles:
+            errors.append(f"compose.yaml: no service runs {role}")
+
+
+def check_deploy(deploy, ctx):
+    errors = []
+    ctx.cyclone_file = os.path.join(deploy, "cyclonedds", "unicast.xml")
+    image_files, image_user = check_dockerfile(deploy, ctx, errors)
+    check_compose(deploy, ctx, image_files, errors)
+    k8s = os.path.join(deploy, "kubernetes")
+    sets = []
+    for d, _, files in sorted(os.walk(k8s)):
+        if "kustomization.yaml" in files:
+            label = rel(d, deploy)
+            docs = kustomize(d, deploy, errors)
+            sets.append((label, check_manifests(docs, label, ctx, image_files, image_user,
+                                                errors)))
+    # Every YAML file parses, also one no kustomization names.
+    for d, _, files in os.walk(deploy):
+        for f in files:
+            if f.endswith((".yaml", ".yml")):
+                load_yaml_file(os.path.join(d, f), errors)
+    if not sets:
+        errors.append("kubernetes/: no kustomization found")
+    check_cyclone_config(deploy, sets, errors)
+    # Parse errors are reported once per file, however often a file is read.
+    return list(dict.fromkeys(errors))
+
+
+# ----------------------------------------------------------------------------------------------
+# Self-test: each fault must be named
+
+
+def edit(path, old, new, count=1):
+    def apply(root):
+        p = os.path.join(root, path)
+        text = open(p, encoding="utf-8").read()
+        if old not in text:
+            raise AssertionError(f"self-test: {path} no longer contains {old!r}")
+        open(p, "w", encoding="utf-8").write(text.replace(old, new, count))
+    return apply
+
+
+FAULTS = [
+    ("YAML that does not parse", edit("kubernetes/base/worker.yaml", "  replicas: 4\n",
+                                      "  replicas: [4\n"), "does not parse as YAML"),
+    ("a selector the template's labels do not match",
+     edit("kubernetes/base/worker.yaml", "      app.kubernetes.io/component: worker\n  template:",
+          "      app.kubernetes.io/component: workers\n  template:"),
+     "does not match the template's labels"),
+    ("a flag the binary does not have",
+     edit("kubernetes/base/learner.yaml", "            - --solver-threads\n",
+          "            - --solver-thread\n"), "has no flag --solver-thread"),
+    ("a flag value the binary refuses",
+     edit("kubernetes/base/learner.yaml", '            - --solver-threads\n            - "2"',
+          '            - --solver-threads\n            - "many"'),
+     "started with these flags exited at once (2): activesense-learner: --solver-threads"),
+    ("a flag the binary's parser refuses",
+     edit("compose.yaml", "      - learner0\n", "      - learner0\n      - --exit-when-done\n"
+          "      - now\n"), "refuses these flags: activesense-learner: unexpected argument"),
+    ("a Cyclone configuration Cyclone refuses",
+     edit("cyclonedds/unicast.xml", "<ParticipantIndex>auto", "<ParticipantIndex>automatic"),
+     "started with these flags exited at once"),
+    ("a command that is no built binary",
+     edit("kubernetes/base/worker.yaml", "command: [activesense-worker]",
+          "command: [activesense-wrker]"), "is not one of the built binaries"),
+    ("a volumeMount of no volume",
+     edit("kubernetes/base/worker.yaml", "            - name: cyclonedds\n              mountPath",
+          "            - name: cyclone\n              mountPath"), "names no volume of the pod"),
+    ("a Service port the pods do not expose",
+     edit("kubernetes/base/api.yaml", "      targetPort: http\n", "      targetPort: web\n"),
+     "which Deployment/activesense-api does not expose"),
+    ("a probe on a path the API does not serve",
+     edit("kubernetes/base/api.yaml", "              path: /healthz\n", "              path: /health\n"),
+     "path /health answers 404"),
+    ("a probe on a port the API does not listen on",
+     edit("kubernetes/base/api.yaml", "            - 0.0.0.0:8080", "            - 0.0.0.0:8081"),
+     "is not where the API listens (8081)"),
+    ("an environment variable nothing reads",
+     edit("kubernetes/base/worker.yaml", "            - name: POD_NAME\n",
+          "            - name: ACTIVESENSE_WORKERS\n              value: \"3\"\n"
+          "            - name: POD_NAME\n"), "env ACTIVESENSE_WORKERS is read by nothing"),
+    ("a $(VAR) the container does not set",
+     edit("kubernetes/base/learner.yaml", "            - $(POD_NAME)", "            - $(POD)"),
+     "names $(POD), which the container does not set"),
+    ("a ConfigMap one byte off the Cyclone file",
+     edit("kubernetes/base/cyclonedds-configmap.yaml", "<AllowMulticast>false",
+          "<AllowMulticast>False"), "unicast.xml differs from cyclonedds/unicast.xml"),
+    ("a configuration file no mount provides",
+     edit("kubernetes/base/worker.yaml", "/etc/activesense/cyclonedds/unicast.xml",
+          "/etc/activesense/cyclone/unicast.xml"), "is neither in a mounted ConfigMap"),
+    ("a store on a volume that does not persist",
+     edit("kubernetes/base/learner.yaml", "            - /var/lib/activesense-learner\n",
+          "            - /tmp/learner\n"), "which does not persist"),
+    ("a Dockerfile COPY of a missing source",
+     edit("Dockerfile", "COPY proto proto", "COPY protos proto"),
+     "COPY source protos is not in the repository"),
+    ("an image that runs as root", edit("Dockerfile", "USER 10001:10001", "USER root"),
+     "must be a numeric non-root uid"),
+    ("a pod running as root",
+     edit("kubernetes/base/worker.yaml", "        runAsUser: 10001", "        runAsUser: 0"),
+     "must run as a non-root user"),
+    ("an autoscaler of a missing Deployment",
+     edit("kubernetes/overlays/large/worker-autoscaler.yaml", "    name: activesense-worker\n",
+          "    name: activesense-workers\n"), "scales Deployment/activesense-workers"),
+    ("a worker without CPU limits",
+     edit("kubernetes/base/worker.yaml", "            limits:\n              cpu: \"1\"\n",
+          "            limits:\n"), "a worker needs CPU limits"),
+    ("a kustomization resource that does not exist",
+     edit("kubernetes/base/kustomization.yaml", "  - worker.yaml", "  - workers.yaml"),
+     "resource workers.yaml does not exist"),
+    ("replicas of a workload that does not exist",
+     edit("kubernetes/overlays/small/kustomization.yaml", "  - name: activesense-worker\n",
+          "  - name: activesense-workr\n"), "replicas names activesense-workr"),
+    ("a StatefulSet whose Service is not headless",
+     edit("kubernetes/base/learner.yaml", "  clusterIP: None\n", ""), "must be headless"),
+    ("a PVC claim that is not there",
+     edit("kubernetes/base/api.yaml", "claimName: activesense-api-db", "claimName: api-db"),
+     "claims api-db, which is no PersistentVolumeClaim"),
+    ("an API on loopback only",
+     edit("compose.yaml", "      - 0.0.0.0:8080", "      - 127.0.0.1:8080"),
+     "listens on loopback only"),
+    ("a compose volume not declared",
+     edit("compose.yaml", "      - api-db:/var/lib/activesense", "      - apidb:/var/lib/activesense"),
+     "volume apidb is not declared"),
+    ("a compose command with an unknown flag",
+     edit("compose.yaml", "      - --state-dir\n", "      - --state\n"), "has no flag --state"),
+    ("a compose environment variable nothing reads",
+     edit("compose.yaml", "  ACTIVESENSE_DDS_PEER_API: api\n",
+          "  ACTIVESENSE_DDS_PEER_APIS: api\n"), "environment ACTIVESENSE_DDS_PEER_APIS is read"),
+]
+
+
+def self_test(deploy, ctx):
+    clean = check_deploy(deploy, ctx)
+    if clean:
+        print("self-test: the files as they are must pass first:\n  " + "\n  ".join(clean))
+        return 1
+    failures = 0
+    for what, apply, expected in FAULTS:
+        with tempfile.TemporaryDirectory(prefix="check-deploy-") as tmp:
+            copy_ = os.path.join(tmp, "deploy")
+            shutil.copytree(deploy, copy_)
+            apply(copy_)
+            errors = check_deploy(copy_, ctx)
+            if any(expected in e for e in errors):
+                print(f"ok: {what}: named ({len(errors)} complaint(s))")
+            else:
+                failures += 1
+                print(f"FAIL: {what}: expected a complaint containing {expected!r}, got:\n  " +
+                      ("\n  ".join(errors) or "(none)"))
+    print(f"self-test: {len(FAULTS) - failures} of {len(FAULTS)} faults named")
+    return 1 if failures else 0
+
+
+# ----------------------------------------------------------------------------------------------
+# The runtime stage's contents
+
+
+def check_runtime(repo, ctx, out):
+    """collect-runtime gathers the binaries and their libraries; each then runs --help from that
+    directory alone: in a chroot holding only it and the C library (as root), else with
+    LD_LIBRARY_PATH pointing at it and `ldd` showing every library resolved there or in glibc."""
+    shutil.rmtree(out, ignore_errors=True)
+    script = os.path.join(repo, "deploy", "container", "collect-runtime")
+    bins = [ctx.binaries[b] for b in BINARIES]
+    r = subprocess.run(["bash", script, out] + bins, capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"collect-runtime failed ({r.returncode}): {r.stderr}")
+        return 1
+    libs = sorted(os.listdir(os.path.join(out, "lib")))
+    print(f"collect-runtime: {len(bins)} binaries, {len(libs)} libraries: {' '.join(libs)}")
+    failures = 0
+    if os.geteuid() == 0 and shutil.which("chroot"):
+        root = os.path.join(out, "root")
+        os.makedirs(os.path.join(root, "opt"), exist_ok=True)
+        shutil.copytree(out + "/bin", os.path.join(root, "opt/activesense/bin"))
+        shutil.copytree(out + "/lib", os.path.join(root, "opt/activesense/lib"))
+        # The C library and its loader, as the runtime image has them.
+        glibc = subprocess.run(["ldd"] + bins, capture_output=True, text=True).stdout
+        for path in set(re.findall(r"(/\S*/(?:libc|libm|ld-linux[^/\s]*)\.so[.\d]*)", glibc)):
+            dest = os.path.join(root, path.lstrip("/"))
+            os.makedirs(os.path.dirname(dest), exist_ok=True)
+            shutil.copy2(os.path.realpath(path), dest)
+        # The libraries found as the Dockerfile makes them found: ld.so.conf.d and ldconfig.
+        os.makedirs(os.path.join(root, "etc/ld.so.conf.d"), exist_ok=True)
+        with open(os.path.join(root, "etc/ld.so.conf"), "w") as f:
+            f.write("include /etc/ld.so.conf.d/*.conf\n")
+        with open(os.path.join(root, "etc/ld.so.conf.d/activesense.conf"), "w") as f:
+            f.write("/opt/activesense/lib\n")
+        subprocess.run([shutil.which("ldconfig") or "/sbin/ldconfig", "-r", root], check=True)
+        chroot = shutil.which("chroot") or "/usr/sbin/chroot"
+        for b in BINARIES:
+            r = subprocess.run([chroot, root, "/opt/activesense/bin/" + b, "--help"],
+                               capture_output=True, text=True, env={"PATH": "/opt/activesense/bin"})
+            ok = r.returncode == 0 and "usage" in r.stdout.lower()
+            failures += not ok
+            print(f"{'ok' if ok else 'FAIL'}: {b} --help in a chroot of the collected files: "
+                  f"exit {r.returncode} {r.stderr.strip()[:300]}")
+        # A worker on DDS with deploy/'s Cyclone file, from the chroot: up, then SIGTERM, exit 0.
+        os.makedirs(os.path.join(root, "etc/activesense/cyclonedds"), exist_ok=True)
+        shutil.copy(os.path.join(repo, "deploy/cyclonedds/unicast.xml"),
+                    os.path.join(root, "etc/activesense/cyclonedds/unicast.xml"))
+        log = os.path.join(out, "worker.log")
+        with open(log, "w") as f:
+            proc = subprocess.Popen(
+                [chroot, root, "/opt/activesense/bin/activesense-worker", "--id", "chroot0",
+                 "--domain", str(ctx.domain), "--dds-config",
+                 "/etc/activesense/cyclonedds/unicast.xml"], stdout=f, stderr=subprocess.STDOUT,
+                env={"ACTIVESENSE_DDS_INTERFACE": "lo", "ACTIVESENSE_DDS_PEER_API": "127.0.0.1"})
+        deadline = time.monotonic() + 20
+        while proc.poll() is None and "started on DDS domain" not in open(log).read() and \
+                time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.terminate()
+        code = proc.wait(timeout=30)
+        ok = code == 0 and "started on DDS domain" in open(log).read()
+        failures += not ok
+        print(f"{'ok' if ok else 'FAIL'}: activesense-worker on DDS in the chroot: exit {code}; " +
+              open(log).read().strip().splitlines()[-1][:300])
+    else:
+        print("not root: no chroot; checking with ldd instead")
+        env = dict(os.environ, LD_LIBRARY_PATH=os.path.join(out, "lib"))
+        for b in BINARIES:
+            r = subprocess.run(["ldd", os.path.join(out, "bin", b)], capture_output=True,
+                               text=True, env=env)
+            bad = [line for line in r.stdout.splitlines() if "=>" in line and
+                   os.path.join(out, "lib") not in line and
+                   not re.search(r"/(libc|libm|libpthread|libdl|librt|ld-linux)", line) and
+                   "linux-vdso" not in line]
+            failures += bool(bad)
+            print(f"{'ok' if not bad else 'FAIL'}: {b}: " +
+                  ("every library from the collected ones or glibc" if not bad else
+                   "; ".join(bad)))
+    return 1 if failures else 0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repo", required=True)
+    ap.add_argument("--deploy")
+    for b in ("api", "learner", "worker", "cli"):
+        ap.add_argument("--" + b, required=True)
+    ap.add_argument("--domain", type=int, required=True)
+    ap.add_argument("--self-test", action="store_true")
+    ap.add_argument("--runtime-dir")
+    a = ap.parse_args()
+    ctx = Context(os.path.abspath(a.repo), {
+        "activesense-api": os.path.abspath(a.api),
+        "activesense-learner": os.path.abspath(a.learner),
+        "activesense-worker": os.path.abspath(a.worker),
+        "activesense": os.path.abspath(a.cli)}, a.domain)
+    deploy = os.path.abspath(a.deploy or os.path.join(a.repo, "deploy"))
+    try:
+        if a.runtime_dir:
+            return check_runtime(ctx.repo, ctx, a.runtime_dir)
+        if a.self_test:
+            return self_test(deploy, ctx)
+        errors = check_deploy(deploy, ctx)
+        for e in errors:
+            print("deploy/" + e)
+        print(f"check_deploy: {len(errors)} problem(s) in {deploy}")
+        return 1 if errors else 0
+    finally:
+        ctx.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
