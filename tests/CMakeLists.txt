@@ -157,8 +157,9 @@ endif()
 # deploy/ checked as files (container images cannot be built here): every manifest, the compose
 # file and the Dockerfile against the built binaries' flags, the API's routes (a running API on DDS
 # domain 221), the repository's files and deploy/cyclonedds/unicast.xml; then broken copies, one
-# fault each, that the checker must name; then the runtime stage's contents started on their own
-# (in a chroot when root). Debian's python3 with python3-yaml (scripts/setup).
+# fault each, that the checker must name; the runtime stage's contents started on their own (in a
+# chroot when root, DDS domain 223); the base manifests' command lines running a small experiment
+# on loopback (domain 223 too: the two tests take turns). Debian's python3 with python3-yaml.
 if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-worker)
   find_program(ACTIVESENSE_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
   if(NOT ACTIVESENSE_DEBIAN_PYTHON3)
@@ -174,6 +175,11 @@ if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-
            --self-test)
   add_test(NAME Deploy.RuntimeStageRunsOnItsOwn COMMAND ${activesense_deploy_check} --domain 223
            --runtime-dir ${CMAKE_CURRENT_BINARY_DIR}/deploy-runtime)
+  add_test(NAME Deploy.ManifestCommandsRunAnExperiment COMMAND ${activesense_deploy_check}
+           --domain 223 --cluster)
   set_tests_properties(Deploy.FilesMatchTheProject Deploy.CheckerNamesEveryFault
-                       Deploy.RuntimeStageRunsOnItsOwn PROPERTIES LABELS deploy TIMEOUT 300)
+                       Deploy.RuntimeStageRunsOnItsOwn Deploy.ManifestCommandsRunAnExperiment
+                       PROPERTIES LABELS deploy TIMEOUT 300)
+  set_tests_properties(Deploy.RuntimeStageRunsOnItsOwn Deploy.ManifestCommandsRunAnExperiment
+                       PROPERTIES RESOURCE_LOCK activesense-dds-domain-223)
 endif()

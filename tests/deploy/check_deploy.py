@@ -17,6 +17,7 @@ one from that directory alone (in a chroot when run as root). Debian's python3 w
 """
 import argparse
 import copy
+import json
 import os
 import re
 import shutil
@@ -77,73 +78,88 @@ class Context:
             self._parse[key] = (r.returncode, (r.stderr or r.stdout).strip())
         return self._parse[key]
 
+    def launch(self, argv, cyclone_file, tmp, log, values=None):
+        """Starts a service with argv as its container would, on this machine: container paths
+        moved under tmp, the Cyclone file of the deploy/ being checked, our DDS domain, the API
+        on a free loopback port (written to tmp/api.port) and every peer on loopback; $(VAR)
+        references take values[VAR] (default "x0"). Returns (process, ready text)."""
+        values = values or {}
+        args = [argv[0]]
+        for a in argv[1:]:
+            if a.startswith("/etc/activesense/cyclonedds/"):
+                a = cyclone_file
+            elif a.startswith(("/var/", "/tmp/", "/data/")):
+                a = os.path.join(tmp, a.lstrip("/"))
+                os.makedirs(os.path.dirname(a), exist_ok=True)
+            args.append(K8S_VAR_RE.sub(lambda m: values.get(m.group(1), "x0"), a))
+        pairs = dict(flag_values(argv))
+        overrides = [("domain", str(self.domain))]
+        if argv[0] == "activesense-api":
+            overrides += [("listen", "127.0.0.1:0"), ("port-file", os.path.join(tmp, "api.port"))]
+        for flag, value in overrides:
+            if flag in pairs:
+                args[args.index("--" + flag) + 1] = value
+            else:
+                args += ["--" + flag, value]
+        env = dict(os.environ, ACTIVESENSE_DDS_INTERFACE="lo",
+                   **{"ACTIVESENSE_DDS_PEER_" + p: "127.0.0.1"
+                      for p in ("API", "LEARNER0", "LEARNER1", "LEARNER2", "LEARNER3")})
+        # What each prints once its database or store, DDS domain and endpoints are set up.
+        ready = {"activesense-api": "listening on http://", "activesense-learner":
+                 "state directory", "activesense-worker": "started on DDS domain"}[argv[0]]
+        with open(log, "w") as out:
+            proc = subprocess.Popen([self.binaries[args[0]]] + args[1:], cwd=tmp, env=env,
+                                    stdout=out, stderr=subprocess.STDOUT)
+        return proc, ready
+
+    @staticmethod
+    def wait_ready(proc, ready, log, timeout_s=20):
+        """None once the log says ready, else why not."""
+        deadline = time.monotonic() + timeout_s
+        while proc.poll() is None and ready not in open(log).read() and \
+                time.monotonic() < deadline:
+            time.sleep(0.05)
+        if proc.poll() is not None:
+            return f"exited at once ({proc.returncode}): " + open(log).read().strip()[-500:]
+        if ready not in open(log).read():
+            return f"did not say '{ready}' within {timeout_s} s"
+        return None
+
+    @staticmethod
+    def stop(proc, log):
+        """SIGTERM; None on exit 0 within 20 s, else why not."""
+        if proc.poll() is not None:
+            return f"had exited ({proc.returncode}): " + open(log).read().strip()[-300:]
+        proc.terminate()
+        try:
+            code = proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            return "did not stop within 20 s of SIGTERM"
+        return None if code == 0 else f"exit {code} after SIGTERM: " + \
+            open(log).read().strip()[-500:]
+
     def start_check(self, argv, cyclone_file):
-        """Starts the service with argv as the container would, on this machine: container paths
-        moved under a temporary directory, the Cyclone file the deploy/ being checked holds, our
-        DDS domain, the API on a free loopback port and every peer on loopback. It must get as far
-        as saying it is up (flags and values accepted, its database or store open, the DDS domain
-        created with that file) and exit 0 on SIGTERM. Returns an error text or None."""
+        """Starts the service as its container would (launch): it must get as far as saying it is
+        up (flags and values accepted, its database or store open, the DDS domain created with
+        that file) and exit 0 on SIGTERM. Returns an error text or None."""
         key = (tuple(K8S_VAR_RE.sub("x0", a) for a in argv), open(cyclone_file, "rb").read()
                if os.path.isfile(cyclone_file) else b"")
         if key in self._started:
             return self._started[key]
         tmp = tempfile.mkdtemp(prefix="check-deploy-run-")
         try:
-            args = [argv[0]]
-            pairs = dict(flag_values(argv))
-            for a in argv[1:]:
-                if a.startswith("/etc/activesense/cyclonedds/"):
-                    a = cyclone_file
-                elif a.startswith(("/var/", "/tmp/", "/data/")):
-                    a = os.path.join(tmp, a.lstrip("/"))
-                    os.makedirs(os.path.dirname(a), exist_ok=True)
-                args.append(a)
-            for flag, value in (("listen", "127.0.0.1:0"), ("domain", str(self.domain))):
-                if flag in pairs or (flag == "domain"):
-                    if "--" + flag in args:
-                        args[args.index("--" + flag) + 1] = value
-                    else:
-                        args += ["--" + flag, value]
-            if argv[0] != "activesense-api":
-                args = [a for a in args if a != "--listen"]
-            env = dict(os.environ, ACTIVESENSE_DDS_INTERFACE="lo",
-                       ACTIVESENSE_DDS_PEER_API="127.0.0.1", ACTIVESENSE_DDS_PEER_LEARNER0="127.0.0.1",
-                       ACTIVESENSE_DDS_PEER_LEARNER1="127.0.0.1",
-                       ACTIVESENSE_DDS_PEER_LEARNER2="127.0.0.1",
-                       ACTIVESENSE_DDS_PEER_LEARNER3="127.0.0.1")
             log = os.path.join(tmp, "log")
-            # What each prints once its database or store, DDS domain and endpoints are set up.
-            ready = {"activesense-api": "listening on http://", "activesense-learner":
-                     "state directory", "activesense-worker": "started on DDS domain"}[argv[0]]
-            with open(log, "w") as out:
-                proc = subprocess.Popen([self.binaries[args[0]]] +
-                                        [K8S_VAR_RE.sub("x0", a) for a in args[1:]], cwd=tmp,
-                                        env=env, stdout=out, stderr=subprocess.STDOUT)
-                deadline = time.monotonic() + 20
-                while proc.poll() is None and ready not in open(log).read() and \
-                        time.monotonic() < deadline:
-                    time.sleep(0.05)
-                if proc.poll() is not None:
-                    result = f"exited at once ({proc.returncode}): " + \
-                        open(log).read().strip()[-500:]
-                elif ready not in open(log).read():
-                    result = f"did not say '{ready}' within 20 s"
-                else:
-                    proc.terminate()
-                    try:
-                        code = proc.wait(timeout=20)
-                        text = open(log).read()
-                        result = None if code == 0 else (
-                            f"exit {code} after SIGTERM: " + text.strip()[-500:])
-                        # The learner and the worker name their network; the API says nothing.
-                        if result is None and "dds-config" in pairs and \
-                                argv[0] != "activesense-api" and cyclone_file not in text:
-                            result = "ran without naming " + cyclone_file + ": " + text[-300:]
-                    except subprocess.TimeoutExpired:
-                        result = "did not stop within 20 s of SIGTERM"
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.wait()
+            proc, ready = self.launch(argv, cyclone_file, tmp, log)
+            result = self.wait_ready(proc, ready, log)
+            if proc.poll() is None:
+                stopped = self.stop(proc, log)
+                result = result or stopped
+            # The learner and the worker name their network; the API says nothing of it.
+            if result is None and "dds-config" in dict(flag_values(argv)) and \
+                    argv[0] != "activesense-api" and cyclone_file not in open(log).read():
+                result = "ran without naming " + cyclone_file + ": " + open(log).read()[-300:]
             self._started[key] = result
             return result
         finally:
@@ -1055,6 +1071,105 @@ def check_runtime(repo, ctx, out):
     return 1 if failures else 0
 
 
+# A small experiment (three batches of four episodes, a short evaluation): every phase runs.
+SMALL_EXPERIMENT = {
+    "training": {"max_batches": 3, "episodes_per_batch": 4},
+    "evaluation": {"tuning_episodes": 2, "evaluation_episodes": 4, "baselines": ["pointing"],
+                   "tuning_values": [1.0], "also": ["ball"]},
+}
+
+
+def http_json(method, url, body=None):
+    data = json.dumps(body).encode() if body is not None else None
+    req = urllib.request.Request(url, data=data, method=method,
+                                 headers={"Content-Type": "application/json"} if data else {})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return r.status, json.loads(r.read() or b"null")
+
+
+def run_cluster(deploy, ctx, workers=2):
+    """The base manifests' API, learner and worker command lines (launch: on loopback, with the
+    Cyclone file of deploy/) run an experiment submitted over HTTP to the end: SUCCEEDED, every
+    episode stored, the API counting the learner and the workers as live, and every process
+    exiting 0 on SIGTERM."""
+    errors = []
+    docs = kustomize(os.path.join(deploy, "kubernetes", "base"), deploy, errors)
+    by_binary = {}
+    for _, d in docs:
+        for c in containers(d):
+            argv = list(c.get("command") or []) + [str(a) for a in c.get("args") or []]
+            if argv:
+                by_binary[argv[0]] = argv
+    for b in ("activesense-api", "activesense-learner", "activesense-worker"):
+        if b not in by_binary:
+            errors.append(f"no container runs {b}")
+    if errors:
+        print("\n".join(errors))
+        return 1
+    cyclone_file = os.path.join(deploy, "cyclonedds", "unicast.xml")
+    tmp = tempfile.mkdtemp(prefix="check-deploy-cluster-")
+    procs = []
+    failures = []
+    try:
+        plan = [("api", by_binary["activesense-api"], {}),
+                ("learner", by_binary["activesense-learner"],
+                 {"POD_NAME": "activesense-learner-0"})]
+        plan += [(f"worker{i}", by_binary["activesense-worker"],
+                  {"POD_NAME": f"activesense-worker-{i}"}) for i in range(workers)]
+        for name, argv, values in plan:
+            root = os.path.join(tmp, name)
+            os.makedirs(root)
+            log = os.path.join(root, "log")
+            proc, ready = ctx.launch(argv, cyclone_file, root, log, values)
+            procs.append((name, proc, log))
+            why = ctx.wait_ready(proc, ready, log)
+            if why:
+                failures.append(f"{name} ({' '.join(argv)}): {why}")
+                return 1
+        api = "http://127.0.0.1:" + open(os.path.join(tmp, "api", "api.port")).read().strip()
+        start = time.monotonic()
+        status, created = http_json("POST", api + "/api/v1/experiments",
+                                    {"name": "deploy-check", "config": SMALL_EXPERIMENT})
+        if status != 201:
+            failures.append(f"POST /api/v1/experiments answered {status}: {created}")
+            return 1
+        state = None
+        while time.monotonic() - start < 180:
+            _, e = http_json("GET", api + "/api/v1/experiments/" + created["id"])
+            state = e.get("state")
+            if state in ("SUCCEEDED", "FAILED", "STOPPED"):
+                break
+            time.sleep(0.2)
+        took = time.monotonic() - start
+        with urllib.request.urlopen(api + "/metrics", timeout=10) as r:
+            metrics = r.read().decode()
+        gauge = {m.group(1): float(m.group(2)) for m in re.finditer(
+            r'^activesense_processes_live\{role="(\w+)"\} (\S+)$', metrics, re.M)}
+        ingested = re.search(r"^activesense_episodes_ingested_total (\S+)$", metrics, re.M)
+        expected = SMALL_EXPERIMENT["training"]["max_batches"] * \
+            SMALL_EXPERIMENT["training"]["episodes_per_batch"]
+        print(f"experiment {created['id']}: {state} after {took:.1f} s with {workers} workers; "
+              f"live {gauge}; episodes ingested {ingested and ingested.group(1)}")
+        if state != "SUCCEEDED":
+            failures.append(f"the experiment ended {state}: {e.get('error')}")
+        if gauge.get("learner") != 1 or gauge.get("worker") != workers:
+            failures.append(f"the API saw {gauge} live, not 1 learner and {workers} workers")
+        if not ingested or float(ingested.group(1)) < expected:
+            failures.append(f"fewer than the {expected} training episodes ingested")
+    finally:
+        for name, proc, log in reversed(procs):
+            why = ctx.stop(proc, log)
+            if why:
+                failures.append(f"{name}: {why}")
+        for f in failures:
+            print("FAIL: " + f)
+        if failures:
+            for name, _, log in procs:
+                print(f"--- {name} log (last lines)\n" + "".join(open(log).readlines()[-5:]))
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 1 if failures else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repo", required=True)
@@ -1064,6 +1179,7 @@ def main():
     ap.add_argument("--domain", type=int, required=True)
     ap.add_argument("--self-test", action="store_true")
     ap.add_argument("--runtime-dir")
+    ap.add_argument("--cluster", action="store_true")
     a = ap.parse_args()
     ctx = Context(os.path.abspath(a.repo), {
         "activesense-api": os.path.abspath(a.api),
@@ -1074,6 +1190,8 @@ def main():
     try:
         if a.runtime_dir:
             return check_runtime(ctx.repo, ctx, a.runtime_dir)
+        if a.cluster:
+            return run_cluster(deploy, ctx)
         if a.self_test:
             return self_test(deploy, ctx)
         errors = check_deploy(deploy, ctx)
