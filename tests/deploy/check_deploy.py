@@ -1087,11 +1087,18 @@ def http_json(method, url, body=None):
         return r.status, json.loads(r.read() or b"null")
 
 
-def run_cluster(deploy, ctx, workers=2):
+def live_counts(api):
+    with urllib.request.urlopen(api + "/metrics", timeout=10) as r:
+        metrics = r.read().decode()
+    return {m.group(1): float(m.group(2)) for m in re.finditer(
+        r'^activesense_processes_live\{role="(\w+)"\} (\S+)$', metrics, re.M)}, metrics
+
+
+def run_cluster(deploy, ctx, workers=2, discover_s=20, experiment=True):
     """The base manifests' API, learner and worker command lines (launch: on loopback, with the
-    Cyclone file of deploy/) run an experiment submitted over HTTP to the end: SUCCEEDED, every
-    episode stored, the API counting the learner and the workers as live, and every process
-    exiting 0 on SIGTERM."""
+    Cyclone file of deploy/) find one another within discover_s (the API counts them live) and
+    run an experiment submitted over HTTP to the end: SUCCEEDED, every training episode stored,
+    every process exiting 0 on SIGTERM. Returns the failures."""
     errors = []
     docs = kustomize(os.path.join(deploy, "kubernetes", "base"), deploy, errors)
     by_binary = {}
@@ -1104,8 +1111,7 @@ def run_cluster(deploy, ctx, workers=2):
         if b not in by_binary:
             errors.append(f"no container runs {b}")
     if errors:
-        print("\n".join(errors))
-        return 1
+        return errors
     cyclone_file = os.path.join(deploy, "cyclonedds", "unicast.xml")
     tmp = tempfile.mkdtemp(prefix="check-deploy-cluster-")
     procs = []
@@ -1125,14 +1131,29 @@ def run_cluster(deploy, ctx, workers=2):
             why = ctx.wait_ready(proc, ready, log)
             if why:
                 failures.append(f"{name} ({' '.join(argv)}): {why}")
-                return 1
+                return failures
         api = "http://127.0.0.1:" + open(os.path.join(tmp, "api", "api.port")).read().strip()
+        start = time.monotonic()
+        want = {"learner": 1.0, "worker": float(workers)}
+        gauge = {}
+        while time.monotonic() - start < discover_s:
+            gauge, _ = live_counts(api)
+            if gauge == want:
+                break
+            time.sleep(0.2)
+        print(f"discovery: the API counts {gauge} live after {time.monotonic() - start:.1f} s")
+        if gauge != want:
+            failures.append(f"discovery: the API saw {gauge} live within {discover_s} s, not "
+                            f"1 learner and {workers} workers")
+            return failures
+        if not experiment:
+            return failures
         start = time.monotonic()
         status, created = http_json("POST", api + "/api/v1/experiments",
                                     {"name": "deploy-check", "config": SMALL_EXPERIMENT})
         if status != 201:
             failures.append(f"POST /api/v1/experiments answered {status}: {created}")
-            return 1
+            return failures
         state = None
         while time.monotonic() - start < 180:
             _, e = http_json("GET", api + "/api/v1/experiments/" + created["id"])
@@ -1141,10 +1162,7 @@ def run_cluster(deploy, ctx, workers=2):
                 break
             time.sleep(0.2)
         took = time.monotonic() - start
-        with urllib.request.urlopen(api + "/metrics", timeout=10) as r:
-            metrics = r.read().decode()
-        gauge = {m.group(1): float(m.group(2)) for m in re.finditer(
-            r'^activesense_processes_live\{role="(\w+)"\} (\S+)$', metrics, re.M)}
+        gauge, metrics = live_counts(api)
         ingested = re.search(r"^activesense_episodes_ingested_total (\S+)$", metrics, re.M)
         expected = SMALL_EXPERIMENT["training"]["max_batches"] * \
             SMALL_EXPERIMENT["training"]["episodes_per_batch"]
@@ -1161,12 +1179,41 @@ def run_cluster(deploy, ctx, workers=2):
             why = ctx.stop(proc, log)
             if why:
                 failures.append(f"{name}: {why}")
-        for f in failures:
-            print("FAIL: " + f)
         if failures:
             for name, _, log in procs:
-                print(f"--- {name} log (last lines)\n" + "".join(open(log).readlines()[-5:]))
+                failures.append(f"{name} log (last lines):\n" +
+                                "".join(open(log).readlines()[-5:]))
         shutil.rmtree(tmp, ignore_errors=True)
+    return failures
+
+
+def cluster_test(deploy, ctx):
+    """run_cluster on deploy/ as it is; then on a copy whose Cyclone file lists only a peer that
+    does not resolve, where the processes must not find one another (so it is the file's peers
+    that did)."""
+    failures = run_cluster(deploy, ctx)
+    for f in failures:
+        print("FAIL: " + f)
+    with tempfile.TemporaryDirectory(prefix="check-deploy-nopeers-") as tmp:
+        copy_ = os.path.join(tmp, "deploy")
+        shutil.copytree(deploy, copy_)
+        path = os.path.join(copy_, "cyclonedds", "unicast.xml")
+        text = open(path).read()
+        # No peers at all would not do: Cyclone then falls back to its own address, which on
+        # loopback reaches everyone.
+        stripped = re.sub(r"<Peers>.*?</Peers>", '<Peers><Peer address="peer.invalid"/></Peers>',
+                          text, flags=re.S)
+        if stripped == text:
+            print("FAIL: the Cyclone file has no <Peers> to take away")
+            return 1
+        open(path, "w").write(stripped)
+        without = run_cluster(copy_, ctx, discover_s=5, experiment=False)
+        if any(f.startswith("discovery:") for f in without):
+            print("ok: with a peer that names none of them the processes did not find one another")
+        else:
+            failures.append("with a peer that names none of them they still found one another")
+            print("FAIL: with a peer that names none of them they still found one another: " +
+                  "; ".join(without))
     return 1 if failures else 0
 
 
@@ -1191,7 +1238,7 @@ def main():
         if a.runtime_dir:
             return check_runtime(ctx.repo, ctx, a.runtime_dir)
         if a.cluster:
-            return run_cluster(deploy, ctx)
+            return cluster_test(deploy, ctx)
         if a.self_test:
             return self_test(deploy, ctx)
         errors = check_deploy(deploy, ctx)
