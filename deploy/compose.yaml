@@ -29,7 +29,7 @@ services:
     stop_grace_period: 30s
     healthcheck:
       # The image has no HTTP client; the CLI asks the API (exit 0 only on an answer).
-      test: [CMD, activesense, list, --api, "http://127.0.0.1:8080"]
+      test: [CMD, activesense, list, --api, "http://127.0.0.1:8080", --max-results, "1"]
       interval: 10s
       retries: 3
   learner:

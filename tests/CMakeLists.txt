@@ -174,7 +174,8 @@ if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-
   add_test(NAME Deploy.CheckerNamesEveryFault COMMAND ${activesense_deploy_check} --domain 222
            --self-test)
   add_test(NAME Deploy.RuntimeStageRunsOnItsOwn COMMAND ${activesense_deploy_check} --domain 223
-           --runtime-dir ${CMAKE_CURRENT_BINARY_DIR}/deploy-runtime)
+           --runtime-dir ${CMAKE_CURRENT_BINARY_DIR}/deploy-runtime --build-dir ${CMAKE_BINARY_DIR}
+           --cmake ${CMAKE_COMMAND})
   add_test(NAME Deploy.ManifestCommandsRunAnExperiment COMMAND ${activesense_deploy_check}
            --domain 223 --cluster)
   set_tests_properties(Deploy.FilesMatchTheProject Deploy.CheckerNamesEveryFault

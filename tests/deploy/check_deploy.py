@@ -993,7 +993,61 @@ def self_test(deploy, ctx):
 # The runtime stage's contents
 
 
-def check_runtime(repo, ctx, out):
+def check_installed_api(root, out, build_dir, cmake, ctx, chroot):
+    """The Dockerfile's install step and layout: `cmake --install --component api` into a prefix,
+    its share/ where the runtime stage puts it, Debian's chart library where the API looks, a
+    database directory of the image's user; the API from the chroot, as uid 10001, must serve
+    /healthz, the dashboard and the chart library (200 each), and exit 0 on SIGTERM."""
+    prefix = os.path.join(out, "install")
+    r = subprocess.run([cmake, "--install", build_dir, "--prefix", prefix, "--component", "api"],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"FAIL: cmake --install --component api: {r.stderr.strip()}")
+        return 1
+    shutil.copytree(os.path.join(prefix, "share"), os.path.join(root, "opt/activesense/share"))
+    chart = "/usr/share/javascript/chart.js/chart.min.js"
+    os.makedirs(os.path.dirname(root + chart), exist_ok=True)
+    shutil.copy(os.path.realpath(chart), root + chart)
+    for d in ("var/lib/activesense", "tmp"):
+        os.makedirs(os.path.join(root, d), exist_ok=True)
+        os.chown(os.path.join(root, d), 10001, 10001)
+    log = os.path.join(out, "api.log")
+    # A container has /proc, where the API finds its own path and so the dashboard next to it:
+    # mounted in a mount namespace of the API's own, gone with it. exec keeps the API's pid.
+    os.makedirs(os.path.join(root, "proc"), exist_ok=True)
+    api = [chroot, "--userspec=10001:10001", root, "/opt/activesense/bin/activesense-api",
+           "--listen", "127.0.0.1:0", "--port-file", "/tmp/api.port", "--db",
+           "/var/lib/activesense/results.sqlite", "--domain", str(ctx.domain)]
+    with open(log, "w") as f:
+        proc = subprocess.Popen(
+            [shutil.which("unshare") or "/usr/bin/unshare", "--mount", "sh", "-c",
+             'mount -t proc proc "$0/proc" && exec "$@"', root] + api,
+            stdout=f, stderr=subprocess.STDOUT, env={"PATH": "/usr/sbin:/usr/bin:/sbin:/bin"})
+    failures = 0
+    try:
+        why = ctx.wait_ready(proc, "listening on http://", log)
+        if why:
+            print(f"FAIL: activesense-api in the chroot as uid 10001: {why}")
+            return 1
+        port = open(os.path.join(root, "tmp/api.port")).read().strip()
+        for path in ("/healthz", "/", "/dashboard/chart.js"):
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=10) as r:
+                    status = r.status
+            except urllib.error.HTTPError as e:
+                status = e.code
+            failures += status != 200
+            print(f"{'ok' if status == 200 else 'FAIL'}: the installed API in the chroot as uid "
+                  f"10001 answers GET {path} {status}")
+    finally:
+        why = ctx.stop(proc, log)
+        if why:
+            failures += 1
+            print(f"FAIL: activesense-api in the chroot: {why}")
+    return failures
+
+
+def check_runtime(repo, ctx, out, build_dir=None, cmake="cmake"):
     """collect-runtime gathers the binaries and their libraries; each then runs --help from that
     directory alone: in a chroot holding only it and the C library (as root), else with
     LD_LIBRARY_PATH pointing at it and `ldd` showing every library resolved there or in glibc."""
@@ -1054,6 +1108,8 @@ def check_runtime(repo, ctx, out):
         failures += not ok
         print(f"{'ok' if ok else 'FAIL'}: activesense-worker on DDS in the chroot: exit {code}; " +
               open(log).read().strip().splitlines()[-1][:300])
+        if build_dir:
+            failures += check_installed_api(root, out, build_dir, cmake, ctx, chroot)
     else:
         print("not root: no chroot; checking with ldd instead")
         env = dict(os.environ, LD_LIBRARY_PATH=os.path.join(out, "lib"))
@@ -1227,6 +1283,8 @@ def main():
     ap.add_argument("--self-test", action="store_true")
     ap.add_argument("--runtime-dir")
     ap.add_argument("--cluster", action="store_true")
+    ap.add_argument("--build-dir", help="with --runtime-dir: the build to install from")
+    ap.add_argument("--cmake", default="cmake")
     a = ap.parse_args()
     ctx = Context(os.path.abspath(a.repo), {
         "activesense-api": os.path.abspath(a.api),
@@ -1236,7 +1294,7 @@ def main():
     deploy = os.path.abspath(a.deploy or os.path.join(a.repo, "deploy"))
     try:
         if a.runtime_dir:
-            return check_runtime(ctx.repo, ctx, a.runtime_dir)
+            return check_runtime(ctx.repo, ctx, a.runtime_dir, a.build_dir, a.cmake)
         if a.cluster:
             return cluster_test(deploy, ctx)
         if a.self_test:

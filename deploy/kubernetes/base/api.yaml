@@ -35,8 +35,8 @@ spec:
         app.kubernetes.io/name: activesense
         app.kubernetes.io/component: api
     spec:
-      # SIGTERM: the API stops serving and its DDS bridge, then exits 0; every answer it gave was
-      # committed to the database first.
+      # SIGTERM: the API stops serving and its DDS bridge and exits 0 within a second or two; what
+      # it accepted is in the database (a restarted API loses no accepted request, docs/api.md).
       terminationGracePeriodSeconds: 30
       securityContext:
         runAsNonRoot: true

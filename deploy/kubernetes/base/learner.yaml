@@ -50,9 +50,10 @@ spec:
         app.kubernetes.io/name: activesense
         app.kubernetes.io/component: learner
     spec:
-      # SIGTERM: the learner stops after its current step; everything it acknowledged is in its
-      # store, and a restarted learner replays the rest (a long LSPI solve at a million samples
-      # took ~5 s on one core).
+      # SIGTERM: the learner finishes what it is doing (an LSPI solve included: 4.7 s per batch at
+      # a million samples in bench_learner_batch), commits its open store transaction and exits;
+      # restarted, it rebuilds every running experiment from its store and orders only what the
+      # current batch lacks.
       terminationGracePeriodSeconds: 60
       securityContext:
         runAsNonRoot: true
