@@ -30,8 +30,9 @@
         <Peer address="${ACTIVESENSE_DDS_PEER_LEARNER3:-activesense-learner-3.activesense-learner}"/>
       </Peers>
       <!-- Each process takes the lowest free participant index on its address, and discovery
-           sends to the ports of indices 0..MaxAutoParticipantIndex of every peer: this caps the
-           processes per address (per pod with pod networking, per node with hostNetwork). -->
+           sends to the ports of the first MaxAutoParticipantIndex indices of every peer: this
+           caps the processes per address (per pod with pod networking, per node with
+           hostNetwork). -->
       <ParticipantIndex>auto</ParticipantIndex>
       <MaxAutoParticipantIndex>${ACTIVESENSE_DDS_MAX_PARTICIPANTS:-64}</MaxAutoParticipantIndex>
     </Discovery>

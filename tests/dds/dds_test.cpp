@@ -231,19 +231,49 @@ TEST(Dds, AnOperatorsConfigurationFileIsAppliedAfterTheFlags) {
       << "the generated settings named an interface too:\n" << text;
 }
 
+// A value Cyclone cannot read, an element it does not know, another program's XML, an ELF
+// binary, a truncated document and an empty file: each fails the domain with a message naming the
+// file, and nothing crashes. A ${VAR} that expands to markup stays one attribute's text.
 TEST(Dds, AConfigurationFileCycloneRefusesFailsTheDomainWithItsName) {
   const std::string file = testing::TempDir() + "/dds-config-bad.xml";
-  {
-    std::ofstream out(file);
-    out << "<CycloneDDS><Domain id=\"any\"><Discovery><MaxAutoParticipantIndex>many"
-           "</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>";
+  for (const std::string& text : std::vector<std::string>{
+           "<CycloneDDS><Domain id=\"any\"><Discovery><MaxAutoParticipantIndex>many"
+           "</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>",
+           "<CycloneDDS><Domain id=\"any\"><Discovery><MaxAutoParticipantIndex>"
+           "${ACTIVESENSE_TEST_DDS_UNSET}</MaxAutoParticipantIndex></Discovery></Domain>"
+           "</CycloneDDS>",
+           "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>",
+           "<html><body>not a configuration</body></html>",
+           std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 12),
+           "<CycloneDDS><Domain id=\"any\"><General>",
+           ""}) {
+    {
+      std::ofstream out(file, std::ios::binary | std::ios::trunc);
+      out << text;
+    }
+    DomainOptions o;
+    o.domain_id = 220;
+    o.config_file = file;
+    auto p = Participant::create(o);
+    if (text.empty()) {
+      // Cyclone reads an empty source as no settings at all: the domain is the flags' one.
+      EXPECT_TRUE(p) << p.error();
+      continue;
+    }
+    ASSERT_FALSE(p) << text;
+    EXPECT_NE(p.error().find("with " + file), std::string::npos) << p.error();
   }
+  {
+    std::ofstream out(file, std::ios::trunc);
+    out << "<CycloneDDS><Domain id=\"any\"><Discovery><Peers><Peer address=\""
+           "${ACTIVESENSE_TEST_DDS_PEER}\"/></Peers></Discovery></Domain></CycloneDDS>";
+  }
+  ::setenv("ACTIVESENSE_TEST_DDS_PEER", "127.0.0.1\"/><Peer address=\"10.0.0.1", 1);
   DomainOptions o;
   o.domain_id = 220;
   o.config_file = file;
   auto p = Participant::create(o);
-  ASSERT_FALSE(p);
-  EXPECT_NE(p.error().find("with " + file), std::string::npos) << p.error();
+  EXPECT_TRUE(p) << p.error();  // the odd address is skipped with Cyclone's warning
 }
 
 }  // namespace

@@ -23,8 +23,8 @@ spec:
       # SIGTERM: the worker finishes the episode it is running and publishes it, starts no other,
       # waits up to 2 s for the learner to acknowledge what it sent, and exits. It does not hand its
       # other leased episodes back: its heartbeats stop, and after the learner's --worker-timeout-s
-      # (3 s) they go to other workers. An episode of the paper's configuration takes well under a
-      # second of one core, so 30 s leaves room for slow configurations.
+      # (3 s) they go to other workers. An episode of the paper's configuration takes under 0.1 s
+      # of one core, so 30 s leaves room for slow configurations.
       terminationGracePeriodSeconds: 30
       securityContext:
         runAsNonRoot: true
