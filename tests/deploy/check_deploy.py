@@ -35,6 +35,7 @@ except ImportError:  # fail, never skip: the check is part of the suite
     sys.exit(1)
 
 BINARIES = ("activesense-api", "activesense-learner", "activesense-worker", "activesense")
+IMAGE = "activesense"  # the image every manifest runs (deploy/Dockerfile's build command tags it)
 FLAG_RE = re.compile(r"(?<![\w-])--([a-z][a-z0-9-]*)")
 K8S_VAR_RE = re.compile(r"\$\(([A-Za-z_][A-Za-z0-9_]*)\)")
 CYCLONE_VAR_RE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)")
@@ -502,7 +503,7 @@ def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
             cw = f"{w} container {c.get('name')}"
             if not c.get("name") or not c.get("image"):
                 errors.append(f"{cw}: needs a name and an image")
-            if c.get("image") and c["image"].split(":")[0].split("/")[-1] != "activesense":
+            if c.get("image") and c["image"].split(":")[0].split("/")[-1] != IMAGE:
                 errors.append(f"{cw}: image {c['image']} is not the one deploy/Dockerfile builds "
                               "(activesense)")
             if not c.get("command"):
@@ -754,6 +755,13 @@ def check_dockerfile(deploy, ctx, errors):
                                                                                    script)):
                     errors.append(f"Dockerfile line {n}: runs {script}, which is not in the "
                                   "repository")
+    # The image name the manifests use is the one the Dockerfile's own build command gives it.
+    tags = re.findall(r"docker build .*-t (\S+)", text)
+    if not tags:
+        errors.append("Dockerfile: its header names no `docker build ... -t IMAGE` command")
+    for t in tags:
+        if t.split(":")[0] != IMAGE:
+            errors.append(f"Dockerfile: builds {t}, but the manifests run {IMAGE}")
     uid = None
     if user is None:
         errors.append("Dockerfile: the runtime stage sets no USER (it would run as root)")
@@ -781,7 +789,7 @@ def check_compose(deploy, ctx, image_files, errors):
         if not isinstance(s, dict):
             errors.append(f"{w}: must be a mapping")
             continue
-        if (s.get("image") or "").split(":")[0] != "activesense":
+        if (s.get("image") or "").split(":")[0] != IMAGE:
             errors.append(f"{w}: image {s.get('image')} is not activesense (deploy/Dockerfile)")
         cmd = s.get("command")
         if not isinstance(cmd, list):
@@ -931,6 +939,9 @@ FAULTS = [
     ("a Dockerfile COPY of a missing source",
      edit("Dockerfile", "COPY proto proto", "COPY protos proto"),
      "COPY source protos is not in the repository"),
+    ("a Dockerfile building another image than the manifests run",
+     edit("Dockerfile", "-t activesense:latest", "-t sensing:latest"),
+     "builds sensing:latest, but the manifests run activesense"),
     ("an image that runs as root", edit("Dockerfile", "USER 10001:10001", "USER root"),
      "must be a numeric non-root uid"),
     ("a pod running as root",
