@@ -88,6 +88,8 @@ spec:
             - name: dds-data
               containerPort: 7411
               protocol: UDP
+          # Peak RSS 42 MB in the paper's experiment (48,744 samples; scripts/run, 21 December
+          # 2026); the room is for experiments with far more samples, which were not measured.
           resources:
             requests:
               cpu: "2"

@@ -47,6 +47,7 @@ spec:
               valueFrom:
                 fieldRef:
                   fieldPath: metadata.name
+          # Peak RSS 10 MB in the paper's experiment (scripts/run, 21 December 2026).
           resources:
             requests:
               cpu: "1"
