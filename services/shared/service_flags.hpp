@@ -1,5 +1,6 @@
 // The flags every DDS service takes (domain, network interface, unicast peers, participant cap, an
-// operator's Cyclone configuration file) and a SIGTERM/SIGINT flag for clean shutdown. Header-only; services/ only.
+// operator's Cyclone configuration file) and a SIGTERM/SIGINT flag for clean shutdown.
+// Header-only; services/ only.
 #pragma once
 
 #include <atomic>
@@ -75,7 +76,6 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
   }
   return o;
 }
-
 
 inline const std::set<std::string>& domain_flag_names() {
   static const std::set<std::string> names = {

@@ -228,7 +228,8 @@ TEST(Dds, AnOperatorsConfigurationFileIsAppliedAfterTheFlags) {
   EXPECT_NE(text.find("MaxAutoParticipantIndex/#text: 77"), std::string::npos) << text;
   EXPECT_NE(text.find("NetworkInterface[@name]: lo"), std::string::npos) << text;
   EXPECT_EQ(text.find("NetworkInterface[@name]: lo {0}"), std::string::npos)
-      << "the generated settings named an interface too:\n" << text;
+      << "the generated settings named an interface too:\n"
+      << text;
 }
 
 // A value Cyclone cannot read, an element it does not know, another program's XML, an ELF
@@ -244,9 +245,10 @@ TEST(Dds, AConfigurationFileCycloneRefusesFailsTheDomainWithItsName) {
            "</CycloneDDS>",
            "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>",
            "<html><body>not a configuration</body></html>",
-           std::string("\x7f" "ELF\x02\x01\x01\0\0\0", 12),
-           "<CycloneDDS><Domain id=\"any\"><General>",
-           ""}) {
+           std::string("\x7f"
+                       "ELF\x02\x01\x01\0\0\0",
+                       12),
+           "<CycloneDDS><Domain id=\"any\"><General>", ""}) {
     {
       std::ofstream out(file, std::ios::binary | std::ios::trunc);
       out << text;
