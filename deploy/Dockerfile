@@ -18,7 +18,8 @@ COPY services services
 COPY deploy/container deploy/container
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DACTIVESENSE_BUILD_TESTS=OFF -DACTIVESENSE_BUILD_BENCH=OFF \
- && cmake --build /build --target activesense-api activesense-learner activesense-worker activesense \
+ && cmake --build /build \
+      --target activesense-api activesense-learner activesense-worker activesense \
  && cmake --install /build --prefix /out --component api \
  && bash deploy/container/collect-runtime /out \
       /build/services/api/activesense-api /build/services/learner/activesense-learner \

@@ -695,7 +695,8 @@ def check_cyclone_config(deploy, objs_sets, errors):
 
 def check_dockerfile(deploy, ctx, errors):
     """COPY sources exist (in the build context, the repository's root, or an earlier stage's
-    output); the runtime stage runs as a numeric non-root user. Returns (files in the image, uid)."""
+    output); the runtime stage runs as a numeric non-root user. Returns (files in the image,
+    uid)."""
     path = os.path.join(deploy, "Dockerfile")
     try:
         text = open(path, encoding="utf-8").read()
@@ -915,7 +916,8 @@ FAULTS = [
      edit("kubernetes/base/api.yaml", "      targetPort: http\n", "      targetPort: web\n"),
      "which Deployment/activesense-api does not expose"),
     ("a probe on a path the API does not serve",
-     edit("kubernetes/base/api.yaml", "              path: /healthz\n", "              path: /health\n"),
+     edit("kubernetes/base/api.yaml", "              path: /healthz\n",
+          "              path: /health\n"),
      "path /health answers 404"),
     ("a probe on a port the API does not listen on",
      edit("kubernetes/base/api.yaml", "            - 0.0.0.0:8080", "            - 0.0.0.0:8081"),
@@ -968,7 +970,8 @@ FAULTS = [
      edit("compose.yaml", "      - 0.0.0.0:8080", "      - 127.0.0.1:8080"),
      "listens on loopback only"),
     ("a compose volume not declared",
-     edit("compose.yaml", "      - api-db:/var/lib/activesense", "      - apidb:/var/lib/activesense"),
+     edit("compose.yaml", "      - api-db:/var/lib/activesense",
+          "      - apidb:/var/lib/activesense"),
      "volume apidb is not declared"),
     ("a compose command with an unknown flag",
      edit("compose.yaml", "      - --state-dir\n", "      - --state\n"), "has no flag --state"),
