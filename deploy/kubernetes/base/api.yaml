@@ -80,7 +80,7 @@ spec:
             initialDelaySeconds: 10
             periodSeconds: 10
             failureThreshold: 6
-          # Peak RSS 19 MB during the paper's experiment (scripts/run, 21 December 2026).
+          # Peak RSS 19 MB through the paper's training and tuning (scripts/run, 21 December 2026).
           resources:
             requests:
               cpu: "1"

@@ -88,7 +88,7 @@ spec:
             - name: dds-data
               containerPort: 7411
               protocol: UDP
-          # Peak RSS 42 MB in the paper's experiment (48,744 samples; scripts/run, 21 December
+          # Peak RSS 42 MB through the paper's training and tuning (scripts/run, 21 December
           # 2026); the room is for experiments with far more samples, which were not measured.
           resources:
             requests:

@@ -47,7 +47,7 @@ spec:
               valueFrom:
                 fieldRef:
                   fieldPath: metadata.name
-          # Peak RSS 10 MB in the paper's experiment (scripts/run, 21 December 2026).
+          # Peak RSS 10 MB through the paper's training and tuning (scripts/run, 21 December 2026).
           resources:
             requests:
               cpu: "1"
