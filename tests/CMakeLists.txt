@@ -153,3 +153,23 @@ if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-
                    --out ${CMAKE_CURRENT_BINARY_DIR}/browser-artefacts --domain 200)
   set_tests_properties(Browser.Dashboard PROPERTIES LABELS "slow;browser" TIMEOUT 900)
 endif()
+
+# Several hosts in network namespaces (tests/netns/multihost_test.py): API and learner in one,
+# workers in others, a bridge in a namespace of its own; multicast, then unicast-only discovery
+# (deploy/cyclonedds/unicast.xml) with multicast dropped by the bridge; a worker namespace cut off
+# and linked up again; workers added mid-experiment; two experiments side by side. Needs root and
+# `ip netns` (skipped otherwise); DDS domains 216-219 (inside the namespaces only). Logs:
+# build/…/tests/netns-artefacts.
+if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-worker)
+  add_test(NAME NetNs.MultiHost
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/netns/multihost_test.py
+                   --api $<TARGET_FILE:activesense-api>
+                   --learner $<TARGET_FILE:activesense-learner>
+                   --worker $<TARGET_FILE:activesense-worker>
+                   --cli $<TARGET_FILE:activesense>
+                   --unicast-xml ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/unicast.xml
+                   --work-dir ${CMAKE_CURRENT_BINARY_DIR}/netns-artefacts --domain 216
+                   --deadline-s 840)
+  set_tests_properties(NetNs.MultiHost PROPERTIES LABELS "netns;slow;root" TIMEOUT 900
+                       SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endif()

@@ -8,13 +8,16 @@ namespace activesense::dds {
 std::string error_text(dds_return_t rc) { return dds_strretcode(rc); }
 
 std::string cyclone_config(const DomainOptions& o) {
+  const bool network_from_sources = !o.config_sources.empty();
   std::ostringstream x;
-  x << "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\""
-    << o.interface << "\"/></Interfaces>";
-  if (!o.peers.empty()) x << "<AllowMulticast>false</AllowMulticast>";
+  x << "<CycloneDDS><Domain id=\"any\"><General>";
+  if (!network_from_sources) {
+    x << "<Interfaces><NetworkInterface name=\"" << o.interface << "\"/></Interfaces>";
+    if (!o.peers.empty()) x << "<AllowMulticast>false</AllowMulticast>";
+  }
   x << "</General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
     << "<MaxAutoParticipantIndex>" << o.max_participants_per_host << "</MaxAutoParticipantIndex>";
-  if (!o.peers.empty()) {
+  if (!network_from_sources && !o.peers.empty()) {
     x << "<Peers>";
     for (const auto& p : o.peers) x << "<Peer address=\"" << p << "\"/>";
     x << "</Peers>";
@@ -23,7 +26,16 @@ std::string cyclone_config(const DomainOptions& o) {
     << "B\"/><Watermarks><WhcLow>" << o.write_window_bytes / 2 << "B</WhcLow><WhcHigh>"
     << o.write_window_bytes << "B</WhcHigh><WhcHighInit>" << o.write_window_bytes
     << "B</WhcHighInit></Watermarks></Internal></Domain></CycloneDDS>";
+  // Cyclone reads comma-separated sources in order; a later one wins for single settings.
+  if (network_from_sources) x << "," << o.config_sources;
   return x.str();
+}
+
+std::string network_text(const DomainOptions& o) {
+  if (!o.config_sources.empty()) return "CYCLONEDDS_URI " + o.config_sources.substr(0, 200);
+  std::string t = o.interface;
+  for (std::size_t i = 0; i < o.peers.size(); ++i) t += (i ? "," : ", peers ") + o.peers[i];
+  return t;
 }
 
 Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o) {
@@ -33,8 +45,11 @@ Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o)
   const dds_entity_t domain = dds_create_domain(o.domain_id, xml.c_str());
   // An existing domain of this id in the process (a second participant) is fine.
   if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET)
-    return R::failure("cannot create DDS domain " + std::to_string(o.domain_id) + " on interface " +
-                      o.interface + ": " + error_text(domain));
+    return R::failure("cannot create DDS domain " + std::to_string(o.domain_id) +
+                      (o.config_sources.empty() ? " on interface " + o.interface
+                                                : " with CYCLONEDDS_URI " +
+                                                      o.config_sources.substr(0, 200)) +
+                      ": " + error_text(domain) + " (Cyclone's log on stderr says why)");
   if (domain > 0) p->domain_ = Handle(domain);
   const dds_entity_t participant = dds_create_participant(o.domain_id, nullptr, nullptr);
   if (participant < 0)

@@ -1,5 +1,5 @@
 // The only door to Cyclone DDS (C API), transport only: a domain configured from flags (network
-// interface, unicast peers, participant cap), RAII handles, typed writers and readers over
+// interface, unicast peers, participant cap) or from Cyclone configuration sources, RAII handles, typed writers and readers over
 // idlc-generated types (optionally in a partition of their own; readers optionally with a
 // receive-thread listener that takes into application-owned samples), guard conditions, and QoS
 // presets named for their use. It knows no message: which type travels on which topic with which
@@ -37,10 +37,17 @@ struct DomainOptions {
   // datagrams to it.
   std::uint64_t write_window_bytes = 2'000'000;
   std::uint64_t receive_buffer_bytes = 4u << 20;
+  // Cyclone configuration sources in CYCLONEDDS_URI's syntax (file://PATH or XML, comma-separated)
+  // read after the generated settings. When set, the network settings are theirs: the generated
+  // part names no interface and no peers (Cyclone would add its lists to theirs), and a single
+  // setting they repeat (MaxAutoParticipantIndex, the buffers) replaces the generated one.
+  std::string config_sources;
 };
 
 // The Cyclone XML configuration these options stand for.
 std::string cyclone_config(const DomainOptions& options);
+// Where the network settings come from, for logs: "lo", "eth0, peers a,b" or "CYCLONEDDS_URI …".
+std::string network_text(const DomainOptions& options);
 
 // An owned DDS entity, deleted (with its children) when dropped.
 class Handle {

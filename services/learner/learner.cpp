@@ -477,7 +477,7 @@ void Learner::fail_run(ExperimentRun& r, const std::string& error) {
 
 Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
   log("state directory " + options_.state_dir + ", DDS domain " +
-      std::to_string(options_.domain.domain_id) + " on " + options_.domain.interface);
+      std::to_string(options_.domain.domain_id) + " on " + dds::network_text(options_.domain));
   // Beats from a thread of their own: a long LSPI solve or a replay after a re-claim must not look
   // like a dead learner to the API, which would re-queue its experiments.
   const std::atomic<std::uint64_t> no_episodes{0};

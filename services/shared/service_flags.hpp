@@ -1,9 +1,11 @@
-// The flags every DDS service takes (domain, network interface, unicast peers, participant cap)
-// and a SIGTERM/SIGINT flag for clean shutdown. Header-only; services/ only.
+// The flags every DDS service takes (domain, network interface, unicast peers, participant cap),
+// CYCLONEDDS_URI in their place for the network settings, and a SIGTERM/SIGINT flag for clean
+// shutdown. Header-only; services/ only.
 #pragma once
 
 #include <atomic>
 #include <csignal>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -26,11 +28,25 @@ inline constexpr const char* kDomainFlagsHelp =
   --dds-receive-buffer BYTES
                     socket receive buffer to ask for (default 4194304; the OS may
                     grant less, see net.core.rmem_max)
+  CYCLONEDDS_URI    if set, Cyclone DDS configuration (file://PATH or XML, comma-
+                    separated; ${VAR} expanded) read after these settings: the
+                    interface, multicast and peers are its (then --interface and
+                    --peers are refused); a setting it repeats wins
+                    (deploy/cyclonedds/unicast.xml: no multicast)
 )";
 
-inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
+// cyclonedds_uri: the environment's CYCLONEDDS_URI (null when unset). Cyclone ignores it for a
+// domain created with a configuration of its own, as every service's is, so it is passed on here.
+inline Result<dds::DomainOptions> domain_options(const cli::Flags& f, const char* cyclonedds_uri) {
   using R = Result<dds::DomainOptions>;
   dds::DomainOptions o;
+  if (cyclonedds_uri && *cyclonedds_uri) {
+    for (const char* flag : {"interface", "peers"})
+      if (f.get(flag))
+        return R::failure(std::string("--") + flag +
+                          " conflicts with CYCLONEDDS_URI, which sets the network (unset one)");
+    o.config_sources = cyclonedds_uri;
+  }
   if (Status s = cli::read_number<std::uint32_t>(f, "domain", o.domain_id, 0, 230); !s)
     return R::failure(s.error());
   if (auto v = f.get("interface")) {
@@ -54,6 +70,10 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
       !s)
     return R::failure(s.error());
   return o;
+}
+
+inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
+  return domain_options(f, std::getenv("CYCLONEDDS_URI"));
 }
 
 inline const std::set<std::string>& domain_flag_names() {

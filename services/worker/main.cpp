@@ -176,8 +176,8 @@ int run_worker(const std::vector<std::string>& args) {
     return &cfg.second;
   };
 
-  log(id, "started on DDS domain " + std::to_string(domain->domain_id) + " (" + domain->interface +
-              ")");
+  log(id, "started on DDS domain " + std::to_string(domain->domain_id) + " (" +
+              dds::network_text(*domain) + ")");
   service::HeartbeatThread heartbeats(beats_out.value(), id, wire::Role::kWorker, heartbeat_s,
                                       episodes_done, [&id](const std::string& m) { log(id, m); });
   wire::EpisodeMessage message;

@@ -1,11 +1,13 @@
 // common/dds on a real Cyclone DDS domain (loopback): partitions keep one worker's orders from the
 // others, a reader's on_data listener takes into application-owned samples whose buffers Cyclone
-// reuses, and bad partition names are refused with a message.
+// reuses, bad partition names are refused with a message, and Cyclone configuration sources
+// (CYCLONEDDS_URI's syntax) take over the network settings.
 #include "dds/dds.hpp"
 
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <chrono>
 #include <memory>
 #include <optional>
@@ -185,6 +187,81 @@ TEST(Dds, FlowControlSettingsReachCycloneAndTheDomainStillCarriesData) {
     r->take([&](const activesense_msg_Heartbeat& m) { got = m.sequence_number; });
     return got == 42;
   }));
+}
+
+TEST(Dds, ConfigurationSourcesTakeTheNetworkAndKeepTheFlowControl) {
+  DomainOptions o;
+  o.domain_id = 212;
+  o.peers = {"10.0.0.1"};
+  o.config_sources = "file:///etc/x.xml";
+  const std::string xml = cyclone_config(o);
+  // Cyclone appends list elements of later sources to earlier ones: a generated interface or peer
+  // would be added to the file's, so neither is generated.
+  EXPECT_EQ(xml.find("NetworkInterface"), std::string::npos) << xml;
+  EXPECT_EQ(xml.find("Peer"), std::string::npos) << xml;
+  EXPECT_EQ(xml.find("AllowMulticast"), std::string::npos) << xml;
+  EXPECT_NE(xml.find("<WhcHigh>2000000B</WhcHigh>"), std::string::npos) << xml;
+  EXPECT_EQ(network_text(o), "CYCLONEDDS_URI file:///etc/x.xml");
+  o.config_sources.clear();
+  EXPECT_EQ(network_text(o), "lo, peers 10.0.0.1");
+  o.config_sources = "file:///etc/x.xml";
+  const std::string tail = ",file:///etc/x.xml";
+  ASSERT_GE(xml.size(), tail.size());
+  EXPECT_EQ(xml.substr(xml.size() - tail.size()), tail) << xml;
+}
+
+TEST(Dds, AConfigurationSourceWithAnEnvironmentVariableCarriesData) {
+  ::setenv("ACTIVESENSE_TEST_DDS_INTERFACE", "lo", 1);
+  DomainOptions o;
+  o.domain_id = 213;
+  o.config_sources =
+      "<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface "
+      "name=\"${ACTIVESENSE_TEST_DDS_INTERFACE}\"/></Interfaces></General></Domain></CycloneDDS>";
+  auto p = Participant::create(o);
+  ASSERT_TRUE(p) << p.error();
+  auto w = open_writer<activesense_msg_Heartbeat>(*p.value());
+  auto r = open_reader<activesense_msg_Heartbeat>(*p.value());
+  ASSERT_TRUE(w && r);
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  const std::string id = "p", role = "worker";
+  activesense_msg_Heartbeat hb{};
+  hb.process_id = borrow_string(id);
+  hb.role = borrow_string(role);
+  hb.sequence_number = 7;
+  std::uint64_t got = 0;
+  ASSERT_TRUE(eventually([&] {
+    EXPECT_TRUE(w->write(hb).ok());
+    r->take([&](const activesense_msg_Heartbeat& m) { got = m.sequence_number; });
+    return got == 7;
+  }));
+}
+
+TEST(Dds, BadConfigurationSourcesFailWithAMessage) {
+  ::unsetenv("ACTIVESENSE_TEST_DDS_UNSET");
+  const std::vector<std::string> bad = {
+      "file:///nonexistent/activesense/cyclone.xml",
+      "<CycloneDDS><Domain><General><NoSuchSetting>1</NoSuchSetting></General></Domain>"
+      "</CycloneDDS>",
+      "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"no-such-if0\"/>"
+      "</Interfaces></General></Domain></CycloneDDS>",
+      "<CycloneDDS><Domain><Discovery><MaxAutoParticipantIndex>"
+      "${ACTIVESENSE_TEST_DDS_UNSET:?must be set}</MaxAutoParticipantIndex></Discovery></Domain>"
+      "</CycloneDDS>",
+      "<CycloneDDS><Domain><Discovery><MaxAutoParticipantIndex>nan</MaxAutoParticipantIndex>"
+      "</Discovery></Domain></CycloneDDS>",
+      "<CycloneDDS><Domain><General",
+      std::string(100000, '<'),
+  };
+  std::uint32_t domain = 214;
+  for (const auto& source : bad) {
+    DomainOptions o;
+    o.domain_id = domain++;
+    if (domain > 219) domain = 214;
+    o.config_sources = source;
+    auto p = Participant::create(o);
+    ASSERT_FALSE(p) << source.substr(0, 200);
+    EXPECT_NE(p.error().find("CYCLONEDDS_URI"), std::string::npos) << p.error();
+  }
 }
 
 }  // namespace

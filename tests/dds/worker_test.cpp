@@ -3,7 +3,9 @@
 // this test as a learner would feed it: bad orders (hostile ids, undecodable or invalid
 // configurations, version -1, a version it has no policy for, no episodes) and garbage policies
 // are logged and skipped, and the same process then serves good orders under the random and a
-// linear policy. Its heartbeats keep coming while a long episode runs. Bad flags exit 2.
+// linear policy. Its heartbeats keep coming while a long episode runs. Bad flags exit 2, and so
+// does a bad CYCLONEDDS_URI or one beside --interface/--peers.
+#include <cstdlib>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -383,6 +385,35 @@ TEST(Worker, BadFlagsExitTwoWithAMessage) {
     args.insert(args.end(), c.args.begin(), c.args.end());
     Worker w(args, log);
     EXPECT_EQ(w.wait(20), 2) << c.named << "\n" << w.log();
+    EXPECT_NE(w.log().find(c.named), std::string::npos) << w.log();
+  }
+}
+
+TEST(Worker, CycloneddsUriTakesTheNetworkAndRefusesInterfaceFlagsBesideIt) {
+  struct Case {
+    const char* uri;
+    std::vector<std::string> args;
+    int exit_code;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"<CycloneDDS/>", {"--interface", "lo"}, 2, "--interface conflicts with CYCLONEDDS_URI"},
+      {"<CycloneDDS/>", {"--peers", "127.0.0.1"}, 2, "--peers conflicts with CYCLONEDDS_URI"},
+      {"file:///nonexistent/cyclone.xml", {}, 2, "with CYCLONEDDS_URI file:///nonexistent"},
+      {"<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"no-such-if0\"/>"
+       "</Interfaces></General></Domain></CycloneDDS>",
+       {},
+       2,
+       "cannot create DDS domain"},
+  };
+  for (const auto& c : cases) {
+    ::setenv("CYCLONEDDS_URI", c.uri, 1);
+    const std::string log = log_path("uri");
+    std::vector<std::string> args = {"--domain", std::to_string(kDomain)};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    Worker w(args, log);
+    ::unsetenv("CYCLONEDDS_URI");
+    EXPECT_EQ(w.wait(20), c.exit_code) << c.named << "\n" << w.log();
     EXPECT_NE(w.log().find(c.named), std::string::npos) << w.log();
   }
 }
