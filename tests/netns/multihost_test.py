@@ -49,7 +49,7 @@ EXPERIMENTS = {
           "training": {"episodes_per_batch": 8, "max_batches": 3, "max_iterations": 8}},
     # Long enough for a link to go down and up again and for workers to join mid-experiment.
     "c": {"name": "c", "seed": 23, "evaluation": {"enabled": False},
-          "training": {"episodes_per_batch": 10, "max_batches": 30, "max_iterations": 8}},
+          "training": {"episodes_per_batch": 10, "max_batches": 80, "max_iterations": 4}},
     "d": {"name": "d", "seed": 24, "evaluation": {"enabled": False},
           "training": {"episodes_per_batch": 10, "max_batches": 15, "max_iterations": 8}},
     "e": {"name": "e", "seed": 25, "evaluation": {"enabled": False},
@@ -322,6 +322,8 @@ class Cluster:
                 raise Failure(f"{exp} ended {s.get('state')}: {s.get('error')}")
             if pred(s):
                 return s
+            if s.get("state") == "SUCCEEDED":
+                raise Failure(f"{exp} SUCCEEDED before {what}")
             time.sleep(0.3)
         raise Failure(f"{exp}: timed out waiting for {what}; last status {s}\n"
                       f"learner log:\n{self.log('learner0')}")
@@ -517,25 +519,44 @@ def phase_cut(args, domain, reference):
         # within seconds ends because its worker fell silent, not at its deadline.
         c.start_api_and_learner("api", ["--episodes-per-order", "1", "--lease-s", "60",
                                         "--worker-timeout-s", "2"])
-        for host in ("w1", "w2"):
-            for i in range(2):
-                c.start_worker(host, f"{host}-{i}")
+        # One worker in w1, two in w2: while w2 is cut off the experiment goes on at a third of
+        # its pace, so that batches are left for w2 once it is back.
+        c.start_worker("w1", "w1-0")
+        for i in range(2):
+            c.start_worker("w2", f"w2-{i}")
         key = "c"
         per_batch = EXPERIMENTS[key]["training"]["episodes_per_batch"]
         exp = c.submit(key, "cut-c")
-        c.wait_for(exp, lambda s: any(w.startswith("w2") for _, w in c.stored(exp)),
-                   "an episode from w2", 120)
+
+        def mid_batch_with_w2():
+            # Straight from the store (no HTTP in the way): the batch in progress has work left
+            # for every worker and w2 has stored in it, so w2 holds leases in it right now.
+            rows = c.stored(exp)
+            if not rows:
+                return None
+            b = rows[-1][0] // per_batch
+            in_b = [w for i, w in rows if i // per_batch == b]
+            return b if 1 <= len(in_b) <= per_batch - 4 and any(
+                w.startswith("w2") for w in in_b) else None
+
+        end = time.time() + 120
+        while (cut_in := mid_batch_with_w2()) is None:
+            if time.time() > end:
+                raise Failure("w2 never stored an episode early in a batch")
+            c.check_alive()
+            time.sleep(0.01)
         set_link("w2", False)
-        cut_at = batches_done(c.status(exp))
-        log(f"w2 cut off in batch {cut_at} ({len(c.stored(exp))} episodes stored)")
-        c.wait_for(exp, lambda s: batches_done(s) >= cut_at + 1,
-                   f"batch {cut_at} finished without w2", 50)
-        by_w2 = sum(1 for i, w in c.stored(exp) if i < per_batch * (cut_at + 1)
-                    and w.startswith("w2"))
-        log(f"batch {cut_at} finished without w2 (w2 had stored {by_w2} of its episodes; the "
-            "rest of what it held ran elsewhere before its 60 s leases were due)")
+        cut_time = time.time()
+        log(f"w2 cut off in batch {cut_in} ({len(c.stored(exp))} episodes stored)")
+        whole = wait_until(f"batch {cut_in} stored whole without w2", lambda: sum(
+            1 for i, _ in c.stored(exp) if i // per_batch == cut_in) == per_batch, 50, c)
+        expect(whole < 60, f"batch {cut_in} was stored whole {whole:.1f} s after the cut, before "
+               "w2's 60 s leases were due: they ended because w2's workers fell silent")
         gone = wait_until("w2's workers gone for the API", lambda: not c.live_workers() & w2, 20, c)
         expect(True, f"w2's workers are gone for the API ({gone:.1f} s after the batch ended)")
+        # Longer than Cyclone's participant lease (10 s): the two sides forget each other and
+        # must discover each other again.
+        time.sleep(max(0.0, cut_time + 12 - time.time()))
         set_link("w2", True)
         up_at = batches_done(c.status(exp))
         back = wait_until("w2's workers back", lambda: c.live_workers() >= w2, 60, c)
@@ -556,9 +577,9 @@ def phase_cut(args, domain, reference):
         stored_by = {w: sum(1 for _, x in rows if x == w) for w in sorted(w2)}
         c.stop()
         ran = {w: c.episodes_run(w) for w in sorted(w2)}
-        log(f"w2's workers ran {ran} episodes and {stored_by} of them were stored (the rest were "
-            "second copies of episodes re-run elsewhere while w2 was cut off, dropped by the "
-            "store's key)")
+        lost = sum(ran[w] - stored_by[w] for w in ran if ran[w] is not None)
+        log(f"w2's workers ran {ran} episodes, stored from them: {stored_by}; {lost} of theirs "
+            "never reached the store (run while cut off, and run again elsewhere)")
     finally:
         c.stop()
 
