@@ -2,10 +2,10 @@
 <!-- Cyclone DDS 0.10 configuration for networks without multicast (Kubernetes, most clouds), read
      by every activesense service through CYCLONEDDS_URI=file:///PATH/unicast.xml. The services
      put their own flow-control settings first and this file after them: the interface, multicast
-     and peers are this file's (--interface/--peers are then refused). Cyclone expands ${VAR},
-     ${VAR:-default} and ${VAR:?message} in every value, so one file serves every host: the
-     environment says which interface and which peers. Proven across network namespaces, with
-     multicast dropped by the bridge, by tests/netns/multihost_test.py. -->
+     and peers are this file's (the services then refuse their interface and peer flags). Cyclone
+     expands ${VAR}, ${VAR:-default} and ${VAR:?message} in every value, so one file serves every
+     host: the environment says which interface and which peers. Proven across network
+     namespaces, with multicast dropped by the bridge, by tests/netns/multihost_test.py. -->
 <CycloneDDS>
   <Domain id="any">
     <General>

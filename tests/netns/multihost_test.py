@@ -35,10 +35,12 @@ import sqlite3
 import subprocess
 import sys
 import time
+import xml.dom.minidom
 
 PREFIX = "asnt"
 SUBNET = "10.216.0"
 HOSTS = {"api": 1, "w1": 11, "w2": 12, "w3": 13}
+UNRESOLVABLE = "learner-9.nowhere.invalid"  # RFC 6761: never resolves
 SKIP = 77
 
 # Small experiments (no evaluation phase): each phase well under a minute on 2 loaded cores.
@@ -232,7 +234,10 @@ class Cluster:
             return ["--interface", "eth0"], env
         env["CYCLONEDDS_URI"] = "file://" + os.path.abspath(self.args.unicast_xml)
         env["ACTIVESENSE_DDS_INTERFACE"] = "eth0"
-        env["ACTIVESENSE_DDS_PEER_1"] = address("api")  # the API and the learner
+        # The API's host (API and learners), behind a name that does not resolve: Cyclone logs
+        # it and drops only that slot.
+        env["ACTIVESENSE_DDS_PEER_1"] = UNRESOLVABLE
+        env["ACTIVESENSE_DDS_PEER_2"] = address("api")
         return [], env
 
     def start(self, host, name, argv):
@@ -496,6 +501,8 @@ def phase_unicast(args, domain, reference):
         hosts = per_host(rows)
         expect(hosts.get("w1", 0) > 0 and hosts.get("w2", 0) > 0,
                "both worker namespaces ran episodes over unicast discovery")
+        expect(f"{UNRESOLVABLE}: unknown address" in c.log("w1-0"),
+               f"the peer {UNRESOLVABLE} was logged as unknown and the next slot still served")
     finally:
         c.stop()
 
@@ -643,6 +650,13 @@ def main():
         if not os.access(getattr(args, name), os.X_OK):
             print(f"not an executable: {getattr(args, name)}", file=sys.stderr)
             return 2
+    # Well-formed XML (Cyclone's own parser forgives, e.g., "--" in a comment; Kubernetes tools
+    # and editors do not), checked also where the rest must be skipped.
+    try:
+        xml.dom.minidom.parse(args.unicast_xml)
+    except Exception as e:  # expat's errors and OSError alike
+        print(f"{args.unicast_xml}: not well-formed XML: {e}", file=sys.stderr)
+        return 1
     if os.geteuid() != 0:
         print("SKIP: network namespaces need root", flush=True)
         return SKIP
@@ -675,7 +689,7 @@ def main():
                                       phase_unicast(args, args.domain + 3, reference)),
                   "cut": lambda: phase_cut(args, args.domain + 1, reference),
                   "added": lambda: phase_added(args, args.domain + 2, reference)}
-        for p in args.phases.split(","):
+        for p in filter(None, args.phases.split(",")):
             if p not in phases:
                 raise Failure(f"unknown phase {p}")
             phases[p]()
