@@ -1,10 +1,11 @@
 // The only door to Cyclone DDS (C API), transport only: a domain configured from flags (network
-// interface, unicast peers, participant cap) or from Cyclone configuration sources, RAII handles, typed writers and readers over
-// idlc-generated types (optionally in a partition of their own; readers optionally with a
-// receive-thread listener that takes into application-owned samples), guard conditions, and QoS
-// presets named for their use. It knows no message: which type travels on which topic with which
-// QoS, and what a sample means, is common/wire's (wire/topics.hpp specialises Topic<T>). Links
-// only Cyclone and common/status. Services never call dds_* themselves.
+// interface, unicast peers, participant cap) or from Cyclone configuration sources, RAII handles,
+// typed writers and readers over idlc-generated types (optionally in a partition of their own;
+// readers optionally with a receive-thread listener that takes into application-owned samples),
+// guard conditions, and QoS presets named for their use. It knows no message: which type travels on
+// which topic with which QoS, and what a sample means, is common/wire's (wire/topics.hpp
+// specialises Topic<T>). Links only Cyclone and common/status. Services never call dds_*
+// themselves.
 #pragma once
 
 #include <dds/dds.h>

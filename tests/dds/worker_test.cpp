@@ -5,7 +5,6 @@
 // are logged and skipped, and the same process then serves good orders under the random and a
 // linear policy. Its heartbeats keep coming while a long episode runs. Bad flags exit 2, and so
 // does a bad CYCLONEDDS_URI or one beside --interface/--peers.
-#include <cstdlib>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -13,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
