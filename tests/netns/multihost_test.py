@@ -234,8 +234,8 @@ class Cluster:
             return ["--interface", "eth0"], env
         env["CYCLONEDDS_URI"] = "file://" + os.path.abspath(self.args.unicast_xml)
         env["ACTIVESENSE_DDS_INTERFACE"] = "eth0"
-        # The API's host (API and learners), behind a name that does not resolve: Cyclone logs
-        # it and drops only that slot.
+        # Slot 1 a name that does not resolve (Cyclone logs it and drops only that slot), slot 2
+        # the API's host, where the API and the learners run.
         env["ACTIVESENSE_DDS_PEER_1"] = UNRESOLVABLE
         env["ACTIVESENSE_DDS_PEER_2"] = address("api")
         return [], env
@@ -243,9 +243,9 @@ class Cluster:
     def start(self, host, name, argv):
         flags, env = self.net()
         path = os.path.join(self.dir, name + ".log")
-        out = open(path, "w")
-        p = subprocess.Popen(in_ns(host, argv + ["--domain", self.domain] + flags),
-                             stdout=out, stderr=subprocess.STDOUT, env=env)
+        with open(path, "w") as out:  # the child keeps its own descriptor
+            p = subprocess.Popen(in_ns(host, argv + ["--domain", self.domain] + flags),
+                                 stdout=out, stderr=subprocess.STDOUT, env=env)
         self.procs.append((name, p, path))
         self.logs[name] = path
         return p
@@ -560,7 +560,7 @@ def phase_cut(args, domain, reference):
         expect(whole < 60, f"batch {cut_in} was stored whole {whole:.1f} s after the cut, before "
                "w2's 60 s leases were due: they ended because w2's workers fell silent")
         gone = wait_until("w2's workers gone for the API", lambda: not c.live_workers() & w2, 20, c)
-        expect(True, f"w2's workers are gone for the API ({gone:.1f} s after the batch ended)")
+        log(f"ok: w2's workers are gone for the API ({gone:.1f} s after the batch was stored)")
         # Longer than Cyclone's participant lease (10 s): the two sides forget each other and
         # must discover each other again.
         time.sleep(max(0.0, cut_time + 12 - time.time()))
@@ -630,6 +630,10 @@ def phase_added(args, domain, reference):
                 expect(len(in_next) > 0, f"{e}: the added workers ran {len(in_next)} of the "
                        f"{per_batch} episodes of batch {nxt}, the batch after they were seen")
         log(f"the two experiments ran on {len(learners)} learner(s): {sorted(learners)}")
+        # Side by side: each started before the other finished (RFC 3339 UTC, same format).
+        spans = [(c.status(e)["started_at"], c.status(e)["finished_at"]) for e in exps.values()]
+        expect(spans[0][0] < spans[1][1] and spans[1][0] < spans[0][1],
+               f"the two experiments ran at the same time (started, finished: {spans})")
     finally:
         c.stop()
 
