@@ -46,9 +46,10 @@ class LeaseScheduler {
   LeaseScheduler(Settings settings, std::uint64_t first_order_id)
       : settings_(settings), next_order_id_(first_order_id) {}
 
-  // Order ids from here on are at least `floor`. A worker skips orders below the highest id it
-  // has seen, from any learner, so learners sharing workers keep their ids near the wall clock's
-  // microseconds (the learner raises the floor to it before each plan).
+  // Order ids from here on are at least `floor`. A worker skips orders of an experiment below the
+  // highest id it has seen for that experiment, from any learner (a re-claimed experiment changes
+  // learners), so learners keep their ids near the wall clock's microseconds (the learner raises
+  // the floor to it before each plan).
   void raise_order_ids(std::uint64_t floor) { next_order_id_ = std::max(next_order_id_, floor); }
   void heard_from(const std::string& worker, TimePoint now) { workers_[worker] = now; }
   bool alive(const std::string& worker, TimePoint now) const;

@@ -131,7 +131,11 @@ int run_worker(const std::vector<std::string>& args) {
   std::map<std::string, KnownPolicy> policies;
   std::map<std::string, std::pair<std::string, ExperimentConfig>> configs;  // id -> (json, parsed)
   std::deque<wire::WorkOrder> orders;
-  std::uint64_t last_order = 0;
+  // The highest order id seen per experiment. Per experiment, not overall: learners sharing this
+  // worker number their orders each on its own clock, so an order of one learner may arrive after
+  // a higher-numbered one of another; skipped, it would wait out its lease (measured across
+  // network namespaces: a 60 s stall of one of two experiments, 10 s with --lease-s 10).
+  std::map<std::string, std::uint64_t> last_order_of;
   std::atomic<std::uint64_t> episodes_done{0};
   const auto poll = [&]() {
     policies_in->take([&](const activesense_msg_Policy& m) {
@@ -155,8 +159,9 @@ int run_worker(const std::vector<std::string>& args) {
     std::sort(taken.begin(), taken.end(),
               [](const auto& a, const auto& b) { return a.order_id < b.order_id; });
     for (auto& o : taken) {
-      if (o.order_id <= last_order) continue;  // seen (reliable delivery may repeat)
-      last_order = o.order_id;
+      std::uint64_t& last = last_order_of[o.experiment.str()];
+      if (o.order_id <= last) continue;  // seen (reliable delivery may repeat)
+      last = o.order_id;
       orders.push_back(std::move(o));
     }
   };

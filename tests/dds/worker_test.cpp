@@ -361,6 +361,47 @@ TEST(Worker, HeartbeatsKeepComingWhileALongEpisodeRuns) {
   EXPECT_TRUE(worker.running());
 }
 
+// Two learners share the worker: the second's order has the lower id and comes later. It runs (a
+// worker that kept one highest id for all learners skipped it until its lease ran out), and a
+// repeated order still does not run twice.
+TEST(Worker, ALowerOrderIdOfAnotherExperimentStillRuns) {
+  const std::string log = log_path("two-learners");
+  Worker worker({"--domain", std::to_string(kDomain), "--id", "w1", "--policy-wait-s", "5"}, log);
+  auto L = FakeLearner::create("w1", kDomain);
+  ASSERT_TRUE(L);
+  ASSERT_TRUE(eventually([&] {
+    return L->orders.matched_readers() > 0 && L->policies.matched_readers() > 0;
+  })) << worker.log();
+  L->policy({id("first"), 0, std::nullopt});
+  L->policy({id("second"), 0, std::nullopt});
+  std::vector<std::pair<std::string, std::uint64_t>> got;
+  const auto take = [&] {
+    L->episodes.take([&](const activesense_msg_EpisodeResult& m) {
+      auto v = wire::decode_episode(m);
+      ASSERT_TRUE(v) << v.error();
+      got.emplace_back(v->facts.experiment_id, v->facts.episode_index);
+    });
+    return got.size();
+  };
+  const wire::WorkOrder first{id("first"), "w1", 0, 0, kConfig, {1}};
+  const wire::WorkOrder second{id("second"), "w1", 0, 0, kConfig, {2}};
+  auto m = wire::to_message(first);
+  m.order_id = 1000;
+  ASSERT_TRUE(L->orders.write(m));
+  ASSERT_TRUE(eventually([&] { return take() >= 1; })) << worker.log();
+  ASSERT_TRUE(L->orders.write(m));  // a repeat: not run again
+  auto n = wire::to_message(second);
+  n.order_id = 10;
+  ASSERT_TRUE(L->orders.write(n));
+  ASSERT_TRUE(eventually([&] { return take() >= 2; }, 20)) << worker.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // room for a wrong third
+  take();
+  using P = std::pair<std::string, std::uint64_t>;
+  EXPECT_EQ(got, (std::vector<P>{{"first", 1}, {"second", 2}})) << worker.log();
+  worker.terminate();
+  EXPECT_EQ(worker.wait(20), 0) << worker.log();
+}
+
 TEST(Worker, BadFlagsExitTwoWithAMessage) {
   struct Case {
     std::vector<std::string> args;
