@@ -1,6 +1,7 @@
 // common/dds on a real Cyclone DDS domain (loopback): partitions keep one worker's orders from the
 // others, a reader's on_data listener takes into application-owned samples whose buffers Cyclone
-// reuses, and bad partition names are refused with a message.
+// reuses, bad partition names are refused with a message, and an operator's Cyclone configuration
+// file (--dds-config) is applied after the generated settings.
 #include "dds/dds.hpp"
 
 #include <gtest/gtest.h>
