@@ -447,6 +447,18 @@ def run_one(c, key, name, reference, timeout=180):
     return rows
 
 
+def run_on_both_worker_hosts(c, label, reference, how):
+    """The API and a learner on the API's host, two workers on each of w1 and w2; experiment a
+    must end with the reference weights and both worker namespaces must have run episodes."""
+    c.start_api_and_learner("api")
+    for host in ("w1", "w2"):
+        for i in range(2):
+            c.start_worker(host, f"{host}-{i}")
+    hosts = per_host(run_one(c, "a", label, reference))
+    expect(hosts.get("w1", 0) > 0 and hosts.get("w2", 0) > 0,
+           "both worker namespaces ran episodes" + how)
+
+
 def phase_multicast(args, domain, reference):
     log("phase multicast: discovery by multicast across the bridge")
     set_multicast(True)
@@ -454,14 +466,7 @@ def phase_multicast(args, domain, reference):
     expect(got > 0, f"multicast crosses the bridge when allowed (probe: {got} of 20 datagrams)")
     c = Cluster(args, "multicast", domain, "multicast")
     try:
-        c.start_api_and_learner("api")
-        for host in ("w1", "w2"):
-            for i in range(2):
-                c.start_worker(host, f"{host}-{i}")
-        rows = run_one(c, "a", "mc-a", reference)
-        hosts = per_host(rows)
-        expect(hosts.get("w1", 0) > 0 and hosts.get("w2", 0) > 0,
-               "both worker namespaces ran episodes")
+        run_on_both_worker_hosts(c, "mc-a", reference, "")
     finally:
         c.stop()
 
@@ -493,14 +498,7 @@ def phase_unicast(args, domain, reference):
     log("phase unicast: deploy/cyclonedds/unicast.xml, multicast dropped by the bridge")
     c = Cluster(args, "unicast", domain, "unicast")
     try:
-        c.start_api_and_learner("api")
-        for host in ("w1", "w2"):
-            for i in range(2):
-                c.start_worker(host, f"{host}-{i}")
-        rows = run_one(c, "a", "uc-a", reference)
-        hosts = per_host(rows)
-        expect(hosts.get("w1", 0) > 0 and hosts.get("w2", 0) > 0,
-               "both worker namespaces ran episodes over unicast discovery")
+        run_on_both_worker_hosts(c, "uc-a", reference, " over unicast discovery")
         expect(f"{UNRESOLVABLE}: unknown address" in c.log("w1-0"),
                f"the peer {UNRESOLVABLE} was logged as unknown and the next slot still served")
     finally:
