@@ -563,12 +563,21 @@ def phase_cut(args, domain, reference):
         # must discover each other again.
         time.sleep(max(0.0, cut_time + 12 - time.time()))
         set_link("w2", True)
-        up_at = batches_done(c.status(exp))
-        back = wait_until("w2's workers back", lambda: c.live_workers() >= w2, 60, c)
-        log(f"w2 linked up again in batch {up_at}; its workers are live again after {back:.1f} s")
-        c.wait_for(exp, lambda s: any(i >= per_batch * up_at and w.startswith("w2")
-                                      for i, w in c.stored(exp)),
-                   "an episode by w2 after the link came back", 120)
+        # w1's worker pauses until w2 has stored an episode: otherwise a loaded machine can finish
+        # the experiment on w1 alone before w2 is back (seen: SUCCEEDED 3.8 s after the link-up),
+        # and then the test could not tell a w2 that never rejoins from one that was late.
+        w1_worker = next(p for name, p, _ in c.procs if name == "w1-0")
+        w1_worker.send_signal(signal.SIGSTOP)
+        try:
+            up_at = batches_done(c.status(exp))
+            back = wait_until("w2's workers back", lambda: c.live_workers() >= w2, 60, c)
+            log(f"w2 linked up again in batch {up_at}; its workers are live again after "
+                f"{back:.1f} s (w1's worker paused meanwhile)")
+            c.wait_for(exp, lambda s: any(i >= per_batch * up_at and w.startswith("w2")
+                                          for i, w in c.stored(exp)),
+                       "an episode by w2 after the link came back", 120)
+        finally:
+            w1_worker.send_signal(signal.SIGCONT)
         c.wait_done(exp, 240)
         rows = c.stored(exp)
         expect_once_each(rows, total_episodes(key), exp)
