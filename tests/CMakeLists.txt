@@ -183,6 +183,10 @@ if(TARGET activesense-api AND TARGET activesense-learner AND TARGET activesense-
                        PROPERTIES LABELS deploy TIMEOUT 300)
   set_tests_properties(Deploy.RuntimeStageRunsOnItsOwn Deploy.ManifestCommandsRunAnExperiment
                        PROPERTIES RESOURCE_LOCK activesense-dds-domain-223)
+  # scripts/run's bad environment and arguments, refused before anything is installed or built.
+  add_test(NAME Deploy.RunScriptRefusesBadSettings
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/run_script_test.sh ${CMAKE_SOURCE_DIR})
+  set_tests_properties(Deploy.RunScriptRefusesBadSettings PROPERTIES LABELS deploy TIMEOUT 60)
 endif()
 
 # Several hosts in network namespaces (tests/netns/multihost_test.py): API and learner in one,

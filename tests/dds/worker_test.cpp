@@ -1,9 +1,8 @@
-// activesense-worker as a real process on loopback (DDS domains 140 and 143, used by no other
-// test), fed by
-// this test as a learner would feed it: bad orders (hostile ids, undecodable or invalid
-// configurations, version -1, a version it has no policy for, no episodes) and garbage policies
-// are logged and skipped, and the same process then serves good orders under the random and a
-// linear policy. Its heartbeats keep coming while a long episode runs. Bad flags exit 2.
+// activesense-worker as a real process on loopback (DDS domains 140, 143, 145 and 178, used by no
+// other test), fed by this test as a learner would feed it: bad orders (hostile ids, undecodable or
+// invalid configurations, version -1, a version it has no policy for, no episodes) and garbage
+// policies are logged and skipped, and the same process then serves good orders under the random
+// and a linear policy. Its heartbeats keep coming while a long episode runs. Bad flags exit 2.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -35,7 +34,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 // A domain per test: ctest runs them side by side, and one's episodes must not reach another.
-constexpr std::uint32_t kDomain = 140, kSlowDomain = 143, kEvaluationDomain = 178;
+constexpr std::uint32_t kDomain = 140, kSlowDomain = 143, kEvaluationDomain = 178,
+                        kTwoExperimentsDomain = 145;
 
 // The worker binary as a child process with its stderr in a log file; killed if still running,
 // its log removed.
@@ -365,8 +365,10 @@ TEST(Worker, HeartbeatsKeepComingWhileALongEpisodeRuns) {
 // repeated order still does not run twice.
 TEST(Worker, ALowerOrderIdOfAnotherExperimentStillRuns) {
   const std::string log = log_path("two-learners");
-  Worker worker({"--domain", std::to_string(kDomain), "--id", "w1", "--policy-wait-s", "5"}, log);
-  auto L = FakeLearner::create("w1", kDomain);
+  Worker worker(
+      {"--domain", std::to_string(kTwoExperimentsDomain), "--id", "w1", "--policy-wait-s", "5"},
+      log);
+  auto L = FakeLearner::create("w1", kTwoExperimentsDomain);
   ASSERT_TRUE(L);
   ASSERT_TRUE(eventually([&] {
     return L->orders.matched_readers() > 0 && L->policies.matched_readers() > 0;

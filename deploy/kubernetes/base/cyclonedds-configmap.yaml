@@ -30,8 +30,10 @@ data:
           <!-- The learners' and the API's participants announce themselves to nobody they do not
                know: every worker names them here, and they find the workers from the workers'
                announcements. A name that does not resolve when the process starts is skipped with a
-               warning ("unknown address"), and an empty one silently, so four learner names serve
-               one to four learners. Names resolve once, at start. -->
+               warning ("unknown address"), so four learner names serve one to four learners. A
+               variable set but empty still takes its default (that is what :- does), so a slot
+               cannot be blanked from the environment: point it at an address instead (the API's,
+               say). Names resolve once, at start. -->
           <Peers>
             <Peer address="${ACTIVESENSE_DDS_PEER_API:-activesense-api-dds}"/>
             <Peer address="${ACTIVESENSE_DDS_PEER_LEARNER0:-activesense-learner-0.activesense-learner}"/>
