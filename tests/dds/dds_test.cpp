@@ -246,9 +246,10 @@ TEST(Dds, AConfigurationFileCycloneRefusesFailsTheDomainWithItsName) {
            "</CycloneDDS>",
            "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>",
            "<html><body>not a configuration</body></html>",
+           // An ELF header's first ten bytes (the literal holds no more: ASan caught a 12).
            std::string("\x7f"
                        "ELF\x02\x01\x01\0\0\0",
-                       12),
+                       10),
            "<CycloneDDS><Domain id=\"any\"><General>", ""}) {
     {
       std::ofstream out(file, std::ios::binary | std::ios::trunc);
