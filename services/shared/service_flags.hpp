@@ -35,6 +35,8 @@ inline constexpr const char* kDomainFlagsHelp =
                     names the interface. CYCLONEDDS_URI is not read
 )";
 
+inline constexpr std::uintmax_t kMaxDdsConfigBytes = std::uintmax_t{1} << 20;
+
 inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
   using R = Result<dds::DomainOptions>;
   dds::DomainOptions o;
@@ -69,7 +71,14 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
     if (!std::filesystem::is_regular_file(*v, ec))
       return R::failure("--dds-config " + *v + " is not a file");
     if (!std::ifstream(*v)) return R::failure("--dds-config " + *v + " cannot be read");
-    o.config_file = std::filesystem::absolute(*v, ec).lexically_normal().string();
+    // Cyclone reads the whole file into memory and echoes bad values in full (a 200 MB file was
+    // read for 8 s, found in review); a configuration is a few kilobytes.
+    if (const auto bytes = std::filesystem::file_size(*v, ec); ec || bytes > kMaxDdsConfigBytes)
+      return R::failure("--dds-config " + *v +
+                        " is larger than 1 MiB, not a Cyclone configuration");
+    // Not lexically_normal(): collapsing "link/.." as text can name another file than the OS
+    // would open (found in review).
+    o.config_file = std::filesystem::absolute(*v, ec).string();
     if (ec || o.config_file.find(',') != std::string::npos)
       return R::failure("--dds-config " + *v + ": cannot make the path absolute without a comma");
     if (!f.get("interface")) o.interface.clear();

@@ -361,6 +361,8 @@ TEST(CliBadInput, ServiceFlagsRefuseNanAndBadConfigurationFiles) {
   // --worker-timeout-s nan once made a learner that never handed out work.
   const std::string garbage = write_file("service.json", std::string("\x7f\x45\x4c\x46", 4));
   const std::string settings = write_file("service-settings.json", R"({"domain": "nan"})");
+  const std::string huge_dds =
+      write_file("huge-cyclone.xml", "<CycloneDDS>" + std::string(2 << 20, ' ') + "</CycloneDDS>");
   for (const auto& [binary, args, message] : std::vector<std::array<std::string, 3>>{
            {ACTIVESENSE_LEARNER, "--worker-timeout-s nan",
             "--worker-timeout-s must be a number between 0.001 and 1000000, got 'nan'"},
@@ -373,6 +375,7 @@ TEST(CliBadInput, ServiceFlagsRefuseNanAndBadConfigurationFiles) {
            {ACTIVESENSE_WORKER, "--dds-config " + testing::TempDir(), "is not a file"},
            {ACTIVESENSE_LEARNER, "--dds-config a,b.xml", "must not contain a comma"},
            {ACTIVESENSE_LEARNER, "--dds-config=", "--dds-config must not be empty"},
+           {ACTIVESENSE_WORKER, "--dds-config " + huge_dds, "is larger than 1 MiB"},
        }) {
     const Output o = run_binary(binary, args);
     EXPECT_EQ(o.code, 2) << binary << " " << args << ": " << o.out;
