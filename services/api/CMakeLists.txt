@@ -2,7 +2,7 @@
 # file and the configuration (for validation); never the simulator, filter, episode room or Eigen.
 find_package(OpenSSL REQUIRED)
 find_package(ZLIB REQUIRED)
-add_library(as_api results_db.cpp page_token.cpp crypto.cpp metrics.cpp submission.cpp server.cpp
+add_library(as_api results_db.cpp page_token.cpp crypto.cpp access_tokens.cpp metrics.cpp submission.cpp server.cpp
                    assignment.cpp bridge.cpp dashboard_files.cpp)
 target_include_directories(as_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                                          ${CMAKE_SOURCE_DIR}/services/shared)

@@ -7,12 +7,14 @@
 
 #include <cerrno>
 #include <csignal>
+#include <ctime>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <thread>
 
+#include "access_tokens.hpp"
 #include "bridge.hpp"
 #include "metrics.hpp"
 #include "results_db.hpp"
@@ -22,6 +24,7 @@
 namespace {
 
 constexpr const char* kHelp = R"(usage: activesense-api [FLAGS]
+       activesense-api token create|list|revoke ... (see activesense-api token --help)
 
 Serves the experiment API (/api/v1, JSON) over HTTP and keeps every experiment, batch, policy
 version and evaluation in an SQLite database; meets learners and workers over DDS only.
@@ -39,17 +42,169 @@ version and evaluation in an SQLite database; meets learners and workers over DD
                          services/api/dashboard)
   --chart-js FILE        the chart library served as /dashboard/chart.js (default Debian's
                          libjs-chart.js, /usr/share/javascript/chart.js/chart.min.js)
+  --token-key FILE       the key bearer tokens are stored under (default DB.token-key; made
+                         with mode 0600 when missing). Every route but /healthz, /version, the
+                         dashboard's files and /metrics needs a token (see `token create`)
+  --metrics-need-token   /metrics needs a read token too
+  --token-rate-per-s R   requests per second each token may make, beyond a burst (default 0: no
+                         limit); over it: 429 with Retry-After
+  --token-burst N        the burst (default 20)
 )";
+
+constexpr const char* kTokenHelp = R"(usage: activesense-api token create --scope read|write [--expires-in D] [--db PATH]
+       activesense-api token list [--db PATH] [--json]
+       activesense-api token revoke ID [--db PATH]
+
+Bearer tokens of the API, kept in its database (no running API needed; a running one honours a
+new or revoked token at its next request). `create` prints the new token on stdout, once: only
+a hash of it is stored. read: GET routes; write: submit, stop and delete as well.
+
+  --db PATH          the results database (default activesense.sqlite)
+  --token-key FILE   the key tokens are stored under (default DB.token-key)
+  --scope S          read or write
+  --expires-in D     a lifetime: a whole number and s, m, h or d (e.g. 90d); default: none
+  --json             list as JSON
+)";
+
+std::string utc_text(std::int64_t unix_s) {
+  const std::time_t t = static_cast<std::time_t>(unix_s);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[64];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+// `activesense-api token ...`: exit 0, 2 for bad input (an unknown id too), 1 for a failure.
+int run_token(const std::vector<std::string>& all) {
+  using namespace activesense;
+  const auto fail = [](const std::string& m, int code = 2) {
+    std::cerr << "activesense-api token: " << m << '\n';
+    return code;
+  };
+  if (all.size() < 2 || all[1] == "--help" || all[1] == "-h") {
+    std::cout << kTokenHelp;
+    return all.size() < 2 ? 2 : 0;
+  }
+  const std::string verb = all[1];
+  if (verb != "create" && verb != "list" && verb != "revoke")
+    return fail("unknown subcommand '" + verb.substr(0, 64) + "' (create, list or revoke)");
+  std::vector<std::string> rest(all.begin() + 2, all.end());
+  std::string revoke_id;
+  if (verb == "revoke") {
+    if (rest.empty() || rest[0].rfind("--", 0) == 0)
+      return fail("revoke needs the token's id (see `token list`)");
+    revoke_id = rest[0];
+    rest.erase(rest.begin());
+  }
+  std::set<std::string> with_value = {"db", "token-key"}, switches = {"help"};
+  if (verb == "create") with_value.insert({"scope", "expires-in"});
+  if (verb == "list") switches.insert("json");
+  auto flags = cli::parse_flags(rest, with_value, switches);
+  if (!flags) return fail(flags.error());
+  if (flags->has("help")) {
+    std::cout << kTokenHelp;
+    return 0;
+  }
+  const std::string db_path = flags->get("db").value_or("activesense.sqlite");
+  const std::string key_path = flags->get("token-key").value_or(db_path + ".token-key");
+  std::error_code ec;
+  if (verb != "create" && !std::filesystem::is_regular_file(db_path, ec))
+    return fail("no results database at " + db_path + " (see --db)");
+  std::optional<api::Scope> scope;
+  std::optional<std::int64_t> lifetime_s;
+  if (verb == "create") {
+    const auto text = flags->get("scope");
+    if (!text) return fail("create needs --scope read or --scope write");
+    scope = api::parse_scope(*text);
+    if (!scope) return fail("--scope must be read or write, got '" + text->substr(0, 64) + "'");
+    if (auto d = flags->get("expires-in")) {
+      auto s = api::parse_duration_s(*d);
+      if (!s) return fail("--expires-in: " + s.error());
+      lifetime_s = s.value();
+    }
+  }
+  if (verb == "revoke" && !api::parse_token("as_" + revoke_id + "_" + std::string(64, '0')))
+    return fail("'" + revoke_id.substr(0, 64) +
+                "' is not a token id (12 hex digits, as `token list` shows)");
+  auto db = api::ResultsDb::open(db_path, 1);
+  if (!db) return fail(db.error(), 1);
+  if (verb == "list") {
+    auto rows = db.value()->tokens();
+    if (!rows) return fail(rows.error(), 1);
+    const auto now_s = static_cast<std::int64_t>(std::time(nullptr));
+    const auto state = [&](const api::TokenRow& t) {
+      return t.revoked_at ? "revoked"
+             : t.expires_at_s && now_s >= *t.expires_at_s ? "expired"
+                                                          : "active";
+    };
+    if (flags->has("json")) {
+      nlohmann::json out = nlohmann::json::array();
+      for (const auto& t : rows.value())
+        out.push_back({{"id", t.id},
+                       {"scope", t.scope},
+                       {"created_at", t.created_at},
+                       {"expires_at", t.expires_at_s ? nlohmann::json(utc_text(*t.expires_at_s))
+                                                     : nlohmann::json(nullptr)},
+                       {"revoked_at", t.revoked_at ? nlohmann::json(*t.revoked_at)
+                                                   : nlohmann::json(nullptr)},
+                       {"state", state(t)}});
+      std::cout << out.dump(2) << '\n';
+      return 0;
+    }
+    std::cout << "id            scope  state    created                   expires\n";
+    for (const auto& t : rows.value()) {
+      std::string line = t.id + "  " + t.scope + (t.scope == "read" ? "   " : "  ") + state(t);
+      line.resize(std::max<std::size_t>(line.size(), 30), ' ');
+      line += " " + t.created_at + "  " + (t.expires_at_s ? utc_text(*t.expires_at_s) : "never");
+      std::cout << line << '\n';
+    }
+    return 0;
+  }
+  auto key = api::load_or_make_token_key(key_path);
+  if (!key) return fail(key.error(), 1);
+  if (verb == "revoke") {
+    auto r = db.value()->revoke_token(revoke_id);
+    if (!r) return fail(r.error(), 1);
+    if (r.value() == api::ChangeOutcome::kNotFound)
+      return fail("no token " + revoke_id + " in " + db_path + " (see `token list`)");
+    if (r.value() == api::ChangeOutcome::kWrongState)
+      std::cerr << "activesense-api token: " << revoke_id << " was revoked already\n";
+    else
+      std::cerr << "activesense-api token: revoked " << revoke_id << '\n';
+    return 0;
+  }
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const api::TokenParts t = api::new_token();
+    api::TokenRow row;
+    row.id = t.id;
+    row.hash = api::token_hash(key.value(), t.secret);
+    row.scope = std::string(api::scope_name(*scope));
+    row.created_at = api::now_rfc3339();
+    if (lifetime_s) row.expires_at_s = static_cast<std::int64_t>(std::time(nullptr)) + *lifetime_s;
+    auto added = db.value()->add_token(row);
+    if (!added) return fail(added.error(), 1);
+    if (!added.value()) continue;  // an id taken already (1 in 2^48)
+    std::cout << api::token_text(t) << std::endl;
+    std::cerr << "activesense-api token: made " << row.id << " (scope " << row.scope
+              << (row.expires_at_s ? ", expires " + utc_text(*row.expires_at_s) : "")
+              << "); it is shown only now\n";
+    return 0;
+  }
+  return fail("no free token id after 3 tries", 1);
+}
 
 }  // namespace
 
 int run_api(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
+  if (!args.empty() && args[0] == "token") return run_token(args);
   const std::set<std::string> with_value = {
-      "listen",         "port-file",     "db",      "learner-timeout-s", "threads", "max-queue",
-      "max-body-bytes", "dashboard-dir", "chart-js"};
-  auto flags = service::parse_service_flags(args, with_value, {});
+      "listen",         "port-file",     "db",       "learner-timeout-s", "threads",
+      "max-queue",      "max-body-bytes", "dashboard-dir", "chart-js", "token-key",
+      "token-rate-per-s", "token-burst"};
+  auto flags = service::parse_service_flags(args, with_value, {"metrics-need-token"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
     return 2;
@@ -99,6 +254,13 @@ int run_api(int argc, char** argv) {
       std::cerr << "activesense-api: " << o.dashboard.chart_js_path
                 << " is missing (apt-get install libjs-chart.js); the dashboard has no charts\n";
   }
+  if (Status s = cli::read_number<double>(flags.value(), "token-rate-per-s", o.token_rate_per_s,
+                                          0, 1e6);
+      !s)
+    return fail(s.error());
+  if (Status s = cli::read_number<double>(flags.value(), "token-burst", o.token_burst, 1, 1e6); !s)
+    return fail(s.error());
+  o.metrics_need_token = flags->has("metrics-need-token");
   auto domain = service::domain_options(flags.value());
   if (!domain) return fail(domain.error());
   const std::string db_path = flags->get("db").value_or("activesense.sqlite");
@@ -119,6 +281,11 @@ int run_api(int argc, char** argv) {
                 " is locked)");
   auto db = api::ResultsDb::open(db_path, o.threads);
   if (!db) return fail(db.error());
+  {
+    auto key = api::load_or_make_token_key(flags->get("token-key").value_or(db_path + ".token-key"));
+    if (!key) return fail(key.error());
+    o.token_key = std::move(key.value());
+  }
   api::Metrics metrics;
   api::BridgeOptions bo;
   bo.domain = domain.value();

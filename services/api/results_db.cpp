@@ -57,6 +57,12 @@ CREATE TABLE processes (
   process_id TEXT PRIMARY KEY, role TEXT NOT NULL, sequence_number INTEGER NOT NULL,
   episodes_done INTEGER NOT NULL, first_seen TEXT NOT NULL, last_seen TEXT NOT NULL);
 )",
+    // 2: bearer tokens (access_tokens.hpp).
+    R"(
+CREATE TABLE tokens (
+  id TEXT PRIMARY KEY, hash BLOB NOT NULL, scope TEXT NOT NULL, created_at TEXT NOT NULL,
+  expires_at_s INTEGER, revoked_at TEXT) WITHOUT ROWID;
+)",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -147,6 +153,7 @@ class ResultsDb::Conn {
       return col_text(i);
     }
     std::int64_t col_i64(int i) { return sqlite3_column_int64(s_, i); }
+    sqlite3_stmt* raw() { return s_; }
 
    private:
     Conn& c_;
@@ -780,6 +787,96 @@ Result<std::vector<ProcessRow>> ResultsDb::processes() {
     out.push_back(
         {q.col_text(0), q.col_text(1), q.col_i64(2), q.col_i64(3), q.col_text(4), q.col_text(5)});
   }
+  return out;
+}
+
+namespace {
+
+constexpr const char* kTokenColumns =
+    "id, hash, scope, created_at, expires_at_s, revoked_at FROM tokens";
+
+TokenRow read_token(Query& q) {
+  TokenRow t;
+  t.id = q.col_text(0);
+  t.hash = q.col_text(1);
+  t.scope = q.col_text(2);
+  t.created_at = q.col_text(3);
+  if (sqlite3_column_type(q.raw(), 4) != SQLITE_NULL) t.expires_at_s = q.col_i64(4);
+  t.revoked_at = q.col_opt_text(5);
+  return t;
+}
+
+}  // namespace
+
+Result<bool> ResultsDb::add_token(const TokenRow& t) {
+  std::lock_guard lock(writer_mutex_);
+  auto q = writer_->query(
+      "INSERT OR IGNORE INTO tokens (id, hash, scope, created_at, expires_at_s) "
+      "VALUES (?, ?, ?, ?, ?);");
+  q.text(1, t.id).blob(2, t.hash).text(3, t.scope).text(4, t.created_at);
+  if (t.expires_at_s) q.i64(5, *t.expires_at_s);
+  auto n = change(*writer_, q, "insert token");
+  if (!n) return n.error_value();
+  return n.value() == 1;
+}
+
+Result<std::optional<TokenRow>> ResultsDb::token(const std::string& id) {
+  auto r = reader();
+  static const std::string sql = std::string("SELECT ") + kTokenColumns + " WHERE id = ?;";
+  auto q = (*r).query(sql);
+  if (!q.ok()) return db_error(*r, "prepare");
+  q.text(1, id);
+  const int rc = q.step();
+  if (rc == SQLITE_DONE) return std::optional<TokenRow>();
+  if (rc != SQLITE_ROW) return db_error(*r, "read token");
+  return std::optional<TokenRow>(read_token(q));
+}
+
+Result<std::vector<TokenRow>> ResultsDb::tokens() {
+  auto r = reader();
+  static const std::string sql =
+      std::string("SELECT ") + kTokenColumns + " ORDER BY created_at, id;";
+  auto q = (*r).query(sql);
+  if (!q.ok()) return db_error(*r, "prepare");
+  std::vector<TokenRow> out;
+  for (;;) {
+    const int rc = q.step();
+    if (rc == SQLITE_DONE) return out;
+    if (rc != SQLITE_ROW) return db_error(*r, "read tokens");
+    out.push_back(read_token(q));
+  }
+}
+
+Result<ChangeOutcome> ResultsDb::revoke_token(const std::string& id) {
+  std::lock_guard lock(writer_mutex_);
+  Conn& c = *writer_;
+  if (Status s = c.begin(); !s) return s.error_value();
+  bool known = false;
+  {
+    auto q = c.query("SELECT count(*) FROM tokens WHERE id = ?;");
+    if (!q.ok()) {
+      c.rollback();
+      return db_error(c, "prepare");
+    }
+    q.text(1, id);
+    if (q.step() != SQLITE_ROW) {
+      c.rollback();
+      return db_error(c, "read token");
+    }
+    known = q.col_i64(0) == 1;
+  }
+  if (!known) {
+    c.rollback();
+    return ChangeOutcome::kNotFound;
+  }
+  auto q = c.query("UPDATE tokens SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL;");
+  q.text(1, now_rfc3339()).text(2, id);
+  auto out = guarded_change(c, q, "revoke token");
+  if (!out) {
+    c.rollback();
+    return out;
+  }
+  if (Status s = c.commit(); !s) return s.error_value();
   return out;
 }
 

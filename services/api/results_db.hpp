@@ -33,7 +33,7 @@
 
 namespace activesense::api {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 struct ExperimentRow {
   std::int64_t seq = 0;
@@ -106,6 +106,16 @@ struct StatusUpdate {
 
 enum class ChangeOutcome { kDone, kNotFound, kWrongState };
 
+// An API bearer token as stored (see access_tokens.hpp): never its secret, only the MAC of it.
+struct TokenRow {
+  std::string id;
+  std::string hash;   // HMAC-SHA256 of the secret, 32 bytes
+  std::string scope;  // read | write
+  std::string created_at;
+  std::optional<std::int64_t> expires_at_s;  // Unix time; none: never
+  std::optional<std::string> revoked_at;
+};
+
 // RFC 3339 UTC with milliseconds, e.g. 2026-12-15T09:40:00.123Z.
 std::string now_rfc3339();
 
@@ -167,6 +177,14 @@ class ResultsDb {
   Result<std::int64_t> batches_stored(const std::string& id);
   Status record_process(const ProcessRow& p);
   Result<std::vector<ProcessRow>> processes();
+
+  // ---- bearer tokens (the token subcommands and the server's authentication) ----
+  // False when the id is taken.
+  Result<bool> add_token(const TokenRow& t);
+  Result<std::optional<TokenRow>> token(const std::string& id);
+  Result<std::vector<TokenRow>> tokens();
+  // kNotFound for an unknown id, kWrongState when it was revoked already.
+  Result<ChangeOutcome> revoke_token(const std::string& id);
 
   class Conn;
 

@@ -5,12 +5,16 @@
 
 #include <atomic>
 #include <charconv>
+#include <cmath>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <iostream>
+#include <unordered_map>
 #include <mutex>
 #include <vector>
 
+#include "access_tokens.hpp"
 #include "crypto.hpp"
 #include "page_token.hpp"
 #include "submission.hpp"
@@ -88,6 +92,43 @@ class BoundedQueue : public httplib::TaskQueue {
   std::deque<std::function<void()>> jobs_, shed_;
   std::vector<std::thread> workers_;
   std::thread shedder_;
+};
+
+// The id of the token the pre-routing handler accepted for this thread's request ("" for an open
+// route): pre-routing and the handler run on one thread, one request after the other.
+thread_local std::string tl_token_id;
+
+// ---- the per-token request rate ----
+// A token bucket per token id: `burst` requests at once, refilled at `rate_per_s`. Only ids that
+// authenticated get a bucket, so the map is bounded by the tokens table.
+class TokenBuckets {
+ public:
+  TokenBuckets(double rate_per_s, double burst) : rate_(rate_per_s), burst_(std::max(1.0, burst)) {}
+  // 0 when the request may go, else the seconds until it could (for Retry-After).
+  double take(const std::string& id, Clock::time_point now) {
+    if (rate_ <= 0) return 0;
+    std::lock_guard lock(mutex_);
+    auto [it, fresh] = buckets_.try_emplace(id, Bucket{burst_, now});
+    Bucket& b = it->second;
+    if (!fresh) {
+      b.tokens = std::min(burst_, b.tokens + rate_ * std::chrono::duration<double>(now - b.last).count());
+      b.last = now;
+    }
+    if (b.tokens >= 1) {
+      b.tokens -= 1;
+      return 0;
+    }
+    return (1 - b.tokens) / rate_;
+  }
+
+ private:
+  struct Bucket {
+    double tokens;
+    Clock::time_point last;
+  };
+  const double rate_, burst_;
+  std::mutex mutex_;
+  std::unordered_map<std::string, Bucket> buckets_;
 };
 
 // ---- routes ----
@@ -178,6 +219,14 @@ Match match(const std::vector<Route>& routes, const std::string& path) {
 std::string join(const std::vector<std::string>& v) {
   std::string out;
   for (const auto& s : v) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+// A path as one line of a log: control characters and DEL as '?', at most 200 bytes.
+std::string loggable(const std::string& path) {
+  std::string out = path.substr(0, 200);
+  for (char& c : out)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
   return out;
 }
 
@@ -300,9 +349,64 @@ struct ApiServer::Impl {
   std::thread listener;
   std::atomic<bool> listen_returned{false};
   int listening_fd = -1;  // the bound socket, set while binding
+  TokenBuckets buckets;
 
   Impl(ServerOptions o, ResultsDb& d, Metrics& m, ServerHooks h)
-      : options(std::move(o)), db(d), metrics(m), hooks(std::move(h)) {}
+      : options(std::move(o)),
+        db(d),
+        metrics(m),
+        hooks(std::move(h)),
+        buckets(options.token_rate_per_s, options.token_burst) {}
+
+  bool open_route(RouteId id) const {
+    return id == RouteId::kHealth || id == RouteId::kVersion || id == RouteId::kDashboard ||
+           id == RouteId::kDashboardFile || (id == RouteId::kMetrics && !options.metrics_need_token);
+  }
+
+  struct Refusal {
+    int status = 0;
+    std::string code, message;
+  };
+  // The request's bearer token checked against the tokens table and the method's scope: nothing
+  // when it may go on (tl_token_id set), else the answer. Unknown ids and wrong secrets get one
+  // message, so an answer never tells which ids exist.
+  std::optional<Refusal> authenticate(const httplib::Request& req) {
+    const auto unauthenticated = [](std::string message) {
+      return Refusal{401, "UNAUTHENTICATED", std::move(message)};
+    };
+    const std::size_t n = req.get_header_value_count("Authorization");
+    if (n == 0)
+      return unauthenticated("this route needs a bearer token (Authorization: Bearer as_...); "
+                             "an operator makes one with `activesense-api token create`");
+    if (n > 1) return unauthenticated("the request has more than one Authorization header");
+    const std::string header = req.get_header_value("Authorization");
+    // The scheme is case-insensitive (RFC 9110 11.1); one space, then the token.
+    std::string scheme = header.substr(0, 7);
+    for (char& c : scheme) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (scheme != "bearer ")
+      return unauthenticated("the Authorization header must be 'Bearer TOKEN'");
+    const auto parts = parse_token(std::string_view(header).substr(7));
+    if (!parts)
+      return unauthenticated("the bearer token is malformed (a token is as_<12 hex>_<64 hex>)");
+    auto row = db.token(parts->id);
+    if (!row) return Refusal{503, "TEMPORARILY_UNAVAILABLE", "the tokens cannot be read now"};
+    if (!row.value() || !same_mac(row.value()->hash, token_hash(options.token_key, parts->secret)))
+      return unauthenticated("the bearer token is not valid");
+    const TokenRow& t = *row.value();
+    if (t.revoked_at) return unauthenticated("token " + t.id + " was revoked at " + *t.revoked_at);
+    const auto now_s = std::chrono::duration_cast<std::chrono::seconds>(
+                           std::chrono::system_clock::now().time_since_epoch())
+                           .count();
+    if (t.expires_at_s && now_s >= *t.expires_at_s)
+      return unauthenticated("token " + t.id + " has expired");
+    tl_token_id = t.id;
+    const bool writes = req.method == "POST" || req.method == "DELETE";
+    if (writes && t.scope != "write")
+      return Refusal{403, "FORBIDDEN",
+                     "token " + t.id + " has scope " + t.scope + "; " + req.method +
+                         " needs a token of scope write"};
+    return std::nullopt;
+  }
 
   void record(const std::string& route, const httplib::Request& req, int status,
               Clock::time_point start) {
@@ -313,6 +417,7 @@ struct ApiServer::Impl {
   // Before the body is read: route, method, queue, transfer and content checks.
   httplib::Server::HandlerResponse pre_route(const httplib::Request& req, httplib::Response& res) {
     const auto start = Clock::now();
+    tl_token_id.clear();
     const Match m = match(routes, req.path);
     const std::string label = m.route ? m.route->pattern : "unmatched";
     const auto refuse = [&](int status, const std::string& code, const std::string& message) {
@@ -345,6 +450,26 @@ struct ApiServer::Impl {
       return refuse(405, "METHOD_NOT_ALLOWED",
                     req.method + " is not allowed on " + m.route->pattern +
                         " (allowed: " + join(allowed) + ")");
+    }
+    if (!open_route(m.route->id)) {
+      if (auto refusal = authenticate(req)) {
+        if (refusal->status == 401)
+          res.set_header("WWW-Authenticate",
+                         req.has_header("Authorization")
+                             ? R"(Bearer realm="activesense", error="invalid_token")"
+                             : R"(Bearer realm="activesense")");
+        if (refusal->status == 503) res.set_header("Retry-After", "1");
+        if (refusal->status == 403)
+          std::cerr << "activesense-api: token " << tl_token_id << " refused " << req.method << ' '
+                    << m.route->pattern << ": scope read\n";
+        return refuse(refusal->status, refusal->code, refusal->message);
+      }
+      if (const double wait_s = buckets.take(tl_token_id, start); wait_s > 0) {
+        res.set_header("Retry-After", std::to_string(static_cast<long>(std::ceil(wait_s))));
+        return refuse(429, "REQUEST_LIMIT_EXCEEDED",
+                      "token " + tl_token_id + " is over its limit of " +
+                          std::to_string(options.token_rate_per_s) + " requests per second");
+      }
     }
     // A POST's chunked body is drained (bounded) by the content reader in start() and then refused;
     // any other method's is refused unread.
@@ -449,6 +574,10 @@ struct ApiServer::Impl {
     }
     dispatch(*m.route, m.captures, req, body, res);
     record(m.route->pattern, req, res.status, start);
+    // Who did what: the token's id (never the token), the route and the answer, per write.
+    if (req.method == "POST" || req.method == "DELETE")
+      std::cerr << "activesense-api: token " << (tl_token_id.empty() ? "-" : tl_token_id) << ' '
+                << req.method << ' ' << loggable(req.path) << " -> " << res.status << '\n';
   }
 
   static std::vector<std::string> allowed_params(RouteId id) {

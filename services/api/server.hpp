@@ -4,7 +4,9 @@
 // segment by segment, before httplib routes), refusing chunked or encoded request bodies before
 // they are read, a JSON 500 without the exception's text, a bounded request queue (503 +
 // Retry-After beyond it), TCP_NODELAY and a 1 s keep-alive so that stop() returns within about a
-// second even with idle clients. Thread safety: handlers run on the pool's threads; start/stop from
+// second even with idle clients; bearer tokens with scopes and a per-token request rate checked
+// before routing (401 + WWW-Authenticate, 403, 429 + Retry-After), and a log line per write
+// naming the token's id. Thread safety: handlers run on the pool's threads; start/stop from
 // one controlling thread.
 #pragma once
 
@@ -30,6 +32,14 @@ struct ServerOptions {
   int max_queue = 64;  // connections waiting for a thread beyond `threads`
   std::size_t max_body_bytes = std::size_t{1} << 20;
   DashboardFiles dashboard;  // GET / and /dashboard/FILE
+  // Bearer tokens (access_tokens.hpp): the HMAC key their secrets are stored under. Every route
+  // but /healthz, /version, the dashboard's files and (unless metrics_need_token) /metrics needs
+  // a token: read scope for GET and HEAD, write scope for POST and DELETE.
+  std::string token_key;
+  bool metrics_need_token = false;
+  // Requests per second each token may make (a token bucket of `token_burst`); 0: no limit.
+  double token_rate_per_s = 0;
+  double token_burst = 20;
 };
 
 // What the HTTP side asks of the rest of the process.
