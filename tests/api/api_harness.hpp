@@ -16,6 +16,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -40,6 +41,22 @@ inline Json small_config(int max_batches = 2) {
   return Json{{"training", {{"max_batches", max_batches}, {"episodes_per_batch", 2}}}};
 }
 
+// A new token of `scope` (read or write) in the database at db_path, made with `activesense-api
+// token create` as an operator would; "" when that failed.
+inline std::string make_token(const std::string& db_path, const std::string& scope,
+                              const std::vector<std::string>& extra = {}) {
+  static int made = 0;
+  const std::string log = db_path + "." + scope + "-" + std::to_string(++made) + ".token-log";
+  std::vector<std::string> args = {"token", "create", "--db", db_path, "--scope", scope};
+  args.insert(args.end(), extra.begin(), extra.end());
+  ChildProcess p(ACTIVESENSE_API, args, log);
+  if (p.wait(20.0) != 0) return "";
+  std::istringstream in(p.log());
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("as_", 0) == 0) return line;
+  return "";
+}
+
 class ApiProcess {
  public:
   // `probe`: one request before the constructor returns (see below). A test of what the API's
@@ -51,6 +68,9 @@ class ApiProcess {
     // A refused request's connection is closed by the API while the client may still write.
     std::signal(SIGPIPE, SIG_IGN);
     fs::remove(port_file_);
+    // Every route but /healthz, /version, /metrics and the dashboard's files needs a token: the
+    // tests' clients carry a write token made before the API starts.
+    token_ = make_token((dir / "results.sqlite").string(), "write");
     std::vector<std::string> args = {"--listen",    "127.0.0.1:0",
                                      "--db",        (dir / "results.sqlite").string(),
                                      "--port-file", port_file_.string()};
@@ -82,8 +102,12 @@ class ApiProcess {
   int port() const { return port_; }
   std::string db_path() const { return (dir_ / "results.sqlite").string(); }
   ChildProcess& process() { return *child_; }
-  std::unique_ptr<httplib::Client> client() const {
+  // The write token the clients carry.
+  const std::string& token() const { return token_; }
+  // A client with the write token (`with_token` false: none).
+  std::unique_ptr<httplib::Client> client(bool with_token = true) const {
     auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    if (with_token) c->set_bearer_token_auth(token_.c_str());
     c->set_tcp_nodelay(true);
     c->set_read_timeout(20, 0);
     c->set_connection_timeout(5, 0);
@@ -94,6 +118,7 @@ class ApiProcess {
   fs::path dir_, port_file_;
   std::unique_ptr<ChildProcess> child_;
   int port_ = 0;
+  std::string token_;
 };
 
 inline Json body_of(const httplib::Result& r) {
