@@ -123,6 +123,12 @@ if(TARGET test_api)
     target_compile_options(test_api PRIVATE -Wno-maybe-uninitialized)
   endif()
 endif()
+# Bearer tokens: the route × credential matrix, hostile headers, rates (DDS domains 105-106).
+activesense_test(test_api_auth SOURCES api/auth_test.cpp LIBS SQLite::SQLite3 PkgConfig::HTTPLIB
+                 LABELS services)
+if(TARGET test_api_auth)
+  add_dependencies(test_api_auth activesense-api)
+endif()
 activesense_test(test_api_end_to_end SOURCES api/end_to_end_test.cpp LIBS as_api SQLite::SQLite3
                  LABELS services)
 if(TARGET test_api_end_to_end)

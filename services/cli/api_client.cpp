@@ -7,6 +7,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
 #include <set>
 
 namespace activesense::cli {
@@ -127,6 +130,49 @@ Result<ApiUrl> resolve_api_url(const std::string* flag_value) {
   return parse_api_url(kDefaultApiUrl, "the default API URL");
 }
 
+namespace {
+
+Result<std::string> checked_token(std::string text, const std::string& source) {
+  const auto not_space = [](unsigned char c) { return !std::isspace(c); };
+  text.erase(text.begin(), std::find_if(text.begin(), text.end(), not_space));
+  text.erase(std::find_if(text.rbegin(), text.rend(), not_space).base(), text.end());
+  if (text.empty() || text.size() > 1024)
+    return Result<std::string>::failure(source + ": a token is 1 to 1024 characters, got " +
+                                        std::to_string(text.size()));
+  for (char c : text)
+    if (static_cast<unsigned char>(c) <= 0x20 || static_cast<unsigned char>(c) >= 0x7f)
+      return Result<std::string>::failure(
+          source + ": a token has only visible ASCII characters (no space or control character)");
+  return text;
+}
+
+Result<std::string> token_from_file(const std::string& path, const std::string& source) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Result<std::string>::failure(source + ": cannot read the token file " + path);
+  std::string text(4097, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > 4096)
+    return Result<std::string>::failure(source + ": the token file " + path +
+                                        " is over 4 KiB (a token is one line)");
+  return checked_token(std::move(text), source + " " + path);
+}
+
+}  // namespace
+
+Result<std::string> resolve_token(const std::string* token_flag, const std::string* file_flag) {
+  if (token_flag) return checked_token(*token_flag, "--token");
+  if (file_flag) return token_from_file(*file_flag, "--token-file");
+  if (const char* env = std::getenv("ACTIVESENSE_TOKEN"); env && *env)
+    return checked_token(env, "ACTIVESENSE_TOKEN");
+  if (const char* env = std::getenv("ACTIVESENSE_TOKEN_FILE"); env && *env)
+    return token_from_file(env, "ACTIVESENSE_TOKEN_FILE");
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(kDefaultTokenFile, ec))
+    return token_from_file(kDefaultTokenFile, "the default token file");
+  return std::string();
+}
+
 std::string url_encode(std::string_view value) {
   static constexpr char kHex[] = "0123456789ABCDEF";
   std::string out;
@@ -178,6 +224,7 @@ ApiClient::ApiClient(ApiUrl url, ClientOptions options)
   http_->set_tcp_nodelay(true);
   http_->set_keep_alive(true);
   http_->set_follow_location(false);
+  if (!options_.bearer_token.empty()) http_->set_bearer_token_auth(options_.bearer_token.c_str());
 }
 
 ApiClient::~ApiClient() = default;
@@ -261,7 +308,16 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
       looks_like_error_code(j["error_code"].get<std::string>())) {
     const std::string message =
         j.contains("message") && j["message"].is_string() ? j["message"].get<std::string>() : "";
-    return R::failure(j["error_code"].get<std::string>() + ": " + printable(message) + retry, kind);
+    // What to do about a refused token, said where the user reads it.
+    const std::string hint =
+        answer.status == 401
+            ? options_.bearer_token.empty()
+                  ? " (no token was sent: --token, --token-file, $ACTIVESENSE_TOKEN or " +
+                        std::string(kDefaultTokenFile) + ")"
+                  : " (the token sent was refused: see `activesense-api token list`)"
+            : "";
+    return R::failure(
+        j["error_code"].get<std::string>() + ": " + printable(message) + retry + hint, kind);
   }
   const std::string shown =
       answer.body.empty() ? "(no body)" : "'" + printable(answer.body, 200) + "'";

@@ -36,7 +36,17 @@ Result<ApiUrl> parse_api_url(std::string_view text, std::string_view source);
 // --api when given, else $ACTIVESENSE_API when set and non-empty, else kDefaultApiUrl.
 Result<ApiUrl> resolve_api_url(const std::string* flag_value);
 
+inline constexpr const char* kDefaultTokenFile = "results/cluster/token";
+
+// The bearer token requests carry: --token, else --token-file, else $ACTIVESENSE_TOKEN, else
+// $ACTIVESENSE_TOKEN_FILE, else kDefaultTokenFile (the write token scripts/run leaves, relative
+// to the working directory) when it exists; "" when there is none (the API then answers 401). A
+// token is 1 to 1024 visible ASCII characters (no space, no control character: it goes into a
+// header); a file holds one, surrounding whitespace ignored, at most 4 KiB.
+Result<std::string> resolve_token(const std::string* token_flag, const std::string* file_flag);
+
 struct ClientOptions {
+  std::string bearer_token;  // sent as Authorization: Bearer when not empty
   double connect_timeout_s = 5.0;
   double read_timeout_s = 30.0;  // per read: a server that stops answering mid-way ends the call
   std::size_t max_answer_bytes = std::size_t{64} << 20;  // after decompression

@@ -33,6 +33,9 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kApiHelp =
     "  --api URL          the API (default: $ACTIVESENSE_API, else http://127.0.0.1:8080)\n"
+    "  --token T          the bearer token (default: $ACTIVESENSE_TOKEN)\n"
+    "  --token-file F     a file holding it (default: $ACTIVESENSE_TOKEN_FILE, else\n"
+    "                     results/cluster/token, the write token scripts/run leaves)\n"
     "  --help             this text\n";
 
 constexpr const char* kSubmitHelp = R"(usage: activesense submit CONFIG.json [FLAGS]
@@ -123,7 +126,7 @@ struct Parsed {
 
 Result<Parsed> parse_command(std::vector<std::string> args, std::set<std::string> with_value,
                              std::set<std::string> switches) {
-  with_value.insert("api");
+  with_value.insert({"api", "token", "token-file"});
   switches.insert("help");
   Parsed p;
   std::vector<std::string> rest;
@@ -150,7 +153,12 @@ Result<ApiClient> client_from(const Flags& flags) {
   const auto api = flags.get("api");
   auto url = resolve_api_url(api ? &*api : nullptr);
   if (!url) return url.error_value();
-  return ApiClient(url.value());
+  const auto token = flags.get("token"), token_file = flags.get("token-file");
+  auto bearer = resolve_token(token ? &*token : nullptr, token_file ? &*token_file : nullptr);
+  if (!bearer) return bearer.error_value();
+  ClientOptions options;
+  options.bearer_token = std::move(bearer.value());
+  return ApiClient(url.value(), options);
 }
 
 // The one ID a command takes, parsed before it goes near a URL.

@@ -201,12 +201,16 @@ int policy_act_command(const std::vector<std::string>& args) {
 }
 
 int policy_pull_command(const std::vector<std::string>& args) {
-  auto flags = parse(args, {"api", "experiment", "out", "every"});
+  auto flags = parse(args, {"api", "experiment", "out", "every", "token", "token-file"});
   if (!flags) return usage("pull", flags.error());
   if (flags->has("help")) {
     std::cout << kPullHelp
               << "  --api URL          the API (default: $ACTIVESENSE_API, else "
-                 "http://127.0.0.1:8080)\n  --help             this text\n";
+                 "http://127.0.0.1:8080)\n"
+                 "  --token T          a read (or write) token (default: $ACTIVESENSE_TOKEN)\n"
+                 "  --token-file F     a file holding it (default: $ACTIVESENSE_TOKEN_FILE, else\n"
+                 "                     results/cluster/token)\n"
+                 "  --help             this text\n";
     return 0;
   }
   const auto id_text = flags->get("experiment");
@@ -225,7 +229,12 @@ int policy_pull_command(const std::vector<std::string>& args) {
   const auto api = flags->get("api");
   auto url = resolve_api_url(api ? &*api : nullptr);
   if (!url) return usage("pull", url.error());
-  ApiClient client(url.value());
+  const auto token = flags->get("token"), token_file = flags->get("token-file");
+  auto bearer = resolve_token(token ? &*token : nullptr, token_file ? &*token_file : nullptr);
+  if (!bearer) return usage("pull", bearer.error());
+  ClientOptions options;
+  options.bearer_token = std::move(bearer.value());
+  ApiClient client(url.value(), options);
   std::int64_t version = 0;
   if (auto f = read_policy_file(*out)) version = f->policy_version;
   // A pull killed mid-write (kill -9, power loss) leaves its temporary file; the next one tidies.

@@ -16,10 +16,10 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <sstream>
 #include <thread>
 #include <vector>
 
+#include "support/api_token.hpp"
 #include "support/child_process.hpp"
 
 namespace activesense::api_test {
@@ -41,20 +41,10 @@ inline Json small_config(int max_batches = 2) {
   return Json{{"training", {{"max_batches", max_batches}, {"episodes_per_batch", 2}}}};
 }
 
-// A new token of `scope` (read or write) in the database at db_path, made with `activesense-api
-// token create` as an operator would; "" when that failed.
+// A new token of `scope` (read or write) in the database at db_path.
 inline std::string make_token(const std::string& db_path, const std::string& scope,
                               const std::vector<std::string>& extra = {}) {
-  static int made = 0;
-  const std::string log = db_path + "." + scope + "-" + std::to_string(++made) + ".token-log";
-  std::vector<std::string> args = {"token", "create", "--db", db_path, "--scope", scope};
-  args.insert(args.end(), extra.begin(), extra.end());
-  ChildProcess p(ACTIVESENSE_API, args, log);
-  if (p.wait(20.0) != 0) return "";
-  std::istringstream in(p.log());
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind("as_", 0) == 0) return line;
-  return "";
+  return testing_support::make_api_token(ACTIVESENSE_API, db_path, scope, extra);
 }
 
 class ApiProcess {

@@ -88,6 +88,19 @@ class Cluster:
         self.port = eventually(port, 20, 0.05)
         if not self.port:
             fatal("activesense-api did not start; see " + os.path.join(self.dir, "api.log"))
+        # The test's own requests carry a write token; the page gets a read token in its URL.
+        self.write_token = self.make_token(db, "write")
+        self.read_token = self.make_token(db, "read")
+
+    def make_token(self, db, scope):
+        out = subprocess.run([self.args.api, "token", "create", "--db", db, "--scope", scope],
+                             capture_output=True, text=True, timeout=30)
+        if out.returncode != 0 or not out.stdout.startswith("as_"):
+            fatal("token create failed: " + out.stderr)
+        return out.stdout.strip()
+
+    def headers(self):
+        return {"Authorization": "Bearer " + self.write_token}
 
     def start_services(self):
         state = os.path.join(self.dir, "learner-state")
@@ -101,13 +114,14 @@ class Cluster:
         return "http://127.0.0.1:%d%s" % (self.port, path)
 
     def get(self, path):
-        with urllib.request.urlopen(self.url(path), timeout=20) as r:
+        req = urllib.request.Request(self.url(path), headers=self.headers())
+        with urllib.request.urlopen(req, timeout=20) as r:
             return json.load(r)
 
     def submit(self, name, config):
         req = urllib.request.Request(self.url("/api/v1/experiments"),
                                      json.dumps({"name": name, "config": config}).encode(),
-                                     {"Content-Type": "application/json"})
+                                     {"Content-Type": "application/json", **self.headers()})
         with urllib.request.urlopen(req, timeout=20) as r:
             return json.load(r)["id"]
 
@@ -258,7 +272,20 @@ def main():
         if not eventually(lambda: cluster.experiment(done)["state"] == "SUCCEEDED", 300, 0.5):
             fatal("experiment %s did not succeed: %s" % (done, cluster.experiment(done)))
         evaluation = cluster.get("/api/v1/experiments/%s/evaluations" % done)["evaluations"][0]
-        driver.get(cluster.url("/#" + done))
+        # Without a token the page says what is missing; a link with #token=… gives it one, which
+        # leaves the address bar at once and stays in the tab's session storage.
+        driver.get(cluster.url("/"))
+        said = eventually(lambda: driver.execute_script(
+            "const p = document.getElementById('list-error');"
+            "return !p.hidden && p.textContent"), 20)
+        check(bool(said) and "UNAUTHENTICATED" in said, "no token: %r shown" % said)
+        console_errors(driver)  # drained: the 401 is logged as an error
+        driver.get("about:blank")
+        driver.get(cluster.url("/#token=" + cluster.read_token + "&" + done))
+        eventually(lambda: driver.execute_script("return location.hash") == "#" + done, 10)
+        check(driver.execute_script("return sessionStorage.getItem('activesense.token')") ==
+              cluster.read_token, "the fragment's token is kept in session storage")
+        check("token=" not in driver.current_url, "the token left the address bar")
         eventually(lambda: driver.execute_script(
             "return document.body.dataset.polling === 'no' && "
             "document.getElementById('detail').dataset.batches"), 30)
@@ -298,16 +325,17 @@ def main():
         # A token typed into the page goes with every API request from then on.
         requested_urls(driver)
         field = driver.find_element("id", "token")
-        field.send_keys("test-token-15")
+        field.clear()
+        field.send_keys(cluster.read_token)
         driver.find_element("css selector", "#token-form button[type=submit]").click()
         eventually(lambda: any("/api/v1/" in u for u in requested_urls(driver)), 10)
         check(driver.execute_script("return sessionStorage.getItem('activesense.token')") ==
-              "test-token-15", "running: the token is kept in session storage")
+              cluster.read_token, "running: the token is kept in session storage")
         mark = len(all_requests)
         time.sleep(2.5)
         requested_urls(driver)
         api_headers = [h for u, h in all_requests[mark:] if "/api/v1/" in u]
-        check(api_headers and all(h.get("Authorization") == "Bearer test-token-15"
+        check(api_headers and all(h.get("Authorization") == "Bearer " + cluster.read_token
                                   for h in api_headers),
               "running: API requests carry Authorization: Bearer (%d in 2.5 s)" % len(api_headers))
         worker.send_signal(signal.SIGCONT)

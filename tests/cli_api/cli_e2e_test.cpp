@@ -10,6 +10,7 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@
 #include <string>
 #include <thread>
 
+#include "support/api_token.hpp"
 #include "support/child_process.hpp"
 
 namespace {
@@ -35,6 +37,12 @@ class Api {
  public:
   Api(const std::string& dir, int domain, int port = 0) : dir_(dir), port_file_(dir + "/api.port") {
     fs::remove(port_file_);
+    // The CLI runs of this test (popen and ChildProcess inherit the environment) carry a write
+    // token of this database; a restarted API keeps the earlier ones valid.
+    token_ = activesense::testing_support::make_api_token(ACTIVESENSE_API_BINARY,
+                                                          dir + "/results.sqlite", "write");
+    EXPECT_FALSE(token_.empty());
+    ::setenv("ACTIVESENSE_TOKEN", token_.c_str(), 1);
     process_ = std::make_unique<ChildProcess>(
         ACTIVESENSE_API_BINARY,
         std::vector<std::string>{"--listen", "127.0.0.1:" + std::to_string(port), "--port-file",
@@ -53,9 +61,10 @@ class Api {
   int port() const { return port_; }
   void kill9() { process_.reset(); }  // ChildProcess sends SIGKILL when it is still running
   std::string log() const { return slurp(dir_ + "/api.log"); }
+  const std::string& token() const { return token_; }
 
  private:
-  std::string dir_, port_file_;
+  std::string dir_, port_file_, token_;
   int port_ = 0;
   std::unique_ptr<ChildProcess> process_;
 };
@@ -65,12 +74,13 @@ struct CliRun {
   std::string out, err;
 };
 
-CliRun cli(const std::string& api, const std::string& args) {
+// `env`: more "NAME=value " assignments for the command's environment.
+CliRun cli(const std::string& api, const std::string& args, const std::string& env = "") {
   static int n = 0;
   const std::string err =
       testing::TempDir() + "/cli_e2e_err_" + std::to_string(getpid()) + "_" + std::to_string(n++);
   const std::string cmd =
-      "ACTIVESENSE_API=" + api + " " ACTIVESENSE_CLI " " + args + " 2>'" + err + "'";
+      env + "ACTIVESENSE_API=" + api + " " ACTIVESENSE_CLI " " + args + " 2>'" + err + "'";
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
@@ -96,6 +106,61 @@ std::string write_config(const std::string& dir, const std::string& name, const 
 
 constexpr const char* kConfig =
     R"({"name": "e2e", "training": {"episodes_per_batch": 2, "max_batches": 2}})";
+
+// The token from --token, --token-file and the environment; none, a wrong one, a read one for a
+// write, a hostile file: each refused with what to do, the API's 401/403 exit 1, bad input 2.
+TEST(CliAgainstApi, TokensFromFlagFileAndEnvironmentAndTheirRefusals) {
+  const std::string dir = fresh_dir("tokens");
+  Api api(dir, 189);
+  const std::string read = activesense::testing_support::make_api_token(
+      ACTIVESENSE_API_BINARY, dir + "/results.sqlite", "read");
+  ASSERT_FALSE(read.empty());
+  const std::string config = write_config(dir, "c.json", kConfig);
+  // No token at all (the default file is relative to the working directory: none here).
+  const CliRun none = cli(api.url(), "list", "ACTIVESENSE_TOKEN= ");
+  EXPECT_EQ(none.code, 1);
+  EXPECT_EQ(none.err.rfind("activesense: UNAUTHENTICATED: ", 0), 0u) << none.err;
+  EXPECT_NE(none.err.find("no token was sent"), std::string::npos) << none.err;
+  const std::string wrong = "as_000000000000_" + std::string(64, 'a');
+  const CliRun bad = cli(api.url(), "list --token " + wrong);
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("the token sent was refused"), std::string::npos) << bad.err;
+  // A read token lists and is refused a submission; the write token (environment) submits.
+  const CliRun listed = cli(api.url(), "list --token " + read);
+  EXPECT_EQ(listed.code, 0) << listed.err;
+  const CliRun refused = cli(api.url(), "submit " + config + " --token " + read);
+  EXPECT_EQ(refused.code, 1);
+  EXPECT_EQ(refused.err.rfind("activesense: FORBIDDEN: ", 0), 0u) << refused.err;
+  // From a file (a trailing newline is fine), and through ACTIVESENSE_TOKEN_FILE.
+  std::ofstream(dir + "/read.token") << read << "\n";
+  EXPECT_EQ(cli(api.url(), "list --token-file " + dir + "/read.token").code, 0);
+  EXPECT_EQ(
+      cli(api.url(), "list", "ACTIVESENSE_TOKEN= ACTIVESENSE_TOKEN_FILE=" + dir + "/read.token ")
+          .code,
+      0);
+  const CliRun read_env_submit = cli(api.url(), "submit " + config, "ACTIVESENSE_TOKEN=" + read + " ");
+  EXPECT_EQ(read_env_submit.code, 1) << read_env_submit.err;
+  // Hostile files: a space or control character inside (it would go into a header), too long,
+  // missing: usage errors before any request.
+  std::ofstream(dir + "/space.token") << "as_1 2";
+  std::ofstream(dir + "/crlf.token") << "as_1\r\nX-Injected: 1";
+  std::ofstream(dir + "/huge.token") << std::string(5000, 'a');
+  for (const std::string f : {"space.token", "crlf.token", "huge.token", "missing.token"}) {
+    const CliRun r = cli(api.url(), "list --token-file " + dir + "/" + f);
+    EXPECT_EQ(r.code, 2) << f << ": " << r.err;
+    EXPECT_NE(r.err.find("--token-file"), std::string::npos) << f << ": " << r.err;
+  }
+  // policy pull (what robots run) takes the token the same way: none is a 401.
+  const CliRun pull = cli(api.url(),
+                          "policy pull --experiment exp-000000000000 -o " + dir + "/p.json",
+                          "ACTIVESENSE_TOKEN= ");
+  EXPECT_NE(pull.code, 0);
+  EXPECT_NE(pull.err.find("UNAUTHENTICATED"), std::string::npos) << pull.err;
+  const CliRun pulled = cli(api.url(),
+                            "policy pull --experiment exp-000000000000 -o " + dir +
+                                "/p.json --token " + read);
+  EXPECT_EQ(pulled.err.find("UNAUTHENTICATED"), std::string::npos) << pulled.err;
+}
 
 TEST(CliAgainstApi, LifecycleWithoutALearner) {
   const std::string dir = fresh_dir("lifecycle");

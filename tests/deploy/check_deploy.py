@@ -1149,10 +1149,12 @@ SMALL_EXPERIMENT = {
 }
 
 
-def http_json(method, url, body=None):
+def http_json(method, url, body=None, token=None):
     data = json.dumps(body).encode() if body is not None else None
-    req = urllib.request.Request(url, data=data, method=method,
-                                 headers={"Content-Type": "application/json"} if data else {})
+    headers = {"Content-Type": "application/json"} if data else {}
+    if token:
+        headers["Authorization"] = "Bearer " + token
+    req = urllib.request.Request(url, data=data, method=method, headers=headers)
     with urllib.request.urlopen(req, timeout=10) as r:
         return r.status, json.loads(r.read() or b"null")
 
@@ -1218,15 +1220,24 @@ def run_cluster(deploy, ctx, workers=2, discover_s=20, experiment=True):
             return failures
         if not experiment:
             return failures
+        # A write token made on the API's database as an operator would (deploy/README.md).
+        db = os.path.join(tmp, "api", dict(flag_values(by_binary["activesense-api"]))["db"]
+                          .lstrip("/"))
+        made = subprocess.run([ctx.binaries["activesense-api"], "token", "create", "--db", db,
+                               "--scope", "write"], capture_output=True, text=True, timeout=30)
+        if made.returncode != 0:
+            failures.append(f"token create on {db}: {made.stderr.strip()}")
+            return failures
+        token = made.stdout.strip()
         start = time.monotonic()
         status, created = http_json("POST", api + "/api/v1/experiments",
-                                    {"name": "deploy-check", "config": SMALL_EXPERIMENT})
+                                    {"name": "deploy-check", "config": SMALL_EXPERIMENT}, token)
         if status != 201:
             failures.append(f"POST /api/v1/experiments answered {status}: {created}")
             return failures
         state = None
         while time.monotonic() - start < 180:
-            _, e = http_json("GET", api + "/api/v1/experiments/" + created["id"])
+            _, e = http_json("GET", api + "/api/v1/experiments/" + created["id"], token=token)
             state = e.get("state")
             if state in ("SUCCEEDED", "FAILED", "STOPPED"):
                 break

@@ -267,6 +267,10 @@ class Cluster:
                 text = open(port_file).read()
                 if text.endswith("\n"):
                     self.api_url = f"http://127.0.0.1:{text.strip()}"
+                    # The CLI's and this script's requests carry a write token of the database.
+                    made = run([self.args.api, "token", "create", "--db",
+                                os.path.join(self.dir, "results.sqlite"), "--scope", "write"])
+                    self.token = made.stdout.strip()
                     return
             if api.poll() is not None:
                 break
@@ -303,7 +307,7 @@ class Cluster:
     # HTTP, through the CLI in the API's namespace -------------------------------------------
 
     def cli(self, args, timeout=60):
-        env = dict(os.environ, ACTIVESENSE_API=self.api_url)
+        env = dict(os.environ, ACTIVESENSE_API=self.api_url, ACTIVESENSE_TOKEN=self.token)
         return run(in_ns(self.api_host, [self.args.cli] + args), env=env, timeout=timeout)
 
     def submit(self, key, name):
@@ -343,9 +347,11 @@ class Cluster:
             return json.load(f)["weights"]
 
     def http_json(self, route):
-        code = ("import sys, urllib.request; "
-                "print(urllib.request.urlopen(sys.argv[1], timeout=10).read().decode())")
-        out = run(in_ns(self.api_host, [sys.executable, "-c", code, self.api_url + route])).stdout
+        code = ("import sys, urllib.request; req = urllib.request.Request(sys.argv[1], "
+                "headers={'Authorization': 'Bearer ' + sys.argv[2]}); "
+                "print(urllib.request.urlopen(req, timeout=10).read().decode())")
+        out = run(in_ns(self.api_host, [sys.executable, "-c", code, self.api_url + route,
+                                        self.token])).stdout
         return json.loads(out)
 
     def live(self, role="worker"):

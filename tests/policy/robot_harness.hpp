@@ -5,6 +5,7 @@
 
 #include <sys/wait.h>
 
+#include <cstdlib>
 #include <functional>
 #include <map>
 
@@ -48,11 +49,16 @@ struct Cluster {
   fs::path dir;
   std::string domain;
   std::unique_ptr<ApiProcess> api;
+  std::string read_token;
   std::map<std::string, std::unique_ptr<ChildProcess>> processes;
 
   Cluster(const std::string& name, int domain_id)
       : dir(fresh_dir(name)), domain(std::to_string(domain_id)) {
     api = std::make_unique<ApiProcess>(dir, std::vector<std::string>{"--domain", domain});
+    // A robot needs only a read token: `policy pull` runs (popen and ChildProcess inherit the
+    // environment) carry one.
+    read_token = make_token(api->db_path(), "read");
+    ::setenv("ACTIVESENSE_TOKEN", read_token.c_str(), 1);
     processes["learner"] = std::make_unique<ChildProcess>(
         ACTIVESENSE_LEARNER,
         std::vector<std::string>{"--domain", domain, "--id", "learner", "--state-dir",

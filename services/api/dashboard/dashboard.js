@@ -22,7 +22,8 @@ function colourOf(name, i) {
   return COLOURS[name] || SPARE_COLOURS[i % SPARE_COLOURS.length];
 }
 
-// Every call carries the token, once there is one (the API ignores it until issue #17).
+// Every call carries the token, once there is one (every /api/v1 route but /healthz, /version
+// and /metrics needs one).
 async function api(path) {
   const headers = {Accept: 'application/json'};
   const token = sessionStorage.getItem(TOKEN_KEY);
@@ -326,7 +327,22 @@ function restart() {
   tick();
 }
 
+// A link may carry a token in its fragment (#token=TOKEN, or #token=TOKEN&exp-… to open an
+// experiment): fragments never reach a server or its logs. It is moved into this tab's session
+// storage and taken out of the address bar (and history) at once, so that it is neither shown nor
+// bookmarked nor shared with the URL.
+function tokenFromHash() {
+  const raw = location.hash.slice(1);
+  if (!raw.startsWith('token=')) return;
+  const amp = raw.indexOf('&');
+  const token = raw.slice('token='.length, amp < 0 ? raw.length : amp);
+  const rest = amp < 0 ? '' : raw.slice(amp + 1);
+  if (/^[\x21-\x7e]{1,1024}$/.test(token)) sessionStorage.setItem(TOKEN_KEY, token);
+  history.replaceState(null, '', location.pathname + location.search + (rest ? '#' + rest : ''));
+}
+
 function init() {
+  tokenFromHash();
   const input = $('token');
   input.value = sessionStorage.getItem(TOKEN_KEY) || '';
   $('token-form').addEventListener('submit', (ev) => {
@@ -341,7 +357,11 @@ function init() {
     restart();
   });
   $('policy-link').addEventListener('click', downloadPolicy);
-  window.addEventListener('hashchange', restart);
+  window.addEventListener('hashchange', () => {
+    tokenFromHash();
+    input.value = sessionStorage.getItem(TOKEN_KEY) || '';
+    restart();
+  });
   tick();
 }
 
