@@ -37,6 +37,8 @@ version and evaluation in an SQLite database; meets learners and workers over DD
   --threads N            requests served at once (default 8)
   --max-queue N          connections waiting beyond them before 503 (default 64)
   --max-body-bytes N     largest request body (default 1048576)
+  --max-header-bytes N   largest request header, all fields together (default 65536; over it:
+                         431); one field line over 8 KiB is refused (400) by the HTTP library
   --dashboard-dir DIR    the dashboard's files, served at / (default: PREFIX/share/activesense/
                          dashboard next to an installed binary, else the source tree's
                          services/api/dashboard)
@@ -203,7 +205,7 @@ int run_api(int argc, char** argv) {
   const std::set<std::string> with_value = {
       "listen",         "port-file",     "db",       "learner-timeout-s", "threads",
       "max-queue",      "max-body-bytes", "dashboard-dir", "chart-js", "token-key",
-      "token-rate-per-s", "token-burst"};
+      "token-rate-per-s", "token-burst", "max-header-bytes"};
   auto flags = service::parse_service_flags(args, with_value, {"metrics-need-token"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
@@ -230,6 +232,10 @@ int run_api(int argc, char** argv) {
     return fail(s.error());
   if (Status s = cli::read_number<std::size_t>(flags.value(), "max-body-bytes", o.max_body_bytes,
                                                1024, std::size_t{1} << 30);
+      !s)
+    return fail(s.error());
+  if (Status s = cli::read_number<std::size_t>(flags.value(), "max-header-bytes",
+                                               o.max_header_bytes, 1024, std::size_t{1} << 20);
       !s)
     return fail(s.error());
   double learner_timeout_s = 5;

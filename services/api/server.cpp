@@ -436,6 +436,16 @@ struct ApiServer::Impl {
                         std::to_string(options.threads + options.max_queue) +
                         " connections; retry later");
     }
+    {
+      std::size_t header_bytes = 0;
+      for (const auto& [name, value] : req.headers) header_bytes += name.size() + value.size() + 4;
+      if (header_bytes > options.max_header_bytes) {
+        res.set_header("Connection", "close");
+        return refuse(431, "REQUEST_LIMIT_EXCEEDED",
+                      "the request's header fields are " + std::to_string(header_bytes) +
+                          " bytes, over the limit of " + std::to_string(options.max_header_bytes));
+      }
+    }
     // Two lengths make the body's end ambiguous (RFC 9112 6.3): a proxy and the API could split
     // the stream differently (request smuggling). httplib reads the first; refuse them all.
     if (req.get_header_value_count("Content-Length") > 1)

@@ -31,6 +31,11 @@ struct ServerOptions {
   int threads = 8;
   int max_queue = 64;  // connections waiting for a thread beyond `threads`
   std::size_t max_body_bytes = std::size_t{1} << 20;
+  // All header fields together (names, values, 4 bytes each for ": " and CRLF). Debian's httplib
+  // refuses one line over 8 KiB (400) but takes any number of lines (10 MB of headers answered 200,
+  // measured): beyond this the answer is 431. It bounds what a request may carry, not what is read
+  // (the read timeout does that).
+  std::size_t max_header_bytes = 64 * 1024;
   DashboardFiles dashboard;  // GET / and /dashboard/FILE
   // Bearer tokens (access_tokens.hpp): the HMAC key their secrets are stored under. Every route
   // but /healthz, /version, the dashboard's files and (unless metrics_need_token) /metrics needs

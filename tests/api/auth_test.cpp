@@ -320,6 +320,29 @@ TEST(ApiAuth, ThePerTokenRateAnswers429WithRetryAfterAndOtherTokensGoOn) {
   }
 }
 
+// Debian's httplib takes any number of header lines of up to 8 KiB each (10 MB answered 200 when
+// measured): the API refuses a request whose fields add up to more than --max-header-bytes.
+TEST(ApiLimits, HeadersOverTheLimitAre431AndTheFlagIsChecked) {
+  const fs::path dir = fresh_dir("limits-headers");
+  ApiProcess api(dir, {"--domain", "106", "--max-header-bytes", "4096"});
+  ASSERT_TRUE(api.up());
+  httplib::Headers many;
+  for (int i = 0; i < 10; ++i) many.emplace("X-Filler-" + std::to_string(i), std::string(500, 'a'));
+  auto r = api.client()->Get("/api/v1/experiments", many);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 431);
+  EXPECT_EQ(body_of(r).value("error_code", ""), "REQUEST_LIMIT_EXCEEDED");
+  // On an open route too, and without a token: the limit comes first.
+  EXPECT_EQ(api.client(false)->Get("/healthz", many)->status, 431);
+  for (int i = 5; i < 10; ++i) many.erase("X-Filler-" + std::to_string(i));  // ~2.6 kB left
+  EXPECT_EQ(api.client()->Get("/api/v1/experiments", many)->status, 200);
+  for (const std::string v : {"0", "1023", "nan", "-1", "99999999999999999999", "2000000"}) {
+    const Ran run = token_command(dir, {"--listen", "127.0.0.1:0", "--db", (dir / "x.sqlite").string(),
+                                        "--domain", "106", "--max-header-bytes", v});
+    EXPECT_EQ(run.code, 2) << v << ": " << run.log;
+  }
+}
+
 TEST(ApiAuth, MetricsBehindAReadTokenByFlag) {
   const fs::path dir = fresh_dir("auth-metrics");
   ApiProcess api(dir, {"--domain", "106", "--metrics-need-token"});
