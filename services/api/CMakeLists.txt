@@ -2,8 +2,8 @@
 # file and the configuration (for validation); never the simulator, filter, episode room or Eigen.
 find_package(OpenSSL REQUIRED)
 find_package(ZLIB REQUIRED)
-add_library(as_api results_db.cpp page_token.cpp crypto.cpp access_tokens.cpp metrics.cpp submission.cpp server.cpp
-                   assignment.cpp bridge.cpp dashboard_files.cpp)
+add_library(as_api results_db.cpp page_token.cpp crypto.cpp access_tokens.cpp metrics.cpp
+                   submission.cpp server.cpp assignment.cpp bridge.cpp dashboard_files.cpp)
 target_include_directories(as_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                                          ${CMAKE_SOURCE_DIR}/services/shared)
 target_link_libraries(as_api PUBLIC as_wire as_policy as_config PkgConfig::HTTPLIB

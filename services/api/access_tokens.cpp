@@ -72,9 +72,8 @@ Result<std::string> load_or_make_token_key(const std::string& path) {
         ::usleep(100000);
         continue;
       }
-      return R::failure("the token key " + path + " is not a key of " +
-                        std::to_string(kKeyBytes) + " bytes (it has " +
-                        (got > kKeyBytes ? "more" : std::to_string(got)) + ")");
+      return R::failure("the token key " + path + " is not a key of " + std::to_string(kKeyBytes) +
+                        " bytes (it has " + (got > kKeyBytes ? "more" : std::to_string(got)) + ")");
     }
     if (errno != ENOENT)
       return R::failure("cannot read the token key " + path + ": " + std::strerror(errno));
@@ -99,9 +98,10 @@ Result<std::string> load_or_make_token_key(const std::string& path) {
 Result<std::int64_t> parse_duration_s(std::string_view text) {
   using R = Result<std::int64_t>;
   const auto bad = [&] {
-    return R::failure("a duration is a whole number and a unit s, m, h or d (e.g. 90d, 12h), "
-                      "from 1 s to 3650 d; got '" +
-                      std::string(text.substr(0, 64)) + "'");
+    return R::failure(
+        "a duration is a whole number and a unit s, m, h or d (e.g. 90d, 12h), "
+        "from 1 s to 3650 d; got '" +
+        std::string(text.substr(0, 64)) + "'");
   };
   if (text.size() < 2 || text.size() > 12) return bad();
   const char unit = text.back();
@@ -110,8 +110,11 @@ Result<std::int64_t> parse_duration_s(std::string_view text) {
   std::int64_t n = 0;
   auto [p, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), n);
   if (ec != std::errc() || p != digits.data() + digits.size()) return bad();
-  const std::int64_t per = unit == 's' ? 1 : unit == 'm' ? 60 : unit == 'h' ? 3600
-                           : unit == 'd' ? 86400 : 0;
+  const std::int64_t per = unit == 's'   ? 1
+                           : unit == 'm' ? 60
+                           : unit == 'h' ? 3600
+                           : unit == 'd' ? 86400
+                                         : 0;
   constexpr std::int64_t kMax = std::int64_t{3650} * 86400;
   if (per == 0 || n < 1 || n > kMax / per) return bad();
   return n * per;

@@ -7,8 +7,8 @@
 
 #include <cerrno>
 #include <csignal>
-#include <ctime>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -53,7 +53,8 @@ version and evaluation in an SQLite database; meets learners and workers over DD
   --token-burst N        the burst (default 20)
 )";
 
-constexpr const char* kTokenHelp = R"(usage: activesense-api token create --scope read|write [--expires-in D] [--db PATH]
+constexpr const char* kTokenHelp =
+    R"(usage: activesense-api token create --scope read|write [--expires-in D] [--db PATH]
        activesense-api token list [--db PATH] [--json]
        activesense-api token revoke ID [--db PATH]
 
@@ -136,21 +137,21 @@ int run_token(const std::vector<std::string>& all) {
     if (!rows) return fail(rows.error(), 1);
     const auto now_s = static_cast<std::int64_t>(std::time(nullptr));
     const auto state = [&](const api::TokenRow& t) {
-      return t.revoked_at ? "revoked"
+      return t.revoked_at                                 ? "revoked"
              : t.expires_at_s && now_s >= *t.expires_at_s ? "expired"
                                                           : "active";
     };
     if (flags->has("json")) {
       nlohmann::json out = nlohmann::json::array();
       for (const auto& t : rows.value())
-        out.push_back({{"id", t.id},
-                       {"scope", t.scope},
-                       {"created_at", t.created_at},
-                       {"expires_at", t.expires_at_s ? nlohmann::json(utc_text(*t.expires_at_s))
-                                                     : nlohmann::json(nullptr)},
-                       {"revoked_at", t.revoked_at ? nlohmann::json(*t.revoked_at)
-                                                   : nlohmann::json(nullptr)},
-                       {"state", state(t)}});
+        out.push_back(
+            {{"id", t.id},
+             {"scope", t.scope},
+             {"created_at", t.created_at},
+             {"expires_at",
+              t.expires_at_s ? nlohmann::json(utc_text(*t.expires_at_s)) : nlohmann::json(nullptr)},
+             {"revoked_at", t.revoked_at ? nlohmann::json(*t.revoked_at) : nlohmann::json(nullptr)},
+             {"state", state(t)}});
       std::cout << out.dump(2) << '\n';
       return 0;
     }
@@ -202,10 +203,19 @@ int run_api(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
   if (!args.empty() && args[0] == "token") return run_token(args);
-  const std::set<std::string> with_value = {
-      "listen",         "port-file",     "db",       "learner-timeout-s", "threads",
-      "max-queue",      "max-body-bytes", "dashboard-dir", "chart-js", "token-key",
-      "token-rate-per-s", "token-burst", "max-header-bytes"};
+  const std::set<std::string> with_value = {"listen",
+                                            "port-file",
+                                            "db",
+                                            "learner-timeout-s",
+                                            "threads",
+                                            "max-queue",
+                                            "max-body-bytes",
+                                            "dashboard-dir",
+                                            "chart-js",
+                                            "token-key",
+                                            "token-rate-per-s",
+                                            "token-burst",
+                                            "max-header-bytes"};
   auto flags = service::parse_service_flags(args, with_value, {"metrics-need-token"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
@@ -260,8 +270,8 @@ int run_api(int argc, char** argv) {
       std::cerr << "activesense-api: " << o.dashboard.chart_js_path
                 << " is missing (apt-get install libjs-chart.js); the dashboard has no charts\n";
   }
-  if (Status s = cli::read_number<double>(flags.value(), "token-rate-per-s", o.token_rate_per_s,
-                                          0, 1e6);
+  if (Status s =
+          cli::read_number<double>(flags.value(), "token-rate-per-s", o.token_rate_per_s, 0, 1e6);
       !s)
     return fail(s.error());
   if (Status s = cli::read_number<double>(flags.value(), "token-burst", o.token_burst, 1, 1e6); !s)
@@ -288,7 +298,8 @@ int run_api(int argc, char** argv) {
   auto db = api::ResultsDb::open(db_path, o.threads);
   if (!db) return fail(db.error());
   {
-    auto key = api::load_or_make_token_key(flags->get("token-key").value_or(db_path + ".token-key"));
+    auto key =
+        api::load_or_make_token_key(flags->get("token-key").value_or(db_path + ".token-key"));
     if (!key) return fail(key.error());
     o.token_key = std::move(key.value());
   }

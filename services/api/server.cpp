@@ -5,13 +5,13 @@
 
 #include <atomic>
 #include <charconv>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <iostream>
-#include <unordered_map>
 #include <mutex>
+#include <unordered_map>
 #include <vector>
 
 #include "access_tokens.hpp"
@@ -111,7 +111,8 @@ class TokenBuckets {
     auto [it, fresh] = buckets_.try_emplace(id, Bucket{burst_, now});
     Bucket& b = it->second;
     if (!fresh) {
-      b.tokens = std::min(burst_, b.tokens + rate_ * std::chrono::duration<double>(now - b.last).count());
+      b.tokens =
+          std::min(burst_, b.tokens + rate_ * std::chrono::duration<double>(now - b.last).count());
       b.last = now;
     }
     if (b.tokens >= 1) {
@@ -360,7 +361,8 @@ struct ApiServer::Impl {
 
   bool open_route(RouteId id) const {
     return id == RouteId::kHealth || id == RouteId::kVersion || id == RouteId::kDashboard ||
-           id == RouteId::kDashboardFile || (id == RouteId::kMetrics && !options.metrics_need_token);
+           id == RouteId::kDashboardFile ||
+           (id == RouteId::kMetrics && !options.metrics_need_token);
   }
 
   struct Refusal {
@@ -376,8 +378,9 @@ struct ApiServer::Impl {
     };
     const std::size_t n = req.get_header_value_count("Authorization");
     if (n == 0)
-      return unauthenticated("this route needs a bearer token (Authorization: Bearer as_...); "
-                             "an operator makes one with `activesense-api token create`");
+      return unauthenticated(
+          "this route needs a bearer token (Authorization: Bearer as_...); "
+          "an operator makes one with `activesense-api token create`");
     if (n > 1) return unauthenticated("the request has more than one Authorization header");
     const std::string header = req.get_header_value("Authorization");
     // The scheme is case-insensitive (RFC 9110 11.1); one space, then the token.

@@ -3,11 +3,11 @@
 
 #include <httplib.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -316,8 +316,8 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
                         std::string(kDefaultTokenFile) + ")"
                   : " (the token sent was refused: see `activesense-api token list`)"
             : "";
-    return R::failure(
-        j["error_code"].get<std::string>() + ": " + printable(message) + retry + hint, kind);
+    return R::failure(j["error_code"].get<std::string>() + ": " + printable(message) + retry + hint,
+                      kind);
   }
   const std::string shown =
       answer.body.empty() ? "(no body)" : "'" + printable(answer.body, 200) + "'";

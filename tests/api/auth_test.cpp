@@ -60,7 +60,8 @@ std::string raw_exchange(int port, const std::string& request) {
   if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
       write(fd, request.data(), request.size()) == static_cast<ssize_t>(request.size())) {
     char buf[4096];
-    for (ssize_t n; (n = read(fd, buf, sizeof buf)) > 0;) out.append(buf, static_cast<std::size_t>(n));
+    for (ssize_t n; (n = read(fd, buf, sizeof buf)) > 0;)
+      out.append(buf, static_cast<std::size_t>(n));
   }
   close(fd);
   return out;
@@ -69,13 +70,20 @@ std::string raw_exchange(int port, const std::string& request) {
 enum class Cred { kNone, kMalformed, kWrongSecret, kRevoked, kExpired, kRead, kWrite };
 const char* name_of(Cred c) {
   switch (c) {
-    case Cred::kNone: return "none";
-    case Cred::kMalformed: return "malformed";
-    case Cred::kWrongSecret: return "wrong secret";
-    case Cred::kRevoked: return "revoked";
-    case Cred::kExpired: return "expired";
-    case Cred::kRead: return "read";
-    case Cred::kWrite: return "write";
+    case Cred::kNone:
+      return "none";
+    case Cred::kMalformed:
+      return "malformed";
+    case Cred::kWrongSecret:
+      return "wrong secret";
+    case Cred::kRevoked:
+      return "revoked";
+    case Cred::kExpired:
+      return "expired";
+    case Cred::kRead:
+      return "read";
+    case Cred::kWrite:
+      return "write";
   }
   return "?";
 }
@@ -108,8 +116,10 @@ TEST(ApiAuth, EveryRouteAgainstEveryKindOfCredential) {
   ASSERT_EQ(token_command(dir, {"token", "revoke", id_of(token[Cred::kRevoked]), "--db", db}).code,
             0);
   // Expired an hour ago (written directly rather than waited for).
-  ASSERT_TRUE(exec_sql(db, "UPDATE tokens SET expires_at_s = strftime('%s','now') - 3600 WHERE "
-                           "id = '" + id_of(token[Cred::kExpired]) + "';"));
+  ASSERT_TRUE(exec_sql(db,
+                       "UPDATE tokens SET expires_at_s = strftime('%s','now') - 3600 WHERE "
+                       "id = '" +
+                           id_of(token[Cred::kExpired]) + "';"));
 
   auto admin = api.client();
   const auto fresh_experiment = [&](bool stopped) {
@@ -161,14 +171,16 @@ TEST(ApiAuth, EveryRouteAgainstEveryKindOfCredential) {
       const bool writes = r.method != "GET";
       int expected = r.authorized;
       if (!r.open) {
-        if (c != Cred::kRead && c != Cred::kWrite) expected = 401;
-        else if (c == Cred::kRead && writes) expected = 403;
+        if (c != Cred::kRead && c != Cred::kWrite)
+          expected = 401;
+        else if (c == Cred::kRead && writes)
+          expected = 403;
       }
       EXPECT_EQ(res->status, expected) << what << ": " << res->body;
       if (expected == 401) {
         EXPECT_EQ(body_of(res).value("error_code", ""), "UNAUTHENTICATED") << what;
-        EXPECT_EQ(res->get_header_value("WWW-Authenticate").rfind("Bearer realm=\"activesense\"", 0),
-                  0u)
+        EXPECT_EQ(
+            res->get_header_value("WWW-Authenticate").rfind("Bearer realm=\"activesense\"", 0), 0u)
             << what;
       }
       if (expected == 403) {
@@ -214,7 +226,8 @@ TEST(ApiAuth, HostileAuthorizationHeadersAreRefusedAndTheApiServesOn) {
       "Bearer " + good.substr(0, good.size() - 1),
       "Bearer " + good + "0",
       "Bearer as_../../../etc_" + std::string(64, 'a'),
-      "Bearer as_" + id_of(good) + "_" + std::string(62, 'a') + "\xc3\xa9",  // non-ASCII, right length
+      "Bearer as_" + id_of(good) + "_" + std::string(62, 'a') +
+          "\xc3\xa9",  // non-ASCII, right length
       "Bearer " + std::string(good.begin(), good.begin() + 3) + "AAAAAAAAAAAA" + good.substr(15),
       "Bearer " + good.substr(0, 3) + id_of(good) + "_" + std::string(64, 'A'),  // upper-case hex
       "Bearer " + std::string(100 * 1024, 'a'),
@@ -238,9 +251,9 @@ TEST(ApiAuth, HostileAuthorizationHeadersAreRefusedAndTheApiServesOn) {
        {"Authorization: Bearer " + good + "\r\nAuthorization: Bearer " + good + "\r\n",
         "Authorization: Bearer " + good.substr(0, 20) + std::string(1, '\0') + good.substr(21) +
             "\r\n"}) {
-    const std::string answer = raw_exchange(
-        api.port(), "GET /api/v1/experiments HTTP/1.1\r\nHost: x\r\n" + extra +
-                        "Connection: close\r\n\r\n");
+    const std::string answer =
+        raw_exchange(api.port(), "GET /api/v1/experiments HTTP/1.1\r\nHost: x\r\n" + extra +
+                                     "Connection: close\r\n\r\n");
     const std::string line = answer.substr(0, answer.find('\r'));
     EXPECT_TRUE(line == "HTTP/1.1 401 Unauthorized" || line == "HTTP/1.1 400 Bad Request")
         << "'" << line << "'";
@@ -312,8 +325,8 @@ TEST(ApiAuth, ThePerTokenRateAnswers429WithRetryAfterAndOtherTokensGoOn) {
                                                                 {"--token-rate-per-s", "1e999"},
                                                                 {"--token-burst", "0"},
                                                                 {"--token-burst", "abc"}}) {
-    std::vector<std::string> all = {"--listen", "127.0.0.1:0", "--db",
-                                    (dir / "x.sqlite").string(), "--domain", "106"};
+    std::vector<std::string> all = {"--listen", "127.0.0.1:0", "--db", (dir / "x.sqlite").string(),
+                                    "--domain", "106"};
     all.insert(all.end(), args.begin(), args.end());
     const Ran run = token_command(dir, all);
     EXPECT_EQ(run.code, 2) << args[0] << " " << args[1] << ": " << run.log;
@@ -337,8 +350,9 @@ TEST(ApiLimits, HeadersOverTheLimitAre431AndTheFlagIsChecked) {
   for (int i = 5; i < 10; ++i) many.erase("X-Filler-" + std::to_string(i));  // ~2.6 kB left
   EXPECT_EQ(api.client()->Get("/api/v1/experiments", many)->status, 200);
   for (const std::string v : {"0", "1023", "nan", "-1", "99999999999999999999", "2000000"}) {
-    const Ran run = token_command(dir, {"--listen", "127.0.0.1:0", "--db", (dir / "x.sqlite").string(),
-                                        "--domain", "106", "--max-header-bytes", v});
+    const Ran run =
+        token_command(dir, {"--listen", "127.0.0.1:0", "--db", (dir / "x.sqlite").string(),
+                            "--domain", "106", "--max-header-bytes", v});
     EXPECT_EQ(run.code, 2) << v << ": " << run.log;
   }
 }

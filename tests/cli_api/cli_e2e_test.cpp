@@ -138,7 +138,8 @@ TEST(CliAgainstApi, TokensFromFlagFileAndEnvironmentAndTheirRefusals) {
       cli(api.url(), "list", "ACTIVESENSE_TOKEN= ACTIVESENSE_TOKEN_FILE=" + dir + "/read.token ")
           .code,
       0);
-  const CliRun read_env_submit = cli(api.url(), "submit " + config, "ACTIVESENSE_TOKEN=" + read + " ");
+  const CliRun read_env_submit =
+      cli(api.url(), "submit " + config, "ACTIVESENSE_TOKEN=" + read + " ");
   EXPECT_EQ(read_env_submit.code, 1) << read_env_submit.err;
   // Hostile files: a space or control character inside (it would go into a header), too long,
   // missing: usage errors before any request.
@@ -151,14 +152,13 @@ TEST(CliAgainstApi, TokensFromFlagFileAndEnvironmentAndTheirRefusals) {
     EXPECT_NE(r.err.find("--token-file"), std::string::npos) << f << ": " << r.err;
   }
   // policy pull (what robots run) takes the token the same way: none is a 401.
-  const CliRun pull = cli(api.url(),
-                          "policy pull --experiment exp-000000000000 -o " + dir + "/p.json",
-                          "ACTIVESENSE_TOKEN= ");
+  const CliRun pull =
+      cli(api.url(), "policy pull --experiment exp-000000000000 -o " + dir + "/p.json",
+          "ACTIVESENSE_TOKEN= ");
   EXPECT_NE(pull.code, 0);
   EXPECT_NE(pull.err.find("UNAUTHENTICATED"), std::string::npos) << pull.err;
-  const CliRun pulled = cli(api.url(),
-                            "policy pull --experiment exp-000000000000 -o " + dir +
-                                "/p.json --token " + read);
+  const CliRun pulled = cli(
+      api.url(), "policy pull --experiment exp-000000000000 -o " + dir + "/p.json --token " + read);
   EXPECT_EQ(pulled.err.find("UNAUTHENTICATED"), std::string::npos) << pulled.err;
 }
 
