@@ -51,7 +51,7 @@ std::string token_hash(std::string_view key, std::string_view secret) {
   return hmac_sha256(key, secret);
 }
 
-Result<std::string> load_or_make_token_key(const std::string& path) {
+Result<std::string> load_or_make_token_key(const std::string& path, std::size_t tokens_stored) {
   using R = Result<std::string>;
   for (int attempt = 0; attempt < 2; ++attempt) {
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
@@ -77,6 +77,11 @@ Result<std::string> load_or_make_token_key(const std::string& path) {
     }
     if (errno != ENOENT)
       return R::failure("cannot read the token key " + path + ": " + std::strerror(errno));
+    if (tokens_stored > 0)
+      return R::failure("the token key " + path + " is missing, but the database holds " +
+                        std::to_string(tokens_stored) +
+                        " token(s) stored under it: restore the file (a new key would void them "
+                        "all), or name it with --token-key");
     const int out = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
     if (out < 0) {
       if (errno == EEXIST) continue;  // made by another process meanwhile

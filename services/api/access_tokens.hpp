@@ -33,8 +33,10 @@ TokenParts new_token();
 std::string token_hash(std::string_view key, std::string_view secret);
 
 // The HMAC key at `path`: read when the file is there (exactly 32 bytes), else made and written
-// with mode 0600 (O_EXCL: two processes starting at once agree on one key).
-Result<std::string> load_or_make_token_key(const std::string& path);
+// with mode 0600 (O_EXCL: two processes starting at once agree on one key) — unless
+// `tokens_stored` > 0: a new key would silently void every stored token, so a missing key is then
+// an error.
+Result<std::string> load_or_make_token_key(const std::string& path, std::size_t tokens_stored);
 
 // A duration such as 90d, 12h, 30m or 3600s: from 1 s to 10 years, whole units only.
 Result<std::int64_t> parse_duration_s(std::string_view text);

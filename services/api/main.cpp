@@ -164,8 +164,6 @@ int run_token(const std::vector<std::string>& all) {
     }
     return 0;
   }
-  auto key = api::load_or_make_token_key(key_path);
-  if (!key) return fail(key.error(), 1);
   if (verb == "revoke") {
     auto r = db.value()->revoke_token(revoke_id);
     if (!r) return fail(r.error(), 1);
@@ -177,6 +175,10 @@ int run_token(const std::vector<std::string>& all) {
       std::cerr << "activesense-api token: revoked " << revoke_id << '\n';
     return 0;
   }
+  auto stored = db.value()->tokens();
+  if (!stored) return fail(stored.error(), 1);
+  auto key = api::load_or_make_token_key(key_path, stored->size());
+  if (!key) return fail(key.error(), 1);
   for (int attempt = 0; attempt < 3; ++attempt) {
     const api::TokenParts t = api::new_token();
     api::TokenRow row;
@@ -298,8 +300,10 @@ int run_api(int argc, char** argv) {
   auto db = api::ResultsDb::open(db_path, o.threads);
   if (!db) return fail(db.error());
   {
-    auto key =
-        api::load_or_make_token_key(flags->get("token-key").value_or(db_path + ".token-key"));
+    auto stored = db.value()->tokens();
+    if (!stored) return fail(stored.error());
+    auto key = api::load_or_make_token_key(flags->get("token-key").value_or(db_path + ".token-key"),
+                                           stored->size());
     if (!key) return fail(key.error());
     o.token_key = std::move(key.value());
   }

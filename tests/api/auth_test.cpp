@@ -435,6 +435,17 @@ TEST(ApiAuth, TokenSubcommandsRefuseBadInputWithExit2) {
   EXPECT_EQ(list.code, 0);
   EXPECT_NE(list.log.find(id_of(made) + "  write  revoked"), std::string::npos) << list.log;
   EXPECT_EQ(list.log.find(made.substr(16)), std::string::npos) << "the secret is never listed";
+  // A missing key is not made anew while tokens stored under it exist (it would void them all).
+  fs::rename(db + ".token-key", db + ".token-key.saved");
+  const Ran lost = token_command(dir, {"token", "create", "--db", db, "--scope", "read"});
+  EXPECT_EQ(lost.code, 1);
+  EXPECT_NE(lost.log.find("is missing, but the database holds 1 token(s)"), std::string::npos)
+      << lost.log;
+  EXPECT_FALSE(fs::exists(db + ".token-key"));
+  const Ran server = token_command(dir, {"--listen", "127.0.0.1:0", "--db", db, "--domain", "106"});
+  EXPECT_EQ(server.code, 2);
+  EXPECT_NE(server.log.find("is missing"), std::string::npos) << server.log;
+  fs::rename(db + ".token-key.saved", db + ".token-key");
   // A key file that is not a key is refused, not replaced.
   std::ofstream(db + ".token-key", std::ios::trunc) << "short";
   const Ran broken = token_command(dir, {"token", "create", "--db", db, "--scope", "read"});
