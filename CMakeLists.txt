@@ -16,6 +16,8 @@ option(ACTIVESENSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSa
 option(ACTIVESENSE_TSAN "Build with ThreadSanitizer (the services and their tests)" OFF)
 option(ACTIVESENSE_BUILD_TESTS "Build the unit and integration tests" ON)
 option(ACTIVESENSE_BUILD_BENCH "Build the benchmarks" ON)
+# libFuzzer targets under tests/fuzz (scripts/fuzz builds them in build/fuzz): clang only.
+option(ACTIVESENSE_FUZZ "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(ACTIVESENSE_WERROR)
@@ -23,6 +25,19 @@ if(ACTIVESENSE_WERROR)
 endif()
 if(ACTIVESENSE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(ACTIVESENSE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "ACTIVESENSE_FUZZ needs clang (libFuzzer): configure with CXX=clang++ CC=clang")
+  endif()
+  if(ACTIVESENSE_SANITIZE OR ACTIVESENSE_TSAN)
+    message(FATAL_ERROR "ACTIVESENSE_FUZZ brings its own sanitizers (ASan + UBSan)")
+  endif()
+  # Every library carries coverage and the sanitizers; only the targets link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -58,4 +73,7 @@ if(ACTIVESENSE_BUILD_TESTS)
 endif()
 if(ACTIVESENSE_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(ACTIVESENSE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -67,7 +67,9 @@ Result<AugmentedState> state_from_json(const nlohmann::json& j) {
     if (!h->is_boolean()) return R::failure("state field \"ball_held\" must be true or false");
     s.ball_held = h->get<bool>();
   }
-  for (const auto& [key, value] : j.items()) {
+  // Not a structured binding: clang 14 (the fuzz build) cannot capture one in the lambda below.
+  for (const auto& item : j.items()) {
+    const std::string& key = item.key();
     bool known = key == "target_pan_rad" || key == "ball_held";
     for_each_scalar(s, [&](const char* name, double&, bool) { known = known || key == name; });
     if (!known) return R::failure("state has an unknown field \"" + key + "\"");
