@@ -123,6 +123,14 @@ if(TARGET test_api)
     target_compile_options(test_api PRIVATE -Wno-maybe-uninitialized)
   endif()
 endif()
+# Crash safety (issue #17): the API killed with SIGKILL during bursts of submissions, 20 times,
+# with a learner and a worker running the experiments (DDS domain 107); after each kill the file
+# is intact and every acknowledged submission is there. About a minute: label slow.
+add_test(NAME ApiCrashSafety.KillNineDuringSubmissions
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/crash_safety_test.py
+                 --api $<TARGET_FILE:activesense-api> --learner $<TARGET_FILE:activesense-learner>
+                 --worker $<TARGET_FILE:activesense-worker> --domain 107 --rounds 20 --seed 1)
+set_tests_properties(ApiCrashSafety.KillNineDuringSubmissions PROPERTIES LABELS slow TIMEOUT 600)
 activesense_test(test_api_end_to_end SOURCES api/end_to_end_test.cpp LIBS as_api SQLite::SQLite3
                  LABELS services)
 if(TARGET test_api_end_to_end)
