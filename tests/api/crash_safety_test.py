@@ -78,7 +78,7 @@ class Api:
         self.log.close()
 
 
-def burst(port, round_no, client_no, stop, acknowledged, lock, config):
+def burst(port, round_no, client_no, stop, acknowledged, lock, config, refused):
     """Submissions one after another until the API is gone (or `stop`)."""
     n = 0
     while not stop.is_set():
@@ -93,7 +93,9 @@ def burst(port, round_no, client_no, stop, acknowledged, lock, config):
             with lock:
                 acknowledged[sid] = answer["id"]
         elif status != 503:  # 503: the queue is full, a documented answer to retry
-            raise SystemExit(f"submission {sid} answered {status}: {answer}")
+            with lock:
+                refused.append(f"submission {sid} answered {status}: {answer}")
+            return
 
 
 def check_file(db):
@@ -160,8 +162,11 @@ def main():
     p.add_argument("--clients", type=int, default=4)
     a = p.parse_args()
     rng = random.Random(a.seed)
-    # Small experiments, so that batches, policies and evaluations land throughout the run.
-    config = {"seed": 7, "training": {"episodes_per_batch": 2, "max_batches": 2}}
+    # Small experiments with a small evaluation phase, so that batches, policies and evaluations
+    # land throughout the run.
+    config = {"seed": 7, "training": {"episodes_per_batch": 2, "max_batches": 2},
+              "evaluation": {"tuning_episodes": 2, "evaluation_episodes": 2,
+                             "baselines": ["pointing"], "also": [], "tuning_values": [1.0]}}
     with tempfile.TemporaryDirectory(prefix="activesense-crash-") as work:
         db = os.path.join(work, "results.sqlite")
         services = [
@@ -183,7 +188,8 @@ def main():
             for round_no in range(a.rounds):
                 stop = threading.Event()
                 clients = [threading.Thread(target=burst, args=(api.port, round_no, c, stop,
-                                                                acknowledged, lock, config))
+                                                                acknowledged, lock, config,
+                                                                failures))
                            for c in range(a.clients)]
                 for t in clients:
                     t.start()
