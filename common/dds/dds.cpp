@@ -1,11 +1,85 @@
 // The Cyclone DDS wrapper; see dds.hpp.
 #include "dds/dds.hpp"
 
+#include <cctype>
+#include <cstring>
 #include <sstream>
 
 namespace activesense::dds {
 
 std::string error_text(dds_return_t rc) { return dds_strretcode(rc); }
+
+namespace {
+
+bool all_of_chars(const std::string& s, const char* extra) {
+  for (const char ch : s) {
+    const bool alnum =
+        (ch >= '0' && ch <= '9') || (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z');
+    // strchr finds the terminator for a NUL: refused explicitly.
+    if (!alnum && (ch == '\0' || std::strchr(extra, ch) == nullptr)) return false;
+  }
+  return true;
+}
+
+bool is_port(const std::string& s) {
+  if (s.empty() || s.size() > 5) return false;
+  for (const char ch : s)
+    if (ch < '0' || ch > '9') return false;
+  const long port = std::stol(s);
+  return port >= 1 && port <= 65535;
+}
+
+}  // namespace
+
+Status check_interface_name(const std::string& name) {
+  if (name.empty() || name.size() > 64 || !all_of_chars(name, "_.:-"))
+    return error_status("interface '" + name +
+                        "' is not an interface name or address (1-64 of A-Z a-z 0-9 _ . : -)");
+  return ok_status();
+}
+
+Status check_peer_address(const std::string& peer) {
+  const auto refused = [&] {
+    return error_status("peer '" + peer +
+                        "' is not host, host:port, [IPv6] or [IPv6]:port (a host is letters, "
+                        "digits, _ . -; a port 1-65535)");
+  };
+  std::string host, port;
+  bool has_port = false;
+  if (!peer.empty() && peer[0] == '[') {
+    const auto close = peer.find(']');
+    if (close == std::string::npos) return refused();
+    host = peer.substr(1, close - 1);
+    if (host.size() < 2 || host.size() > 45) return refused();
+    for (const char ch : host)
+      if (!std::isxdigit(static_cast<unsigned char>(ch)) && ch != ':' && ch != '.')
+        return refused();
+    const std::string rest = peer.substr(close + 1);
+    if (!rest.empty()) {
+      if (rest[0] != ':') return refused();
+      has_port = true;
+      port = rest.substr(1);
+    }
+  } else {
+    const auto colon = peer.find(':');
+    host = peer.substr(0, colon);
+    if (colon != std::string::npos) {
+      has_port = true;
+      port = peer.substr(colon + 1);
+    }
+    if (host.empty() || host.size() > 253 || !all_of_chars(host, "_.-")) return refused();
+  }
+  if (has_port && !is_port(port)) return refused();
+  return ok_status();
+}
+
+Status check_domain_options(const DomainOptions& o) {
+  if (!o.interface.empty())
+    if (Status s = check_interface_name(o.interface); !s) return s;
+  for (const auto& p : o.peers)
+    if (Status s = check_peer_address(p); !s) return s;
+  return ok_status();
+}
 
 std::string cyclone_config(const DomainOptions& o) {
   std::ostringstream x;
@@ -37,6 +111,7 @@ std::string network_text(const DomainOptions& o) {
 
 Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o) {
   using R = Result<std::unique_ptr<Participant>>;
+  if (Status s = check_domain_options(o); !s) return R::failure(s.error());
   std::unique_ptr<Participant> p(new Participant);
   const std::string xml = cyclone_config(o);
   const dds_entity_t domain = dds_create_domain(o.domain_id, xml.c_str());

@@ -48,8 +48,19 @@ struct DomainOptions {
 // Where a domain's traffic goes, for logs: the interface, and the configuration file if any.
 std::string network_text(const DomainOptions& o);
 
-// The Cyclone XML configuration these options stand for.
+// The Cyclone XML configuration these options stand for. The interface and peers are pasted into
+// it as attribute text, so they must first pass the checks below (Participant::create applies
+// them too).
 std::string cyclone_config(const DomainOptions& options);
+
+// An interface name or address as Cyclone takes it: 1-64 of [A-Za-z0-9_.:-] (Linux names, IPv4 and
+// IPv6 addresses). Anything else could be markup in the generated XML.
+Status check_interface_name(const std::string& name);
+// A unicast peer: host, host:port, [IPv6] or [IPv6]:port; a host is 1-253 of [A-Za-z0-9_.-] (a
+// name or an IPv4 address), an IPv6 address 2-45 of [0-9A-Fa-f:.], a port 1-65535.
+Status check_peer_address(const std::string& peer);
+// Both checks over the options, naming the offending value.
+Status check_domain_options(const DomainOptions& options);
 
 // An owned DDS entity, deleted (with its children) when dropped.
 class Handle {

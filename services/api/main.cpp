@@ -101,6 +101,9 @@ int run_api(int argc, char** argv) {
   }
   auto domain = service::domain_options(flags.value());
   if (!domain) return fail(domain.error());
+  // An unusable Cyclone configuration is the operator's input: say so (exit 2) before the database
+  // is created. The probe's domain goes with it; the bridge makes its own.
+  if (auto probe = dds::Participant::create(domain.value()); !probe) return fail(probe.error());
   const std::string db_path = flags->get("db").value_or("activesense.sqlite");
   const auto port_file = flags->get("port-file");
   if (port_file)

@@ -31,8 +31,8 @@ inline constexpr const char* kDomainFlagsHelp =
                     grant less, see net.core.rmem_max)
   --dds-config FILE Cyclone DDS configuration applied after the flags above (its
                     values win, its peers add to --peers; ${VAR} is expanded), e.g.
-                    deploy/cyclonedds/unicast.xml; without --interface the file
-                    names the interface. CYCLONEDDS_URI is not read
+                    deploy/cyclonedds/unicast.xml; the file names the interface
+                    (not with --interface). CYCLONEDDS_URI is not read
 )";
 
 inline constexpr std::uintmax_t kMaxDdsConfigBytes = std::uintmax_t{1} << 20;
@@ -44,12 +44,18 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
     return R::failure(s.error());
   if (auto v = f.get("interface")) {
     if (v->empty()) return R::failure("--interface must not be empty");
+    // Pasted into Cyclone's XML: only a name's or an address's characters.
+    if (Status s = dds::check_interface_name(*v); !s)
+      return R::failure("--interface: " + s.error());
     o.interface = *v;
   }
   if (auto v = f.get("peers")) {
     std::stringstream in(*v);
     for (std::string p; std::getline(in, p, ',');)
-      if (!p.empty()) o.peers.push_back(p);
+      if (!p.empty()) {
+        if (Status s = dds::check_peer_address(p); !s) return R::failure("--peers: " + s.error());
+        o.peers.push_back(p);
+      }
   }
   if (Status s = cli::read_number<int>(f, "max-participants", o.max_participants_per_host, 1, 1000);
       !s)
@@ -65,6 +71,11 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
   if (auto v = f.get("dds-config")) {
     std::error_code ec;
     if (v->empty()) return R::failure("--dds-config must not be empty");
+    // Cyclone would use both the flag's interface and the file's (two NetworkInterface elements).
+    if (f.get("interface"))
+      return R::failure(
+          "--interface and --dds-config together: Cyclone would use both interfaces; name the "
+          "interface in the file (it may read ${VAR}) or drop --dds-config");
     // Cyclone splits its configuration sources at commas.
     if (v->find(',') != std::string::npos)
       return R::failure("--dds-config " + *v + ": the path must not contain a comma");
@@ -81,7 +92,7 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
     o.config_file = std::filesystem::absolute(*v, ec).string();
     if (ec || o.config_file.find(',') != std::string::npos)
       return R::failure("--dds-config " + *v + ": cannot make the path absolute without a comma");
-    if (!f.get("interface")) o.interface.clear();
+    o.interface.clear();
   }
   return o;
 }

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -376,11 +377,49 @@ TEST(CliBadInput, ServiceFlagsRefuseNanAndBadConfigurationFiles) {
            {ACTIVESENSE_LEARNER, "--dds-config a,b.xml", "must not contain a comma"},
            {ACTIVESENSE_LEARNER, "--dds-config=", "--dds-config must not be empty"},
            {ACTIVESENSE_WORKER, "--dds-config " + huge_dds, "is larger than 1 MiB"},
+           // Cyclone would bind both interfaces (review of #16).
+           {ACTIVESENSE_LEARNER, "--interface lo --dds-config " + huge_dds,
+            "--interface and --dds-config together"},
+           {ACTIVESENSE_API, "--interface lo --dds-config " + huge_dds,
+            "--interface and --dds-config together"},
+           // Pasted into Cyclone's XML: markup, quotes and paths are refused naming the flag.
+           {ACTIVESENSE_WORKER, "--interface 'lo\"/><Peers>'", "--interface: interface 'lo\""},
+           {ACTIVESENSE_LEARNER, "--interface '<lo>'", "--interface: interface '<lo>'"},
+           {ACTIVESENSE_WORKER, "--interface ../lo", "is not an interface name or address"},
+           {ACTIVESENSE_WORKER, "--interface " + std::string(65, 'e'),
+            "is not an interface name or address"},
+           {ACTIVESENSE_WORKER, "--peers 'a\"b'", "--peers: peer 'a\"b'"},
+           {ACTIVESENSE_LEARNER, "--peers 'localhost,<x/>'", "--peers: peer '<x/>'"},
+           {ACTIVESENSE_API, "--peers ../etc", "--peers: peer '../etc'"},
+           {ACTIVESENSE_WORKER, "--peers host:0", "--peers: peer 'host:0'"},
+           {ACTIVESENSE_WORKER, "--peers host:65536", "--peers: peer 'host:65536'"},
+           {ACTIVESENSE_WORKER, "--peers host:7400x", "--peers: peer 'host:7400x'"},
+           {ACTIVESENSE_WORKER, "--peers '[::1'", "--peers: peer '[::1'"},
+           {ACTIVESENSE_WORKER, "--peers '[::1]x'", "--peers: peer '[::1]x'"},
+           {ACTIVESENSE_WORKER, "--peers '[zz::1]'", "--peers: peer '[zz::1]'"},
        }) {
     const Output o = run_binary(binary, args);
     EXPECT_EQ(o.code, 2) << binary << " " << args << ": " << o.out;
     EXPECT_NE(o.out.find(message), std::string::npos) << binary << " " << args << ": " << o.out;
   }
+}
+
+// The API checks its DDS configuration before it creates its database: a file Cyclone refuses is
+// the operator's bad input (exit 2), and no database is left behind (review of #16). Domain 101;
+// no traffic (Cyclone refuses the file before it opens a socket).
+TEST(CliBadInput, TheApiRefusesAnUnusableCycloneFileBeforeItCreatesItsDatabase) {
+  const std::string bad =
+      write_file("api-bad-cyclone.xml",
+                 "<CycloneDDS><Domain id=\"any\"><Bogus>1</Bogus></Domain></CycloneDDS>");
+  const std::string db = testing::TempDir() + "/api-bad-cyclone.sqlite";
+  std::filesystem::remove(db);
+  std::filesystem::remove(db + ".lock");
+  const Output o = run_binary(
+      ACTIVESENSE_API, "--listen 127.0.0.1:0 --domain 101 --db " + db + " --dds-config " + bad);
+  EXPECT_EQ(o.code, 2) << o.out;
+  EXPECT_NE(o.out.find(bad), std::string::npos) << o.out;
+  EXPECT_FALSE(std::filesystem::exists(db)) << o.out;
+  EXPECT_FALSE(std::filesystem::exists(db + ".lock")) << o.out;
 }
 
 TEST(CliBadInput, PolicyTunedAndWarmStartFiles) {

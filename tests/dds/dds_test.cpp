@@ -192,6 +192,37 @@ TEST(Dds, FlowControlSettingsReachCycloneAndTheDomainStillCarriesData) {
   }));
 }
 
+// The interface and the peers become XML attribute text: what is not a name, an address or
+// host[:port] is refused before Cyclone sees it, by the domain itself as by the flags (review of
+// #16). No domain is created (domain 102 named, never opened).
+TEST(Dds, InterfaceAndPeerValuesThatCouldBeMarkupAreRefused) {
+  for (const char* ok : {"lo", "eth0", "br-1a2b.100", "192.168.1.2", "fe80::1", "veth_x:1"})
+    EXPECT_TRUE(check_interface_name(ok)) << ok;
+  for (const std::string& bad :
+       std::vector<std::string>{std::string(), std::string("lo\""), std::string("<lo>"),
+                                std::string("../lo"), std::string("lo lo"), std::string("lo&amp;"),
+                                std::string(65, 'e'), std::string("lo\0x", 4)})
+    EXPECT_FALSE(check_interface_name(bad)) << bad;
+  for (const char* ok : {"localhost", "10.0.0.2", "10.0.0.2:7410", "api.example-1.org", "[::1]",
+                         "[fe80::1]:7400", "h:65535", "h:1"})
+    EXPECT_TRUE(check_peer_address(ok)) << ok;
+  for (const std::string& bad : std::vector<std::string>{
+           "", "a\"b", "<x/>", "../etc", "h:", "h:0", "h:65536", "h:7400x", "h:1:2", "[::1",
+           "[::1]x", "[zz::1]", "[]", ":7400", "h/x", std::string(254, 'h')})
+    EXPECT_FALSE(check_peer_address(bad)) << bad;
+  DomainOptions o;
+  o.domain_id = 102;
+  o.interface = "lo\"/><Peers><Peer address=\"evil";
+  auto p = Participant::create(o);
+  ASSERT_FALSE(p);
+  EXPECT_NE(p.error().find("is not an interface name"), std::string::npos) << p.error();
+  o.interface = "lo";
+  o.peers = {"localhost", "x\"y"};
+  auto q = Participant::create(o);
+  ASSERT_FALSE(q);
+  EXPECT_NE(q.error().find("peer 'x\"y'"), std::string::npos) << q.error();
+}
+
 // deploy/'s unicast configuration reaches Cyclone through --dds-config: the file is read after the
 // generated settings (its values win), ${VAR} is expanded, and without an interface of ours the
 // file's is the only one (two would make Cyclone use both). Cyclone's own trace, written where the
