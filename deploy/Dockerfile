@@ -2,14 +2,14 @@
 # One image for every activesense service; the command chooses which (activesense-api,
 # activesense-learner, activesense-worker, activesense). Built from the repository's root:
 #   docker build -f deploy/Dockerfile -t activesense:latest .
-# The build stage installs what the build needs with the project's own scripts/setup and builds
-# the four binaries; the runtime stage holds only them, their shared libraries, the dashboard's
+# The build stage installs what the build needs with the project's own scripts/setup (--build:
+# no test tools, browser or benchmark peers) and builds the four binaries; the runtime stage holds only them, their shared libraries, the dashboard's
 # files and the chart library the API serves, and runs as an unprivileged user.
 
 FROM debian:12 AS build
 WORKDIR /src
 COPY scripts/setup scripts/setup
-RUN bash scripts/setup && rm -rf /var/lib/apt/lists/*
+RUN bash scripts/setup --build && rm -rf /var/lib/apt/lists/*
 COPY CMakeLists.txt ./
 COPY cmake cmake
 COPY proto proto

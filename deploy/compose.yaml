@@ -11,6 +11,7 @@ x-dds: &dds
 services:
   api:
     image: activesense:latest
+    restart: unless-stopped
     command:
       - activesense-api
       - --listen
@@ -34,6 +35,7 @@ services:
       retries: 3
   learner:
     image: activesense:latest
+    restart: unless-stopped
     command:
       - activesense-learner
       - --id
@@ -50,6 +52,7 @@ services:
     stop_grace_period: 60s
   worker:
     image: activesense:latest
+    restart: unless-stopped
     command:
       - activesense-worker
       - --domain

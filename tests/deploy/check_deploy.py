@@ -44,6 +44,49 @@ READ_FILE_FLAGS = {"dds-config", "config", "chart-js"}
 WRITE_PATH_FLAGS = {"db": "file", "state-dir": "dir", "port-file": "file"}
 
 
+def last_line(path, limit=300):
+    """The log's last non-empty line (cut to limit), or a word that it is empty."""
+    lines = open(path, errors="replace").read().strip().splitlines()
+    return lines[-1][:limit] if lines else "(the log is empty)"
+
+
+def stop_process(proc, timeout_s=30):
+    """SIGTERM, then SIGKILL after timeout_s: returns the exit code, or None if it had to be
+    killed. Never waits without a bound on a process that ignores SIGTERM."""
+    if proc.poll() is not None:
+        return proc.returncode
+    proc.terminate()
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return None
+
+
+def check_cleanup_helpers():
+    """The helpers above on the cases that once raised or hung: an empty log, a process that
+    ignores SIGTERM. Returns the number of failures."""
+    failures = 0
+    with tempfile.TemporaryDirectory(prefix="check-deploy-cleanup-") as tmp:
+        empty = os.path.join(tmp, "empty.log")
+        open(empty, "w").close()
+        ok = last_line(empty) == "(the log is empty)"
+        failures += not ok
+        print(f"{'ok' if ok else 'FAIL'}: an empty log has a last line to print")
+        stubborn = subprocess.Popen([sys.executable, "-c",
+                                     "import signal, sys, time\n"
+                                     "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+                                     "print('up', flush=True)\n"
+                                     "time.sleep(120)"], stdout=subprocess.PIPE)
+        stubborn.stdout.readline()  # SIGTERM is ignored from here on
+        code = stop_process(stubborn, timeout_s=0.5)
+        ok = code is None and stubborn.poll() is not None
+        failures += not ok
+        print(f"{'ok' if ok else 'FAIL'}: a process ignoring SIGTERM is killed, not waited for")
+    return failures
+
+
 class Context:
     """What the checks compare against: the repository, the built binaries and what they say."""
 
@@ -213,9 +256,8 @@ class Context:
 
     def close(self):
         if self._api is not None or self._api_dir is not None:
-            if getattr(self, "_api_proc", None) and self._api_proc.poll() is None:
-                self._api_proc.terminate()
-                self._api_proc.wait(timeout=30)
+            if getattr(self, "_api_proc", None):
+                stop_process(self._api_proc)
             shutil.rmtree(self._api_dir, ignore_errors=True)
 
 
@@ -792,6 +834,11 @@ def check_compose(deploy, ctx, image_files, errors):
             continue
         if (s.get("image") or "").split(":")[0] != IMAGE:
             errors.append(f"{w}: image {s.get('image')} is not activesense (deploy/Dockerfile)")
+        # A service that exits (a crash, a host reboot) must come back, as on Kubernetes; a
+        # service stopped by the operator must stay stopped.
+        if s.get("restart") not in ("unless-stopped", "always", "on-failure"):
+            errors.append(f"{w}: restart must be unless-stopped (or always, on-failure), "
+                          f"not {s.get('restart')!r}")
         cmd = s.get("command")
         if not isinstance(cmd, list):
             errors.append(f"{w}: command must be a list (the image serves every service)")
@@ -975,6 +1022,8 @@ FAULTS = [
      "volume apidb is not declared"),
     ("a compose command with an unknown flag",
      edit("compose.yaml", "      - --state-dir\n", "      - --state\n"), "has no flag --state"),
+    ("a compose service that is not restarted",
+     edit("compose.yaml", "    restart: unless-stopped\n", ""), "restart must be unless-stopped"),
     ("a compose environment variable nothing reads",
      edit("compose.yaml", "  ACTIVESENSE_DDS_PEER_API: api\n",
           "  ACTIVESENSE_DDS_PEER_APIS: api\n"), "environment ACTIVESENSE_DDS_PEER_APIS is read"),
@@ -986,7 +1035,7 @@ def self_test(deploy, ctx):
     if clean:
         print("self-test: the files as they are must pass first:\n  " + "\n  ".join(clean))
         return 1
-    failures = 0
+    failures = check_cleanup_helpers()
     for what, apply, expected in FAULTS:
         with tempfile.TemporaryDirectory(prefix="check-deploy-") as tmp:
             copy_ = os.path.join(tmp, "deploy")
@@ -1116,12 +1165,12 @@ def check_runtime(repo, ctx, out, build_dir=None, cmake="cmake"):
         while proc.poll() is None and "started on DDS domain" not in open(log).read() and \
                 time.monotonic() < deadline:
             time.sleep(0.05)
-        proc.terminate()
-        code = proc.wait(timeout=30)
+        code = stop_process(proc)
         ok = code == 0 and "started on DDS domain" in open(log).read()
         failures += not ok
-        print(f"{'ok' if ok else 'FAIL'}: activesense-worker on DDS in the chroot: exit {code}; " +
-              open(log).read().strip().splitlines()[-1][:300])
+        print(f"{'ok' if ok else 'FAIL'}: activesense-worker on DDS in the chroot: " +
+              (f"exit {code}" if code is not None else "killed after 30 s of SIGTERM") + "; " +
+              last_line(log))
         if build_dir:
             failures += check_installed_api(root, out, build_dir, cmake, ctx, chroot)
     else:
