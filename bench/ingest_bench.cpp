@@ -3,7 +3,10 @@
 // process (started by scripts/bench) on an experiment whose batch never completes; this program
 // publishes N whole episodes (real simulated ones, re-indexed) and waits until the learner's
 // status reports them stored. Prints the message size, so ddsperf can be run with the same.
-//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N
+// With RATE (episodes/s, > 0) the episodes are paced to it, as N workers each delivering RATE/N
+// would (scripts/bench_scale): whether the learner holds that rate is then the store's count
+// when the last is written (the lag) and how long it takes to drain.
+//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE]
 #include <dds/ddsc/dds_statistics.h>
 
 #include <chrono>
@@ -22,10 +25,13 @@
 using namespace activesense;
 
 int main(int argc, char** argv) {
-  if (argc != 6) {
-    std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N\n");
+  if (argc != 6 && argc != 7) {
+    std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE]\n");
     return 2;
   }
+  const double rate = argc == 7 ? std::stod(argv[6]) : 0.0;
+  if (!(rate >= 0 && rate <= 1e7))
+    return std::fprintf(stderr, "bench_ingest: RATE must be 0-1e7 episodes/s\n"), 2;
   dds::DomainOptions o;
   o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
   const std::string status_path = argv[2], id = argv[3];
@@ -61,7 +67,16 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
+  const auto stored_now = [&] {
+    std::ifstream in(status_path);
+    const auto j = nlohmann::json::parse(in, nullptr, false);
+    return j.is_object() ? j.value("episodes_stored", 0L) : 0L;
+  };
   for (int i = 0; i < n; ++i) {
+    if (rate > 0)  // paced: episode i leaves at i / RATE (a late one leaves at once)
+      std::this_thread::sleep_until(t0 +
+                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(i / rate)));
     activesense_msg_EpisodeResult& m = messages[i % messages.size()].msg;
     m.episode_index = static_cast<std::uint64_t>(i);
     m.seed = episode_seed(seed, static_cast<std::uint64_t>(i));
@@ -69,6 +84,9 @@ int main(int argc, char** argv) {
   }
   w->flush();
   double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // The status is written every --status-interval-s: the lag is at most that interval's
+  // arrivals too high.
+  const long stored_at_last_write = stored_now();
   const double publisher_cpu_s = double(std::clock() - c0) / CLOCKS_PER_SEC;
   // How long the writer waited for the learner's acknowledgements (its history was full).
   double throttled_s = 0;
@@ -81,9 +99,7 @@ int main(int argc, char** argv) {
   for (;;) {
     if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120))
       return std::fprintf(stderr, "bench_ingest: the learner did not store everything\n"), 1;
-    std::ifstream in(status_path);
-    const auto j = nlohmann::json::parse(in, nullptr, false);
-    if (j.is_object() && j.value("episodes_stored", 0) >= n) break;
+    if (stored_now() >= n) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -94,5 +110,10 @@ int main(int argc, char** argv) {
       "transitions/s, %.0f episodes/s\n",
       n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, throttled_s,
       publisher_cpu_s, transitions / s, n / s);
+  if (rate > 0)
+    std::printf(
+        "paced: offered %.0f episodes/s, published at %.0f episodes/s; stored when the last was "
+        "written %ld (lag %ld episodes), all stored %.3f s after the last write\n",
+        rate, n / publish_s, stored_at_last_write, n - stored_at_last_write, s - publish_s);
   return 0;
 }

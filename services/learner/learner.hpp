@@ -49,6 +49,8 @@
 //   until acknowledged or released. --exit-when-done waits for those acknowledgements too.
 #pragma once
 
+#include <time.h>
+
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -69,6 +71,13 @@
 #include "wire/topics.hpp"
 
 namespace activesense::learner {
+
+// CPU seconds of this thread or process (CLOCK_THREAD_CPUTIME_ID, CLOCK_PROCESS_CPUTIME_ID).
+inline double cpu_seconds(clockid_t clock) {
+  timespec t{};
+  ::clock_gettime(clock, &t);
+  return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) * 1e-9;
+}
 
 struct Options {
   dds::DomainOptions domain;
@@ -210,6 +219,16 @@ class Learner {
   std::map<std::string, std::unique_ptr<ExperimentRun>, std::less<>> runs_;
   bool open_ = false;  // a store transaction holds episodes not yet committed
   Clock::time_point opened_;
+  // CPU seconds of the main thread by stage, for operators and scripts/bench_scale's model of
+  // how many workers one learner feeds (status.json "learner_cpu_s"). Read per drain, commit and
+  // batch, never per episode; the receive side (Cyclone's threads: take and wire checks) is the
+  // process's CPU less the main thread's.
+  struct StageCpu {
+    double store_s = 0;   // the runs' checks and the store's inserts of the arrived episodes
+    double commit_s = 0;  // payload writes and commits
+    double batch_s = 0;   // completed batches: store read, LSPI, policy published
+  };
+  StageCpu stage_cpu_;
   std::uint64_t rejected_unknown_ = 0;     // samples of no known experiment
   std::uint64_t refused_submissions_ = 0;  // hostile ids and conflicting re-submissions
   std::uint64_t experiments_seen_ = 0;     // started, resumed or failed at the start

@@ -10,6 +10,7 @@ namespace activesense::learner {
 
 void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
   const auto& arrived = inbox_.collect(episodes_in_.get(), timed_out);
+  const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
   for (std::size_t i = 0; i < arrived.size(); ++i) {
     Status stored = ok_status();
     if (!open_) {
@@ -33,9 +34,12 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
       break;
     }
   }
+  const double cpu1 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
+  stage_cpu_.store_s += cpu1 - cpu0;
   // The store reads the messages' arrays in place: write them before the buffers are reused.
   if (open_)
     if (Status s = store_->write_payload(); !s) abandon_transaction(s.error(), now);
+  stage_cpu_.commit_s += cpu_seconds(CLOCK_THREAD_CPUTIME_ID) - cpu1;
   inbox_.recycle();
 }
 
@@ -106,7 +110,10 @@ Status Learner::reject(ExperimentRun* run, const std::string& why) {
 void Learner::commit(Clock::time_point now) {
   if (!open_) return;
   open_ = false;
-  if (Status s = store_->commit(); !s) return abandon_transaction(s.error(), now);
+  const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
+  const Status committed = store_->commit();
+  stage_cpu_.commit_s += cpu_seconds(CLOCK_THREAD_CPUTIME_ID) - cpu0;
+  if (!committed) return abandon_transaction(committed.error(), now);
   for (auto& [id, r] : runs_)
     if (r->uncommitted) {
       r->uncommitted = false;

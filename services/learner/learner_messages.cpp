@@ -60,7 +60,15 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                             {"phase_episodes_total", m.phase_episodes_total},
                             {"rejected_samples", m.rejected_samples},
                             {"rejected_unknown_experiment", rejected_unknown_},
-                            {"refused_submissions", refused_submissions_}};
+                            {"refused_submissions", refused_submissions_},
+                            // Since the start, this learner's (not this experiment's): the costs
+                            // per stage of "Speed and scale" in the README.
+                            {"learner_cpu_s",
+                             {{"process", cpu_seconds(CLOCK_PROCESS_CPUTIME_ID)},
+                              {"main_thread", cpu_seconds(CLOCK_THREAD_CPUTIME_ID)},
+                              {"store", stage_cpu_.store_s},
+                              {"commit", stage_cpu_.commit_s},
+                              {"batch", stage_cpu_.batch_s}}}};
   const auto dir = experiment_dir(e.id);
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);

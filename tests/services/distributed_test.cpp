@@ -29,6 +29,16 @@ TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
     EXPECT_EQ(weights_of(f.path(state + "/experiments/dist/policy.json")), expected)
         << workers << " workers";
     expect_every_index_once(stored_episodes(f.path(state + "/samples.sqlite"), "dist"), 18);
+    // The learner's CPU by stage (scripts/bench_scale reads it): every stage ran, and the parts
+    // fit inside the main thread, the main thread inside the process.
+    const auto cpu = status_of(f, state, "dist")["learner_cpu_s"];
+    ASSERT_TRUE(cpu.is_object()) << status_of(f, state, "dist").dump();
+    for (const char* stage : {"store", "commit", "batch"})
+      EXPECT_GT(cpu[stage].get<double>(), 0) << stage << ": " << cpu.dump();
+    EXPECT_LE(cpu["store"].get<double>() + cpu["commit"].get<double>() + cpu["batch"].get<double>(),
+              cpu["main_thread"].get<double>())
+        << cpu.dump();
+    EXPECT_LE(cpu["main_thread"].get<double>(), cpu["process"].get<double>()) << cpu.dump();
     if (workers == 3) {
       std::set<std::string> who;
       for (const auto& [i, w] : stored_episodes(f.path(state + "/samples.sqlite"), "dist"))
