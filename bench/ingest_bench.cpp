@@ -14,6 +14,7 @@
 #include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -29,14 +30,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE]\n");
     return 2;
   }
-  const double rate = argc == 7 ? std::stod(argv[6]) : 0.0;
-  if (!(rate >= 0 && rate <= 1e7))
-    return std::fprintf(stderr, "bench_ingest: RATE must be 0-1e7 episodes/s\n"), 2;
   dds::DomainOptions o;
-  o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
+  std::uint64_t seed = 0;
+  int n = 0;
+  double rate = 0;
+  try {  // std::sto* throw on text that is no number
+    o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
+    seed = std::stoull(argv[4]);
+    n = std::stoi(argv[5]);
+    if (argc == 7) rate = std::stod(argv[6]);
+  } catch (const std::exception&) {
+    return std::fprintf(stderr, "bench_ingest: DOMAIN, SEED, N and RATE must be numbers\n"), 2;
+  }
+  if (o.domain_id > 230 || n < 1 || !(rate >= 0 && rate <= 1e7))
+    return std::fprintf(stderr, "bench_ingest: DOMAIN 0-230, N >= 1, RATE 0-1e7 episodes/s\n"), 2;
   const std::string status_path = argv[2], id = argv[3];
-  const std::uint64_t seed = std::stoull(argv[4]);
-  const int n = std::stoi(argv[5]);
   // A pool of real episodes, reused under new indices (the learner checks the seed per index).
   EpisodeConfig cfg;
   auto policy = make_always_policy(SensingAction::kLookAtBall);
