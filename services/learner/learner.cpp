@@ -373,8 +373,10 @@ Status Learner::start_run(const StoredExperiment& stored, bool replay) {
 void Learner::complete_batch(ExperimentRun& r, Clock::time_point now) {
   const auto t0 = Clock::now();
   const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
+  const double all0 = cpu_seconds(CLOCK_PROCESS_CPUTIME_ID);
   auto outcome = r.complete_batch(*store_);
-  stage_cpu_.batch_s += cpu_seconds(CLOCK_THREAD_CPUTIME_ID) - cpu0;
+  stage_cpu_.batch_s += cpu_seconds(CLOCK_PROCESS_CPUTIME_ID) - all0;
+  stage_cpu_.batch_main_thread_s += cpu_seconds(CLOCK_THREAD_CPUTIME_ID) - cpu0;
   if (!outcome) {
     if (outcome.kind() == ErrorKind::kUnavailable) return store_failed(r, outcome.error(), now);
     return fail_run(r, outcome.error());

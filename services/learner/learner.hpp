@@ -219,14 +219,16 @@ class Learner {
   std::map<std::string, std::unique_ptr<ExperimentRun>, std::less<>> runs_;
   bool open_ = false;  // a store transaction holds episodes not yet committed
   Clock::time_point opened_;
-  // CPU seconds of the main thread by stage, for operators and scripts/bench_scale's model of
-  // how many workers one learner feeds (status.json "learner_cpu_s"). Read per drain, commit and
-  // batch, never per episode; the receive side (Cyclone's threads: take and wire checks) is the
-  // process's CPU less the main thread's.
+  // CPU seconds by stage, for operators and scripts/bench_scale's model of how many workers one
+  // learner feeds (status.json "learner_cpu_s"). Read per drain, commit and batch, never per
+  // episode; the receive side (Cyclone's threads: take and wire checks) is the process's CPU less
+  // the main thread's and less the batches' other threads.
   struct StageCpu {
     double store_s = 0;   // the runs' checks and the store's inserts of the arrived episodes
     double commit_s = 0;  // payload writes and commits
-    double batch_s = 0;   // completed batches: store read, LSPI, policy published
+    double batch_s = 0;   // completed batches: store read, LSPI, policy published (all threads:
+                          // the solver's run beside the main thread)
+    double batch_main_thread_s = 0;  // the main thread's part of batch_s
   };
   StageCpu stage_cpu_;
   std::uint64_t rejected_unknown_ = 0;     // samples of no known experiment

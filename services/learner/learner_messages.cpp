@@ -68,7 +68,8 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                               {"main_thread", cpu_seconds(CLOCK_THREAD_CPUTIME_ID)},
                               {"store", stage_cpu_.store_s},
                               {"commit", stage_cpu_.commit_s},
-                              {"batch", stage_cpu_.batch_s}}}};
+                              {"batch", stage_cpu_.batch_s},
+                              {"batch_main_thread", stage_cpu_.batch_main_thread_s}}}};
   const auto dir = experiment_dir(e.id);
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);

@@ -37,9 +37,13 @@ import sys
 import time
 import xml.dom.minidom
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import netns_hosts  # noqa: E402
+
 PREFIX = "asnt"
 SUBNET = "10.216.0"
 HOSTS = {"api": 1, "w1": 11, "w2": 12, "w3": 13}
+NETNS = netns_hosts.Hosts(PREFIX, SUBNET, HOSTS)
 UNRESOLVABLE = "learner-9.nowhere.invalid"  # RFC 6761: never resolves
 SKIP = 77
 
@@ -59,8 +63,8 @@ EXPERIMENTS = {
 }
 
 
-class Failure(Exception):
-    pass
+# The shared module's error is this test's failure: the same handlers catch both.
+Failure = netns_hosts.NetnsError
 
 
 def log(msg):
@@ -75,64 +79,33 @@ def run(args, check=True, env=None, timeout=60):
 
 
 def ns_name(host):
-    return f"{PREFIX}-{host}"
+    return NETNS.ns(host)
 
 
 def in_ns(host, args):
-    return ["ip", "netns", "exec", ns_name(host)] + args
+    return NETNS.argv(host, args)
 
 
 def address(host):
-    return f"{SUBNET}.{HOSTS[host]}"
+    return NETNS.address(host)
 
 
 # ---------------------------------------------------------------------------------------------
-# Namespaces
-
-
-def our_namespaces():
-    out = run(["ip", "netns", "list"], check=False).stdout
-    return [line.split()[0] for line in out.splitlines()
-            if line.split() and line.split()[0].startswith(PREFIX + "-")]
+# Namespaces (tests/netns/netns_hosts.py, shared with scripts/bench_scale)
 
 
 def remove_namespaces():
     """Kills every process left in our namespaces, then deletes them (their veth ends go too)."""
-    for ns in our_namespaces():
-        pids = run(["ip", "netns", "pids", ns], check=False).stdout.split()
-        for pid in pids:
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-            except (ProcessLookupError, ValueError):
-                pass
-        run(["ip", "netns", "del", ns], check=False)
-    left = our_namespaces()
-    if left:
-        raise Failure(f"namespaces left behind: {left}")
+    NETNS.remove()
 
 
 def make_bridge():
-    br = ns_name("br")
-    run(["ip", "netns", "add", br])
-    run(["ip", "-n", br, "link", "set", "lo", "up"])
-    run(["ip", "-n", br, "link", "add", "br0", "type", "bridge"])
-    run(["ip", "-n", br, "link", "set", "br0", "up"])
+    NETNS.add_bridge()
 
 
 def add_host(host, on_bridge=True):
-    """A namespace with lo up and, on the bridge, eth0 at its address (veth v-HOST in the
-    bridge's namespace)."""
-    ns = ns_name(host)
-    run(["ip", "netns", "add", ns])
-    run(["ip", "-n", ns, "link", "set", "lo", "up"])
-    if not on_bridge:
-        return
-    br = ns_name("br")
-    run(["ip", "-n", br, "link", "add", f"v-{host}", "type", "veth", "peer", "name", "eth0",
-         "netns", ns])
-    run(["ip", "-n", br, "link", "set", f"v-{host}", "master", "br0", "up"])
-    run(["ip", "-n", ns, "addr", "add", f"{address(host)}/24", "dev", "eth0"])
-    run(["ip", "-n", ns, "link", "set", "eth0", "up"])
+    """A namespace with lo up and, on the bridge, eth0 at its address."""
+    NETNS.add_host(host, on_bridge)
 
 
 def bridge_ports():

@@ -65,20 +65,31 @@ class Hosts:
         if left:
             raise NetnsError(f"namespaces left behind: {left}")
 
-    def create(self):
-        """The bridge and every host on it (a leftover of an earlier run removed first)."""
-        self.remove()
+    def add_bridge(self):
         br = self.ns("br")
         _run(["ip", "netns", "add", br])
         _run(["ip", "-n", br, "link", "set", "lo", "up"])
         _run(["ip", "-n", br, "link", "add", "br0", "type", "bridge"])
         _run(["ip", "-n", br, "link", "set", "br0", "up"])
+
+    def add_host(self, host, on_bridge=True):
+        """A namespace with lo up and, on the bridge, eth0 at its address (veth v-HOST in the
+        bridge's namespace)."""
+        ns = self.ns(host)
+        _run(["ip", "netns", "add", ns])
+        _run(["ip", "-n", ns, "link", "set", "lo", "up"])
+        if not on_bridge:
+            return
+        br = self.ns("br")
+        _run(["ip", "-n", br, "link", "add", f"v-{host}", "type", "veth", "peer", "name", "eth0",
+              "netns", ns])
+        _run(["ip", "-n", br, "link", "set", f"v-{host}", "master", "br0", "up"])
+        _run(["ip", "-n", ns, "addr", "add", f"{self.address(host)}/24", "dev", "eth0"])
+        _run(["ip", "-n", ns, "link", "set", "eth0", "up"])
+
+    def create(self):
+        """The bridge and every host on it (a leftover of an earlier run removed first)."""
+        self.remove()
+        self.add_bridge()
         for host in self.hosts:
-            ns = self.ns(host)
-            _run(["ip", "netns", "add", ns])
-            _run(["ip", "-n", ns, "link", "set", "lo", "up"])
-            _run(["ip", "-n", br, "link", "add", f"v-{host}", "type", "veth", "peer", "name",
-                  "eth0", "netns", ns])
-            _run(["ip", "-n", br, "link", "set", f"v-{host}", "master", "br0", "up"])
-            _run(["ip", "-n", ns, "addr", "add", f"{self.address(host)}/24", "dev", "eth0"])
-            _run(["ip", "-n", ns, "link", "set", "eth0", "up"])
+            self.add_host(host)

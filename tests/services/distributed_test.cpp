@@ -35,10 +35,15 @@ TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
     ASSERT_TRUE(cpu.is_object()) << status_of(f, state, "dist").dump();
     for (const char* stage : {"store", "commit", "batch"})
       EXPECT_GT(cpu[stage].get<double>(), 0) << stage << ": " << cpu.dump();
-    EXPECT_LE(cpu["store"].get<double>() + cpu["commit"].get<double>() + cpu["batch"].get<double>(),
+    EXPECT_LE(cpu["store"].get<double>() + cpu["commit"].get<double>() +
+                  cpu["batch_main_thread"].get<double>(),
               cpu["main_thread"].get<double>())
         << cpu.dump();
-    EXPECT_LE(cpu["main_thread"].get<double>(), cpu["process"].get<double>()) << cpu.dump();
+    EXPECT_LE(cpu["batch_main_thread"].get<double>(), cpu["batch"].get<double>()) << cpu.dump();
+    EXPECT_LE(cpu["main_thread"].get<double>() + cpu["batch"].get<double>() -
+                  cpu["batch_main_thread"].get<double>(),
+              cpu["process"].get<double>())
+        << cpu.dump();
     if (workers == 3) {
       std::set<std::string> who;
       for (const auto& [i, w] : stored_episodes(f.path(state + "/samples.sqlite"), "dist"))
