@@ -6,7 +6,9 @@
 // With RATE (episodes/s, > 0) the episodes are paced to it, as N workers each delivering RATE/N
 // would (scripts/bench_scale): whether the learner holds that rate is then the store's count
 // when the last is written (the lag) and how long it takes to drain.
-//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE]
+// With FIRST, its episodes are FIRST..FIRST+N-1 and it waits for WAIT_FOR stored (default
+// FIRST+N): several publishers side by side, each its own writer as workers are.
+//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE [FIRST [WAIT_FOR]]]
 #include <dds/ddsc/dds_statistics.h>
 
 #include <chrono>
@@ -26,24 +28,33 @@
 using namespace activesense;
 
 int main(int argc, char** argv) {
-  if (argc != 6 && argc != 7) {
-    std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE]\n");
+  if (argc < 6 || argc > 9) {
+    std::fprintf(stderr,
+                 "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE [FIRST "
+                 "[WAIT_FOR]]]\n");
     return 2;
   }
   dds::DomainOptions o;
   std::uint64_t seed = 0;
   int n = 0;
   double rate = 0;
+  long first = 0, wait_for = 0;
   try {  // std::sto* throw on text that is no number
     o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
     seed = std::stoull(argv[4]);
     n = std::stoi(argv[5]);
-    if (argc == 7) rate = std::stod(argv[6]);
+    if (argc >= 7) rate = std::stod(argv[6]);
+    if (argc >= 8) first = std::stol(argv[7]);
+    wait_for = argc >= 9 ? std::stol(argv[8]) : first + n;
   } catch (const std::exception&) {
     return std::fprintf(stderr, "bench_ingest: DOMAIN, SEED, N and RATE must be numbers\n"), 2;
   }
-  if (o.domain_id > 230 || n < 1 || !(rate >= 0 && rate <= 1e7))
-    return std::fprintf(stderr, "bench_ingest: DOMAIN 0-230, N >= 1, RATE 0-1e7 episodes/s\n"), 2;
+  if (o.domain_id > 230 || n < 1 || !(rate >= 0 && rate <= 1e7) || first < 0 ||
+      first > (1L << 40) || wait_for < 1 || wait_for > (1L << 41))
+    return std::fprintf(stderr,
+                        "bench_ingest: DOMAIN 0-230, N >= 1, RATE 0-1e7 episodes/s, FIRST >= 0, "
+                        "WAIT_FOR >= 1\n"),
+           2;
   const std::string status_path = argv[2], id = argv[3];
   // A pool of real episodes, reused under new indices (the learner checks the seed per index).
   EpisodeConfig cfg;
@@ -86,8 +97,8 @@ int main(int argc, char** argv) {
                                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                         std::chrono::duration<double>(i / rate)));
     activesense_msg_EpisodeResult& m = messages[i % messages.size()].msg;
-    m.episode_index = static_cast<std::uint64_t>(i);
-    m.seed = episode_seed(seed, static_cast<std::uint64_t>(i));
+    m.episode_index = static_cast<std::uint64_t>(first + i);
+    m.seed = episode_seed(seed, static_cast<std::uint64_t>(first + i));
     if (!w->write(m)) return 1;
   }
   w->flush();
@@ -107,7 +118,7 @@ int main(int argc, char** argv) {
   for (;;) {
     if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120))
       return std::fprintf(stderr, "bench_ingest: the learner did not store everything\n"), 1;
-    if (stored_now() >= n) break;
+    if (stored_now() >= wait_for) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -122,6 +133,6 @@ int main(int argc, char** argv) {
     std::printf(
         "paced: offered %.0f episodes/s, published at %.0f episodes/s; stored when the last was "
         "written %ld (lag %ld episodes), all stored %.3f s after the last write\n",
-        rate, n / publish_s, stored_at_last_write, n - stored_at_last_write, s - publish_s);
+        rate, n / publish_s, stored_at_last_write, wait_for - stored_at_last_write, s - publish_s);
   return 0;
 }
