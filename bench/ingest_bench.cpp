@@ -3,7 +3,12 @@
 // process (started by scripts/bench) on an experiment whose batch never completes; this program
 // publishes N whole episodes (real simulated ones, re-indexed) and waits until the learner's
 // status reports them stored. Prints the message size, so ddsperf can be run with the same.
-//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N
+// With RATE (episodes/s, > 0) the episodes are paced to it, as N workers each delivering RATE/N
+// would (scripts/bench_scale): whether the learner holds that rate is then the store's count
+// when the last is written (the lag) and how long it takes to drain.
+// With FIRST, its episodes are FIRST..FIRST+N-1 and it waits for WAIT_FOR stored (default
+// FIRST+N): several publishers side by side, each its own writer as workers are.
+//   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE [FIRST [WAIT_FOR]]]
 #include <dds/ddsc/dds_statistics.h>
 
 #include <chrono>
@@ -11,6 +16,7 @@
 #include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -22,15 +28,34 @@
 using namespace activesense;
 
 int main(int argc, char** argv) {
-  if (argc != 6) {
-    std::fprintf(stderr, "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N\n");
+  if (argc < 6 || argc > 9) {
+    std::fprintf(stderr,
+                 "usage: bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE [FIRST "
+                 "[WAIT_FOR]]]\n");
     return 2;
   }
   dds::DomainOptions o;
-  o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
+  std::uint64_t seed = 0;
+  int n = 0;
+  double rate = 0;
+  long first = 0, wait_for = 0;
+  try {  // std::sto* throw on text that is no number
+    o.domain_id = static_cast<std::uint32_t>(std::stoul(argv[1]));
+    seed = std::stoull(argv[4]);
+    n = std::stoi(argv[5]);
+    if (argc >= 7) rate = std::stod(argv[6]);
+    if (argc >= 8) first = std::stol(argv[7]);
+    wait_for = argc >= 9 ? std::stol(argv[8]) : first + n;
+  } catch (const std::exception&) {
+    return std::fprintf(stderr, "bench_ingest: DOMAIN, SEED, N and RATE must be numbers\n"), 2;
+  }
+  if (o.domain_id > 230 || n < 1 || !(rate >= 0 && rate <= 1e7) || first < 0 ||
+      first > (1L << 40) || wait_for < 1 || wait_for > (1L << 41))
+    return std::fprintf(stderr,
+                        "bench_ingest: DOMAIN 0-230, N >= 1, RATE 0-1e7 episodes/s, FIRST >= 0, "
+                        "WAIT_FOR >= 1\n"),
+           2;
   const std::string status_path = argv[2], id = argv[3];
-  const std::uint64_t seed = std::stoull(argv[4]);
-  const int n = std::stoi(argv[5]);
   // A pool of real episodes, reused under new indices (the learner checks the seed per index).
   EpisodeConfig cfg;
   auto policy = make_always_policy(SensingAction::kLookAtBall);
@@ -61,14 +86,26 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
+  const auto stored_now = [&] {
+    std::ifstream in(status_path);
+    const auto j = nlohmann::json::parse(in, nullptr, false);
+    return j.is_object() ? j.value("episodes_stored", 0L) : 0L;
+  };
   for (int i = 0; i < n; ++i) {
+    if (rate > 0)  // paced: episode i leaves at i / RATE (a late one leaves at once)
+      std::this_thread::sleep_until(t0 +
+                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(i / rate)));
     activesense_msg_EpisodeResult& m = messages[i % messages.size()].msg;
-    m.episode_index = static_cast<std::uint64_t>(i);
-    m.seed = episode_seed(seed, static_cast<std::uint64_t>(i));
+    m.episode_index = static_cast<std::uint64_t>(first + i);
+    m.seed = episode_seed(seed, static_cast<std::uint64_t>(first + i));
     if (!w->write(m)) return 1;
   }
   w->flush();
   double publish_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // The status is written every --status-interval-s: the lag is at most that interval's
+  // arrivals too high.
+  const long stored_at_last_write = stored_now();
   const double publisher_cpu_s = double(std::clock() - c0) / CLOCKS_PER_SEC;
   // How long the writer waited for the learner's acknowledgements (its history was full).
   double throttled_s = 0;
@@ -81,9 +118,7 @@ int main(int argc, char** argv) {
   for (;;) {
     if (std::chrono::steady_clock::now() - t0 > std::chrono::seconds(120))
       return std::fprintf(stderr, "bench_ingest: the learner did not store everything\n"), 1;
-    std::ifstream in(status_path);
-    const auto j = nlohmann::json::parse(in, nullptr, false);
-    if (j.is_object() && j.value("episodes_stored", 0) >= n) break;
+    if (stored_now() >= wait_for) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -94,5 +129,10 @@ int main(int argc, char** argv) {
       "transitions/s, %.0f episodes/s\n",
       n, transitions, static_cast<double>(transitions) / n, bytes, s, publish_s, throttled_s,
       publisher_cpu_s, transitions / s, n / s);
+  if (rate > 0)
+    std::printf(
+        "paced: offered %.0f episodes/s, published at %.0f episodes/s; stored when the last was "
+        "written %ld (lag %ld episodes), all stored %.3f s after the last write\n",
+        rate, n / publish_s, stored_at_last_write, wait_for - stored_at_last_write, s - publish_s);
   return 0;
 }
