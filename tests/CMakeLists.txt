@@ -2,6 +2,18 @@
 # "slow" (they run in the release build only).
 include(GoogleTest)
 
+# Extra compile options for the test files only (not the code they test): scripts/test compiles
+# them at -O0 in the sanitizer builds, where the libraries and services stay at -O1 (the reasons and
+# numbers are there).
+set(ACTIVESENSE_TEST_CXX_FLAGS "" CACHE STRING "Extra compile options for the test executables")
+separate_arguments(activesense_test_options UNIX_COMMAND "${ACTIVESENSE_TEST_CXX_FLAGS}")
+if(ACTIVESENSE_PCH)
+  activesense_pch_carrier(as_test_pch
+                          HEADERS ${activesense_pch_std_headers} <gtest/gtest.h> <Eigen/Dense>
+                          LIBS GTest::gtest nlohmann_json::nlohmann_json Eigen3::Eigen
+                          OPTIONS ${activesense_test_options})
+endif()
+
 function(activesense_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   # The ThreadSanitizer build checks the threaded services (the learner's receive thread, main
@@ -9,7 +21,16 @@ function(activesense_test name)
   if(ACTIVESENSE_TSAN AND NOT "services" IN_LIST T_LABELS)
     return()
   endif()
+  # scripts/test runs the tests labelled "slow" in the release build only: the sanitizer builds do
+  # not build them.
+  if(ACTIVESENSE_SANITIZE AND "slow" IN_LIST T_LABELS)
+    return()
+  endif()
   add_executable(${name} ${T_SOURCES})
+  target_compile_options(${name} PRIVATE ${activesense_test_options})
+  if(ACTIVESENSE_PCH)
+    target_precompile_headers(${name} REUSE_FROM as_test_pch)
+  endif()
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
@@ -84,6 +105,9 @@ find_package(ZLIB REQUIRED)
 add_library(as_test_support support/lstdq_synthetic.cpp)
 target_include_directories(as_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(as_test_support PUBLIC as_lspi ZLIB::ZLIB)
+if(ACTIVESENSE_PCH)
+  target_precompile_headers(as_test_support REUSE_FROM as_pch)
+endif()
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp LIBS as_test_support)
 activesense_test(test_training SOURCES training/training_test.cpp LIBS as_training)
