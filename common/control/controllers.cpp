@@ -39,7 +39,12 @@ std::array<double, kSensingActionCount> target_pans(const Estimate& e, const Fie
 HeadCommand head_command(SensingAction a, const Estimate& e, const FieldGeometry& field,
                          const WorldParams& world) {
   HeadCommand h;
-  const Vec2 rel = to_robot_frame(e.pose, object_position(a, e, field));
+  // The ball is aimed at where it will be when the next frame is taken (a kicked ball moves 6 cm
+  // a frame); markers and goals stand still.
+  const Vec2 at = a == SensingAction::kLookAtBall
+                      ? e.ball_cm + e.ball_velocity_cm_s * world.frame_dt_s()
+                      : object_position(a, e, field);
+  const Vec2 rel = to_robot_frame(e.pose, at);
   h.pan_rad = std::clamp(rel.angle(), -world.pan_limit_rad, world.pan_limit_rad);
   if (a == SensingAction::kLookAtBall) {
     // Tilt down to centre the ball; markers and goals are looked at with a level camera.
@@ -47,6 +52,18 @@ HeadCommand head_command(SensingAction a, const Estimate& e, const FieldGeometry
     h.tracks_ball = true;
   }
   return h;
+}
+
+HeadCommand pace_head(HeadCommand aim, double current_pan_rad, const WorldParams& world) {
+  // A frame taken while the head turns faster than the blur limit sees nothing. While the target
+  // is well inside the view, turning at just under that limit keeps every frame; farther out the
+  // head turns at full speed to bring it in (and those frames are blurred).
+  const double dt = world.frame_dt_s();
+  const double step = kHeadPaceFractionOfBlurLimit * world.motion_blur_pan_speed_rad_s * dt;
+  const double off = aim.pan_rad - current_pan_rad;
+  if (std::abs(off) <= kHeadPaceWithinHalfView * world.camera_hfov_rad / 2.0)
+    aim.pan_rad = current_pan_rad + std::clamp(off, -step, step);
+  return aim;
 }
 
 MotionController::MotionController(const WorldParams& world, const ControlParams& params,

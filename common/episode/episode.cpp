@@ -1,6 +1,7 @@
 // The episode loop; see episode.hpp. The order inside one frame: head and motion commands from the
 // current estimate, one world step, the estimator update, then the end conditions.
 #include "episode/episode.hpp"
+#include <cstdlib>
 
 #include <algorithm>
 #include <cmath>
@@ -87,7 +88,9 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                d0 + std::sqrt(wp.ball_range_variance_cm2 + wp.ball_range_variance_per_cm * d0) *
                         start_rng.normal()),
       wrap_angle(ball_rel.angle() + wp.ball_bearing_sd_rad * start_rng.normal()), false};
-  BallPoseFilter filter(wp, cfg.filter, field);
+  // The robot knows whether it plays alone: only an opponent kicks the ball (our own kick ends the
+  // episode), so only then does its filter expect kicks.
+  BallPoseFilter filter(wp, cfg.filter, field, cfg.opponent);
   filter.reset(centre, &first_ball, filter_rng);
   MotionController motion(wp, cfg.control, field);
   motion.reset();
@@ -99,6 +102,10 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
   const auto max_frames = static_cast<std::int64_t>(std::llround(cfg.episode.time_limit_s / dt));
   const double cap = cfg.episode.opponent_distance_cap_cm;
   OpponentInformation opp{cap, cap};
+  // For the filter's kicked mode: a lower bound on the opponent's distance from the ball. Unknown
+  // (0) at the start; a look at the ball sets it (the opponent seen beside it, or none within the
+  // view's edge), and it shrinks at the opponent's walking speed.
+  double opponent_at_least_cm = 0.0;
   double since_ball_seen_s = 0.0;
   int blind_ball_looks = 0;
   bool ball_seen_this_decision = false;
@@ -167,13 +174,14 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     }
 
     Commands cmd;
-    const HeadCommand head = head_command(action, est, field, wp);
+    const HeadCommand head = std::getenv("AS_NOPACE") ? head_command(action, est, field, wp) : pace_head(head_command(action, est, field, wp), world.robot.pan_rad, wp);
     cmd.target_pan_rad = head.pan_rad;
     cmd.tilt_rad = head.tilt_rad;
     cmd.head_tracks_ball = head.tracks_ball;
     motion.command(est, cmd);
     const FrameResult fr = step(world, wp, field, cmd, world_rng);
     motion.on_event(fr.event);
+    filter.set_kick_possible(opponent_at_least_cm <= cfg.filter.ball_kick_possible_within_cm);
     filter.update(fr.observation, filter_rng);
     if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
     if (fr.event == FrameEvent::kGrabMissed) filter.on_grab_missed();
@@ -193,17 +201,20 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     const double shrink = wp.opponent_speed_cm_s * dt;
     opp.distance_cm = std::max(0.0, opp.distance_cm - shrink);
     opp.free_distance_cm = std::max(0.0, opp.free_distance_cm - shrink);
+    opponent_at_least_cm = std::max(0.0, opponent_at_least_cm - shrink);
     if (action == SensingAction::kLookAtBall && ball_det != nullptr) {
       if (opp_det != nullptr) {
         const Vec2 b = unit(ball_det->bearing_rad) * ball_det->range_cm;
         const Vec2 o = unit(opp_det->bearing_rad) * opp_det->range_cm;
         opp.distance_cm = std::min(cap, (o - b).norm());
+        opponent_at_least_cm = (o - b).norm();
       } else {
         // No opponent in view: every opponent is at least as far from the ball as the view's edge.
         const double off_axis =
             std::abs(wrap_angle(ball_det->bearing_rad - fr.observation.pan_rad));
         const double edge = std::max(0.0, wp.camera_hfov_rad / 2.0 - off_axis);
         opp.free_distance_cm = std::min(cap, ball_det->range_cm * std::sin(edge));
+        opponent_at_least_cm = std::max(opponent_at_least_cm, ball_det->range_cm * std::sin(edge));
       }
     }
     if (trace.out) {

@@ -17,11 +17,62 @@ void small_sincos(double a, double& c, double& s) {
   s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
 }
 
+// One mode's ball detection innovation for one particle.
+struct Innovation {
+  Eigen::Vector2d v;
+  Eigen::Matrix2d S;
+  double d2 = 0.0;   // squared Mahalanobis distance
+  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
+};
+
+// `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
+// measurement covariance is built at the mode's predicted bearing (the measured one when the
+// prediction sits on the particle).
+Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, const Eigen::Vector2d& z,
+                    double px, double py, double c, double s, double range_var,
+                    double across_var) {
+  const double dx = m(0) - px, dy = m(1) - py;
+  const double pn = std::sqrt(dx * dx + dy * dy);
+  const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
+  Eigen::Matrix2d R;
+  R(0, 0) = pc * pc * range_var + ps * ps * across_var;
+  R(1, 1) = ps * ps * range_var + pc * pc * across_var;
+  R(0, 1) = R(1, 0) = pc * ps * (range_var - across_var);
+  Innovation in;
+  in.S = P.topLeftCorner<2, 2>() + R;
+  in.v = z - m.head<2>();
+  const double det = in.S.determinant();
+  const Eigen::Matrix2d Sinv =
+      Eigen::Matrix2d{{in.S(1, 1), -in.S(0, 1)}, {-in.S(1, 0), in.S(0, 0)}} / det;
+  in.d2 = in.v.dot(Sinv * in.v);
+  in.lik = std::exp(-0.5 * in.d2) / std::sqrt(det);
+  return in;
+}
+
+void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Eigen::Vector2d& v,
+                    const Eigen::Matrix2d& S) {
+  const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
+  const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
+  m += K * v;
+  P -= K * PHt.transpose();
+  P = 0.5 * (P + P.transpose());
+}
+
+// Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match.
+void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
+                const Eigen::Matrix4d& P, const Eigen::Vector4d& mu) {
+  const Eigen::Vector4d d = m - mu;
+  acc += w * (P + d * d.transpose());
+}
+
 }  // namespace
 
 BallPoseFilter::BallPoseFilter(const WorldParams& world, const FilterParams& params,
-                               const FieldGeometry& field)
-    : world_(world), params_(params), field_(field) {}
+                               const FieldGeometry& field, bool opponent_plays)
+    : world_(world),
+      params_(params),
+      field_(field),
+      kicking_(opponent_plays && params.ball_kick_rate_per_s > 0.0) {}
 
 void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng) {
   const int n = params_.particle_count;
@@ -43,7 +94,7 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
   ball_held_ = false;
   ball_rejections_ = 0;
   if (first_ball != nullptr) {
-    reset_ball_from(*first_ball);
+    reset_ball_from(*first_ball, 0.0);
   } else {
     // No detection: the ball is somewhere on the field.
     const double pos_var =
@@ -51,11 +102,16 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
     const double vel_var =
         params_.ball_unknown_velocity_sd_cm_s * params_.ball_unknown_velocity_sd_cm_s;
     for (int i = 0; i < n; ++i) ball_cov_[i].diagonal() << pos_var, pos_var, vel_var, vel_var;
+    if (kicking()) {
+      kick_mean_ = ball_mean_;
+      kick_cov_ = ball_cov_;
+      kick_prob_.assign(n, 0.0);
+    }
   }
   refresh_mean();
 }
 
-void BallPoseFilter::reset_ball_from(const Detection& d) {
+void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share) {
   const double vel_var =
       params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
   const double range_var =
@@ -70,6 +126,15 @@ void BallPoseFilter::reset_ball_from(const Detection& d) {
     ball_cov_[i].setZero();
     ball_cov_[i].topLeftCorner<2, 2>() = rot * local * rot.transpose();
     ball_cov_[i](2, 2) = ball_cov_[i](3, 3) = vel_var;
+  }
+  if (kicking()) {
+    // The kicked mode starts at the detection with the kick's velocity prior.
+    const double kick_var =
+        params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
+    kick_mean_ = ball_mean_;
+    kick_cov_ = ball_cov_;
+    for (auto& P : kick_cov_) P(2, 2) = P(3, 3) = kick_var;
+    kick_prob_.assign(particle_count(), kicked_share);
   }
   ball_rejections_ = 0;
 }
@@ -120,6 +185,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
           y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
     }
+    if (kicking()) kick_mean_ = ball_mean_;
   } else {
     Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
     F(0, 2) = F(1, 3) = dt;
@@ -129,8 +195,8 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * dt * dt * dt / 2.0;
     Q(2, 2) = Q(3, 3) = q * dt * dt;
     const double hx = world_.half_length_cm(), hy = world_.half_width_cm();
-    for (int i = 0; i < particle_count(); ++i) {
-      Eigen::Vector4d& m = ball_mean_[i];
+    // Both modes roll alike; they differ in how they were entered (mix_modes).
+    const auto predict = [&](Eigen::Vector4d& m, Eigen::Matrix4d& P) {
       const double speed = std::hypot(m(2), m(3));
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
@@ -148,11 +214,57 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         m(1) = std::copysign(hy, m(1));
         m(3) = -m(3) * world_.wall_restitution;
       }
-      ball_cov_[i] = F * ball_cov_[i] * F.transpose() + Q;
+      P = F * P * F.transpose() + Q;
+    };
+    for (int i = 0; i < particle_count(); ++i) predict(ball_mean_[i], ball_cov_[i]);
+    if (kicking()) {
+      for (int i = 0; i < particle_count(); ++i) predict(kick_mean_[i], kick_cov_[i]);
+      mix_modes(dt);
     }
   }
   pending_ = {};
   pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
+}
+
+void BallPoseFilter::mix_modes(double dt) {
+  // The interacting-multiple-model step over dt: a rolling ball is kicked at the kick rate (its
+  // velocity gets the kick's prior, the position the displacement of a kick at a uniform moment
+  // within dt), a kicked ball is taken for a rolling one again at the exit rate; each mode then
+  // restarts from the mixture of what flows into it, moment-matched.
+  const double p_kick =
+      kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt) : 0.0;
+  const double p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt);
+  const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
+  Eigen::Matrix4d impulse = Eigen::Matrix4d::Zero();
+  impulse(0, 0) = impulse(1, 1) = kv * dt * dt / 3.0;
+  impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt / 2.0;
+  impulse(2, 2) = impulse(3, 3) = kv;
+  for (int i = 0; i < particle_count(); ++i) {
+    const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
+    const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
+    const double to_k = 1.0 - to_r;
+    const Eigen::Vector4d mr = ball_mean_[i], mk = kick_mean_[i];
+    const Eigen::Matrix4d Pr = ball_cov_[i], Pk = kick_cov_[i];
+    if (to_r > 1e-300) {
+      const double a = mu_r * (1.0 - p_kick) / to_r;  // of the rolling share, from rolling
+      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
+      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+      add_moment(P, a, mr, Pr, m);
+      add_moment(P, 1.0 - a, mk, Pk, m);
+      ball_mean_[i] = m;
+      ball_cov_[i] = P;
+    }
+    if (to_k > 1e-300) {
+      const double a = mu_r * p_kick / to_k;  // of the kicked share, newly kicked
+      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
+      Eigen::Matrix4d P = a * impulse;
+      add_moment(P, a, mr, Pr, m);
+      add_moment(P, 1.0 - a, mk, Pk, m);
+      kick_mean_[i] = m;
+      kick_cov_[i] = P;
+    }
+    kick_prob_[i] = to_k;
+  }
 }
 
 void BallPoseFilter::flush(Rng& rng) {
@@ -184,54 +296,63 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
 
 void BallPoseFilter::ball_update(const Detection& d) {
   const int n = particle_count();
+  const bool two = kicking();
   const double range_var =
       world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   const double across_var = across_sd * across_sd;
   if (static_cast<int>(scratch_w_.size()) < 3 * n) scratch_w_.resize(3 * n);
-  double* d2 = scratch_w_.data();
-  double* lik = d2 + n;
-  double mean_d2 = 0.0;
-  // Innovation per particle; the measurement covariance is built at the predicted bearing.
+  double* lik = scratch_w_.data();
+  double* kick_lik = lik + n;
   scratch_innov_.resize(n);
   scratch_S_.resize(n);
-  auto& innov = scratch_innov_;
-  auto& S = scratch_S_;
+  if (two) {
+    scratch_kick_innov_.resize(n);
+    scratch_kick_S_.resize(n);
+  }
+  // The gate reads normalised weights: a landmark update earlier in this frame leaves them
+  // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
+  double weighted_d2 = 0.0, weight_sum = 0.0;
   const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
   for (int i = 0; i < n; ++i) {
     const double c = cos_th_[i] * cb - sin_th_[i] * sb, s = sin_th_[i] * cb + cos_th_[i] * sb;
     const Eigen::Vector2d z(x_[i] + d.range_cm * c, y_[i] + d.range_cm * s);
-    const Eigen::Vector4d& m = ball_mean_[i];
-    // Direction of the predicted ball from the particle (the measured one when they coincide).
-    const double px = m(0) - x_[i], py = m(1) - y_[i];
-    const double pn = std::sqrt(px * px + py * py);
-    const double pc = pn > 1e-9 ? px / pn : c, ps = pn > 1e-9 ? py / pn : s;
-    Eigen::Matrix2d R;
-    R(0, 0) = pc * pc * range_var + ps * ps * across_var;
-    R(1, 1) = ps * ps * range_var + pc * pc * across_var;
-    R(0, 1) = R(1, 0) = pc * ps * (range_var - across_var);
-    S[i] = ball_cov_[i].topLeftCorner<2, 2>() + R;
-    innov[i] = z - m.head<2>();
-    const double det = S[i].determinant();
-    const Eigen::Matrix2d Sinv =
-        Eigen::Matrix2d{{S[i](1, 1), -S[i](0, 1)}, {-S[i](1, 0), S[i](0, 0)}} / det;
-    d2[i] = innov[i].dot(Sinv * innov[i]);
-    lik[i] = std::exp(-0.5 * d2[i]) / std::sqrt(det);
-    mean_d2 += w_[i] * d2[i];
+    const Innovation r =
+        innovate(ball_mean_[i], ball_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
+    scratch_innov_[i] = r.v;
+    scratch_S_[i] = r.S;
+    lik[i] = r.lik;
+    double d2 = r.d2;
+    if (two) {
+      const Innovation k =
+          innovate(kick_mean_[i], kick_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
+      scratch_kick_innov_[i] = k.v;
+      scratch_kick_S_[i] = k.S;
+      kick_lik[i] = k.lik;
+      d2 = std::min(d2, k.d2);  // a detection either mode explains is not an outlier
+    }
+    weighted_d2 += w_[i] * d2;
+    weight_sum += w_[i];
   }
-  if (mean_d2 > params_.ball_gate_chi2) {
-    // An outlier, or the ball moved (an opponent's kick): after repeated rejections re-acquire.
-    if (++ball_rejections_ >= params_.ball_reacquire_after_rejections) reset_ball_from(d);
+  if (!(weight_sum > 0.0) || weighted_d2 > params_.ball_gate_chi2 * weight_sum) {
+    // An outlier, or a ball no mode expected there: after repeated rejections re-acquire it,
+    // likely kicked (with the kicked mode) since it is not where it was.
+    if (++ball_rejections_ >= params_.ball_reacquire_after_rejections)
+      reset_ball_from(d, two ? 0.5 : 0.0);
     return;
   }
   ball_rejections_ = 0;
   for (int i = 0; i < n; ++i) {
-    const Eigen::Matrix<double, 4, 2> PHt = ball_cov_[i].leftCols<2>();
-    const Eigen::Matrix<double, 4, 2> K = PHt * S[i].inverse();  // 2x2 closed form
-    ball_mean_[i] += K * innov[i];
-    ball_cov_[i] -= K * PHt.transpose();
-    ball_cov_[i] = 0.5 * (ball_cov_[i] + ball_cov_[i].transpose());
-    w_[i] *= lik[i] + 1e-300;
+    kalman_correct(ball_mean_[i], ball_cov_[i], scratch_innov_[i], scratch_S_[i]);
+    if (!two) {
+      w_[i] *= lik[i] + 1e-300;
+      continue;
+    }
+    kalman_correct(kick_mean_[i], kick_cov_[i], scratch_kick_innov_[i], scratch_kick_S_[i]);
+    const double pr = (1.0 - kick_prob_[i]) * lik[i], pk = kick_prob_[i] * kick_lik[i];
+    const double total = pr + pk;
+    if (total > 0.0) kick_prob_[i] = pk / total;
+    w_[i] *= total + 1e-300;
   }
 }
 
@@ -292,6 +413,11 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
   gather(sin_th_);
   gather(ball_mean_);
   gather(ball_cov_);
+  if (kicking()) {
+    gather(kick_mean_);
+    gather(kick_cov_);
+    gather(kick_prob_);
+  }
   std::fill(w_.begin(), w_.end(), step);
   refresh_mean();
   // A few particles scattered around the mean for recovery from a wrong belief.
@@ -314,10 +440,15 @@ void BallPoseFilter::refresh_mean() {
     my += w * y_[i];
     mc += w * cos_th_[i];
     ms += w * sin_th_[i];
-    bx += w * ball_mean_[i](0);
-    by += w * ball_mean_[i](1);
-    bvx += w * ball_mean_[i](2);
-    bvy += w * ball_mean_[i](3);
+    // The estimate follows each particle's more probable mode: a resting ball's estimate is not
+    // stirred by the small kicked share every detection keeps (it did stir the approach: legs
+    // touched the ball twice as often), and a believed kick shows its full speed at once.
+    const Eigen::Vector4d& b =
+        kicking() && kick_prob_[i] > 0.5 ? kick_mean_[i] : ball_mean_[i];
+    bx += w * b(0);
+    by += w * b(1);
+    bvx += w * b(2);
+    bvy += w * b(3);
   }
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
   mean_ball_ = {bx, by};
@@ -332,6 +463,11 @@ void BallPoseFilter::on_grabbed(Rng& rng) {
     ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
         y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
     ball_cov_[i] = Eigen::Vector4d::Constant(held_var).asDiagonal();
+  }
+  if (kicking()) {
+    kick_mean_ = ball_mean_;
+    kick_cov_ = ball_cov_;
+    kick_prob_.assign(particle_count(), 0.0);
   }
   refresh_mean();
 }
@@ -350,6 +486,24 @@ void BallPoseFilter::on_grab_missed() {
     cov(0, 0) += v;
     cov(1, 1) += v;
   }
+  for (auto& cov : kick_cov_) {
+    cov(0, 0) += v;
+    cov(1, 1) += v;
+  }
+}
+
+Eigen::Vector4d BallPoseFilter::ball_mean(int i) const {
+  if (!kicking()) return ball_mean_[i];
+  return (1.0 - kick_prob_[i]) * ball_mean_[i] + kick_prob_[i] * kick_mean_[i];
+}
+
+Eigen::Matrix4d BallPoseFilter::ball_cov(int i) const {
+  if (!kicking()) return ball_cov_[i];
+  const Eigen::Vector4d mu = ball_mean(i);
+  Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+  add_moment(P, 1.0 - kick_prob_[i], ball_mean_[i], ball_cov_[i], mu);
+  add_moment(P, kick_prob_[i], kick_mean_[i], kick_cov_[i], mu);
+  return P;
 }
 
 Estimate BallPoseFilter::estimate() const {
@@ -406,11 +560,23 @@ Entropies BallPoseFilter::entropies(Rng& rng) {
   });
   // H_b: the moment-matched Gaussian of the ball position over particles.
   Eigen::Vector2d mu = Eigen::Vector2d::Zero();
-  for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean_[i].head<2>();
   Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector2d d = ball_mean_[i].head<2>() - mu;
-    cov += w_[i] * (ball_cov_[i].topLeftCorner<2, 2>() + d * d.transpose());
+  if (kicking()) {
+    for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean(i).head<2>();
+    const auto add = [&](double w, const Eigen::Vector4d& m, const Eigen::Matrix4d& P) {
+      const Eigen::Vector2d d = m.head<2>() - mu;
+      cov += w * (P.topLeftCorner<2, 2>() + d * d.transpose());
+    };
+    for (int i = 0; i < n; ++i) {
+      add(w_[i] * (1.0 - kick_prob_[i]), ball_mean_[i], ball_cov_[i]);
+      add(w_[i] * kick_prob_[i], kick_mean_[i], kick_cov_[i]);
+    }
+  } else {
+    for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean_[i].head<2>();
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d d = ball_mean_[i].head<2>() - mu;
+      cov += w_[i] * (ball_cov_[i].topLeftCorner<2, 2>() + d * d.transpose());
+    }
   }
   h.ball = std::log(kTwoPi * std::exp(1.0)) + 0.5 * std::log(std::max(cov.determinant(), 1e-12));
   return h;

@@ -1,5 +1,10 @@
 // The state estimator: a Rao-Blackwellised particle filter. Particles over the robot pose (kept in
-// contiguous arrays), each with a Kalman filter over the ball (x, y, vx, vy in field coordinates).
+// contiguous arrays), each with a multi-model Kalman filter over the ball (x, y, vx, vy in field
+// coordinates): an interacting-multiple-model pair of the ball-motion modes "rolling" (at rest is
+// its zero-speed case: deceleration as in the world, wall bounces) and "kicked" (entered with a
+// wide velocity prior at the kick rate), with the kicked mode's probability per particle; both
+// modes compete on every ball detection, so a kick is taken up within a few frames of being seen.
+// "Grabbed" is the held state the world announces. Without an opponent only the rolling mode runs.
 // It reads only odometry and detections (never the world's truth), and hands the controllers the
 // mean estimates and the augmented state's entropies H_r, H_b, H_θg in nats.
 // Motion updates are deferred: odometry is accumulated and applied to the particles only when a
@@ -36,7 +41,11 @@ struct Estimate {
 
 class BallPoseFilter {
  public:
-  BallPoseFilter(const WorldParams& world, const FilterParams& params, const FieldGeometry& field);
+  // With `opponent_plays` the ball may be kicked by someone else at params.ball_kick_rate_per_s;
+  // without, nothing but our robot moves it (and its kick ends the episode), and the filter runs
+  // the rolling mode only.
+  BallPoseFilter(const WorldParams& world, const FilterParams& params, const FieldGeometry& field,
+                 bool opponent_plays = false);
 
   // The initial belief: pose particles around `belief_centre`, the ball from one detection.
   void reset(const Pose& belief_centre, const Detection* first_ball, Rng& rng);
@@ -47,6 +56,9 @@ class BallPoseFilter {
   // The grab closed on nothing: the ball is not where the estimate put it. Widens the ball's
   // position uncertainty so that the next detection is accepted wherever it is.
   void on_grab_missed();
+  // Whether someone may kick the ball now (the opponent may be at it); the kicked mode is entered
+  // at the kick rate only meanwhile. True until told otherwise.
+  void set_kick_possible(bool possible) { kick_possible_ = possible; }
 
   Estimate estimate() const;
   Entropies entropies(Rng& rng);
@@ -56,25 +68,36 @@ class BallPoseFilter {
   void flush(Rng& rng);
   Pose particle_pose(int i) const { return {x_[i], y_[i], th_[i]}; }
   double particle_weight(int i) const { return w_[i]; }
-  const Eigen::Vector4d& ball_mean(int i) const { return ball_mean_[i]; }
-  const Eigen::Matrix4d& ball_cov(int i) const { return ball_cov_[i]; }
+  // Particle i's ball: the moment-matched Gaussian over its modes, and the kicked mode's share.
+  Eigen::Vector4d ball_mean(int i) const;
+  Eigen::Matrix4d ball_cov(int i) const;
+  double kicked_probability(int i) const { return kicking() ? kick_prob_[i] : 0.0; }
 
  private:
   void apply_motion(Rng& rng);
   void ball_update(const Detection& d);
   void landmark_update(const Detection& d);
   void normalise_and_maybe_resample(Rng& rng);
-  void reset_ball_from(const Detection& d);
+  // kicked_share: the kicked mode's probability afterwards (with the kicked mode).
+  void reset_ball_from(const Detection& d, double kicked_share);
   void refresh_mean();
   void set_heading(int i, double theta_rad);
+  void mix_modes(double dt_s);
+  bool kicking() const { return kicking_; }
 
   const WorldParams& world_;
   FilterParams params_;
   FieldGeometry field_;
+  bool kicking_ = false;
+  bool kick_possible_ = true;
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
   std::vector<Eigen::Vector4d> ball_mean_;
   std::vector<Eigen::Matrix4d> ball_cov_;
+  // The kicked mode per particle (only with a kick rate): its Kalman filter and probability.
+  std::vector<Eigen::Vector4d> kick_mean_;
+  std::vector<Eigen::Matrix4d> kick_cov_;
+  std::vector<double> kick_prob_;
   // Deferred motion since the last flush.
   Pose pending_;
   double pending_dist_cm_ = 0.0;
@@ -91,6 +114,8 @@ class BallPoseFilter {
   std::vector<int> scratch_idx_;
   std::vector<Eigen::Vector2d> scratch_innov_;
   std::vector<Eigen::Matrix2d> scratch_S_;
+  std::vector<Eigen::Vector2d> scratch_kick_innov_;
+  std::vector<Eigen::Matrix2d> scratch_kick_S_;
 };
 
 }  // namespace activesense

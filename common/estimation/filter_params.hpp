@@ -29,6 +29,15 @@ struct FilterParams {
   double ball_unknown_position_sd_cm = 100.0;
   double ball_unknown_velocity_sd_cm_s = 20.0;
   double ball_held_sd_cm = 1.0;
+  // The kicked ball-motion mode (see filter.hpp), run when an opponent plays: how often it kicks
+  // the ball (rate of a Poisson process; 0 turns the mode off), the kick's velocity prior, and
+  // how fast a kicked ball is taken for an ordinary rolling one again.
+  double ball_kick_rate_per_s = 1.0;
+  double ball_kick_velocity_sd_cm_s = 150.0;
+  double ball_kicked_mode_exit_rate_per_s = 0.2;
+  // The opponent kicks only at the ball: kicks are expected only while it may be this close to it
+  // (centres; it kicks at 12 + 6 + 4.2 cm, plus the detections' noise). See set_kick_possible.
+  double ball_kick_possible_within_cm = 40.0;
 };
 
 template <class P, class F>
@@ -53,6 +62,10 @@ void for_each_filter_param(P& p, F&& f) {
   f("ball_unknown_position_sd_cm", p.ball_unknown_position_sd_cm, 0.0, 10000.0);
   f("ball_unknown_velocity_sd_cm_s", p.ball_unknown_velocity_sd_cm_s, 0.0, 10000.0);
   f("ball_held_sd_cm", p.ball_held_sd_cm, 0.0, 1000.0);
+  f("ball_kick_rate_per_s", p.ball_kick_rate_per_s, 0.0, 1000.0);
+  f("ball_kick_velocity_sd_cm_s", p.ball_kick_velocity_sd_cm_s, 0.0, 10000.0);
+  f("ball_kicked_mode_exit_rate_per_s", p.ball_kicked_mode_exit_rate_per_s, 0.0, 1000.0);
+  f("ball_kick_possible_within_cm", p.ball_kick_possible_within_cm, 0.0, 10000.0);
 }
 
 }  // namespace activesense

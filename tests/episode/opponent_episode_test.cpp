@@ -92,10 +92,12 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
     const auto& last = frames.back();
     if (last["event"].get<int>() == static_cast<int>(FrameEvent::kLegsTouchedBall)) {
       // The ball's roll over the contact frame (a wall bounce in it only shortens it): the
-      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s.
+      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s. A ball our own
+      // robot pushes is not the opponent's: its gait noise moves it up to ~80 cm/s in a frame, and
+      // a wall it is pinned against puts it back 2–3 cm, so only the opponent's ball is counted.
       const auto& b = frames[frames.size() - 2];
       const double speed = (vec(last["true_ball"]) - vec(b["true_ball"])).norm() * wp.frame_rate_hz;
-      if (speed > 40.0) ++m.fast_ball_leg_failures;
+      if (speed > 40.0 && b["ball_kicked_by_opponent"].get<bool>()) ++m.fast_ball_leg_failures;
       if (b["ball_kicked_by_opponent"].get<bool>() && speed <= 40.0)
         ++m.slow_opponent_ball_failures;
     }
