@@ -1,7 +1,6 @@
 // The episode loop; see episode.hpp. The order inside one frame: head and motion commands from the
 // current estimate, one world step, the estimator update, then the end conditions.
 #include "episode/episode.hpp"
-#include <cstdlib>
 
 #include <algorithm>
 #include <cmath>
@@ -174,7 +173,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     }
 
     Commands cmd;
-    const HeadCommand head = std::getenv("AS_NOPACE") ? head_command(action, est, field, wp) : pace_head(head_command(action, est, field, wp), world.robot.pan_rad, wp);
+    const HeadCommand head =
+        pace_head(head_command(action, est, field, wp), world.robot.pan_rad, wp);
     cmd.target_pan_rad = head.pan_rad;
     cmd.tilt_rad = head.tilt_rad;
     cmd.head_tracks_ball = head.tracks_ball;

@@ -226,18 +226,18 @@ void BallPoseFilter::apply_motion(Rng& rng) {
   pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
 }
 
-void BallPoseFilter::mix_modes(double dt) {
-  // The interacting-multiple-model step over dt: a rolling ball is kicked at the kick rate (its
+void BallPoseFilter::mix_modes(double dt_s) {
+  // The interacting-multiple-model step over dt_s: a rolling ball is kicked at the kick rate (its
   // velocity gets the kick's prior, the position the displacement of a kick at a uniform moment
-  // within dt), a kicked ball is taken for a rolling one again at the exit rate; each mode then
+  // within dt_s), a kicked ball is taken for a rolling one again at the exit rate; each mode then
   // restarts from the mixture of what flows into it, moment-matched.
   const double p_kick =
-      kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt) : 0.0;
-  const double p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt);
+      kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
+  const double p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt_s);
   const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
   Eigen::Matrix4d impulse = Eigen::Matrix4d::Zero();
-  impulse(0, 0) = impulse(1, 1) = kv * dt * dt / 3.0;
-  impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt / 2.0;
+  impulse(0, 0) = impulse(1, 1) = kv * dt_s * dt_s / 3.0;
+  impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt_s / 2.0;
   impulse(2, 2) = impulse(3, 3) = kv;
   for (int i = 0; i < particle_count(); ++i) {
     const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
@@ -296,7 +296,7 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
 
 void BallPoseFilter::ball_update(const Detection& d) {
   const int n = particle_count();
-  const bool two = kicking();
+  const bool with_kicked_mode = kicking();
   const double range_var =
       world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
@@ -306,7 +306,7 @@ void BallPoseFilter::ball_update(const Detection& d) {
   double* kick_lik = lik + n;
   scratch_innov_.resize(n);
   scratch_S_.resize(n);
-  if (two) {
+  if (with_kicked_mode) {
     scratch_kick_innov_.resize(n);
     scratch_kick_S_.resize(n);
   }
@@ -323,7 +323,7 @@ void BallPoseFilter::ball_update(const Detection& d) {
     scratch_S_[i] = r.S;
     lik[i] = r.lik;
     double d2 = r.d2;
-    if (two) {
+    if (with_kicked_mode) {
       const Innovation k =
           innovate(kick_mean_[i], kick_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
       scratch_kick_innov_[i] = k.v;
@@ -338,13 +338,13 @@ void BallPoseFilter::ball_update(const Detection& d) {
     // An outlier, or a ball no mode expected there: after repeated rejections re-acquire it,
     // likely kicked (with the kicked mode) since it is not where it was.
     if (++ball_rejections_ >= params_.ball_reacquire_after_rejections)
-      reset_ball_from(d, two ? 0.5 : 0.0);
+      reset_ball_from(d, with_kicked_mode ? 0.5 : 0.0);
     return;
   }
   ball_rejections_ = 0;
   for (int i = 0; i < n; ++i) {
     kalman_correct(ball_mean_[i], ball_cov_[i], scratch_innov_[i], scratch_S_[i]);
-    if (!two) {
+    if (!with_kicked_mode) {
       w_[i] *= lik[i] + 1e-300;
       continue;
     }

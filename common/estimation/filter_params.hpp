@@ -63,8 +63,10 @@ void for_each_filter_param(P& p, F&& f) {
   f("ball_unknown_velocity_sd_cm_s", p.ball_unknown_velocity_sd_cm_s, 0.0, 10000.0);
   f("ball_held_sd_cm", p.ball_held_sd_cm, 0.0, 1000.0);
   f("ball_kick_rate_per_s", p.ball_kick_rate_per_s, 0.0, 1000.0);
-  f("ball_kick_velocity_sd_cm_s", p.ball_kick_velocity_sd_cm_s, 0.0, 10000.0);
-  f("ball_kicked_mode_exit_rate_per_s", p.ball_kicked_mode_exit_rate_per_s, 0.0, 1000.0);
+  // Neither may be 0: a kicked mode without a velocity prior is the rolling one again, and one
+  // never left would absorb every particle's ball (use ball_kick_rate_per_s 0 to turn it off).
+  f("ball_kick_velocity_sd_cm_s", p.ball_kick_velocity_sd_cm_s, 1.0, 10000.0);
+  f("ball_kicked_mode_exit_rate_per_s", p.ball_kicked_mode_exit_rate_per_s, 0.001, 1000.0);
   f("ball_kick_possible_within_cm", p.ball_kick_possible_within_cm, 0.0, 10000.0);
 }
 

@@ -46,6 +46,24 @@ TEST(Config, BadValuesNameTheFieldAndTheRange) {
   EXPECT_FALSE(config_from_json(nlohmann::json::parse(R"({"bogus": 1})")));
 }
 
+TEST(Config, TheKickedModeCannotBeMadeAbsorbingOrPriorless) {
+  // An exit rate of 0 would let the kicked mode absorb every particle's ball, a velocity prior of 0
+  // would make it the rolling mode again; a kick rate of 0 is the way to turn it off.
+  auto r = config_from_json(
+      nlohmann::json::parse(R"({"filter": {"ball_kicked_mode_exit_rate_per_s": 0}})"));
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error(),
+            "filter.ball_kicked_mode_exit_rate_per_s must be between 0.001 and 1000, got 0");
+  r = config_from_json(nlohmann::json::parse(R"({"filter": {"ball_kick_velocity_sd_cm_s": 0}})"));
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error(), "filter.ball_kick_velocity_sd_cm_s must be between 1 and 10000, got 0");
+  EXPECT_FALSE(config_from_json(
+      nlohmann::json::parse(R"({"filter": {"ball_kick_possible_within_cm": -1}})")));
+  EXPECT_FALSE(
+      config_from_json(nlohmann::json::parse(R"({"filter": {"ball_kick_rate_per_s": 1e9}})")));
+  EXPECT_TRUE(config_from_json(nlohmann::json::parse(R"({"filter": {"ball_kick_rate_per_s": 0}})")));
+}
+
 Result<ExperimentConfig> parse(const char* text) {
   return config_from_json(nlohmann::json::parse(text));
 }

@@ -27,7 +27,7 @@ struct Measured {
   double min_centre_distance_cm = 1e9;
   int opponent_ball_hits = 0;           // frames the opponent's ball met our body
   int kick_failures = 0;                // episodes ended as the paper's case 3
-  int fast_ball_leg_failures = 0;       // ... by a ball arriving faster than our robot moves it
+  int fast_ball_leg_failures = 0;       // ... by the opponent's ball arriving fast
   int slow_opponent_ball_failures = 0;  // ... by the opponent's ball, slowed to walking pace
   int blocked_looks = 0;  // ball looks without a ball but with the opponent in its way
   int blocked_looks_counted_blind = 0;  // ... after which the blind-look run did not restart

@@ -153,8 +153,10 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 156, seen 159, within at every mark 97.
-TEST_F(KickTracking, AWatchedKickedBallIsKeptInAClearMajority) {
+// Measured at the defaults (200 trials): kept 156, seen 159. The stricter reading — within two
+// diameters at every 0.5 s mark — holds in 97 only, not a majority: at 1–2 m a single detection
+// is off by 11–16 cm, and the first frames after a kick lag (reported, not asserted).
+TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
             << c.kept << " of " << c.trials << " (seen " << c.seen
