@@ -55,13 +55,13 @@ HeadCommand head_command(SensingAction a, const Estimate& e, const FieldGeometry
 }
 
 HeadCommand pace_head(HeadCommand aim, double current_pan_rad, const WorldParams& world) {
-  // A frame taken while the head turns faster than the blur limit sees nothing. While the target
-  // is well inside the view, turning at just under that limit keeps every frame; farther out the
-  // head turns at full speed to bring it in (and those frames are blurred).
+  // A frame taken while the head turns faster than the blur limit sees nothing. While a tracked
+  // ball is well inside the view, turning at just under that limit keeps every frame; farther out
+  // the head turns at full speed to bring it in (and those frames are blurred).
   const double dt = world.frame_dt_s();
   const double step = kHeadPaceFractionOfBlurLimit * world.motion_blur_pan_speed_rad_s * dt;
   const double off = aim.pan_rad - current_pan_rad;
-  if (std::abs(off) <= kHeadPaceWithinHalfView * world.camera_hfov_rad / 2.0)
+  if (aim.tracks_ball && std::abs(off) <= kHeadPaceWithinHalfView * world.camera_hfov_rad / 2.0)
     aim.pan_rad = current_pan_rad + std::clamp(off, -step, step);
   return aim;
 }

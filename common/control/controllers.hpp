@@ -31,8 +31,9 @@ std::array<double, kSensingActionCount> target_pans(const Estimate& e, const Fie
 HeadCommand head_command(SensingAction action, const Estimate& e, const FieldGeometry& field,
                          const WorldParams& world);
 
-// The pan a frame from now may take, from where the head is: under the blur limit while the target
-// lies within kHeadPaceWithinHalfView of the half field of view, else as the command says.
+// The pan a frame from now may take, from where the head is: while the head tracks the ball and the
+// aim lies within kHeadPaceWithinHalfView of the half field of view, under the blur limit (so
+// every frame sees the ball); else as the command says (landmark looks turn at full speed).
 inline constexpr double kHeadPaceFractionOfBlurLimit = 0.95;
 inline constexpr double kHeadPaceWithinHalfView = 0.8;
 HeadCommand pace_head(HeadCommand aim, double current_pan_rad, const WorldParams& world);
