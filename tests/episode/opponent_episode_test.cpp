@@ -27,7 +27,7 @@ struct Measured {
   double min_centre_distance_cm = 1e9;
   int opponent_ball_hits = 0;           // frames the opponent's ball met our body
   int kick_failures = 0;                // episodes ended as the paper's case 3
-  int fast_ball_leg_failures = 0;       // ... by a ball arriving faster than our robot moves it
+  int fast_ball_leg_failures = 0;       // ... by the opponent's ball arriving fast
   int slow_opponent_ball_failures = 0;  // ... by the opponent's ball, slowed to walking pace
   int blocked_looks = 0;  // ball looks without a ball but with the opponent in its way
   int blocked_looks_counted_blind = 0;  // ... after which the blind-look run did not restart
@@ -92,10 +92,12 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
     const auto& last = frames.back();
     if (last["event"].get<int>() == static_cast<int>(FrameEvent::kLegsTouchedBall)) {
       // The ball's roll over the contact frame (a wall bounce in it only shortens it): the
-      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s.
+      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s. A ball our own
+      // robot pushes is not the opponent's: its gait noise moves it up to ~80 cm/s in a frame, and
+      // a wall it is pinned against puts it back 2–3 cm, so only the opponent's ball is counted.
       const auto& b = frames[frames.size() - 2];
       const double speed = (vec(last["true_ball"]) - vec(b["true_ball"])).norm() * wp.frame_rate_hz;
-      if (speed > 40.0) ++m.fast_ball_leg_failures;
+      if (speed > 40.0 && b["ball_kicked_by_opponent"].get<bool>()) ++m.fast_ball_leg_failures;
       if (b["ball_kicked_by_opponent"].get<bool>() && speed <= 40.0)
         ++m.slow_opponent_ball_failures;
     }
