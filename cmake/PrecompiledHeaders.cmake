@@ -6,8 +6,11 @@
 # at -O0. A consumer whose flags would make GCC reject the PCH fails the build: CMake passes
 # -Winvalid-pch, and -Werror makes it an error. httplib is left out: its CPPHTTPLIB_* defines come
 # only with PkgConfig::HTTPLIB, and a PCH must see the same defines as the files that use it.
-# ACTIVESENSE_PCH=OFF builds without (to check that every file includes what it uses).
-option(ACTIVESENSE_PCH "Use precompiled headers" ON)
+# Off by default, on in scripts/test's sanitizer builds (where the time goes): with the PCH, GCC 12
+# at -O3 reports a false -Warray-bounds inside std::string (char_traits.h, from
+# services/api/submission.cpp), which -Werror makes a failed release build; the sanitizer builds
+# at -O1 compile cleanly with it. Off also checks that every file includes what it uses.
+option(ACTIVESENSE_PCH "Use precompiled headers" OFF)
 
 set(activesense_pch_std_headers
     <algorithm> <array> <atomic> <chrono> <cmath> <cstdint> <cstdio> <cstring> <filesystem>
