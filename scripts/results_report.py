@@ -231,8 +231,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   docking penalties), then look at landmarks when that pays. Our policy does look away more
   than pointing, and it is paid in goals (%d vs %d) and in miss distance (%.1f vs %.1f cm), but it
   pays more for it in lost balls (%d vs %d) and kick failures (%d vs %d, of which about 5 %% of
-  kicks fail by the spec's chance alone). Those penalties are what keep its mean return below
-  pointing's.
+  kicks fail by the spec's chance alone). Those penalties are what keep its mean return from
+  rising above pointing's (paired, the two are not separable; see the claims table).
 - Why LSPI does not find the better trade-off here, as far as we could tell: the six distance
   intervals put every state beyond 65 cm into one block, and within a block Q is linear in the
   entropies, while the risk of losing the ball rises steeply with the time since the ball was
@@ -260,12 +260,18 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   the loss in failures nearly cancel (here, slightly to the loss), and neither the paper's basis
   nor the richer ones above let LSPI tell the safe glances from the costly ones; we have not found
   the mechanism beyond that.
-- With the opponent, every strategy loses the ball in about %.0f %% of the episodes: the opponent
-  walks to the ball and kicks it away at 180 cm/s in a random direction, and after that no sensing
-  choice finds it within the 4 s of the lost-ball rule. The no-opponent policy and the adapted one
-  lose it equally often, so warm start vs scratch is a comparison between two equally bad runs.
-  The cause is in the world (the opponent as the spec defines it), not in the features we could
-  find; we report the failure rather than retune the opponent.""" % (
+- With the opponent (one kick, solid bodies, the multi-model ball filter, the head paced while
+  it tracks the ball) watching the kick does keep the ball, as the paper's premise has it: in
+  tests/estimation/kick_tracking_test.cpp a watched kick is lost within 4 s about half as often as
+  one met looking at the target goal. Over whole episodes the strategies lose the ball in %s.
+  Warm start adapts the no-opponent policy (lost balls %.1f %% → %.1f %%, return %+.2f, both
+  paired tests in the claims table), but the adapted policy is not separable from tuned pointing
+  (return %+.2f, p %s), and learning from scratch for as long ends better (lost %.1f %%, return
+  %.2f against %.2f; the claims table reads the paired tests as reversed). Nor does the adapted
+  policy look at the ball more when the opponent is near it, as the paper's does: with the ball
+  within %d cm it looks at the ball in %.0f %% of its decisions at o_d under 30 cm and in %.0f %% at
+  100 cm or more (from scratch: %.0f %% and %.0f %%). What the opponent claims need beyond this
+  world we have not found; the counts are reported as they are.""" % (
     share(ev, "learned", is_ball, 0, 30), share(ev, "pointing", is_ball, 0, 30),
     share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
     share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
@@ -284,7 +290,19 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     L["goals"], L["kick_failures"], L["lost_balls"], L["return_mean"],
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
     100 - share(ev, "learned", is_ball, 0, 30),
-    100 * sum(r["summary"]["lost_ball_fraction"] for r in opp["results"]) / len(opp["results"]))
+    ", ".join("%s %.1f %%" % (short(r), 100 * r["summary"]["lost_ball_fraction"])
+              for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])),
+    100 * oppn["learned"]["lost_ball_fraction"], 100 * oppn["opponent-warm"]["lost_ball_fraction"],
+    paired(opp, "opponent-warm", "learned", "opponent return")["return_difference"]["mean"],
+    paired(opp, "opponent-warm", "pointing", "opponent return")["return_difference"]["mean"],
+    p_text(paired(opp, "opponent-warm", "pointing", "opponent return")["return_difference"]["p"]),
+    100 * oppn["opponent-scratch"]["lost_ball_fraction"], oppn["opponent-scratch"]["return_mean"],
+    oppn["opponent-warm"]["return_mean"],
+    [r for r in opp["results"] if short(r) == "opponent-warm"][0]["opponent_profile"]["ball_within_cm"],
+    opponent_share(opp, "opponent-warm", "near_ball", 0, 30)[0],
+    opponent_share(opp, "opponent-warm", "near_ball", 100)[0],
+    opponent_share(opp, "opponent-scratch", "near_ball", 0, 30)[0],
+    opponent_share(opp, "opponent-scratch", "near_ball", 100)[0])
 
 last = learned[-1]
 reach_text = (("warm start reaches the scratch run's final return (%.2f, mean of its last three "
@@ -376,7 +394,7 @@ when o_d is small). The adapted policy, ball within %d cm: %.0f %% ball looks at
 ![lost balls with the opponent](img/fig3c.png)
 ![return with the opponent](img/fig3d.png)
 
-## What the learned policy does (analysis of the earlier world; to be rewritten from these numbers)
+## What the learned policy does
 
 %s
 
