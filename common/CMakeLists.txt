@@ -7,12 +7,14 @@ add_library(as_base INTERFACE)
 target_include_directories(as_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 
 add_library(as_policy policy/basis.cpp policy/sensing_policy.cpp policy/policy_file.cpp
-                      policy/state_json.cpp policy/decision.cpp)
+                      policy/state_json.cpp policy/decision.cpp policy/policy_signature.cpp)
 # Installed as activesense::policy (see "The policy package" below), so its include directory is
-# its own rather than as_base's, and it links nothing but nlohmann-json.
+# its own rather than as_base's, and it links nothing but nlohmann-json and OpenSSL's libcrypto
+# (the Ed25519 check of signed policies).
+find_package(OpenSSL REQUIRED)
 target_include_directories(as_policy PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                             $<INSTALL_INTERFACE:include/activesense>)
-target_link_libraries(as_policy PUBLIC nlohmann_json::nlohmann_json)
+target_link_libraries(as_policy PUBLIC nlohmann_json::nlohmann_json OpenSSL::Crypto)
 set_target_properties(as_policy PROPERTIES EXPORT_NAME policy OUTPUT_NAME activesense_policy)
 
 # What configures an experiment's episodes, without the code that runs them: the header-only
@@ -95,7 +97,7 @@ foreach(t as_dds as_wire)
   activesense_forbid_links(${t} as_episode as_sim as_estimation as_control as_config
                            as_training Eigen3::Eigen)
 endforeach()
-# The policy room is what a robot links: nlohmann-json and nothing else of the project.
+# The policy room is what a robot links: nlohmann-json, libcrypto and nothing else of the project.
 activesense_forbid_links(as_policy as_params as_sim as_estimation as_control as_episode as_config
                          as_lspi as_training as_evaluation as_dds as_wire as_proto
                          CycloneDDS::ddsc SQLite::SQLite3 Eigen3::Eigen Threads::Threads)
@@ -113,7 +115,8 @@ set(activesense_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/activesense)
 install(TARGETS as_policy EXPORT activesensePolicyTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT policy)
 install(FILES policy/augmented_state.hpp policy/basis.hpp policy/decision.hpp
-              policy/policy_file.hpp policy/sensing_policy.hpp policy/state_json.hpp
+              policy/policy_file.hpp policy/policy_signature.hpp policy/sensing_policy.hpp
+              policy/state_json.hpp
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/activesense/policy COMPONENT policy)
 install(FILES status/result.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/activesense/status
         COMPONENT policy)

@@ -48,6 +48,7 @@ activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_cont
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_control as_episode)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
+activesense_test(test_policy_signature SOURCES policy/signature_test.cpp LIBS as_policy)
 # `policy act` and `policy pull` as processes, pull against a running service (DDS domain 198).
 activesense_test(test_policy_cli SOURCES policy/robot_cli_test.cpp LIBS as_policy SQLite::SQLite3
                  PkgConfig::HTTPLIB)

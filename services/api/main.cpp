@@ -25,6 +25,7 @@ namespace {
 
 constexpr const char* kHelp = R"(usage: activesense-api [FLAGS]
        activesense-api token create|list|revoke ... (see activesense-api token --help)
+       activesense-api signing-key show-public [--db PATH] [--signing-key FILE]
 
 Serves the experiment API (/api/v1, JSON) over HTTP and keeps every experiment, batch, policy
 version and evaluation in an SQLite database; meets learners and workers over DDS only.
@@ -48,6 +49,9 @@ version and evaluation in an SQLite database; meets learners and workers over DD
                          with mode 0600 when missing). Every route but /healthz, /version, the
                          dashboard's files and /metrics needs a token (see `token create`)
   --metrics-need-token   /metrics needs a read token too
+  --signing-key FILE     the Ed25519 key every policy file served is signed with (header
+                         X-Policy-Signature; default DB.signing-key, made with mode 0600 when
+                         missing). Robots verify with its public key: `signing-key show-public`
   --token-rate-per-s R   requests per second each token may make, beyond a burst (default 0: no
                          limit); over it: 429 with Retry-After
   --token-burst N        the burst (default 20)
@@ -199,12 +203,53 @@ int run_token(const std::vector<std::string>& all) {
   return fail("no free token id after 3 tries", 1);
 }
 
+constexpr const char* kSigningKeyHelp =
+    R"(usage: activesense-api signing-key show-public [--db PATH] [--signing-key FILE]
+
+Prints the public key (PEM) of the key activesense-api signs policy files with, for robots
+(`activesense policy act/pull --public-key FILE`); its key id goes to stderr. The key is made
+(mode 0600) when it does not exist yet, as the API does at its first start.
+
+  --db PATH            the results database (default activesense.sqlite)
+  --signing-key FILE   the signing key (default DB.signing-key)
+)";
+
+// `activesense-api signing-key show-public`: exit 0, 2 for bad input, 1 for a key not usable.
+int run_signing_key(const std::vector<std::string>& all) {
+  using namespace activesense;
+  const auto fail = [](const std::string& m, int code = 2) {
+    std::cerr << "activesense-api signing-key: " << m << '\n';
+    return code;
+  };
+  if (all.size() < 2 || all[1] == "--help" || all[1] == "-h") {
+    std::cout << kSigningKeyHelp;
+    return all.size() < 2 ? 2 : 0;
+  }
+  if (all[1] != "show-public")
+    return fail("unknown subcommand '" + all[1].substr(0, 64) + "' (show-public)");
+  auto flags = cli::parse_flags({all.begin() + 2, all.end()}, {"db", "signing-key"}, {"help"});
+  if (!flags) return fail(flags.error());
+  if (flags->has("help")) {
+    std::cout << kSigningKeyHelp;
+    return 0;
+  }
+  const std::string db_path = flags->get("db").value_or("activesense.sqlite");
+  const std::string key_path = flags->get("signing-key").value_or(db_path + ".signing-key");
+  auto key = PolicySigningKey::load_or_make(key_path);
+  if (!key) return fail(key.error(), 1);
+  std::cout << key->public_key().pem();
+  std::cerr << "activesense-api signing-key: key id " << key->public_key().key_id() << " ("
+            << key_path << ")\n";
+  return std::cout ? 0 : 1;
+}
+
 }  // namespace
 
 int run_api(int argc, char** argv) {
   using namespace activesense;
   std::vector<std::string> args(argv + 1, argv + argc);
   if (!args.empty() && args[0] == "token") return run_token(args);
+  if (!args.empty() && args[0] == "signing-key") return run_signing_key(args);
   const std::set<std::string> with_value = {"listen",
                                             "port-file",
                                             "db",
@@ -217,7 +262,8 @@ int run_api(int argc, char** argv) {
                                             "token-key",
                                             "token-rate-per-s",
                                             "token-burst",
-                                            "max-header-bytes"};
+                                            "max-header-bytes",
+                                            "signing-key"};
   auto flags = service::parse_service_flags(args, with_value, {"metrics-need-token"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
@@ -309,6 +355,12 @@ int run_api(int argc, char** argv) {
                                            stored->size());
     if (!key) return fail(key.error());
     o.token_key = std::move(key.value());
+    const std::string signing_path = flags->get("signing-key").value_or(db_path + ".signing-key");
+    auto signing = PolicySigningKey::load_or_make(signing_path);
+    if (!signing) return fail(signing.error());
+    std::cerr << "activesense-api: policies are signed with key "
+              << signing->public_key().key_id() << " (" << signing_path << ")\n";
+    o.signing_key = std::move(signing.value());
   }
   api::Metrics metrics;
   api::BridgeOptions bo;

@@ -351,6 +351,8 @@ struct ApiServer::Impl {
   std::atomic<bool> listen_returned{false};
   int listening_fd = -1;  // the bound socket, set while binding
   TokenBuckets buckets;
+  std::mutex signatures_mutex;
+  std::unordered_map<std::string, std::string> signatures;  // policy sha256 (hex) -> signature line
 
   Impl(ServerOptions o, ResultsDb& d, Metrics& m, ServerHooks h)
       : options(std::move(o)),
@@ -924,7 +926,23 @@ struct ApiServer::Impl {
       return;
     }
     res.status = 200;
+    if (options.signing_key)
+      res.set_header("X-Policy-Signature", signature_of(p.value()->sha256, p.value()->bytes));
     res.set_content(std::move(p.value()->bytes), "application/json");
+  }
+
+  // Ed25519 is deterministic: a policy's signature line is computed once per key and kept (robots
+  // polling the latest policy ask for the same bytes again and again).
+  std::string signature_of(const std::string& sha256_hex, const std::string& bytes) {
+    {
+      std::lock_guard lock(signatures_mutex);
+      if (auto it = signatures.find(sha256_hex); it != signatures.end()) return it->second;
+    }
+    std::string line = options.signing_key->signature_line(bytes);
+    std::lock_guard lock(signatures_mutex);
+    if (signatures.size() >= 4096) signatures.clear();  // bounded: one run has some hundreds
+    signatures.emplace(sha256_hex, line);
+    return line;
   }
 
   void warm_start(const std::string& id, const httplib::Request& req, httplib::Response& res) {

@@ -20,6 +20,7 @@
 
 #include "dashboard_files.hpp"
 #include "metrics.hpp"
+#include "policy/policy_signature.hpp"
 #include "results_db.hpp"
 #include "status/result.hpp"
 
@@ -45,6 +46,10 @@ struct ServerOptions {
   // Requests per second each token may make (a token bucket of `token_burst`); 0: no limit.
   double token_rate_per_s = 0;
   double token_burst = 20;
+  // Signs every policy file served (X-Policy-Signature: the FILE.sig line of its exact bytes,
+  // policy_signature.hpp). Without one the policy routes answer no signature (tests only: the
+  // process always has one).
+  std::optional<PolicySigningKey> signing_key;
 };
 
 // What the HTTP side asks of the rest of the process.

@@ -2,6 +2,8 @@
 #include "api_client.hpp"
 
 #include <httplib.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 
 #include <algorithm>
 #include <cctype>
@@ -64,7 +66,7 @@ std::string shown_seconds(double s) {
 Result<ApiUrl> parse_api_url(std::string_view text, std::string_view source) {
   const auto bad = [&](const std::string& why) {
     return Result<ApiUrl>::failure(std::string(source) +
-                                   " must be a URL http://HOST[:PORT] (e.g. " + kDefaultApiUrl +
+                                   " must be a URL http[s]://HOST[:PORT] (e.g. " + kDefaultApiUrl +
                                    "), got '" + printable(text, 200) + "': " + why);
   };
   if (text.size() > 2048) return bad("longer than 2048 characters");
@@ -208,6 +210,32 @@ std::string experiment_path(const wire::ExperimentId& id, std::string_view suffi
   return "/experiments/" + id.str() + std::string(suffix);
 }
 
+Status check_client_options(const ApiUrl& url, ClientOptions& o) {
+  std::string source = "--ca-cert";
+  if (o.ca_cert_path.empty()) {
+    const char* env = std::getenv("ACTIVESENSE_CA_CERT");
+    if (!env || !*env) return ok_status();
+    // The environment may be set for other APIs than this one: it applies to https only.
+    if (url.scheme != "https") return ok_status();
+    o.ca_cert_path = env;
+    source = "ACTIVESENSE_CA_CERT";
+  }
+  if (url.scheme != "https")
+    return error_status(source + " is for an https:// API; " + url.text() + " is plain HTTP");
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(o.ca_cert_path, ec))
+    return error_status(source + " " + printable(o.ca_cert_path, 300) + " is not a file");
+  std::FILE* f = std::fopen(o.ca_cert_path.c_str(), "rb");
+  if (!f) return error_status(source + " " + printable(o.ca_cert_path, 300) + " cannot be read");
+  X509* cert = PEM_read_X509(f, nullptr, nullptr, nullptr);
+  std::fclose(f);
+  if (!cert)
+    return error_status(source + " " + printable(o.ca_cert_path, 300) +
+                        " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
+  X509_free(cert);
+  return ok_status();
+}
+
 ApiClient::ApiClient(ApiUrl url, ClientOptions options)
     : url_(std::move(url)),
       options_(options),
@@ -225,6 +253,10 @@ ApiClient::ApiClient(ApiUrl url, ClientOptions options)
   http_->set_keep_alive(true);
   http_->set_follow_location(false);
   if (!options_.bearer_token.empty()) http_->set_bearer_token_auth(options_.bearer_token.c_str());
+  if (url_.scheme == "https") {
+    http_->enable_server_certificate_verification(true);
+    if (!options_.ca_cert_path.empty()) http_->set_ca_cert_path(options_.ca_cert_path.c_str());
+  }
 }
 
 ApiClient::~ApiClient() = default;
@@ -286,8 +318,28 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
       case httplib::Error::Read:
         return R::failure(where +
                               ": no complete answer (the connection closed, or nothing came "
-                              "for the read timeout)",
+                              "for the read timeout)" +
+                              (url_.scheme == "http"
+                                   ? "; if the API serves HTTPS (--tls-cert), use https://"
+                                   : ""),
                           ErrorKind::kUnavailable);
+      case httplib::Error::SSLServerVerification:
+        return R::failure(
+            "the API at " + url_.text() + " presented a certificate that does not verify (" +
+                X509_verify_cert_error_string(http_->get_openssl_verify_result()) +
+                "): a server with a private or self-signed certificate needs --ca-cert PEM "
+                "(or $ACTIVESENSE_CA_CERT) naming its CA",
+            ErrorKind::kUnavailable);
+      case httplib::Error::SSLConnection:
+        return R::failure("no TLS connection to the API at " + url_.text() +
+                              " (the handshake failed; if it serves plain HTTP, use http://)",
+                          ErrorKind::kUnavailable);
+      case httplib::Error::SSLLoadingCerts:
+        return R::failure("the CA certificates for " + url_.text() + " could not be loaded" +
+                              (options_.ca_cert_path.empty()
+                                   ? std::string(" (the system's)")
+                                   : " from " + printable(options_.ca_cert_path, 300)),
+                          ErrorKind::kInvalidArgument);
       case httplib::Error::Write:
         return R::failure(where + ": the request could not be sent", ErrorKind::kUnavailable);
       default:
@@ -295,7 +347,8 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
     }
   }
   ApiAnswer answer{res.status, std::move(body), res.get_header_value("Content-Type"),
-                   res.get_header_value("ETag"), res.get_header_value("Location")};
+                   res.get_header_value("ETag"), res.get_header_value("Location"),
+                   res.get_header_value("X-Policy-Signature")};
   if ((answer.status >= 200 && answer.status < 300) ||
       (answer.status == 304 && !if_none_match.empty()))
     return answer;

@@ -47,6 +47,10 @@ Result<std::string> resolve_token(const std::string* token_flag, const std::stri
 
 struct ClientOptions {
   std::string bearer_token;  // sent as Authorization: Bearer when not empty
+  // https:// only: the CA certificate(s) (PEM) the server's certificate must chain to, for a
+  // private CA; empty: $ACTIVESENSE_CA_CERT when set, else the system's CAs. The server is always
+  // verified (its chain and its name): there is no option to skip that.
+  std::string ca_cert_path;
   double connect_timeout_s = 5.0;
   double read_timeout_s = 30.0;  // per read: a server that stops answering mid-way ends the call
   std::size_t max_answer_bytes = std::size_t{64} << 20;  // after decompression
@@ -58,7 +62,16 @@ struct ApiAnswer {
   std::string content_type;
   std::string etag;
   std::string location;
+  std::string policy_signature;  // X-Policy-Signature (policy routes)
 };
+
+// The options checked against the URL before a request: --ca-cert (or $ACTIVESENSE_CA_CERT,
+// resolved into `o`) with an https:// URL only, a readable file of PEM certificates.
+Status check_client_options(const ApiUrl& url, ClientOptions& o);
+
+inline constexpr const char* kCaCertHelp =
+    "  --ca-cert PEM      for an https:// API: the CA certificate its certificate is verified\n"
+    "                     against (default: $ACTIVESENSE_CA_CERT, else the system's CAs)\n";
 
 // Percent-encodes a query parameter's value (unreserved characters kept).
 std::string url_encode(std::string_view value);

@@ -22,6 +22,8 @@
 #include "config/experiment_config.hpp"
 #include "flags.hpp"
 #include "policy/policy_file.hpp"
+#include "policy/policy_signature.hpp"
+#include "policy_key.hpp"
 #include "progress.hpp"
 #include "results_tables.hpp"
 
@@ -36,6 +38,8 @@ constexpr const char* kApiHelp =
     "  --token T          the bearer token (default: $ACTIVESENSE_TOKEN)\n"
     "  --token-file F     a file holding it (default: $ACTIVESENSE_TOKEN_FILE, else\n"
     "                     results/cluster/token, the write token scripts/run leaves)\n"
+    "  --ca-cert PEM      for an https:// API: the CA certificate its certificate is verified\n"
+    "                     against (default: $ACTIVESENSE_CA_CERT, else the system's CAs)\n"
     "  --help             this text\n";
 
 constexpr const char* kSubmitHelp = R"(usage: activesense submit CONFIG.json [FLAGS]
@@ -86,8 +90,10 @@ constexpr const char* kPolicyHelp = R"(usage: activesense policy ID -o FILE [FLA
        activesense policy act --policy FILE [--state STATE.json]     (see policy act --help)
 
 Downloads a policy file of an experiment (what a robot runs) and writes it to FILE atomically
-(a temporary file renamed over FILE, so FILE is the old file or the whole new one). The answer
-is checked to be a policy file before anything is written. `act` and `pull` are subcommands, not
+(a temporary file renamed over FILE, so FILE is the old file or the whole new one), and its
+signature to FILE.sig likewise. The answer's signature (X-Policy-Signature) is verified against
+the public key and the answer checked to be a policy file of that experiment before anything is
+written. `act` and `pull` are subcommands, not
 experiment ids (the API's ids are exp-<12 hex>; fetch an experiment named act or pull with
 `policy pull --experiment act -o FILE`).
 
@@ -126,7 +132,7 @@ struct Parsed {
 
 Result<Parsed> parse_command(std::vector<std::string> args, std::set<std::string> with_value,
                              std::set<std::string> switches) {
-  with_value.insert({"api", "token", "token-file"});
+  with_value.insert({"api", "token", "token-file", "ca-cert"});
   switches.insert("help");
   Parsed p;
   std::vector<std::string> rest;
@@ -158,6 +164,8 @@ Result<ApiClient> client_from(const Flags& flags) {
   if (!bearer) return bearer.error_value();
   ClientOptions options;
   options.bearer_token = std::move(bearer.value());
+  if (auto ca = flags.get("ca-cert")) options.ca_cert_path = *ca;
+  if (Status s = check_client_options(url.value(), options); !s) return s.error_value();
   return ApiClient(url.value(), options);
 }
 
@@ -457,10 +465,10 @@ int policy_command(const std::vector<std::string>& args) {
     return args[0] == "act" ? policy_act_command(rest) : policy_pull_command(rest);
   }
   const Reporter r{"policy"};
-  auto p = parse_command(args, {"version", "out"}, {});
+  auto p = parse_command(args, {"version", "out", "public-key"}, {});
   if (!p) return r.usage(p.error());
   if (p->flags.has("help")) {
-    std::cout << kPolicyHelp << kApiHelp;
+    std::cout << kPolicyHelp << kPublicKeyHelp << kApiHelp;
     return 0;
   }
   auto id = one_id(*p);
@@ -479,19 +487,24 @@ int policy_command(const std::vector<std::string>& args) {
   const auto out = p->flags.get("out");
   if (!out) return r.usage("-o FILE is required (where to write the policy)");
   if (Status s = check_output_file("out", *out); !s) return r.usage(s.error());
+  const auto key_path = p->flags.get("public-key");
+  auto key = resolve_public_key(key_path ? &*key_path : nullptr);
+  if (!key) return r.usage(key.error());
   auto client = client_from(p->flags);
   if (!client) return r.usage(client.error());
   auto answer = client->request("GET", experiment_path(*id, "/policies/" + version));
   if (!answer) return r.api(answer.error());
-  // A robot runs what is written here: only a policy file that parses replaces FILE.
-  const auto j = json::parse(answer->body, nullptr, false);
-  if (j.is_discarded())
-    return r.api("the API's answer is not JSON, so not a policy file; " + *out + " not written");
-  auto policy = policy_from_json(j);
-  if (!policy)
-    return r.api("the API's answer is not a policy file (" + policy.error() + "); " + *out +
-                 " not written");
-  if (Status s = write_atomically(*out, answer->body); !s) return r.api(s.error());
+  // A robot runs what is written here: only a signed policy file of this experiment replaces FILE.
+  if (answer->policy_signature.empty())
+    return r.api("the API's answer has no X-Policy-Signature; " + *out + " not written");
+  auto policy =
+      verify_signed_policy(answer->body, answer->policy_signature, key.value(), "the API's answer");
+  if (!policy) return r.api(printable(policy.error(), 400) + "; " + *out + " not written");
+  if (policy->experiment != id->str())
+    return r.api("the API answered a policy of experiment '" + printable(policy->experiment, 64) +
+                 "', not " + id->str() + "; " + *out + " not written");
+  if (Status s = write_signed_pair(*out, answer->body, answer->policy_signature); !s)
+    return r.api(s.error());
   std::cerr << "activesense policy: wrote " << *out << " (experiment "
             << printable(policy->experiment, 64) << ", policy version " << policy->policy_version
             << (answer->etag.empty() ? "" : ", ETag " + printable(answer->etag, 80)) << ")\n";
