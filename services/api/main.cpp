@@ -27,11 +27,11 @@ constexpr const char* kHelp = R"(usage: activesense-api [FLAGS]
        activesense-api token create|list|revoke ... (see activesense-api token --help)
        activesense-api signing-key show-public [--db PATH] [--signing-key FILE]
 
-Serves the experiment API (/api/v1, JSON) over HTTP and keeps every experiment, batch, policy
+Serves the experiment API (/api/v1, JSON) over HTTP (or HTTPS) and keeps every experiment, batch, policy
 version and evaluation in an SQLite database; meets learners and workers over DDS only.
 
   --listen HOST:PORT     where to listen (default 127.0.0.1:8080); port 0: any free port. The
-                         bound address is printed as "listening on http://HOST:PORT"
+                         bound address is printed as "listening on http[s]://HOST:PORT"
   --port-file FILE       also write the bound port to FILE
   --db PATH              the results database (default activesense.sqlite)
   --learner-timeout-s S  a learner without a heartbeat for S seconds is gone (default 5)
@@ -49,6 +49,9 @@ version and evaluation in an SQLite database; meets learners and workers over DD
                          with mode 0600 when missing). Every route but /healthz, /version, the
                          dashboard's files and /metrics needs a token (see `token create`)
   --metrics-need-token   /metrics needs a read token too
+  --tls-cert PEM         serve HTTPS with this certificate (chain) ...
+  --tls-key PEM          ... and its private key (both or neither; unencrypted PEM). Clients
+                         then use https:// URLs (and --ca-cert for a private CA)
   --signing-key FILE     the Ed25519 key every policy file served is signed with (header
                          X-Policy-Signature; default DB.signing-key, made with mode 0600 when
                          missing). Robots verify with its public key: `signing-key show-public`
@@ -263,7 +266,9 @@ int run_api(int argc, char** argv) {
                                             "token-rate-per-s",
                                             "token-burst",
                                             "max-header-bytes",
-                                            "signing-key"};
+                                            "signing-key",
+                                            "tls-cert",
+                                            "tls-key"};
   auto flags = service::parse_service_flags(args, with_value, {"metrics-need-token"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-api: " << m << '\n';
@@ -325,6 +330,16 @@ int run_api(int argc, char** argv) {
   if (Status s = cli::read_number<double>(flags.value(), "token-burst", o.token_burst, 1, 1e6); !s)
     return fail(s.error());
   o.metrics_need_token = flags->has("metrics-need-token");
+  {
+    const auto cert = flags->get("tls-cert"), key = flags->get("tls-key");
+    if (cert.has_value() != key.has_value())
+      return fail("--tls-cert and --tls-key go together (HTTPS needs the certificate and its key)");
+    if (cert) {
+      if (Status s = api::check_tls_files(*cert, *key); !s) return fail(s.error());
+      o.tls_cert_path = *cert;
+      o.tls_key_path = *key;
+    }
+  }
   auto domain = service::domain_options(flags.value());
   if (!domain) return fail(domain.error());
   // An unusable Cyclone configuration is the operator's input: say so (exit 2) before the database
@@ -382,7 +397,7 @@ int run_api(int argc, char** argv) {
     std::cerr << "activesense-api: " << port.error() << '\n';
     return 1;
   }
-  std::cout << "listening on http://" << o.host << ":" << port.value() << std::endl;
+  std::cout << "listening on " << (o.tls_cert_path.empty() ? "http" : "https") << "://" << o.host << ":" << port.value() << std::endl;
   if (port_file) {
     std::ofstream out(*port_file);
     out << port.value() << '\n';

@@ -14,6 +14,12 @@
 #include <unordered_map>
 #include <vector>
 
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
+
+#include <filesystem>
+
 #include "access_tokens.hpp"
 #include "crypto.hpp"
 #include "page_token.hpp"
@@ -338,7 +344,52 @@ bool none_match(const std::string& header, const std::string& etag) {
   return false;
 }
 
+std::unique_ptr<httplib::Server> make_server(const ServerOptions& o) {
+  if (o.tls_cert_path.empty()) return std::make_unique<httplib::Server>();
+  return std::make_unique<httplib::SSLServer>(o.tls_cert_path.c_str(), o.tls_key_path.c_str());
+}
+
 }  // namespace
+
+Status check_tls_files(const std::string& cert_path, const std::string& key_path) {
+  const auto open_pem = [](const std::string& path, const char* flag) -> Result<std::FILE*> {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+      return Result<std::FILE*>::failure(std::string(flag) + " " + path + " is not a file");
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return Result<std::FILE*>::failure(std::string(flag) + " " + path + " cannot be read");
+    return f;
+  };
+  auto cf = open_pem(cert_path, "--tls-cert");
+  if (!cf) return cf.error_value();
+  X509* cert = PEM_read_X509(cf.value(), nullptr, nullptr, nullptr);
+  std::fclose(cf.value());
+  if (!cert)
+    return error_status("--tls-cert " + cert_path +
+                        " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
+  auto kf = open_pem(key_path, "--tls-key");
+  if (!kf) {
+    X509_free(cert);
+    return kf.error_value();
+  }
+  // No password callback that could prompt: an encrypted key is refused.
+  EVP_PKEY* key = PEM_read_PrivateKey(
+      kf.value(), nullptr, [](char*, int, int, void*) { return 0; }, nullptr);
+  std::fclose(kf.value());
+  if (!key) {
+    X509_free(cert);
+    return error_status("--tls-key " + key_path +
+                        " holds no unencrypted PEM private key (-----BEGIN PRIVATE KEY----- ...)");
+  }
+  const bool match = X509_check_private_key(cert, key) == 1;
+  EVP_PKEY_free(key);
+  X509_free(cert);
+  ERR_clear_error();
+  if (!match)
+    return error_status("--tls-key " + key_path + " is not the key of the certificate in " +
+                        cert_path);
+  return ok_status();
+}
 
 struct ApiServer::Impl {
   ServerOptions options;
@@ -346,7 +397,9 @@ struct ApiServer::Impl {
   Metrics& metrics;
   ServerHooks hooks;
   std::vector<Route> routes = make_routes();
-  httplib::Server http;
+  // An SSLServer for HTTPS: the same class to every use below.
+  std::unique_ptr<httplib::Server> server = make_server(options);
+  httplib::Server& http = *server;
   std::thread listener;
   std::atomic<bool> listen_returned{false};
   int listening_fd = -1;  // the bound socket, set while binding
@@ -993,6 +1046,11 @@ ApiServer::~ApiServer() { stop(); }
 Result<int> ApiServer::start() {
   Impl& s = *impl_;
   httplib::Server& http = s.http;
+  if (!http.is_valid())
+    return Result<int>::failure("the TLS certificate or key could not be loaded (--tls-cert " +
+                                    s.options.tls_cert_path + ", --tls-key " +
+                                    s.options.tls_key_path + ")",
+                                ErrorKind::kInvalidArgument);
   const int threads = s.options.threads, max_queue = s.options.max_queue;
   http.new_task_queue = [threads, max_queue] { return new BoundedQueue(threads, max_queue); };
   http.set_tcp_nodelay(true);

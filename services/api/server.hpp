@@ -50,7 +50,14 @@ struct ServerOptions {
   // policy_signature.hpp). Without one the policy routes answer no signature (tests only: the
   // process always has one).
   std::optional<PolicySigningKey> signing_key;
+  // HTTPS (httplib::SSLServer, OpenSSL) when both are set: the certificate chain and its private
+  // key, PEM files (checked by check_tls_files first).
+  std::string tls_cert_path, tls_key_path;
 };
+
+// The certificate and key files an HTTPS server would use: readable PEM, a certificate chain and
+// a private key that belong together. The message names the file and what is wrong.
+Status check_tls_files(const std::string& cert_path, const std::string& key_path);
 
 // What the HTTP side asks of the rest of the process.
 struct ServerHooks {

@@ -20,12 +20,14 @@
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "policy/policy_file.hpp"
+#include "policy/policy_signature.hpp"
 #include "results_tables.hpp"
 
 namespace {
@@ -123,6 +125,17 @@ std::string valid_policy_text(std::int64_t version) {
   return activesense::policy_to_json(f).dump(2);
 }
 
+// The key the fake API signs policies with, and its public half as a file for --public-key.
+const activesense::PolicySigningKey& fake_signing_key() {
+  static const auto key = activesense::PolicySigningKey::from_seed(std::string(32, 'f')).value();
+  return key;
+}
+std::string fake_public_key_file() {
+  const std::string path = testing::TempDir() + "/fake_api_" + std::to_string(getpid()) + ".pub";
+  std::ofstream(path) << fake_signing_key().public_key().pem();
+  return path;
+}
+
 // The API's routes and JSON shapes (DESIGN13 "The API"), in memory. Every GET of an experiment
 // moves it one step along its script: PENDING, three training steps, tuning, evaluation, done.
 class FakeApi {
@@ -139,6 +152,11 @@ class FakeApi {
   void set_policy_body(std::string body) {
     std::lock_guard lock(mutex_);
     policy_body_ = std::move(body);
+  }
+  // The X-Policy-Signature answered instead of the body's own ("": none; nullopt: the body's).
+  void set_signature(std::optional<std::string> line) {
+    std::lock_guard lock(mutex_);
+    signature_override_ = std::move(line);
   }
 
  private:
@@ -291,6 +309,10 @@ class FakeApi {
           [this](const httplib::Request&, httplib::Response& res) {
             std::lock_guard lock(mutex_);
             res.set_header("ETag", "\"sha256-abc\"");
+            const std::string line = signature_override_
+                                         ? *signature_override_
+                                         : fake_signing_key().signature_line(policy_body_);
+            if (!line.empty()) res.set_header("X-Policy-Signature", line);
             res.set_content(policy_body_, "application/json");
           });
     s.Post(R"(/api/v1/experiments/([^/]+)/stop)",
@@ -321,6 +343,7 @@ class FakeApi {
 
   std::mutex mutex_;
   std::string policy_body_ = valid_policy_text(2);
+  std::optional<std::string> signature_override_;
   std::map<std::string, Experiment> experiments_;
   std::vector<std::string> order_;
   std::atomic<int> posts_{0};
@@ -867,22 +890,62 @@ TEST(CliCommands, PolicyIsWrittenAtomicallyAndOnlyWhenItIsAPolicy) {
   FakeApi api;
   const std::string out = testing::TempDir() + "/downloaded_policy.json";
   std::filesystem::remove(out);
-  const CliRun r = cli("policy exp-000000000001 --version 2 -o " + out + " --api " + api.url());
+  const std::string key = " --public-key " + fake_public_key_file();
+  const CliRun r =
+      cli("policy exp-000000000001 --version 2 -o " + out + " --api " + api.url() + key);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("policy version 2"), std::string::npos) << r.err;
-  auto read = activesense::read_policy_file(out);
+  auto read = activesense::read_signed_policy_file(out, fake_signing_key().public_key());
   ASSERT_TRUE(read) << read.error();
   EXPECT_EQ(read->policy_version, 2);
-  // An answer that is not a policy file leaves the file as it was.
-  api.set_policy_body(R"({"format": "something else"})");
-  const CliRun bad = cli("policy exp-000000000001 --out " + out + " --api " + api.url());
-  EXPECT_EQ(bad.code, 1);
-  EXPECT_NE(bad.err.find("not a policy file"), std::string::npos) << bad.err;
-  EXPECT_TRUE(activesense::read_policy_file(out));
+  const std::string written = slurp(out), written_sig = slurp(out + ".sig");
+  // Without a public key nothing is asked: the answer could not be verified.
+  const int before = api.requests();
+  const CliRun no_key = cli("policy exp-000000000001 -o " + out + " --api " + api.url(),
+                            "ACTIVESENSE_PUBLIC_KEY=");
+  EXPECT_EQ(no_key.code, 2);
+  EXPECT_NE(no_key.err.find("no public key"), std::string::npos) << no_key.err;
+  EXPECT_EQ(api.requests(), before);
+  // An answer that is not a policy file, one whose signature does not verify, one of another
+  // experiment and one with no signature: each leaves the pair as it was.
+  const std::vector<std::pair<std::function<void()>, std::string>> bad_answers = {
+      {[&] { api.set_policy_body(R"({"format": "something else"})"); },
+       "not an activesense policy file"},
+      {[&] {
+         api.set_policy_body(valid_policy_text(3));
+         api.set_signature(fake_signing_key().signature_line(valid_policy_text(4)));
+       },
+       "the signature is of other bytes"},
+      {[&] {
+         auto forged = fake_signing_key().signature_line(valid_policy_text(3));
+         forged.back() = forged.back() == '0' ? '1' : '0';
+         api.set_signature(forged);
+       },
+       "does not verify"},
+      {[&] {
+         api.set_signature(std::nullopt);
+         auto other = json::parse(valid_policy_text(3));
+         other["experiment"] = "exp-00000000000b";
+         api.set_policy_body(other.dump());
+       },
+       "not exp-000000000001"},
+      {[&] {
+         api.set_policy_body(valid_policy_text(3));
+         api.set_signature("");
+       },
+       "no X-Policy-Signature"},
+  };
+  for (const auto& [make, words] : bad_answers) {
+    make();
+    const CliRun bad = cli("policy exp-000000000001 --out " + out + " --api " + api.url() + key);
+    EXPECT_EQ(bad.code, 1) << words;
+    EXPECT_NE(bad.err.find(words), std::string::npos) << bad.err;
+    EXPECT_EQ(slurp(out), written) << words;
+    EXPECT_EQ(slurp(out + ".sig"), written_sig) << words;
+  }
   // No temporary file is left behind.
   for (const auto& entry : std::filesystem::directory_iterator(testing::TempDir()))
-    EXPECT_EQ(entry.path().filename().string().find(".downloaded_policy.json.tmp"),
-              std::string::npos);
+    EXPECT_EQ(entry.path().filename().string().find(".downloaded_policy.json"), std::string::npos);
 }
 
 TEST(CliCommands, ResultsAsTablesAndAsJson) {

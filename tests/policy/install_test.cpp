@@ -1,7 +1,8 @@
 // The policy package as a robot uses it: `cmake --install --component policy` into a fresh prefix
 // installs exactly the policy room (headers, static library, activesenseConfig.cmake + version
 // file); tests/policy_consumer, configured and built out of tree against that prefix, reads a
-// policy downloaded from a running activesense-api (a learner and a worker on loopback DDS) and
+// policy downloaded from a running activesense-api (a learner and a worker on loopback DDS),
+// verifies its signature with the API's public key (and refuses it with a byte changed), and
 // decides on augmented states recorded by the same episodes (`train --save-samples`, whose weights
 // equal the service's); its actions and Q-values equal the learner's policy code's bit for bit,
 // and `activesense policy act` on the same states prints the same lines.
@@ -45,6 +46,7 @@ TEST(PolicyPackage, AnOutOfTreeConsumerDecidesAsTheLearnerBitForBit) {
       "include/activesense/policy/basis.hpp",
       "include/activesense/policy/decision.hpp",
       "include/activesense/policy/policy_file.hpp",
+      "include/activesense/policy/policy_signature.hpp",
       "include/activesense/policy/sensing_policy.hpp",
       "include/activesense/policy/state_json.hpp",
       "include/activesense/random/rng.hpp",
@@ -120,10 +122,27 @@ TEST(PolicyPackage, AnOutOfTreeConsumerDecidesAsTheLearnerBitForBit) {
   Rng rng(1);
 
   const fs::path consumer_out = cl.dir / "consumer.out", act_out = cl.dir / "act.out";
+  const std::string& public_key = cl.public_key_path;
   ASSERT_EQ(
       shell(quoted((consumer / "policy_consumer").string()) + " " + quoted(policy_path.string()) +
-            " " + quoted(states_path.string()) + " > " + quoted(consumer_out.string())),
+            " " + quoted(public_key) + " " + quoted(states_path.string()) + " > " +
+            quoted(consumer_out.string())),
       0);
+  // The consumer refuses the same policy with one byte changed (its signature no longer fits).
+  {
+    std::string changed = read_text(policy_path);
+    changed[changed.find("\"weights\"") + 12] ^= 1;
+    const fs::path tampered = cl.dir / "tampered.json";
+    std::ofstream(tampered, std::ios::binary) << changed;
+    fs::copy_file(policy_path.string() + ".sig", tampered.string() + ".sig");
+    const std::string err = (cl.dir / "tampered.err").string();
+    EXPECT_EQ(shell(quoted((consumer / "policy_consumer").string()) + " " +
+                    quoted(tampered.string()) + " " + quoted(public_key) + " " +
+                    quoted(states_path.string()) + " > /dev/null 2> " + quoted(err)),
+              2);
+    EXPECT_NE(read_text(err).find("the signature is of other bytes"), std::string::npos)
+        << read_text(err);
+  }
   ASSERT_EQ(shell(quoted(ACTIVESENSE_CLI) + " policy act --policy " + quoted(policy_path.string()) +
                   " < " + quoted(states_path.string()) + " > " + quoted(act_out.string())),
             0);

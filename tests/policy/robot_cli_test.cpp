@@ -3,7 +3,8 @@
 // opponent policy's state without the opponent fields, a huge line, a bad policy file) refused
 // naming the problem, exit 2; on standard input a bad line is an error line and the loop goes on.
 // pull against a running service: a reader looping on the file while it is replaced never sees a
-// partial file; 304 while the experiment is stalled (its only worker killed), a new file when new
+// partial file; the file's signature FILE.sig is the API's and verifies, a damaged one is fetched
+// again; 304 while the experiment is stalled (its only worker killed), a new file when new
 // versions appear (a worker started again), a restarted pull costs a 304; bad flags (hostile ids,
 // --every 0/nan/-1, an unwritable -o) exit 2 naming the problem.
 #include <fcntl.h>
@@ -14,6 +15,7 @@
 #include <cerrno>
 
 #include "policy/policy_file.hpp"
+#include "policy/policy_signature.hpp"
 #include "policy/state_json.hpp"
 #include "robot_harness.hpp"
 
@@ -73,7 +75,7 @@ TEST(PolicyAct, AStateFileAndStandardInputGiveTheSameDecision) {
   const fs::path policy = write_policy(dir, false);
   const std::string state = state_to_json(a_state(42.0)).dump();
   const fs::path state_file = write_file(dir / "state.json", state);
-  const CliRun one = cli(dir, "policy act --policy " + quoted(policy.string()) + " --state " +
+  const CliRun one = cli(dir, "policy act --allow-unsigned --policy " + quoted(policy.string()) + " --state " +
                                   quoted(state_file.string()));
   ASSERT_EQ(one.code, 0) << one.err;
   const Json answer = Json::parse(one.out);
@@ -87,12 +89,76 @@ TEST(PolicyAct, AStateFileAndStandardInputGiveTheSameDecision) {
       std::string(name_of(greedy_action(file->policy.basis, file->policy.weights, a_state(42.0)))));
   const fs::path lines =
       write_file(dir / "states.jsonl", state + "\n" + state_to_json(a_state(70.0)).dump() + "\n");
-  const CliRun many = cli(dir, "policy act --policy " + quoted(policy.string()), lines.string());
+  const CliRun many = cli(dir, "policy act --allow-unsigned --policy " + quoted(policy.string()), lines.string());
   ASSERT_EQ(many.code, 0) << many.err;
   const auto out = lines_of(many.out);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_EQ(out[0] + "\n", one.out);
   EXPECT_NE(out[1], out[0]);
+}
+
+// By default act uses a policy only when FILE.sig verifies against the public key (--public-key
+// or $ACTIVESENSE_PUBLIC_KEY); it then decides exactly as on the same file with --allow-unsigned.
+// Every other pair is refused, exit 2, naming what is wrong; without a key it refuses too.
+TEST(PolicyAct, ActsOnlyOnAFileWhoseSignatureVerifies) {
+  ::unsetenv("ACTIVESENSE_PUBLIC_KEY");
+  const fs::path dir = fresh_dir("robot-act-signed");
+  const fs::path policy = write_policy(dir, false);
+  const PolicySigningKey key = PolicySigningKey::from_seed(std::string(32, 's')).value();
+  const PolicySigningKey other = PolicySigningKey::from_seed(std::string(32, 'o')).value();
+  const std::string bytes = read_text(policy);
+  write_file(policy.string() + ".sig", key.signature_line(bytes) + "\n");
+  const fs::path pub = write_file(dir / "public.pem", key.public_key().pem());
+  const fs::path priv = write_file(dir / "signing.key", key.pem());
+  const fs::path state_file = write_file(dir / "state.json", state_to_json(a_state(42.0)).dump());
+  const std::string act = "policy act --state " + quoted(state_file.string()) + " --policy ";
+
+  const CliRun plain = cli(dir, "policy act --allow-unsigned --state " +
+                                    quoted(state_file.string()) + " --policy " +
+                                    quoted(policy.string()));
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  EXPECT_NE(plain.err.find("without a signature check (--allow-unsigned)"), std::string::npos)
+      << plain.err;
+  const CliRun good = cli(dir, act + quoted(policy.string()) + " --public-key " + quoted(pub.string()));
+  ASSERT_EQ(good.code, 0) << good.err;
+  EXPECT_EQ(good.out, plain.out);
+  EXPECT_EQ(good.err, "");
+  ::setenv("ACTIVESENSE_PUBLIC_KEY", pub.c_str(), 1);
+  const CliRun by_env = cli(dir, act + quoted(policy.string()));
+  ::unsetenv("ACTIVESENSE_PUBLIC_KEY");
+  ASSERT_EQ(by_env.code, 0) << by_env.err;
+  EXPECT_EQ(by_env.out, plain.out);
+
+  // The refusals: each a file pair of its own beside the good one.
+  const auto pair = [&](const std::string& name, const std::string& body, const std::string& sig) {
+    const fs::path p = write_file(dir / name, body);
+    if (!sig.empty()) write_file(p.string() + ".sig", sig);
+    return quoted(p.string());
+  };
+  std::string flipped = bytes;
+  flipped[bytes.find("\"weights\"") + 20] ^= 1;
+  const std::string k = " --public-key " + quoted(pub.string());
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {act + quoted(policy.string()), "no public key to verify policies with"},
+      {act + pair("nosig.json", bytes, "") + k, "has no signature"},
+      {act + pair("flipped.json", flipped, key.signature_line(bytes)) + k,
+       "the signature is of other bytes"},
+      {act + pair("other.json", bytes, other.signature_line(bytes)) + k,
+       "signed by key " + other.public_key().key_id()},
+      {act + pair("garbage.json", bytes, "garbage") + k, "not an activesense policy signature"},
+      {act + pair("empty.json", bytes, "\n") + k, "is empty"},
+      {act + quoted(policy.string()) + " --public-key " + quoted(priv.string()),
+       "holds a private key"},
+      {act + quoted(policy.string()) + " --public-key " + quoted((dir / "none.pem").string()),
+       "does not exist"},
+      {act + quoted(policy.string()) + k + " --allow-unsigned", "exclude each other"},
+  };
+  for (const auto& [args, expect] : cases) {
+    const CliRun r = cli(dir, args);
+    EXPECT_EQ(r.code, 2) << args << ": " << r.err;
+    EXPECT_EQ(r.out, "") << args;
+    EXPECT_NE(r.err.find(expect), std::string::npos) << args << ": " << r.err;
+  }
 }
 
 // Every bad state, as a --state file (exit 2 naming the problem) and as a line on standard input
@@ -134,7 +200,7 @@ TEST(PolicyAct, BadStatesAreRefusedNamingTheProblem) {
   for (const Case& c : cases) {
     const fs::path file = write_file(dir / (c.name + ".json"), c.text);
     const CliRun r =
-        cli(dir, "policy act --policy " + quoted(c.policy) + " --state " + quoted(file.string()));
+        cli(dir, "policy act --allow-unsigned --policy " + quoted(c.policy) + " --state " + quoted(file.string()));
     EXPECT_EQ(r.code, 2) << c.name << ": " << r.out << r.err;
     EXPECT_NE(r.err.find("activesense policy act: "), std::string::npos) << c.name << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.name << ": " << r.err;
@@ -142,7 +208,7 @@ TEST(PolicyAct, BadStatesAreRefusedNamingTheProblem) {
     // On standard input, between two good lines.
     const fs::path lines =
         write_file(dir / (c.name + ".jsonl"), good + "\n" + c.text + "\n" + good);
-    const CliRun s = cli(dir, "policy act --policy " + quoted(c.policy), lines.string());
+    const CliRun s = cli(dir, "policy act --allow-unsigned --policy " + quoted(c.policy), lines.string());
     EXPECT_EQ(s.code, 2) << c.name << ": " << s.err;
     const auto out = lines_of(s.out);
     ASSERT_EQ(out.size(), 3u) << c.name << ": " << s.out;
@@ -162,7 +228,7 @@ TEST(PolicyAct, BadStatesAreRefusedNamingTheProblem) {
   }
   // An empty line is answered too (every line gets one answer, so a bridge stays in step).
   const fs::path empty = write_file(dir / "empty.jsonl", good + "\n\n" + good + "\n");
-  const CliRun e = cli(dir, "policy act --policy " + quoted(policy.string()), empty.string());
+  const CliRun e = cli(dir, "policy act --allow-unsigned --policy " + quoted(policy.string()), empty.string());
   EXPECT_EQ(e.code, 2);
   const auto out = lines_of(e.out);
   ASSERT_EQ(out.size(), 3u) << e.out;
@@ -181,16 +247,16 @@ TEST(PolicyAct, BadFlagsAndPolicyFilesExitTwo) {
   const fs::path half = write_file(dir / "half.json", read_text(policy).substr(0, 300));
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"policy act", "--policy FILE is required"},
-      {"policy act --policy " + quoted((dir / "nope.json").string()), "does not exist"},
-      {"policy act --policy " + quoted(dir.string()), "is a directory"},
-      {"policy act --policy " + quoted(half.string()), "is not valid JSON"},
-      {"policy act --policy " + quoted(short_policy.string()), "weights, basis kwok-fox-2004"},
-      {"policy act --policy " + quoted(future_policy.string()), "format_version"},
-      {"policy act --policy " + quoted(policy.string()) + " --state " +
+      {"policy act --allow-unsigned --policy " + quoted((dir / "nope.json").string()), "does not exist"},
+      {"policy act --allow-unsigned --policy " + quoted(dir.string()), "is a directory"},
+      {"policy act --allow-unsigned --policy " + quoted(half.string()), "is not valid JSON"},
+      {"policy act --allow-unsigned --policy " + quoted(short_policy.string()), "weights, basis kwok-fox-2004"},
+      {"policy act --allow-unsigned --policy " + quoted(future_policy.string()), "format_version"},
+      {"policy act --allow-unsigned --policy " + quoted(policy.string()) + " --state " +
            quoted((dir / "nope.json").string()),
        "does not exist"},
-      {"policy act --policy " + quoted(policy.string()) + " --policy x", "given twice"},
-      {"policy act --policy " + quoted(policy.string()) + " --frobnicate", "unknown flag"},
+      {"policy act --allow-unsigned --policy " + quoted(policy.string()) + " --policy x", "given twice"},
+      {"policy act --allow-unsigned --policy " + quoted(policy.string()) + " --frobnicate", "unknown flag"},
   };
   for (const auto& [args, expect] : cases) {
     const CliRun r = cli(dir, args);
@@ -204,7 +270,22 @@ TEST(PolicyPull, BadFlagsExitTwoBeforeAnyRequest) {
   const std::string out = quoted((dir / "p.json").string());
   // Port 1: nothing listens there, so a case that reached a request would exit 1, not 2.
   const std::string api = " --api http://127.0.0.1:1";
+  const PolicySigningKey key = PolicySigningKey::from_seed(std::string(32, 'p')).value();
+  const fs::path pub = write_file(dir / "public.pem", key.public_key().pem());
+  const fs::path priv = write_file(dir / "signing.key", key.pem());
+  const fs::path ca = write_file(dir / "ca.pem", "not a certificate");
+  ::setenv("ACTIVESENSE_PUBLIC_KEY", pub.c_str(), 1);
   const std::vector<std::pair<std::string, std::string>> cases = {
+      {"policy pull --experiment exp-1 -o " + out + " --public-key " + quoted(priv.string()),
+       "holds a private key"},
+      {"policy pull --experiment exp-1 -o " + out + " --public-key " + quoted(dir.string()),
+       "is a directory"},
+      {"policy pull --experiment exp-1 -o " + out + " --public-key ''", "does not exist"},
+      {"policy pull --experiment exp-1 -o " + out + " --ca-cert " + quoted(ca.string()),
+       "is for an https:// API"},
+      {"policy pull --experiment exp-1 -o " + out + " --ca-cert " + quoted(ca.string()) +
+           " --api https://127.0.0.1:1",
+       "holds no PEM certificate"},
       {"policy pull -o " + out, "--experiment ID is required"},
       {"policy pull --experiment exp-1", "-o FILE is required"},
       {"policy pull --experiment ../etc -o " + out, "--experiment"},
@@ -369,6 +450,10 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
     fs::remove(file);
     EXPECT_TRUE(eventually([&] { return fs::exists(file) && read_text(file) == latest->body; }))
         << pull.log();
+    // A signature damaged beside an intact file: the pair no longer verifies, so it is fetched.
+    const std::string sig = latest->get_header_value("X-Policy-Signature") + "\n";
+    { std::ofstream(file.string() + ".sig", std::ios::trunc) << "garbage\n"; }
+    EXPECT_TRUE(eventually([&] { return read_text(file.string() + ".sig") == sig; })) << pull.log();
   }
   pull.terminate();
   pull.wait(10);
@@ -376,13 +461,16 @@ TEST(PolicyPull, KeepsAFileCurrentWith304sAndNeverAPartialFile) {
   EXPECT_EQ(bad_reads, 0) << "first bad read: " << first_bad << " (read errors: " << read_errors
                           << ")";
   const std::string log = pull.log();
-  EXPECT_GE(count_of(log, "wrote "), 4) << log;  // new versions, then the two repairs
+  EXPECT_GE(count_of(log, "wrote "), 5) << log;  // new versions, then the three repairs
   EXPECT_NE(log.find("policy version " + std::to_string(batches)), std::string::npos) << log;
   // The file is the API's latest, byte for byte; no temporary file is left next to it.
   auto latest = cl.api->client()->Get((path + "/policies/latest").c_str());
   ASSERT_TRUE(latest);
   EXPECT_EQ(read_text(file), latest->body);
-  EXPECT_EQ(std::distance(fs::directory_iterator(file.parent_path()), fs::directory_iterator()), 1);
+  EXPECT_EQ(std::distance(fs::directory_iterator(file.parent_path()), fs::directory_iterator()), 2);
+  // Beside it its signature, the API's, which verifies with the cluster's public key.
+  EXPECT_EQ(read_text(file.string() + ".sig"), latest->get_header_value("X-Policy-Signature") + "\n");
+  EXPECT_TRUE(read_signed_policy_file(file.string(), cl.public_key()));
 
   // A pull started again offers the file's own ETag: a 304, the file untouched.
   const FileId final_file = file_id(file);

@@ -10,6 +10,7 @@
 #include <map>
 
 #include "api/api_harness.hpp"
+#include "policy/policy_signature.hpp"
 
 namespace activesense::robot_test {
 
@@ -50,6 +51,7 @@ struct Cluster {
   std::string domain;
   std::unique_ptr<ApiProcess> api;
   std::string read_token;
+  std::string public_key_path;
   std::map<std::string, std::unique_ptr<ChildProcess>> processes;
 
   Cluster(const std::string& name, int domain_id)
@@ -59,6 +61,11 @@ struct Cluster {
     // environment) carry one.
     read_token = make_token(api->db_path(), "read");
     ::setenv("ACTIVESENSE_TOKEN", read_token.c_str(), 1);
+    // ... and the API's public key, which `policy`, `policy pull` and `policy act` verify with.
+    public_key_path = (dir / "policy-signing.pub").string();
+    shell("'" ACTIVESENSE_API "' signing-key show-public --db '" + api->db_path() + "' > '" +
+          public_key_path + "' 2>/dev/null");
+    ::setenv("ACTIVESENSE_PUBLIC_KEY", public_key_path.c_str(), 1);
     processes["learner"] = std::make_unique<ChildProcess>(
         ACTIVESENSE_LEARNER,
         std::vector<std::string>{"--domain", domain, "--id", "learner", "--state-dir",
@@ -73,6 +80,7 @@ struct Cluster {
   }
   void kill(const std::string& id) { processes.erase(id); }  // SIGKILL
   std::string url() const { return "http://127.0.0.1:" + std::to_string(api->port()); }
+  PolicyPublicKey public_key() const { return PolicyPublicKey::read_pem_file(public_key_path).value(); }
   Json get(const std::string& path) const { return body_of(api->client()->Get(path.c_str())); }
   std::string logs() const {
     std::string out;

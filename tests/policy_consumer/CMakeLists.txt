@@ -1,6 +1,7 @@
 # A robot's program in miniature, built out of tree against an installed activesense package
 # (tests/policy/install_test.cpp configures it with -DCMAKE_PREFIX_PATH=<install prefix>). It sees
-# only what find_package(activesense) gives: activesense::policy and nlohmann-json.
+# only what find_package(activesense) gives: activesense::policy, with nlohmann-json and
+# OpenSSL's libcrypto.
 cmake_minimum_required(VERSION 3.25)
 project(activesense_policy_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 20)
