@@ -56,6 +56,11 @@ if(TARGET test_policy_cli)
   add_dependencies(test_policy_cli activesense activesense-api activesense-learner
                    activesense-worker)
 endif()
+# HTTPS end to end with certificates the test makes (DDS domains 103-104).
+activesense_test(test_tls SOURCES api/tls_test.cpp LIBS as_policy SQLite::SQLite3 PkgConfig::HTTPLIB)
+if(TARGET test_tls)
+  add_dependencies(test_tls activesense activesense-api activesense-learner activesense-worker)
+endif()
 # The installed package built against by tests/policy_consumer (DDS domain 197). Release builds
 # only: under the sanitizers the installed library carries their instrumentation, which a
 # consumer built with plain flags cannot link (the package is installed from a release build).

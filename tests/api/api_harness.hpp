@@ -61,9 +61,11 @@ class ApiProcess {
     // Every route but /healthz, /version, /metrics and the dashboard's files needs a token: the
     // tests' clients carry a write token made before the API starts.
     token_ = make_token((dir / "results.sqlite").string(), "write");
-    std::vector<std::string> args = {"--listen",    "127.0.0.1:0",
-                                     "--db",        (dir / "results.sqlite").string(),
-                                     "--port-file", port_file_.string()};
+    std::vector<std::string> args = {"--db", (dir / "results.sqlite").string(), "--port-file",
+                                     port_file_.string()};
+    // Any free port on 127.0.0.1 unless the test names where.
+    if (std::find(extra.begin(), extra.end(), "--listen") == extra.end())
+      args.insert(args.end(), {"--listen", "127.0.0.1:0"});
     // A DDS domain of the API tests' own (150-164) unless the test names one.
     if (std::find(extra.begin(), extra.end(), "--domain") == extra.end())
       extra.insert(extra.end(), {"--domain", "150"});
