@@ -1,5 +1,6 @@
-// libFuzzer target: a policy file as a robot or worker reads it (read_policy_file; the signature
-// check is to come). An accepted policy must survive its round trip and act on a state.
+// libFuzzer target: a policy file as a worker reads it, or a robot with --allow-unsigned
+// (read_policy_file; fuzz_signed_policy adds the signature check). An accepted policy must survive
+// its round trip.
 #include <cstdlib>
 #include <iostream>
 
