@@ -99,10 +99,11 @@ TEST(PolicySignature, OpensslAgreesThatTheSignatureIsOfTheExactBytes) {
   const std::string bytes = policy_text("exp-aaaaaaaaaaaa", 1);
   const fs::path path = write_signed(dir, "policy.json", bytes, key);
   write_file(dir / "public.pem", key.public_key().pem());
-  const std::string hex_sig = key.signature_line(bytes).substr(key.signature_line(bytes).size() - 128);
-  write_file(dir / "sig.hex", hex_sig);
   const std::string d = quoted(dir);
-  ASSERT_EQ(std::system(("xxd -r -p " + d + "/sig.hex > " + d + "/sig.bin").c_str()), 0);
+  // The README's command: the sixth field of FILE.sig, as bytes.
+  ASSERT_EQ(std::system(("cut -d' ' -f6 " + d + "/policy.json.sig | xxd -r -p > " + d + "/sig.bin")
+                            .c_str()),
+            0);
   EXPECT_EQ(std::system(("openssl pkeyutl -verify -pubin -inkey " + d + "/public.pem -rawin -in " +
                          d + "/policy.json -sigfile " + d + "/sig.bin > /dev/null 2>&1")
                             .c_str()),
