@@ -100,7 +100,7 @@ if(TARGET test_cli_api)
 endif()
 # ... and against the real activesense-api (when it is part of the build).
 if(TARGET activesense-api)
-  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_base LABELS services)
+  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_policy LABELS services)
   if(TARGET test_cli_e2e)
     target_compile_definitions(test_cli_e2e PRIVATE
       ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")

@@ -18,6 +18,7 @@
 #include <string>
 #include <thread>
 
+#include "policy/policy_signature.hpp"
 #include "support/api_token.hpp"
 #include "support/child_process.hpp"
 
@@ -56,6 +57,13 @@ class Api {
       if (!process_->running()) break;
     }
     EXPECT_GT(port_, 0) << process_->log();
+    // ... and verify policies with the API's public key (its key is made at the first start).
+    const std::string public_key = dir + "/policy-signing.pub";
+    EXPECT_EQ(std::system(("'" ACTIVESENSE_API_BINARY "' signing-key show-public --db '" + dir +
+                           "/results.sqlite' > '" + public_key + "' 2>/dev/null")
+                              .c_str()),
+              0);
+    ::setenv("ACTIVESENSE_PUBLIC_KEY", public_key.c_str(), 1);
   }
   std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
   int port() const { return port_; }
@@ -302,6 +310,12 @@ TEST(CliAgainstApi, SubmitWaitRunsTheWholeExperimentOnTheCluster) {
   const CliRun p = cli(api.url(), "policy " + id + " -o " + dir + "/policy.json");
   ASSERT_EQ(p.code, 0) << p.err;
   EXPECT_NE(p.err.find("policy version 2"), std::string::npos) << p.err;
+  // Written with its signature, which verifies with the API's public key.
+  auto key = activesense::PolicyPublicKey::read_pem_file(dir + "/policy-signing.pub");
+  ASSERT_TRUE(key) << key.error();
+  auto signed_policy = activesense::read_signed_policy_file(dir + "/policy.json", key.value());
+  ASSERT_TRUE(signed_policy) << signed_policy.error();
+  EXPECT_EQ(signed_policy->experiment, id);
   // (Which phases the progress bar showed depends on timing; the fake API's test checks each.)
   for (const char* part : {"tuning of the baselines", "Table 1", "paired differences"})
     EXPECT_NE(out.find(part), std::string::npos) << part << "\n" << out;
