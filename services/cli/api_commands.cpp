@@ -87,15 +87,14 @@ baselines, the Table-1 comparison with 95 % intervals and the paired differences
 
 constexpr const char* kPolicyHelp = R"(usage: activesense policy ID -o FILE [FLAGS]
        activesense policy pull --experiment ID -o FILE [--every S]   (see policy pull --help)
-       activesense policy act --policy FILE [--state STATE.json]     (see policy act --help)
+       activesense policy act --policy FILE [--public-key KEY] ...   (see policy act --help)
 
 Downloads a policy file of an experiment (what a robot runs) and writes it to FILE atomically
 (a temporary file renamed over FILE, so FILE is the old file or the whole new one), and its
 signature to FILE.sig likewise. The answer's signature (X-Policy-Signature) is verified against
 the public key and the answer checked to be a policy file of that experiment before anything is
-written. `act` and `pull` are subcommands, not
-experiment ids (the API's ids are exp-<12 hex>; fetch an experiment named act or pull with
-`policy pull --experiment act -o FILE`).
+written. `act` and `pull` are subcommands, not experiment ids (the API's ids are exp-<12 hex>;
+fetch an experiment named act or pull with `policy pull --experiment act -o FILE`).
 
   -o, --out FILE     where to write it (required)
   --version V        a policy version (1, 2, ...; see GET .../policies) or latest (default)
