@@ -48,12 +48,18 @@ activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_cont
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_control as_episode)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
+activesense_test(test_policy_signature SOURCES policy/signature_test.cpp LIBS as_policy)
 # `policy act` and `policy pull` as processes, pull against a running service (DDS domain 198).
 activesense_test(test_policy_cli SOURCES policy/robot_cli_test.cpp LIBS as_policy SQLite::SQLite3
                  PkgConfig::HTTPLIB)
 if(TARGET test_policy_cli)
   add_dependencies(test_policy_cli activesense activesense-api activesense-learner
                    activesense-worker)
+endif()
+# HTTPS end to end with certificates the test makes (DDS domains 103-104).
+activesense_test(test_tls SOURCES api/tls_test.cpp LIBS as_policy SQLite::SQLite3 PkgConfig::HTTPLIB)
+if(TARGET test_tls)
+  add_dependencies(test_tls activesense activesense-api activesense-learner activesense-worker)
 endif()
 # The installed package built against by tests/policy_consumer (DDS domain 197). Release builds
 # only: under the sanitizers the installed library carries their instrumentation, which a
@@ -94,7 +100,7 @@ if(TARGET test_cli_api)
 endif()
 # ... and against the real activesense-api (when it is part of the build).
 if(TARGET activesense-api)
-  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_base LABELS services)
+  activesense_test(test_cli_e2e SOURCES cli_api/cli_e2e_test.cpp LIBS as_policy LABELS services)
   if(TARGET test_cli_e2e)
     target_compile_definitions(test_cli_e2e PRIVATE
       ACTIVESENSE_API_BINARY="$<TARGET_FILE:activesense-api>")

@@ -20,6 +20,7 @@
 
 #include "dashboard_files.hpp"
 #include "metrics.hpp"
+#include "policy/policy_signature.hpp"
 #include "results_db.hpp"
 #include "status/result.hpp"
 
@@ -45,7 +46,18 @@ struct ServerOptions {
   // Requests per second each token may make (a token bucket of `token_burst`); 0: no limit.
   double token_rate_per_s = 0;
   double token_burst = 20;
+  // Signs every policy file served (X-Policy-Signature: the FILE.sig line of its exact bytes,
+  // policy_signature.hpp). Without one the policy routes answer no signature (tests only: the
+  // process always has one).
+  std::optional<PolicySigningKey> signing_key;
+  // HTTPS (httplib::SSLServer, OpenSSL) when both are set: the certificate chain and its private
+  // key, PEM files (checked by check_tls_files first).
+  std::string tls_cert_path, tls_key_path;
 };
+
+// The certificate and key files an HTTPS server would use: readable PEM, a certificate chain and
+// a private key that belong together. The message names the file and what is wrong.
+Status check_tls_files(const std::string& cert_path, const std::string& key_path);
 
 // What the HTTP side asks of the rest of the process.
 struct ServerHooks {
