@@ -32,13 +32,19 @@ if(ACTIVESENSE_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "ACTIVESENSE_FUZZ needs clang (libFuzzer): configure with CXX=clang++ CC=clang")
   endif()
-  if(ACTIVESENSE_SANITIZE OR ACTIVESENSE_TSAN)
+  if(ACTIVESENSE_TSAN)
     message(FATAL_ERROR "ACTIVESENSE_FUZZ brings its own sanitizers (ASan + UBSan)")
   endif()
-  # Every library carries coverage and the sanitizers; only the targets link libFuzzer's main.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-                      -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+  # Every library carries coverage beside the sanitizers; only the targets link libFuzzer's main.
+  # With ACTIVESENSE_SANITIZE the same build also holds the ASan+UBSan tests (scripts/test: one
+  # build for both stages); they link without libFuzzer, and the sanitizer runtime answers the
+  # coverage callbacks.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  if(NOT ACTIVESENSE_SANITIZE)
+    add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                        -fno-sanitize-recover=undefined)
+    add_link_options(-fsanitize=address,undefined)
+  endif()
 endif()
 
 if(ACTIVESENSE_TSAN)
