@@ -115,7 +115,7 @@ class ResultsDb::Conn {
   // A bound statement, reset when the Query goes.
   class Query {
    public:
-    Query(Conn& c, sqlite3_stmt* s) : c_(c), s_(s) {}
+    explicit Query(sqlite3_stmt* s) : s_(s) {}
     ~Query() {
       if (s_) {
         sqlite3_reset(s_);
@@ -156,7 +156,6 @@ class ResultsDb::Conn {
     sqlite3_stmt* raw() { return s_; }
 
    private:
-    Conn& c_;
     sqlite3_stmt* s_;
   };
   Query query(const std::string& sql) {
@@ -168,7 +167,7 @@ class ResultsDb::Conn {
         s = nullptr;
       it = statements_.emplace(sql, s).first;
     }
-    return Query(*this, it->second);
+    return Query(it->second);
   }
   Status begin() { return exec("BEGIN IMMEDIATE;"); }
   Status commit() {
