@@ -36,9 +36,9 @@ if(ACTIVESENSE_FUZZ)
     message(FATAL_ERROR "ACTIVESENSE_FUZZ brings its own sanitizers (ASan + UBSan)")
   endif()
   # Every library carries coverage beside the sanitizers; only the targets link libFuzzer's main.
-  # With ACTIVESENSE_SANITIZE the same build also holds the ASan+UBSan tests (scripts/test: one
-  # build for both stages); they link without libFuzzer, and the sanitizer runtime answers the
-  # coverage callbacks.
+  # With ACTIVESENSE_SANITIZE (clang) the same build also holds the ASan+UBSan tests: they link
+  # without libFuzzer, and the sanitizer runtime answers the coverage callbacks. scripts/test does
+  # not use that (the coverage slows the tests' computations 2.6 times: see there).
   add_compile_options(-fsanitize=fuzzer-no-link)
   if(NOT ACTIVESENSE_SANITIZE)
     add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
