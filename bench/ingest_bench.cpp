@@ -8,11 +8,14 @@
 // when the last is written (the lag) and how long it takes to drain.
 // With FIRST, its episodes are FIRST..FIRST+N-1 and it waits for WAIT_FOR stored (default
 // FIRST+N): several publishers side by side, each its own writer as workers are.
+// With BENCH_DDS_SECURITY_DIR set (a worker's directory of scripts/make-certs) it joins in the
+// secure mode.
 //   bench_ingest DOMAIN STATUS_JSON EXPERIMENT_ID SEED N [RATE [FIRST [WAIT_FOR]]]
 #include <dds/ddsc/dds_statistics.h>
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -73,6 +76,9 @@ int main(int argc, char** argv) {
     payload += m.states.size() * 8 + m.rewards.size() * 8 + m.actions.size() + 100;
   }
   const std::size_t bytes = payload / static_cast<std::size_t>(n);
+  // The secure mode's cost (scripts/bench_secure): a worker identity's directory.
+  if (const char* dir = std::getenv("BENCH_DDS_SECURITY_DIR"); dir && *dir)
+    o.security = {dir, "worker", ""};
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());

@@ -51,7 +51,8 @@ target_link_libraries(as_evaluation PUBLIC as_config as_episode)
 
 # The DDS transport (wrapper, QoS presets): carries the proto types, knows no message.
 add_library(as_dds dds/dds.cpp)
-target_link_libraries(as_dds PUBLIC as_base as_proto CycloneDDS::ddsc)
+# OpenSSL reads a secure mode's identity certificate before Cyclone does (its errors say more).
+target_link_libraries(as_dds PUBLIC as_base as_proto CycloneDDS::ddsc PRIVATE OpenSSL::Crypto ${CMAKE_DL_LIBS})
 
 # The wire contract: every message's C++ type, encoding and validation, topic names and QoS,
 # validated ids and states. Links nothing of the simulator, the filter or Eigen (the REST API

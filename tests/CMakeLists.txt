@@ -38,7 +38,8 @@ function(activesense_test name)
     ACTIVESENSE_CLI="$<TARGET_FILE:activesense>"
     ACTIVESENSE_LEARNER="$<TARGET_FILE:activesense-learner>"
     ACTIVESENSE_WORKER="$<TARGET_FILE:activesense-worker>"
-    ACTIVESENSE_API="$<TARGET_FILE:activesense-api>")
+    ACTIVESENSE_API="$<TARGET_FILE:activesense-api>"
+    ACTIVESENSE_MAKE_CERTS="${CMAKE_SOURCE_DIR}/scripts/make-certs")
   gtest_discover_tests(${name} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -134,6 +135,10 @@ add_dependencies(test_distributed activesense activesense-learner activesense-wo
 activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
                  learner/experiment_run_test.cpp learner/evaluation_phase_test.cpp LIBS as_learner
                  as_episode_wire LABELS services)
+activesense_test(test_secure_mode SOURCES services/secure_mode_test.cpp
+                 LIBS as_episode_wire SQLite::SQLite3 LABELS services)
+activesense_test(test_isolation SOURCES services/isolation_test.cpp
+                 LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 add_dependencies(test_learner_service activesense activesense-learner activesense-worker)

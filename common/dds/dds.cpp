@@ -1,8 +1,16 @@
 // The Cyclone DDS wrapper; see dds.hpp.
 #include "dds/dds.hpp"
 
+#include <dlfcn.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
+
 #include <cctype>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
 #include <sstream>
 
 namespace activesense::dds {
@@ -73,7 +81,83 @@ Status check_peer_address(const std::string& peer) {
   return ok_status();
 }
 
+namespace {
+
+constexpr std::uintmax_t kMaxSecurityFileBytes = std::uintmax_t{1} << 20;
+
+using X509Ptr = std::unique_ptr<X509, decltype(&X509_free)>;
+
+Result<X509Ptr> read_certificate(const std::string& path) {
+  std::unique_ptr<FILE, decltype(&std::fclose)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
+  if (!f) return Result<X509Ptr>::failure(path + " cannot be read");
+  X509Ptr c(PEM_read_X509(f.get(), nullptr, nullptr, nullptr), &X509_free);
+  if (!c) return Result<X509Ptr>::failure(path + " is not a PEM certificate");
+  return Result<X509Ptr>(std::move(c));
+}
+
+std::string common_name(X509* c) {
+  char cn[256] = {0};
+  const int n = X509_NAME_get_text_by_NID(X509_get_subject_name(c), NID_commonName, cn,
+                                          static_cast<int>(sizeof cn));
+  return n > 0 ? std::string(cn, static_cast<std::size_t>(n)) : std::string();
+}
+
+// The directory of libddsc itself (dladdr on one of its functions).
+std::string ddsc_dir() {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&dds_create_participant), &info) == 0 || !info.dli_fname)
+    return {};
+  return std::filesystem::path(info.dli_fname).parent_path().string();
+}
+
+// Where the security plugins are: the option, else beside libddsc (Debian: libddsc0debian/).
+std::string plugin_path(const SecurityOptions& s, const std::string& plugin) {
+  const std::string file = "libdds_security_" + plugin + ".so";
+  if (!s.plugin_dir.empty()) return (std::filesystem::path(s.plugin_dir) / file).string();
+  const std::string dir = ddsc_dir();
+  std::error_code ec;
+  for (const auto& candidate : {std::filesystem::path(dir) / "libddsc0debian" / file,
+                                std::filesystem::path(dir) / file})
+    if (!dir.empty() && std::filesystem::is_regular_file(candidate, ec)) return candidate.string();
+  return "dds_security_" + plugin;  // the loader's search path
+}
+
+}  // namespace
+
+Status check_security_options(const SecurityOptions& s) {
+  if (!s.enabled()) return ok_status();
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_directory(s.dir, ec))
+    return error_status("DDS security directory " + s.dir + " is not a directory");
+  for (const char* name : kSecurityFiles) {
+    const fs::path p = fs::path(s.dir) / name;
+    if (!fs::is_regular_file(p, ec))
+      return error_status("DDS security: " + p.string() +
+                          " is missing (scripts/make-certs DIR makes DIR/ROLE/" + name + ")");
+    if (!std::ifstream(p)) return error_status("DDS security: " + p.string() + " cannot be read");
+    const auto bytes = fs::file_size(p, ec);
+    if (ec || bytes == 0 || bytes > kMaxSecurityFileBytes)
+      return error_status("DDS security: " + p.string() + " is empty or larger than 1 MiB");
+  }
+  auto cert = read_certificate((fs::path(s.dir) / "cert.pem").string());
+  if (!cert) return error_status("DDS security: " + cert.error());
+  auto ca = read_certificate((fs::path(s.dir) / "identity_ca.pem").string());
+  if (!ca) return error_status("DDS security: " + ca.error());
+  const std::string cn = common_name(cert.value().get());
+  if (!s.role.empty() && cn != s.role)
+    return error_status("DDS security: " + (fs::path(s.dir) / "cert.pem").string() +
+                        " is the identity of '" + cn + "', not of the role " + s.role +
+                        " (give this service DIR/" + s.role + ")");
+  EVP_PKEY* ca_key = X509_get0_pubkey(ca.value().get());
+  if (ca_key == nullptr || X509_verify(cert.value().get(), ca_key) != 1)
+    return error_status("DDS security: " + (fs::path(s.dir) / "cert.pem").string() +
+                        " is not signed by " + (fs::path(s.dir) / "identity_ca.pem").string());
+  return ok_status();
+}
+
 Status check_domain_options(const DomainOptions& o) {
+  if (Status s = check_security_options(o.security); !s) return s;
   if (!o.interface.empty())
     if (Status s = check_interface_name(o.interface); !s) return s;
   for (const auto& p : o.peers)
@@ -103,6 +187,19 @@ std::string cyclone_config(const DomainOptions& o) {
   return x.str();
 }
 
+LogSink::LogSink(std::function<void(const std::string&)> sink) : sink_(std::move(sink)) {
+  dds_set_log_sink(
+      [](void* self, const dds_log_data_t* d) {
+        std::string line(d->message, d->size);
+        while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+        if (!line.empty()) static_cast<LogSink*>(self)->sink_(line);
+      },
+      this);
+}
+
+// Cyclone returns once no thread uses the old sink.
+LogSink::~LogSink() { dds_set_log_sink(nullptr, nullptr); }
+
 std::string network_text(const DomainOptions& o) {
   if (o.config_file.empty()) return o.interface;
   return (o.interface.empty() ? std::string("the interface of ") : o.interface + " and ") +
@@ -122,9 +219,45 @@ Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o)
                       (o.config_file.empty() ? "" : " with " + o.config_file) + ": " +
                       error_text(domain));
   if (domain > 0) p->domain_ = Handle(domain);
-  const dds_entity_t participant = dds_create_participant(o.domain_id, nullptr, nullptr);
+  // Security through the participant's QoS properties (dds.sec.*, the names of the OMG
+  // specification that Cyclone reads), not the XML: the files differ per participant, and a test
+  // process holds participants of several roles in one domain.
+  dds_qos_t* qos = nullptr;
+  if (o.security.enabled()) {
+    qos = dds_create_qos();
+    const auto file = [&](const char* name) {
+      std::error_code ec;
+      return "file:" + std::filesystem::absolute(std::filesystem::path(o.security.dir) / name, ec)
+                           .string();
+    };
+    const std::pair<const char*, std::string> props[] = {
+        {"dds.sec.auth.library.path", plugin_path(o.security, "auth")},
+        {"dds.sec.auth.library.init", "init_authentication"},
+        {"dds.sec.auth.library.finalize", "finalize_authentication"},
+        {"dds.sec.crypto.library.path", plugin_path(o.security, "crypto")},
+        {"dds.sec.crypto.library.init", "init_crypto"},
+        {"dds.sec.crypto.library.finalize", "finalize_crypto"},
+        {"dds.sec.access.library.path", plugin_path(o.security, "ac")},
+        {"dds.sec.access.library.init", "init_access_control"},
+        {"dds.sec.access.library.finalize", "finalize_access_control"},
+        {"dds.sec.auth.identity_ca", file("identity_ca.pem")},
+        {"dds.sec.auth.identity_certificate", file("cert.pem")},
+        {"dds.sec.auth.private_key", file("key.pem")},
+        {"dds.sec.access.permissions_ca", file("permissions_ca.pem")},
+        {"dds.sec.access.governance", file("governance.p7s")},
+        {"dds.sec.access.permissions", file("permissions.p7s")},
+    };
+    for (const auto& [name, value] : props) dds_qset_prop(qos, name, value.c_str());
+  }
+  const dds_entity_t participant = dds_create_participant(o.domain_id, qos, nullptr);
+  if (qos) dds_delete_qos(qos);
   if (participant < 0)
-    return R::failure("cannot create DDS participant: " + error_text(participant));
+    return R::failure("cannot create DDS participant" +
+                      (o.security.enabled() ? " with the DDS security files of " + o.security.dir +
+                                                  " (Cyclone refused them: expired, not signed "
+                                                  "by the CAs, or not granting this domain)"
+                                            : std::string()) +
+                      ": " + error_text(participant));
   p->participant_ = Handle(participant);
   return R(std::move(p));
 }

@@ -3,8 +3,10 @@
 // idlc-generated types (optionally in a partition of their own; readers optionally with a
 // receive-thread listener that takes into application-owned samples), guard conditions, and QoS
 // presets named for their use. It knows no message: which type travels on which topic with which
-// QoS, and what a sample means, is common/wire's (wire/topics.hpp specialises Topic<T>). Links
-// only Cyclone and common/status. Services never call dds_* themselves.
+// QoS, and what a sample means, is common/wire's (wire/topics.hpp specialises Topic<T>). The
+// optional secure mode (DDS Security with Cyclone's plugins) is configured here too, and Cyclone's
+// log can be routed to the service's. Links only Cyclone, OpenSSL (to read an identity before
+// Cyclone does) and common/status. Services never call dds_* themselves.
 #pragma once
 
 #include <dds/dds.h>
@@ -21,6 +23,21 @@
 #include "status/result.hpp"
 
 namespace activesense::dds {
+
+// DDS Security (the OMG specification, Cyclone's builtin plugins): the files of one role as
+// scripts/make-certs lays them out in DIR/ROLE. Empty `dir`: no security.
+struct SecurityOptions {
+  std::string dir;   // identity_ca.pem, cert.pem, key.pem, permissions_ca.pem, governance.p7s,
+                     // permissions.p7s
+  std::string role;  // what the service is (api, learner, worker): cert.pem's CN must say so
+  // Where libdds_security_{auth,ac,crypto}.so are; empty: next to libddsc (Debian keeps them in
+  // its libddsc0debian/ subdirectory), else the loader's search path.
+  std::string plugin_dir;
+  bool enabled() const { return !dir.empty(); }
+};
+inline constexpr const char* kSecurityFiles[] = {"identity_ca.pem", "cert.pem",
+                                                 "key.pem",         "permissions_ca.pem",
+                                                 "governance.p7s",  "permissions.p7s"};
 
 struct DomainOptions {
   std::uint32_t domain_id = 0;
@@ -43,6 +60,7 @@ struct DomainOptions {
   // one way in. With a file and an empty `interface`, the file (or Cyclone) picks the interface:
   // two NetworkInterface elements would make Cyclone use both.
   std::string config_file;
+  SecurityOptions security;
 };
 
 // Where a domain's traffic goes, for logs: the interface, and the configuration file if any.
@@ -59,8 +77,28 @@ Status check_interface_name(const std::string& name);
 // A unicast peer: host, host:port, [IPv6] or [IPv6]:port; a host is 1-253 of [A-Za-z0-9_.-] (a
 // name or an IPv4 address), an IPv6 address 2-45 of [0-9A-Fa-f:.], a port 1-65535.
 Status check_peer_address(const std::string& peer);
-// Both checks over the options, naming the offending value.
+// The security files of a role: each present, a regular readable file under 1 MiB, the
+// directory absolute or made so, cert.pem's subject CN equal to `role` and issued by
+// identity_ca.pem (read with OpenSSL; Cyclone's own check at participant creation says only
+// "Error"). Names the file and what is wrong.
+Status check_security_options(const SecurityOptions& security);
+// The checks above over the options, naming the offending value.
 Status check_domain_options(const DomainOptions& options);
+
+// What Cyclone logs (warnings and errors; with DDS Security: failed handshakes, refused remote
+// endpoints) goes to `sink` instead of stderr, for the process's lifetime or until the returned
+// guard is dropped. Cyclone has one log sink per process; the last guard made wins. Messages come
+// from Cyclone's threads: the sink must be thread-safe.
+class LogSink {
+ public:
+  explicit LogSink(std::function<void(const std::string&)> sink);
+  ~LogSink();
+  LogSink(const LogSink&) = delete;
+  LogSink& operator=(const LogSink&) = delete;
+
+ private:
+  std::function<void(const std::string&)> sink_;
+};
 
 // An owned DDS entity, deleted (with its children) when dropped.
 class Handle {

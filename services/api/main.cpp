@@ -279,7 +279,7 @@ int run_api(int argc, char** argv) {
   if (Status s = cli::read_number<double>(flags.value(), "token-burst", o.token_burst, 1, 1e6); !s)
     return fail(s.error());
   o.metrics_need_token = flags->has("metrics-need-token");
-  auto domain = service::domain_options(flags.value());
+  auto domain = service::domain_options(flags.value(), "api");
   if (!domain) return fail(domain.error());
   // An unusable Cyclone configuration is the operator's input: say so (exit 2) before the database
   // is created. The probe's domain goes with it; the bridge makes its own.
@@ -290,6 +290,8 @@ int run_api(int argc, char** argv) {
     if (Status s = cli::check_output_file("port-file", *port_file); !s) return fail(s.error());
 
   service::install_stop_handlers();
+  // Cyclone's log (and with DDS Security its refusals) as the service's.
+  service::DdsLog dds_log("activesense-api");
   // A client gone mid-answer must not end the process.
   std::signal(SIGPIPE, SIG_IGN);
   // One API per database: a second one would assign the same experiments again (SQLite would

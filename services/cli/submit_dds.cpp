@@ -107,7 +107,7 @@ int submit_dds_command(const std::vector<std::string>& args) {
   if (warm.size() > wire::kMaxWarmStartBytes)
     return fail("--warm-start is larger than " + std::to_string(wire::kMaxWarmStartBytes) +
                 " bytes");
-  auto domain = service::domain_options(flags.value());
+  auto domain = service::domain_options(flags.value(), "api");
   if (!domain) return fail(domain.error());
   auto participant = dds::Participant::create(domain.value());
   if (!participant) return fail(participant.error(), 1);

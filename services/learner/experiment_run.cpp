@@ -84,7 +84,31 @@ ExperimentRun::Verdict ExperimentRun::check(const wire::EpisodeFacts& m, std::st
     why = "episode seed does not match its index";
     return Verdict::kReject;
   }
-  return Verdict::kStore;
+  // Whatever experiment, index and version a worker claims, an order of this run must have asked
+  // that worker for that index under that version.
+  if (!require_orders) return Verdict::kStore;
+  const auto [from, to] = ordered_in_batch_.equal_range(m.episode_index);
+  bool other_worker = false, other_version = false;
+  for (auto it = from; it != to; ++it) {
+    if (it->second.worker != m.worker_id) {
+      other_worker = true;
+    } else if (it->second.policy_version != m.policy_version) {
+      other_version = true;
+    } else {
+      return Verdict::kStore;
+    }
+  }
+  why = "episode index " + std::to_string(m.episode_index) + " from worker '" +
+        std::string(m.worker_id) + "' under policy version " + std::to_string(m.policy_version) +
+        (other_version  ? ": that worker's order named another policy version"
+         : other_worker ? ": the index was ordered from another worker"
+                        : ": no order of this learner asked for it");
+  return Verdict::kReject;
+}
+
+void ExperimentRun::ordered(const LeaseScheduler::Order& o) {
+  for (const auto i : o.indices)
+    ordered_in_batch_.emplace(i, OrderedTo{o.worker, trainer_->policy_version()});
 }
 
 std::uint64_t ExperimentRun::batch_end() const {
@@ -146,6 +170,7 @@ Result<std::optional<BatchOutcome>> ExperimentRun::complete_batch(Store& store) 
   live_arrivals_ = 0;
   stored_in_batch_.clear();
   versions_in_batch_.clear();
+  ordered_in_batch_.clear();
   const BatchReport& r = out.report;
   out.log_line = "batch " + std::to_string(r.batch + 1) + "/" +
                  std::to_string(config_.training.max_batches) + " return " +

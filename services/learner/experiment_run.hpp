@@ -50,9 +50,14 @@ class ExperimentRun {
   enum class Verdict { kStore, kIgnore, kReject };
   // Whether an arrived episode belongs in the store: kIgnore for late copies of what was learned
   // from already (or after the end); kReject with the reason in `why` for what no honest worker
-  // sends (outside the batch, a policy version that does not exist, wrong seed); the message
-  // itself was checked by wire::decode_episode.
+  // sends (outside the batch, a policy version that does not exist, wrong seed, an index this
+  // learner never ordered from that worker under that policy version); the message itself was
+  // checked by wire::decode_episode.
   Verdict check(const wire::EpisodeFacts& m, std::string& why) const;
+  // An order of the current batch went out (under the current policy version): its worker may
+  // report its indices. Kept until the batch completes, also after the lease ends, so a worker
+  // that was merely slow still delivers.
+  void ordered(const LeaseScheduler::Order& o);
   // The episode was added to the store's open transaction.
   void counted(const wire::EpisodeFacts& m, TimePoint now) {
     stored_in_batch_.insert(m.episode_index);
@@ -96,6 +101,7 @@ class ExperimentRun {
   // After the last batch: the tuning and evaluation phases (none with evaluation.enabled false).
   std::unique_ptr<EvaluationPhase> evaluation;
   std::uint64_t reported_rejected = 0;
+  bool require_orders = true;  // check() asks for an order (learner::Options::require_orders)
 
  private:
   explicit ExperimentRun(StoredExperiment s) : stored(std::move(s)) {}
@@ -106,6 +112,15 @@ class ExperimentRun {
   // wake-up costs the indices in flight, not the batch size.
   std::uint64_t stored_below_ = 0;
   std::map<std::int64_t, int> versions_in_batch_;
+  // Who was ordered each index of the current batch, under which policy version: the isolation
+  // of experiments and workers (a sample names its experiment, index, worker and version, and
+  // only an order of this run makes them true together). Orders of a learner process before a
+  // restart are not here: their late episodes are refused, and the indices ordered again.
+  struct OrderedTo {
+    std::string worker;
+    std::int64_t policy_version = 0;
+  };
+  std::multimap<std::uint64_t, OrderedTo> ordered_in_batch_;
   std::uint64_t live_arrivals_ = 0;  // episodes of this batch that arrived since the start
   TimePoint first_arrival_, last_arrival_;
 };

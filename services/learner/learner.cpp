@@ -315,6 +315,7 @@ Status Learner::accept(const Submission& s) {
 Status Learner::start_run(const StoredExperiment& stored, bool replay) {
   ++experiments_seen_;
   auto made = ExperimentRun::start(stored, options_.solver_threads);
+  if (made) made.value()->require_orders = options_.require_orders;
   if (!made) {
     // Not a run at all: recorded and shown FAILED with the field named, and never resumed.
     StoredExperiment failed = stored;
@@ -460,7 +461,10 @@ void Learner::assign_work(ExperimentRun& r, Clock::time_point now) {
       r.leases, r.scan_from(), r.batch_end(), [&r](std::uint64_t i) { return r.is_stored(i); }, now,
       [this](const std::string& worker) { return order_writer(worker) != nullptr; });
   for (const auto& o : orders)
-    if (send_order(r, o)) scheduler_.sent(r.leases, o, now);
+    if (send_order(r, o)) {
+      scheduler_.sent(r.leases, o, now);
+      r.ordered(o);
+    }
 }
 
 void Learner::fail_run(ExperimentRun& r, const std::string& error) {

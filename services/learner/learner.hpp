@@ -90,6 +90,9 @@ struct Options {
   int solver_threads = 1;
   std::vector<std::string> experiment_files;  // submitted at start, as if by submit-dds
   double republish_interval_s = 2.0;          // unacknowledged reports and evaluations, this often
+  // A training episode is stored only if an order of this learner asked its worker for its index
+  // under its policy version (ExperimentRun::check); false for benchmarks that publish without.
+  bool require_orders = true;
 };
 
 // What of an experiment claimed by name the learner holds for the API: its stored reports and

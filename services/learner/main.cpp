@@ -30,6 +30,11 @@ state directory it resumes every running experiment from its store.
                          (default 2; experiments claimed by this learner's id only)
   --exit-when-done       exit once every experiment has ended (and what it claimed by id is
                          acknowledged)
+  --accept-unordered-samples
+                         benchmarks only (bench_ingest publishes without orders): a training
+                         episode needs no order naming its worker, index and policy version.
+                         Any participant may then fill any experiment's batch: never on a
+                         shared cluster
 )";
 
 }  // namespace
@@ -41,7 +46,7 @@ int run_learner(int argc, char** argv) {
       "state-dir",      "experiment",        "id",
       "lease-s",        "worker-timeout-s",  "episodes-per-order",
       "solver-threads", "status-interval-s", "republish-interval-s"};
-  auto flags = service::parse_service_flags(args, with_value, {"exit-when-done"});
+  auto flags = service::parse_service_flags(args, with_value, {"exit-when-done", "accept-unordered-samples"});
   const auto fail = [](const std::string& m) {
     std::cerr << "activesense-learner: " << m << '\n';
     return 2;
@@ -52,7 +57,7 @@ int run_learner(int argc, char** argv) {
     return 0;
   }
   learner::Options o;
-  auto domain = service::domain_options(flags.value());
+  auto domain = service::domain_options(flags.value(), "learner");
   if (!domain) return fail(domain.error());
   o.domain = domain.value();
   o.state_dir = flags->get("state-dir").value_or(o.state_dir);
@@ -84,7 +89,10 @@ int run_learner(int argc, char** argv) {
     for (std::string p; std::getline(in, p, ',');)
       if (!p.empty()) o.experiment_files.push_back(p);
   }
+  o.require_orders = !flags->has("accept-unordered-samples");
   service::install_stop_handlers();
+  // Cyclone's log (and with DDS Security its refusals) as the service's.
+  service::DdsLog dds_log("activesense-learner");
   auto l = learner::Learner::create(o);
   if (!l) return fail(l.error());
   const Status s = l.value()->run(service::stop_requested(), flags->has("exit-when-done"));

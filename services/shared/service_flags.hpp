@@ -7,6 +7,9 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -33,13 +36,28 @@ inline constexpr const char* kDomainFlagsHelp =
                     values win, its peers add to --peers; ${VAR} is expanded), e.g.
                     deploy/cyclonedds/unicast.xml; the file names the interface
                     (not with --interface). CYCLONEDDS_URI is not read
+  --dds-security-dir DIR
+                    secure mode (DDS Security: authentication, access control,
+                    encryption): this role's files as scripts/make-certs makes
+                    them in CERTS/ROLE (identity_ca.pem, cert.pem, key.pem,
+                    permissions_ca.pem, governance.p7s, permissions.p7s); the
+                    certificate must be this service's role. Default: none
 )";
 
 inline constexpr std::uintmax_t kMaxDdsConfigBytes = std::uintmax_t{1} << 20;
 
-inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
+// role: what --dds-security-dir's certificate must name (api, learner, worker).
+inline Result<dds::DomainOptions> domain_options(const cli::Flags& f, const std::string& role) {
   using R = Result<dds::DomainOptions>;
   dds::DomainOptions o;
+  if (auto v = f.get("dds-security-dir")) {
+    if (v->empty()) return R::failure("--dds-security-dir must not be empty");
+    o.security.dir = *v;
+    o.security.role = role;
+    // Checked here, so a bad directory is refused before anything starts.
+    if (Status s = dds::check_security_options(o.security); !s)
+      return R::failure("--dds-security-dir: " + s.error());
+  }
   if (Status s = cli::read_number<std::uint32_t>(f, "domain", o.domain_id, 0, 230); !s)
     return R::failure(s.error());
   if (auto v = f.get("interface")) {
@@ -100,7 +118,8 @@ inline Result<dds::DomainOptions> domain_options(const cli::Flags& f) {
 inline const std::set<std::string>& domain_flag_names() {
   static const std::set<std::string> names = {
       "config",           "domain",           "interface",          "peers",
-      "max-participants", "dds-write-window", "dds-receive-buffer", "dds-config"};
+      "max-participants", "dds-write-window", "dds-receive-buffer", "dds-config",
+      "dds-security-dir"};
   return names;
 }
 
@@ -146,6 +165,38 @@ inline Result<cli::Flags> parse_service_flags(const std::vector<std::string>& ar
     return Result<cli::Flags>::failure(s.error());
   return flags;
 }
+
+// Cyclone's warnings and errors into the service's log as "SERVICE: dds: MESSAGE". With DDS
+// Security this is where refusals show (a failed handshake names the certificate's subject and
+// why; a participant without a certificate is dropped without a word: Cyclone logs nothing for
+// it). A peer that keeps failing repeats its message every second, so a message is logged the
+// 1st, 10th, 100th, ... time with its count; at most 1,000 distinct messages are counted.
+class DdsLog {
+ public:
+  explicit DdsLog(std::string service)
+      : service_(std::move(service)), sink_([this](const std::string& m) { write(m); }) {}
+
+ private:
+  void write(const std::string& message) {
+    std::lock_guard lock(mutex_);
+    std::uint64_t n = 1;
+    if (auto it = seen_.find(message); it != seen_.end())
+      n = ++it->second;
+    else if (seen_.size() < 1000)
+      seen_.emplace(message, 1);
+    for (std::uint64_t p = 1; p <= n; p *= 10)
+      if (p == n) {
+        std::cerr << service_ << ": dds: " << message;
+        if (n > 1) std::cerr << " (" << n << " times)";
+        std::cerr << '\n';
+        break;
+      }
+  }
+  std::string service_;
+  std::mutex mutex_;
+  std::map<std::string, std::uint64_t> seen_;
+  dds::LogSink sink_;  // last: set once the rest exists, unset before it goes
+};
 
 // Set by SIGTERM or SIGINT; the service's loop polls it.
 inline std::atomic<bool>& stop_requested() {

@@ -88,7 +88,7 @@ int run_worker(const std::vector<std::string>& args) {
     std::cout << kHelp << service::kDomainFlagsHelp << "  --help               this text\n";
     return 0;
   }
-  auto domain = service::domain_options(flags.value());
+  auto domain = service::domain_options(flags.value(), "worker");
   if (!domain) return fail(domain.error());
   char host[256] = "host";
   gethostname(host, sizeof host - 1);
@@ -110,6 +110,8 @@ int run_worker(const std::vector<std::string>& args) {
       !s)
     return fail(s.error());
   service::install_stop_handlers();
+  // Cyclone's log (and with DDS Security its refusals) as the service's.
+  service::DdsLog dds_log("activesense-worker[" + id + "]");
 
   auto participant = dds::Participant::create(domain.value());
   if (!participant) return fail(participant.error());

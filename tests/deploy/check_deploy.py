@@ -36,6 +36,10 @@ except ImportError:  # fail, never skip: the check is part of the suite
 
 BINARIES = ("activesense-api", "activesense-learner", "activesense-worker", "activesense")
 IMAGE = "activesense"  # the image every manifest runs (deploy/Dockerfile's build command tags it)
+# The secure mode: where each service's DDS Security files are mounted, from the Secret of its role.
+SECURITY_MOUNT = "/etc/activesense/dds-security"
+SECURITY_ROLES = {"activesense-api": "api", "activesense-learner": "learner",
+                  "activesense-worker": "worker"}
 FLAG_RE = re.compile(r"(?<![\w-])--([a-z][a-z0-9-]*)")
 K8S_VAR_RE = re.compile(r"\$\(([A-Za-z_][A-Za-z0-9_]*)\)")
 CYCLONE_VAR_RE = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)")
@@ -102,6 +106,18 @@ class Context:
         self._api_dir = None
         self._routes = {}
         self._code = None
+        self._certs = None  # scripts/make-certs output, made on first use
+
+    def certs(self):
+        """A directory of DDS Security files as scripts/make-certs makes them (one per run)."""
+        if self._certs is None:
+            self._certs = tempfile.mkdtemp(prefix="check-deploy-certs-")
+            r = subprocess.run(["bash", os.path.join(self.repo, "scripts", "make-certs"),
+                                self._certs, "--force"], capture_output=True, text=True,
+                               timeout=60)
+            if r.returncode != 0:
+                raise RuntimeError("scripts/make-certs failed: " + r.stderr)
+        return self._certs
 
     def help_text(self, command):
         """The --help of a binary, or of a CLI command (`activesense list`)."""
@@ -132,6 +148,9 @@ class Context:
         for a in argv[1:]:
             if a.startswith("/etc/activesense/cyclonedds/"):
                 a = cyclone_file
+            elif a.startswith(SECURITY_MOUNT):
+                # The role's files, as its Secret would hold them.
+                a = os.path.join(self.certs(), SECURITY_ROLES[argv[0]])
             elif a.startswith(("/var/", "/tmp/", "/data/")):
                 a = os.path.join(tmp, a.lstrip("/"))
                 os.makedirs(os.path.dirname(a), exist_ok=True)
@@ -255,6 +274,8 @@ class Context:
                            open(os.path.join(self._api_dir, "log")).read())
 
     def close(self):
+        if self._certs is not None:
+            shutil.rmtree(self._certs, ignore_errors=True)
         if self._api is not None or self._api_dir is not None:
             if getattr(self, "_api_proc", None):
                 stop_process(self._api_proc)
@@ -582,6 +603,30 @@ def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
                             (volumes.get(m.get("name")) or {}):
                         errors.append(f"{cw}: --{flag} {value} is on volume {m.get('name')}, "
                                       "which does not persist")
+            # The secure mode: the service's own role's Secret, read-only, and not world-readable
+            # (the private key is in it).
+            if argv[0] in SECURITY_ROLES:
+                secret = "activesense-dds-" + SECURITY_ROLES[argv[0]]
+                sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
+                if not sec_dirs:
+                    errors.append(f"{cw}: runs without --dds-security-dir (the manifests are "
+                                  "the secure mode)")
+                for value in sec_dirs:
+                    m = mounted_at(value or "", mounts)
+                    v = (volumes.get(m.get("name")) or {}) if m else {}
+                    if m is None or "secret" not in v:
+                        errors.append(f"{cw}: --dds-security-dir {value} is not a mounted Secret")
+                        continue
+                    name = v["secret"].get("secretName")
+                    if name != secret:
+                        errors.append(f"{cw}: --dds-security-dir mounts Secret {name}, not its "
+                                      f"role's {secret}")
+                    if not m.get("readOnly"):
+                        errors.append(f"{cw}: the Secret {name} must be mounted readOnly")
+                    mode = v["secret"].get("defaultMode", 0o644)
+                    if not isinstance(mode, int) or mode & 0o007:
+                        errors.append(f"{cw}: the Secret {name} is world-readable "
+                                      "(defaultMode must leave others nothing)")
             # Environment variables: read by our code, used in the command line, or expanded by
             # Cyclone inside a configuration file the container reads.
             cyclone_vars = set()
@@ -956,6 +1001,17 @@ FAULTS = [
     ("a command that is no built binary",
      edit("kubernetes/base/worker.yaml", "command: [activesense-worker]",
           "command: [activesense-wrker]"), "is not one of the built binaries"),
+    ("a service mounting another role's Secret",
+     edit("kubernetes/base/worker.yaml", "secretName: activesense-dds-worker",
+          "secretName: activesense-dds-learner"),
+     "mounts Secret activesense-dds-learner, not its role's activesense-dds-worker"),
+    ("a world-readable Secret",
+     edit("kubernetes/base/learner.yaml", "defaultMode: 0440", "defaultMode: 0444"),
+     "is world-readable"),
+    ("a service without the secure mode",
+     edit("kubernetes/base/api.yaml", "            - --dds-security-dir\n"
+          "            - /etc/activesense/dds-security\n", ""),
+     "runs without --dds-security-dir"),
     ("a volumeMount of no volume",
      edit("kubernetes/base/worker.yaml", "            - name: cyclonedds\n              mountPath",
           "            - name: cyclone\n              mountPath"), "names no volume of the pod"),
@@ -1150,16 +1206,21 @@ def check_runtime(repo, ctx, out, build_dir=None, cmake="cmake"):
             failures += not ok
             print(f"{'ok' if ok else 'FAIL'}: {b} --help in a chroot of the collected files: "
                   f"exit {r.returncode} {r.stderr.strip()[:300]}")
-        # A worker on DDS with deploy/'s Cyclone file, from the chroot: up, then SIGTERM, exit 0.
+        # A worker on DDS with deploy/'s Cyclone file and in the secure mode (the security plugins
+        # are loaded at run time, so collect-runtime must have found them), from the chroot: up,
+        # then SIGTERM, exit 0.
         os.makedirs(os.path.join(root, "etc/activesense/cyclonedds"), exist_ok=True)
         shutil.copy(os.path.join(repo, "deploy/cyclonedds/unicast.xml"),
                     os.path.join(root, "etc/activesense/cyclonedds/unicast.xml"))
+        shutil.copytree(os.path.join(ctx.certs(), "worker"),
+                        os.path.join(root, SECURITY_MOUNT.lstrip("/")))
         log = os.path.join(out, "worker.log")
         with open(log, "w") as f:
             proc = subprocess.Popen(
                 [chroot, root, "/opt/activesense/bin/activesense-worker", "--id", "chroot0",
                  "--domain", str(ctx.domain), "--dds-config",
-                 "/etc/activesense/cyclonedds/unicast.xml"], stdout=f, stderr=subprocess.STDOUT,
+                 "/etc/activesense/cyclonedds/unicast.xml", "--dds-security-dir", SECURITY_MOUNT],
+                stdout=f, stderr=subprocess.STDOUT,
                 env={"ACTIVESENSE_DDS_INTERFACE": "lo", "ACTIVESENSE_DDS_PEER_API": "127.0.0.1"})
         deadline = time.monotonic() + 20
         while proc.poll() is None and "started on DDS domain" not in open(log).read() and \
@@ -1168,7 +1229,7 @@ def check_runtime(repo, ctx, out, build_dir=None, cmake="cmake"):
         code = stop_process(proc)
         ok = code == 0 and "started on DDS domain" in open(log).read()
         failures += not ok
-        print(f"{'ok' if ok else 'FAIL'}: activesense-worker on DDS in the chroot: " +
+        print(f"{'ok' if ok else 'FAIL'}: activesense-worker on secure DDS in the chroot: " +
               (f"exit {code}" if code is not None else "killed after 30 s of SIGTERM") + "; " +
               last_line(log))
         if build_dir:

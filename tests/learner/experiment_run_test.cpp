@@ -50,9 +50,11 @@ struct Bench {
   }
   ~Bench() { fs::remove_all(dir); }
 
-  // What the learner does with an arrival: check, store, count, end the lease.
+  // What the learner does with an arrival: check, store, count, end the lease. Without a
+  // scheduler, the index is first ordered from the worker, as the learner would have.
   bool deliver(std::uint64_t index, const std::string& worker, LeaseScheduler* s = nullptr,
                LeaseScheduler::Leases* leases = nullptr) {
+    if (!s) run->ordered({worker, 1, {index}});
     wire::EpisodeMessage m;
     encode_episode({"run", index, worker, 0}, episodes[index], m);
     const auto v = wire::decode_episode(m.msg);
@@ -96,6 +98,7 @@ TEST(ExperimentRun, ASlowWorkersLateCopyAndTheReissuedCopyAreCountedOnce) {
   auto o = s.plan(leases, b.run->scan_from(), b.run->batch_end(), stored, at(0), anyone);
   ASSERT_EQ(o.size(), 1u);
   s.sent(leases, o[0], at(0));
+  b.run->ordered(o[0]);
   ASSERT_EQ(o[0].indices, std::vector<std::uint64_t>{0});
   for (int t = 1; t <= 61; ++t) {  // both alive; the slow one's episode takes 61 s
     s.heard_from("slow", at(t));
@@ -106,6 +109,7 @@ TEST(ExperimentRun, ASlowWorkersLateCopyAndTheReissuedCopyAreCountedOnce) {
   std::vector<std::uint64_t> reissued;
   for (const auto& order : again) {
     s.sent(leases, order, at(61));
+    b.run->ordered(order);
     if (order.worker == "fast") reissued = order.indices;
   }
   ASSERT_FALSE(reissued.empty());
@@ -116,6 +120,58 @@ TEST(ExperimentRun, ASlowWorkersLateCopyAndTheReissuedCopyAreCountedOnce) {
   ASSERT_EQ(b.stored().size(), 1u);
   EXPECT_EQ(b.stored()[0].worker_id, "fast");
   EXPECT_EQ(leases.count(0), 0u);
+}
+
+// Isolation: whatever a sample claims, only an order of this run makes its worker, index and
+// policy version true together.
+TEST(ExperimentRun, ASampleNoOrderOfThisRunAskedForIsRejectedWithTheReason) {
+  Bench b;
+  const auto verdict = [&](std::uint64_t index, const std::string& worker, std::int64_t version,
+                           std::string& why) {
+    wire::EpisodeMessage m;
+    encode_episode({"run", index, worker, version}, b.episodes[index], m);
+    const auto v = wire::decode_episode(m.msg);
+    EXPECT_TRUE(v) << v.error();
+    return b.run->check(v->facts, why);
+  };
+  std::string why;
+  EXPECT_EQ(verdict(0, "a", 0, why), ExperimentRun::Verdict::kReject);  // nobody was ordered
+  EXPECT_NE(why.find("no order of this learner asked for it"), std::string::npos) << why;
+  b.run->ordered({"a", 7, {0, 1}});
+  EXPECT_EQ(verdict(0, "mallory", 0, why), ExperimentRun::Verdict::kReject);  // a's order
+  EXPECT_NE(why.find("ordered from another worker"), std::string::npos) << why;
+  EXPECT_EQ(verdict(2, "a", 0, why), ExperimentRun::Verdict::kReject);  // not in a's order
+  EXPECT_EQ(verdict(1, "a", 0, why), ExperimentRun::Verdict::kStore) << why;
+  // Another worker ordered the same index later (a re-issue): both may deliver it.
+  b.run->ordered({"b", 8, {0}});
+  EXPECT_EQ(verdict(0, "b", 0, why), ExperimentRun::Verdict::kStore) << why;
+  EXPECT_EQ(verdict(0, "a", 0, why), ExperimentRun::Verdict::kStore) << why;
+}
+
+TEST(ExperimentRun, ASampleUnderAnotherVersionThanItsOrderIsRejected) {
+  Bench b;
+  for (std::uint64_t i = 0; i < 4; ++i) ASSERT_TRUE(b.deliver(i, "a"));
+  auto learned = b.run->complete_batch(*b.store);
+  ASSERT_TRUE(learned && learned->has_value());
+  ASSERT_EQ(b.run->trainer().policy_version(), 1);
+  b.run->ordered({"a", 9, {4}});  // under version 1
+  EpisodeResult e = b.episodes[0];
+  e.seed = episode_seed(b.run->config().seed, 4);
+  for (const std::int64_t version : {0, 1}) {
+    wire::EpisodeMessage m;
+    encode_episode({"run", 4, "a", version}, e, m);
+    const auto v = wire::decode_episode(m.msg);
+    ASSERT_TRUE(v) << v.error();
+    std::string why;
+    const auto verdict = b.run->check(v->facts, why);
+    if (version == 0) {  // a stale version: the order said 1
+      EXPECT_EQ(verdict, ExperimentRun::Verdict::kReject);
+      EXPECT_NE(why.find("that worker's order named another policy version"), std::string::npos)
+          << why;
+    } else {
+      EXPECT_EQ(verdict, ExperimentRun::Verdict::kStore) << why;
+    }
+  }
 }
 
 TEST(ExperimentRun, EpisodesOfARolledBackTransactionAreOpenAgainAfterReload) {

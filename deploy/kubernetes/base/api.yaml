@@ -43,6 +43,7 @@ spec:
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
+        fsGroup: 10001
       containers:
         - name: api
           image: activesense:latest
@@ -56,6 +57,9 @@ spec:
             - "0"
             - --dds-config
             - /etc/activesense/cyclonedds/unicast.xml
+            # DDS Security: this role's identity and permissions (deploy/README.md).
+            - --dds-security-dir
+            - /etc/activesense/dds-security
           ports:
             - name: http
               containerPort: 8080
@@ -99,6 +103,9 @@ spec:
             - name: cyclonedds
               mountPath: /etc/activesense/cyclonedds
               readOnly: true
+            - name: dds-security
+              mountPath: /etc/activesense/dds-security
+              readOnly: true
             # SQLite's temporary files (the root filesystem is read-only).
             - name: tmp
               mountPath: /tmp
@@ -111,6 +118,13 @@ spec:
         - name: cyclonedds
           configMap:
             name: activesense-cyclonedds
+        # scripts/make-certs CERTS; kubectl create secret generic activesense-dds-api \
+        #   --from-file=CERTS/api   (one Secret per role; the key stays in it)
+        - name: dds-security
+          secret:
+            secretName: activesense-dds-api
+            # Readable by the pod's group (fsGroup) only.
+            defaultMode: 0440
 ---
 # The REST API and the dashboard for clients (activesense submit, the browser, policy pull).
 apiVersion: v1

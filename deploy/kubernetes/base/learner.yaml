@@ -60,6 +60,7 @@ spec:
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
+        fsGroup: 10001
       containers:
         - name: learner
           image: activesense:latest
@@ -75,6 +76,9 @@ spec:
             - "0"
             - --dds-config
             - /etc/activesense/cyclonedds/unicast.xml
+            # DDS Security: this role's identity and permissions (deploy/README.md).
+            - --dds-security-dir
+            - /etc/activesense/dds-security
           env:
             # The learner's id (claims and heartbeats name it): the pod's stable name.
             - name: POD_NAME
@@ -108,12 +112,22 @@ spec:
             - name: cyclonedds
               mountPath: /etc/activesense/cyclonedds
               readOnly: true
+            - name: dds-security
+              mountPath: /etc/activesense/dds-security
+              readOnly: true
             - name: tmp
               mountPath: /tmp
       volumes:
         - name: cyclonedds
           configMap:
             name: activesense-cyclonedds
+        # scripts/make-certs CERTS; kubectl create secret generic activesense-dds-learner \
+        #   --from-file=CERTS/learner   (one Secret per role; the key stays in it)
+        - name: dds-security
+          secret:
+            secretName: activesense-dds-learner
+            # Readable by the pod's group (fsGroup) only.
+            defaultMode: 0440
         - name: tmp
           emptyDir: {}
   volumeClaimTemplates:

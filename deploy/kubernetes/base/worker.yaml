@@ -30,6 +30,7 @@ spec:
         runAsNonRoot: true
         runAsUser: 10001
         runAsGroup: 10001
+        fsGroup: 10001
       containers:
         - name: worker
           image: activesense:latest
@@ -41,6 +42,9 @@ spec:
             - "0"
             - --dds-config
             - /etc/activesense/cyclonedds/unicast.xml
+            # DDS Security: this role's identity and permissions (deploy/README.md).
+            - --dds-security-dir
+            - /etc/activesense/dds-security
           env:
             # The worker's id in heartbeats, orders and stored episodes: the pod's name.
             - name: POD_NAME
@@ -64,7 +68,17 @@ spec:
             - name: cyclonedds
               mountPath: /etc/activesense/cyclonedds
               readOnly: true
+            - name: dds-security
+              mountPath: /etc/activesense/dds-security
+              readOnly: true
       volumes:
         - name: cyclonedds
           configMap:
             name: activesense-cyclonedds
+        # scripts/make-certs CERTS; kubectl create secret generic activesense-dds-worker \
+        #   --from-file=CERTS/worker   (one Secret per role; the key stays in it)
+        - name: dds-security
+          secret:
+            secretName: activesense-dds-worker
+            # Readable by the pod's group (fsGroup) only.
+            defaultMode: 0440

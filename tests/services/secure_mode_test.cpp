@@ -1,0 +1,246 @@
+// The secure mode (DDS Security with Cyclone's plugins, certificates from scripts/make-certs) on
+// loopback, DDS domain 230 (used by no other test): a secure cluster (api identity submitting
+// through submit-dds, learner, worker) runs an experiment to the weights of `activesense train`,
+// while a participant without a certificate, one with a certificate of another CA and a worker
+// identity trying to publish a policy or an experiment change nothing the learner holds or
+// publishes; the learner logs the other CA's failed handshake and the worker identity's sample
+// that no order asked for. Bad security directories are refused before anything starts.
+#include <cmath>
+
+#include "episode/batch.hpp"
+#include "service_harness.hpp"
+
+namespace activesense::service_test {
+namespace {
+
+constexpr int kDomain = 230;
+constexpr const char* kConfig =
+    R"({"evaluation": {"enabled": false},
+        "name": "sec", "seed": 5, "training": {"episodes_per_batch": 4, "max_batches": 2,
+        "max_iterations": 4}})";
+
+// scripts/make-certs DIR; true when it succeeded.
+bool make_certs(const Fixture& f, const std::string& dir) {
+  Process p("/bin/bash", {ACTIVESENSE_MAKE_CERTS, f.path(dir)}, f.path("make-certs.log"));
+  return p.wait(60) == 0;
+}
+
+dds::DomainOptions secure_options(const Fixture& f, const std::string& dir,
+                                  const std::string& role) {
+  dds::DomainOptions o;
+  o.domain_id = kDomain;
+  if (!dir.empty()) o.security = {f.path(dir + "/" + role), role, ""};
+  return o;
+}
+
+template <class F>
+bool eventually(F done, double seconds = 30) {
+  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
+  while (!done()) {
+    if (Clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return true;
+}
+
+// A genuine-looking first episode of the experiment (seed right for index 0).
+void forge_episode(const std::string& worker, wire::EpisodeMessage& m) {
+  EpisodeResult e;
+  e.seed = episode_seed(5, 0);
+  e.states.resize(3);
+  e.actions = {SensingAction::kLookAtBall, SensingAction::kLookAtMarker1};
+  e.rewards = {-0.05, -5.05};
+  e.outcome = Outcome::kLostBall;
+  encode_episode({"sec", 0, worker, 0}, e, m);
+}
+
+TEST(SecureMode, OutsidersChangeNothingAndASecureClusterRunsTheExperiment) {
+  Fixture f("secure", kDomain);
+  ASSERT_TRUE(make_certs(f, "certs")) << f.log("make-certs.log");
+  ASSERT_TRUE(make_certs(f, "other")) << f.log("make-certs.log");
+  const std::string config = f.write("small.json", kConfig);
+  const auto expected = train_weights(f, config);
+  ASSERT_FALSE(expected.empty());
+
+  auto learner = f.learner("", "state", {"--dds-security-dir", f.path("certs/learner")});
+  // The api identity submits (submit-dds joins DDS as the API does).
+  Process submit(ACTIVESENSE_CLI,
+                 {"submit-dds", config, "--domain", f.domain, "--dds-security-dir",
+                  f.path("certs/api")},
+                 f.path("submit.log"));
+  ASSERT_EQ(submit.wait(60), 0) << f.log("submit.log") << f.log("learner.log");
+  ASSERT_TRUE(wait_status(f, "state", "sec", [](const nlohmann::json& s) {
+    return s["state"] == "RUNNING";
+  })) << f.log("learner.log");
+
+  // 1. No certificate: it hears nothing and is heard by no one. Its phase ends before any secure
+  // participant of the test's exists: Cyclone 0.10.2 crashed (new_proxy_reader) in a process
+  // holding a plain and a secure participant in one domain.
+  {
+    auto plain = dds::Participant::create(secure_options(f, "", ""));
+    ASSERT_TRUE(plain) << plain.error();
+    auto episodes = dds::open_writer<activesense_msg_EpisodeResult>(*plain.value());
+    auto experiments = dds::open_writer<activesense_msg_Experiment>(*plain.value());
+    auto policies_in = dds::open_reader<activesense_msg_Policy>(*plain.value());
+    ASSERT_TRUE(episodes && experiments && policies_in);
+    wire::EpisodeMessage m;
+    forge_episode("mallory", m);
+    ASSERT_TRUE(episodes->write(m.msg));
+    activesense_msg_Experiment stop{};
+    stop.experiment_id = dds::borrow_string("sec");
+    stop.config_json = dds::borrow_string(kConfig);
+    stop.warm_start_json = dds::borrow_string("");
+    stop.learner_id = dds::borrow_string("*");
+    stop.attempt = 9;
+    stop.state = dds::borrow_string("STOPPED");
+    ASSERT_TRUE(experiments->write(stop));
+    // A plain submission finds no learner: the learner's reader never matches it.
+    Process plain_submit(ACTIVESENSE_CLI,
+                         {"submit-dds", f.write("other.json", kConfig), "--id", "sec2",
+                          "--domain", f.domain, "--timeout", "3"},
+                         f.path("plain-submit.log"));
+    EXPECT_EQ(plain_submit.wait(60), 1) << f.log("plain-submit.log");
+    EXPECT_NE(f.log("plain-submit.log").find("no learner on DDS domain"), std::string::npos)
+        << f.log("plain-submit.log");
+    // The learner's policy (version 0, kept for late joiners) did not reach it either.
+    int policies_seen = 0;
+    policies_in->take([&](const activesense_msg_Policy&) { ++policies_seen; });
+    EXPECT_EQ(policies_seen, 0);
+    EXPECT_EQ(episodes->matched_readers(), 0);
+    EXPECT_EQ(experiments->matched_readers(), 0);
+  }
+
+  // 2. A certificate of another CA: a worker with its own CA's identity and permissions, which
+  // would run (and store) episodes if the learner heard its heartbeats. Its own process: Cyclone
+  // keeps one access-control plugin per domain and process, and a second CA in the test's
+  // process made it check the genuine identities' permissions against the wrong one.
+  Process foreign(ACTIVESENSE_WORKER,
+                  {"--domain", f.domain, "--id", "foreign", "--dds-security-dir",
+                   f.path("other/worker")},
+                  f.path("worker-foreign.log"));
+
+  // 3. A genuine worker identity: it may not even create a policy or experiment writer.
+  auto worker_id = dds::Participant::create(secure_options(f, "certs", "worker"));
+  ASSERT_TRUE(worker_id) << worker_id.error();
+  auto forged_policy = dds::open_writer<activesense_msg_Policy>(*worker_id.value());
+  ASSERT_FALSE(forged_policy);
+  EXPECT_NE(forged_policy.error().find("Not Allowed By Security"), std::string::npos)
+      << forged_policy.error();
+  auto forged_experiment = dds::open_writer<activesense_msg_Experiment>(*worker_id.value());
+  ASSERT_FALSE(forged_experiment);
+  EXPECT_NE(forged_experiment.error().find("Not Allowed By Security"), std::string::npos)
+      << forged_experiment.error();
+  // Its episode writer is allowed, and reaches the learner: it is the learner's isolation that
+  // refuses a sample no order asked for.
+  auto worker_episodes = dds::open_writer<activesense_msg_EpisodeResult>(*worker_id.value());
+  ASSERT_TRUE(worker_episodes) << worker_episodes.error();
+  ASSERT_TRUE(eventually([&] { return worker_episodes->matched_readers() > 0; }))
+      << f.log("learner.log");
+  ASSERT_TRUE(eventually([&] {
+    return f.log("learner.log").find("Certificate not valid") != std::string::npos;
+  })) << f.log("learner.log");
+
+  wire::EpisodeMessage m;
+  forge_episode("mallory", m);
+  ASSERT_TRUE(worker_episodes->write(m.msg));
+  ASSERT_TRUE(worker_episodes->wait_for_acks(10.0));
+  ASSERT_TRUE(wait_status(f, "state", "sec", [](const nlohmann::json& s) {
+    return s["rejected_samples"].get<int>() >= 1;
+  })) << f.log("learner.log");
+  {
+    const auto s = status_of(f, "state", "sec");
+    EXPECT_EQ(s["state"], "RUNNING");  // the outsider's STOPPED never arrived
+    EXPECT_EQ(s["rejected_samples"], 1);
+    EXPECT_EQ(s["episodes_stored"], 0);
+    EXPECT_EQ(s["policy_version"], 0);
+  }
+  EXPECT_NE(f.log("learner.log").find("no order of this learner asked for it"), std::string::npos)
+      << f.log("learner.log");
+
+  foreign.terminate();
+  EXPECT_EQ(foreign.wait(30), 0) << f.log("worker-foreign.log");
+  EXPECT_NE(f.log("worker-foreign.log").find("stopping after 0 episodes"), std::string::npos)
+      << f.log("worker-foreign.log");
+
+  // The honest secure worker runs the experiment to the weights of `activesense train`.
+  Process worker(ACTIVESENSE_WORKER,
+                 {"--domain", f.domain, "--id", "honest", "--dds-security-dir",
+                  f.path("certs/worker")},
+                 f.path("worker-honest.log"));
+  ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
+  const auto s = status_of(f, "state", "sec");
+  EXPECT_EQ(s["state"], "SUCCEEDED");
+  EXPECT_EQ(s["rejected_samples"], 1);
+  EXPECT_EQ(weights_of(f.path("state/experiments/sec/policy.json")), expected);
+  const auto rows = stored_episodes(f.path("state/samples.sqlite"), "sec");
+  expect_every_index_once(rows, 8);
+  for (const auto& [index, by] : rows) EXPECT_EQ(by, "honest");
+}
+
+TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
+  Fixture f("secure-flags", kDomain);
+  ASSERT_TRUE(make_certs(f, "certs")) << f.log("make-certs.log");
+  ASSERT_TRUE(make_certs(f, "other")) << f.log("make-certs.log");
+  // Run again on a complete directory it changes nothing; a half-made one is refused.
+  const std::string ca_before = f.log("certs/ca.pem");
+  ASSERT_TRUE(make_certs(f, "certs")) << f.log("make-certs.log");
+  EXPECT_EQ(f.log("certs/ca.pem"), ca_before);
+  fs::create_directories(f.path("half"));
+  f.write("half/ca.pem", "x");
+  EXPECT_FALSE(make_certs(f, "half"));
+
+  const auto copy_role = [&](const std::string& name) {
+    fs::copy(f.path("certs/worker"), f.path(name), fs::copy_options::recursive);
+    return f.path(name);
+  };
+  const std::string no_key = copy_role("no-key");
+  fs::remove(no_key + "/key.pem");
+  const std::string foreign_cert = copy_role("foreign-cert");
+  fs::copy_file(f.path("other/worker/cert.pem"), foreign_cert + "/cert.pem",
+                fs::copy_options::overwrite_existing);
+  const std::string garbage = copy_role("garbage");
+  f.write("garbage/cert.pem", "-----BEGIN CERTIFICATE-----\nnot base64 !\n");
+  const std::string huge = copy_role("huge");
+  f.write("huge/governance.p7s", std::string((1u << 20) + 1, 'x'));
+  const std::string dir_as_file = copy_role("dir-as-file");
+  fs::remove(dir_as_file + "/permissions.p7s");
+  fs::create_directories(dir_as_file + "/permissions.p7s");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"--dds-security-dir", ""}, "--dds-security-dir must not be empty"},
+      {{"--dds-security-dir", f.path("nowhere")}, "is not a directory"},
+      {{"--dds-security-dir", no_key}, "key.pem is missing"},
+      {{"--dds-security-dir", dir_as_file}, "permissions.p7s is missing"},
+      {{"--dds-security-dir", foreign_cert}, "is not signed by"},
+      {{"--dds-security-dir", garbage}, "is not a PEM certificate"},
+      {{"--dds-security-dir", huge}, "larger than 1 MiB"},
+      {{"--dds-security-dir", f.path("certs/api")}, "identity of 'api', not of the role worker"},
+  };
+  int n = 0;
+  for (const auto& [args, named] : cases) {
+    std::vector<std::string> all = {"--domain", f.domain, "--id", "w"};
+    all.insert(all.end(), args.begin(), args.end());
+    const std::string log = "worker-" + std::to_string(n++) + ".log";
+    Process p(ACTIVESENSE_WORKER, all, f.path(log));
+    EXPECT_EQ(p.wait(30), 2) << named << ": " << f.log(log);
+    EXPECT_NE(f.log(log).find(named), std::string::npos) << f.log(log);
+  }
+  // Each service checks the role its certificate names.
+  Process learner(ACTIVESENSE_LEARNER,
+                  {"--domain", f.domain, "--state-dir", f.path("state"), "--dds-security-dir",
+                   f.path("certs/worker")},
+                  f.path("learner.log"));
+  EXPECT_EQ(learner.wait(30), 2) << f.log("learner.log");
+  EXPECT_NE(f.log("learner.log").find("identity of 'worker', not of the role learner"), std::string::npos)
+      << f.log("learner.log");
+  EXPECT_FALSE(fs::exists(f.path("state/samples.sqlite")));
+  Process submit(ACTIVESENSE_CLI,
+                 {"submit-dds", f.write("c.json", kConfig), "--domain", f.domain,
+                  "--dds-security-dir", f.path("certs/learner")},
+                 f.path("submit.log"));
+  EXPECT_EQ(submit.wait(30), 2) << f.log("submit.log");
+  EXPECT_NE(f.log("submit.log").find("identity of 'learner', not of the role api"), std::string::npos)
+      << f.log("submit.log");
+}
+
+}  // namespace
+}  // namespace activesense::service_test
