@@ -188,6 +188,16 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
   fs::create_directories(f.path("half"));
   f.write("half/ca.pem", "x");
   EXPECT_FALSE(make_certs(f, "half"));
+  EXPECT_EQ(f.log("half/ca.pem"), "x");
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{}, {f.path("d1"), "--days", "abc"}, {f.path("d2"), "--days"},
+        {f.path("d3"), "--colour"}, {f.path("d4"), f.path("d5")}}) {
+    std::vector<std::string> argv = {ACTIVESENSE_MAKE_CERTS};
+    argv.insert(argv.end(), bad.begin(), bad.end());
+    Process p("/bin/bash", argv, f.path("make-certs-bad.log"));
+    EXPECT_EQ(p.wait(30), 2) << f.log("make-certs-bad.log");
+  }
+  EXPECT_FALSE(fs::exists(f.path("d1")));
 
   const auto copy_role = [&](const std::string& name) {
     fs::copy(f.path("certs/worker"), f.path(name), fs::copy_options::recursive);
