@@ -220,8 +220,8 @@ Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o)
                       error_text(domain));
   if (domain > 0) p->domain_ = Handle(domain);
   // Security through the participant's QoS properties (dds.sec.*, the names of the OMG
-  // specification that Cyclone reads), not the XML: the files differ per participant, and a test
-  // process holds participants of several roles in one domain.
+  // specification that Cyclone reads), not the domain's XML: the identity is the participant's,
+  // and the XML would give every participant of the process the same one.
   dds_qos_t* qos = nullptr;
   if (o.security.enabled()) {
     qos = dds_create_qos();

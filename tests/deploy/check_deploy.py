@@ -5,7 +5,9 @@ files are what is tested). Every YAML document must parse and have what its kind
 image, command, flag, port, volume, environment variable and configuration file the files name
 must exist in the project and be accepted by the built binaries (their --help, and their flag
 parser); the probes' paths are asked of a running activesense-api; the Cyclone configuration in
-the ConfigMap must be deploy/cyclonedds/unicast.xml byte for byte.
+the ConfigMap must be deploy/cyclonedds/unicast.xml byte for byte; every service runs in the secure
+mode (--dds-security-dir on a read-only, not world-readable mount of its own role's Secret), and
+is started with scripts/make-certs' files in the Secret's place.
 
   check_deploy.py --repo DIR --api BIN --learner BIN --worker BIN --cli BIN --domain D
                   [--deploy DIR] [--self-test] [--runtime-dir DIR]
