@@ -25,7 +25,7 @@ target_link_libraries(as_params PUBLIC as_base)
 add_library(as_sim sim/world.cpp)
 target_link_libraries(as_sim PUBLIC as_params)
 
-add_library(as_estimation estimation/filter.cpp)
+add_library(as_estimation estimation/filter.cpp estimation/opponent_view.cpp)
 target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
 
 add_library(as_control control/controllers.cpp)

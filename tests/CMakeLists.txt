@@ -46,6 +46,7 @@ activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_control as_episode)
+activesense_test(test_opponent_view SOURCES estimation/opponent_view_test.cpp LIBS as_estimation)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
 # `policy act` and `policy pull` as processes, pull against a running service (DDS domain 198).

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "episode/entropy_prediction.hpp"
+#include "estimation/opponent_view.hpp"
 
 namespace activesense {
 namespace {
@@ -23,12 +24,6 @@ nlohmann::json pose_json(const Pose& p) {
 nlohmann::json vec_json(Vec2 v) {
   return {std::round(v.x * 100) / 100, std::round(v.y * 100) / 100};
 }
-
-// Tracks o_d and o_u (the opponent scenario's positive and negative information).
-struct OpponentInformation {
-  double distance_cm;       // o_d
-  double free_distance_cm;  // o_u
-};
 
 }  // namespace
 
@@ -100,11 +95,9 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
   const double dt = wp.frame_dt_s();
   const auto max_frames = static_cast<std::int64_t>(std::llround(cfg.episode.time_limit_s / dt));
   const double cap = cfg.episode.opponent_distance_cap_cm;
-  OpponentInformation opp{cap, cap};
-  // For the filter's kicked mode: a lower bound on the opponent's distance from the ball. Unknown
-  // (0) at the start; a look at the ball sets it (the opponent seen beside it, or none within the
-  // view's edge), and it shrinks at the opponent's walking speed.
-  double opponent_at_least_cm = 0.0;
+  // o_d, o_u and, for the filter's kicked mode, a lower bound on the opponent's distance from the
+  // ball (unknown, 0, at the start).
+  OpponentView opp = initial_opponent_view(cap);
   double since_ball_seen_s = 0.0;
   int blind_ball_looks = 0;
   bool ball_seen_this_decision = false;
@@ -181,42 +174,20 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     motion.command(est, cmd);
     const FrameResult fr = step(world, wp, field, cmd, world_rng);
     motion.on_event(fr.event);
-    filter.set_kick_possible(opponent_at_least_cm <= cfg.filter.ball_kick_possible_within_cm);
+    filter.set_kick_possible(kick_possible(opp, cfg.filter));
     filter.update(fr.observation, filter_rng);
     if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
     if (fr.event == FrameEvent::kGrabMissed) filter.on_grab_missed();
 
     // What the camera told the robot about the ball and the opponent.
     bool ball_seen = false;
-    const Detection* ball_det = nullptr;
-    const Detection* opp_det = nullptr;
-    for (int k = 0; k < fr.observation.detection_count; ++k) {
-      const Detection& d = fr.observation.detections[k];
-      if (d.object == ObjectId::kBall) ball_seen = true, ball_det = &d;
-      if (d.object == ObjectId::kOpponent) opp_det = &d;
-    }
+    for (int k = 0; k < fr.observation.detection_count; ++k)
+      ball_seen |= fr.observation.detections[k].object == ObjectId::kBall;
     ball_seen_this_decision |= ball_seen;
     ball_hidden_this_decision |= fr.observation.ball_hidden_by_opponent;
     since_ball_seen_s = (ball_seen || motion.holding()) ? 0.0 : since_ball_seen_s + dt;
-    const double shrink = wp.opponent_speed_cm_s * dt;
-    opp.distance_cm = std::max(0.0, opp.distance_cm - shrink);
-    opp.free_distance_cm = std::max(0.0, opp.free_distance_cm - shrink);
-    opponent_at_least_cm = std::max(0.0, opponent_at_least_cm - shrink);
-    if (action == SensingAction::kLookAtBall && ball_det != nullptr) {
-      if (opp_det != nullptr) {
-        const Vec2 b = unit(ball_det->bearing_rad) * ball_det->range_cm;
-        const Vec2 o = unit(opp_det->bearing_rad) * opp_det->range_cm;
-        opp.distance_cm = std::min(cap, (o - b).norm());
-        opponent_at_least_cm = (o - b).norm();
-      } else {
-        // No opponent in view: every opponent is at least as far from the ball as the view's edge.
-        const double off_axis =
-            std::abs(wrap_angle(ball_det->bearing_rad - fr.observation.pan_rad));
-        const double edge = std::max(0.0, wp.camera_hfov_rad / 2.0 - off_axis);
-        opp.free_distance_cm = std::min(cap, ball_det->range_cm * std::sin(edge));
-        opponent_at_least_cm = std::max(opponent_at_least_cm, ball_det->range_cm * std::sin(edge));
-      }
-    }
+    update_opponent_view(opp, fr.observation, action == SensingAction::kLookAtBall,
+                         filter.estimate().ball_relative_cm, wp, cap);
     if (trace.out) {
       nlohmann::json dets = nlohmann::json::array();
       for (int k = 0; k < fr.observation.detection_count; ++k) {

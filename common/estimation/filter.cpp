@@ -9,6 +9,8 @@ namespace activesense {
 namespace {
 
 constexpr double kTwoPi = 2.0 * kPi;
+// The ball gate counts a mode only above this share of its particle (see ball_update).
+constexpr double kGateMinModeShare = 1e-3;
 
 // cos and sin of a small angle by their Taylor series (exact to 1e-12 below 0.05 rad).
 void small_sincos(double a, double& c, double& s) {
@@ -72,7 +74,9 @@ BallPoseFilter::BallPoseFilter(const WorldParams& world, const FilterParams& par
     : world_(world),
       params_(params),
       field_(field),
-      kicking_(opponent_plays && params.ball_kick_rate_per_s > 0.0) {}
+      kicking_(opponent_plays && params.ball_kick_rate_per_s > 0.0),
+      our_fastest_push_cm_s_(std::hypot(world.max_forward_cm_s, world.max_sideways_cm_s) *
+                             world.body_push_speed_ratio) {}
 
 void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng) {
   const int n = params_.particle_count;
@@ -195,8 +199,47 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * dt * dt * dt / 2.0;
     Q(2, 2) = Q(3, 3) = q * dt * dt;
     const double hx = world_.half_length_cm(), hy = world_.half_width_cm();
+    // With an opponent its kicked ball meets our robot's body as a wall (the world's rule, in
+    // sim/world.cpp bounce_off_our_body): each particle knows where its body is. Its own pushes
+    // are slower than our_fastest_push and follow the usual contact rules, which the filter leaves
+    // to the detections, as without an opponent.
+    const double back = -(world_.body_length_cm / 2.0 + world_.ball_radius_cm);
+    const double front = world_.grab_window_ahead_cm;
+    const double side = world_.body_width_cm / 2.0 + world_.ball_radius_cm;
+    const auto bounce_off_body = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
+      if (m(2) * m(2) + m(3) * m(3) <= our_fastest_push_cm_s_ * our_fastest_push_cm_s_) return;
+      const double c = cos_th_[i], s = sin_th_[i];
+      const double dx = m(0) - x_[i], dy = m(1) - y_[i];
+      double rx = c * dx + s * dy, ry = -s * dx + c * dy;  // the ball in the particle's body frame
+      if (rx <= back || rx >= front || std::abs(ry) >= side) return;
+      double nx = 1.0, ny = 0.0;
+      const double to_front = front - rx, to_back = rx - back, to_side = side - std::abs(ry);
+      if (to_front <= to_back && to_front <= to_side) {
+        rx = front;
+      } else if (to_back <= to_side) {
+        rx = back;
+        nx = -1.0;
+      } else {
+        ry = std::copysign(side, ry);
+        nx = 0.0;
+        ny = std::copysign(1.0, ry);
+      }
+      m(0) = x_[i] + c * rx - s * ry;
+      m(1) = y_[i] + s * rx + c * ry;
+      const double fx = c * nx - s * ny, fy = s * nx + c * ny;  // the face's normal, field frame
+      const double vn = m(2) * fx + m(3) * fy;
+      if (vn >= 0.0) return;  // already leaving the body
+      // v' = e (I − 2 n nᵀ) v: the same linear map carries the velocity's covariance.
+      const double e = world_.wall_restitution;
+      Eigen::Matrix4d J = Eigen::Matrix4d::Identity();
+      J(2, 2) = e * (1.0 - 2.0 * fx * fx);
+      J(2, 3) = J(3, 2) = -2.0 * e * fx * fy;
+      J(3, 3) = e * (1.0 - 2.0 * fy * fy);
+      m.tail<2>() = J.block<2, 2>(2, 2) * m.tail<2>();
+      P = J * P * J.transpose();
+    };
     // Both modes roll alike; they differ in how they were entered (mix_modes).
-    const auto predict = [&](Eigen::Vector4d& m, Eigen::Matrix4d& P) {
+    const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
       const double speed = std::hypot(m(2), m(3));
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
@@ -215,10 +258,11 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         m(3) = -m(3) * world_.wall_restitution;
       }
       P = F * P * F.transpose() + Q;
+      if (kicking()) bounce_off_body(i, m, P);
     };
-    for (int i = 0; i < particle_count(); ++i) predict(ball_mean_[i], ball_cov_[i]);
+    for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
     if (kicking()) {
-      for (int i = 0; i < particle_count(); ++i) predict(kick_mean_[i], kick_cov_[i]);
+      for (int i = 0; i < particle_count(); ++i) predict(i, kick_mean_[i], kick_cov_[i]);
       mix_modes(dt);
     }
   }
@@ -280,6 +324,12 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
   bool useful = false;
   for (int k = 0; k < obs.detection_count; ++k)
     useful |= obs.detections[k].object != ObjectId::kOpponent;
+  // A kicked ball rolling fast is predicted frame by frame, so that it meets our body (where each
+  // particle's pose puts it) in the frame it does: a deferred prediction would carry the mean
+  // estimate through the robot while the ball, close in front, goes unseen.
+  if (kicking() && !ball_held_ &&
+      mean_ball_velocity_.squared_norm() > our_fastest_push_cm_s_ * our_fastest_push_cm_s_)
+    useful = true;
   if (!useful) return;
   apply_motion(rng);
   for (int k = 0; k < obs.detection_count; ++k) {
@@ -329,7 +379,12 @@ void BallPoseFilter::ball_update(const Detection& d) {
       scratch_kick_innov_[i] = k.v;
       scratch_kick_S_[i] = k.S;
       kick_lik[i] = k.lik;
-      d2 = std::min(d2, k.d2);  // a detection either mode explains is not an outlier
+      // A detection either mode explains is not an outlier, but only a mode the particle believes
+      // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
+      // expected, or every detection went against it) and would widen the gate for every outlier.
+      const double kicked_share = kick_prob_[i];
+      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, k.d2);
+      if (1.0 - kicked_share < kGateMinModeShare) d2 = k.d2;
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];

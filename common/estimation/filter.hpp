@@ -90,6 +90,8 @@ class BallPoseFilter {
   FieldGeometry field_;
   bool kicking_ = false;
   bool kick_possible_ = true;
+  // Faster than our robot can move a ball: the opponent's kick (the world's rule).
+  double our_fastest_push_cm_s_ = 0.0;
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
   std::vector<Eigen::Vector4d> ball_mean_;

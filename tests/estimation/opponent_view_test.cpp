@@ -1,0 +1,77 @@
+// estimation/opponent_view: which ball detection o_d, o_u and the kick bound read, and how one
+// missed opponent detection is not taken for an opponent far from the ball (review of #14).
+#include <gtest/gtest.h>
+
+#include "estimation/opponent_view.hpp"
+
+namespace activesense {
+namespace {
+
+FrameObservation frame(std::initializer_list<Detection> ds) {
+  FrameObservation obs;
+  for (const Detection& d : ds) obs.detections[obs.detection_count++] = d;
+  return obs;
+}
+
+constexpr double kCap = 300.0;
+
+TEST(OpponentView, StartsUnknownSoKicksAreExpected) {
+  const OpponentView v = initial_opponent_view(kCap);
+  EXPECT_EQ(v.distance_cm, kCap);
+  EXPECT_EQ(v.free_distance_cm, kCap);
+  EXPECT_TRUE(kick_possible(v, FilterParams{}));
+}
+
+TEST(OpponentView, BothSeenSetsTheDistanceFromTheBallNearestTheEstimate) {
+  const WorldParams wp;
+  OpponentView v = initial_opponent_view(kCap);
+  // The real ball at 100 cm straight ahead, the opponent 20 cm behind it; a false positive at
+  // 350 cm (added last, as the world adds it) must not be taken for the ball.
+  const FrameObservation obs = frame({{ObjectId::kBall, 100.0, 0.0, false},
+                                      {ObjectId::kOpponent, 120.0, 0.0, false},
+                                      {ObjectId::kBall, 350.0, 0.1, true}});
+  update_opponent_view(v, obs, true, {98.0, 1.0}, wp, kCap);
+  EXPECT_NEAR(v.distance_cm, 20.0, 1e-9);
+  EXPECT_NEAR(v.at_least_cm, 20.0, 1e-9);
+  EXPECT_TRUE(kick_possible(v, FilterParams{}));
+}
+
+TEST(OpponentView, OneFrameWithoutTheOpponentDoesNotRuleOutAKick) {
+  const WorldParams wp;
+  const FilterParams fp;
+  OpponentView v = initial_opponent_view(kCap);
+  // The ball 200 cm ahead on the camera's axis: the view's edge is far from it.
+  const FrameObservation ball_only = frame({{ObjectId::kBall, 200.0, 0.0, false}});
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  EXPECT_GT(v.free_distance_cm, fp.ball_kick_possible_within_cm);  // o_u reads every frame
+  EXPECT_EQ(v.at_least_cm, 0.0);  // one frame: the opponent may have been missed (p 0.1)
+  EXPECT_TRUE(kick_possible(v, fp));
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  EXPECT_GT(v.at_least_cm, fp.ball_kick_possible_within_cm);
+  EXPECT_FALSE(kick_possible(v, fp));
+}
+
+TEST(OpponentView, AFrameWithTheOpponentOrALookElsewhereRestartsTheCount) {
+  const WorldParams wp;
+  OpponentView v = initial_opponent_view(kCap);
+  const FrameObservation ball_only = frame({{ObjectId::kBall, 200.0, 0.0, false}});
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  update_opponent_view(v, frame({}), false, {200.0, 0.0}, wp, kCap);  // looked at a marker
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  EXPECT_EQ(v.at_least_cm, 0.0);
+}
+
+TEST(OpponentView, TheBoundShrinksAtTheOpponentsWalkingSpeed) {
+  const WorldParams wp;
+  OpponentView v = initial_opponent_view(kCap);
+  const FrameObservation ball_only = frame({{ObjectId::kBall, 200.0, 0.0, false}});
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  update_opponent_view(v, ball_only, true, {200.0, 0.0}, wp, kCap);
+  const double bound = v.at_least_cm;
+  for (int k = 0; k < 30; ++k) update_opponent_view(v, frame({}), false, {200.0, 0.0}, wp, kCap);
+  EXPECT_NEAR(v.at_least_cm, bound - 30 * wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
+  EXPECT_NEAR(v.distance_cm, kCap - 32 * wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
+}
+
+}  // namespace
+}  // namespace activesense
