@@ -203,6 +203,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"true_pose", pose_json(world.robot.pose)},
                                    {"est_pose", pose_json(e.pose)},
                                    {"true_ball", vec_json(world.ball.position_cm)},
+                                   {"true_ball_velocity", vec_json(world.ball.velocity_cm_s)},
                                    {"est_ball", vec_json(e.ball_cm)},
                                    {"pan_rad", world.robot.pan_rad},
                                    {"blurred", fr.observation.blurred},

@@ -91,14 +91,17 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
     ++m.kick_failures;
     const auto& last = frames.back();
     if (last["event"].get<int>() == static_cast<int>(FrameEvent::kLegsTouchedBall)) {
-      // The ball's roll over the contact frame (a wall bounce in it only shortens it): the
-      // opponent's ball is a collision above our robot's fastest push, 30.5 cm/s. A ball our own
-      // robot pushes is not the opponent's: its gait noise moves it up to ~80 cm/s in a frame, and
-      // a wall it is pinned against puts it back 2–3 cm, so only the opponent's ball is counted.
+      // The ball's true velocity in the frame before the contact, read apart from the world's own
+      // bookkeeping of whose ball it is: nothing of ours moves a ball faster than our fastest push
+      // (walking pushes are capped at it, a missed grab nudges it slower, our kick ends the
+      // episode), so a faster ball into our legs can only be the opponent's kick, which must
+      // bounce off us, not end the episode.
       const auto& b = frames[frames.size() - 2];
-      const double speed = (vec(last["true_ball"]) - vec(b["true_ball"])).norm() * wp.frame_rate_hz;
-      if (speed > 40.0 && b["ball_kicked_by_opponent"].get<bool>()) ++m.fast_ball_leg_failures;
-      if (b["ball_kicked_by_opponent"].get<bool>() && speed <= 40.0)
+      const double speed = vec(b["true_ball_velocity"]).norm();
+      const double our_fastest_push_cm_s =
+          std::hypot(wp.max_forward_cm_s, wp.max_sideways_cm_s) * wp.body_push_speed_ratio;
+      if (speed > our_fastest_push_cm_s) ++m.fast_ball_leg_failures;
+      if (b["ball_kicked_by_opponent"].get<bool>() && speed <= our_fastest_push_cm_s)
         ++m.slow_opponent_ball_failures;
     }
   }
@@ -129,7 +132,7 @@ void expect_the_papers_opponent(const Measured& m, const char* who) {
       << "closest centre distance " << m.min_centre_distance_cm << " cm";
   EXPECT_EQ(m.fast_ball_leg_failures, 0)
       << m.fast_ball_leg_failures << " of " << m.kick_failures
-      << " kick failures were a ball arriving faster than 40 cm/s into our legs";
+      << " kick failures were a ball arriving faster than our fastest push into our legs";
   EXPECT_EQ(m.blocked_looks_counted_blind, 0)
       << m.blocked_looks_counted_blind << " of " << m.blocked_looks
       << " blocked looks were counted as blind";
