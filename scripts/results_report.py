@@ -91,6 +91,23 @@ for fname, (title, ylabel, col, key) in plots.items():
     gp += ["set output '%s'" % os.path.join(img, fname), "set title '%s'" % title,
            "set ylabel '%s'" % ylabel, "plot " + ", ".join(lines)]
 oppn = by_name(opp)
+
+
+def opponent_comparison(other, final=False):
+    """The adapted (warm-start) policy against `other` with the opponent, in words read from the
+    paired tests: the return (paired t) and the lost-ball rate (exact McNemar)."""
+    row = paired(opp, "opponent-warm", other, "opponent comparison")
+    ret, lost = row["return_difference"], row["lost_balls"]
+    ret_word = {"holds": "higher", "**reversed**": "lower"}.get(
+        verdict(ret["mean"], ret["p"], +1), "not separable")
+    lost_word = {"holds": "lower", "**reversed**": "higher"}.get(
+        verdict(lost["rate_difference"], lost["mcnemar_p"], -1), "not separable")
+    lost_values = (lost_word, 100 * oppn["opponent-warm"]["lost_ball_fraction"],
+                   100 * oppn[other]["lost_ball_fraction"], p_text(lost["mcnemar_p"]))
+    if final:
+        return (ret_word, oppn["opponent-warm"]["return_mean"], oppn[other]["return_mean"],
+                p_text(ret["p"])) + lost_values
+    return (ret_word, ret["mean"], p_text(ret["p"])) + lost_values
 gp += ["set output '%s'" % os.path.join(img, "fig3c.png"),
        "set title 'lost-ball fraction with the opponent'", "set ylabel 'lost balls / episodes'",
        "plot '%s' using 1:4 with linespoints lw 2 pt 7 ps 0.5 title 'adapted (warm start)', "
@@ -265,13 +282,13 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   tests/estimation/kick_tracking_test.cpp a watched kick is lost within 4 s about half as often as
   one met looking at the target goal. Over whole episodes the strategies lose the ball in %s.
   Warm start adapts the no-opponent policy (lost balls %.1f %% → %.1f %%, return %+.2f, both
-  paired tests in the claims table), but the adapted policy is not separable from tuned pointing
-  (return %+.2f, p %s), and learning from scratch for as long ends better (lost %.1f %%, return
-  %.2f against %.2f; the claims table reads the paired tests as reversed). Nor does the adapted
-  policy look at the ball more when the opponent is near it, as the paper's does: with the ball
-  within %d cm it looks at the ball in %.0f %% of its decisions at o_d under 30 cm and in %.0f %% at
-  100 cm or more (from scratch: %.0f %% and %.0f %%). What the opponent claims need beyond this
-  world we have not found; the counts are reported as they are.""" % (
+  paired tests in the claims table). Against tuned pointing the adapted policy's return is %s
+  (%+.2f, p %s) and its lost-ball rate %s (%.1f %% against %.1f %%, McNemar p %s). Against
+  learning from scratch for as long, its final return is %s (%.2f against %.2f, p %s) and its
+  lost-ball rate %s (%.1f %% against %.1f %%, p %s). %s: with the ball within %d cm it looks at
+  the ball in %.0f %% of its decisions at o_d under 30 cm and in %.0f %% at 100 cm or more (from
+  scratch: %.0f %% and %.0f %%). What the remaining opponent claims need beyond this world we have
+  not found; the counts are reported as they are.""" % (
     share(ev, "learned", is_ball, 0, 30), share(ev, "pointing", is_ball, 0, 30),
     share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
     share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
@@ -294,10 +311,13 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
               for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])),
     100 * oppn["learned"]["lost_ball_fraction"], 100 * oppn["opponent-warm"]["lost_ball_fraction"],
     paired(opp, "opponent-warm", "learned", "opponent return")["return_difference"]["mean"],
-    paired(opp, "opponent-warm", "pointing", "opponent return")["return_difference"]["mean"],
-    p_text(paired(opp, "opponent-warm", "pointing", "opponent return")["return_difference"]["p"]),
-    100 * oppn["opponent-scratch"]["lost_ball_fraction"], oppn["opponent-scratch"]["return_mean"],
-    oppn["opponent-warm"]["return_mean"],
+    *opponent_comparison("pointing"),
+    *opponent_comparison("opponent-scratch", final=True),
+    ("The adapted policy looks at the ball more when the opponent is near it, as the paper's does"
+     if opponent_share(opp, "opponent-warm", "near_ball", 0, 30)[0]
+     > opponent_share(opp, "opponent-warm", "near_ball", 100)[0]
+     else "Nor does the adapted policy look at the ball more when the opponent is near it, as the "
+          "paper's does"),
     [r for r in opp["results"] if short(r) == "opponent-warm"][0]["opponent_profile"]["ball_within_cm"],
     opponent_share(opp, "opponent-warm", "near_ball", 0, 30)[0],
     opponent_share(opp, "opponent-warm", "near_ball", 100)[0],
