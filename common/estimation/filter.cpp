@@ -17,52 +17,92 @@ void small_sincos(double a, double& c, double& s) {
   s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
 }
 
-// One mode's ball detection innovation for one particle.
-struct Innovation {
-  Eigen::Vector2d v;
-  Eigen::Matrix2d S;
-  double d2 = 0.0;   // squared Mahalanobis distance
-  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
-};
+// The per-particle Kalman algebra below is written out element by element on the column-major
+// storage of the Eigen types: Eigen's generic fixed-size products cost several times the
+// arithmetic they do here (F is the identity plus dt in two places, H picks two rows). Each
+// element is computed with exactly the operations, in exactly the order, of the Eigen expressions
+// it replaces (`F * P * F.transpose() + Q`, `PHt * S.inverse()`, `P = 0.5 * (P + P.transpose())`
+// in place, ...), so results stay bit for bit what they were; bench_episode's fingerprint checks it.
+inline double& at(Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
+inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
+
+using Innovation = BallInnovation;
 
 // `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
 // measurement covariance is built at the mode's predicted bearing (the measured one when the
 // prediction sits on the particle).
-Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, const Eigen::Vector2d& z,
+Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double zx, double zy,
                     double px, double py, double c, double s, double range_var,
                     double across_var) {
   const double dx = m(0) - px, dy = m(1) - py;
   const double pn = std::sqrt(dx * dx + dy * dy);
   const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
-  Eigen::Matrix2d R;
-  R(0, 0) = pc * pc * range_var + ps * ps * across_var;
-  R(1, 1) = ps * ps * range_var + pc * pc * across_var;
-  R(0, 1) = R(1, 0) = pc * ps * (range_var - across_var);
+  const double r00 = pc * pc * range_var + ps * ps * across_var;
+  const double r11 = ps * ps * range_var + pc * pc * across_var;
+  const double r01 = pc * ps * (range_var - across_var);
   Innovation in;
-  in.S = P.topLeftCorner<2, 2>() + R;
-  in.v = z - m.head<2>();
-  const double det = in.S.determinant();
-  const Eigen::Matrix2d Sinv =
-      Eigen::Matrix2d{{in.S(1, 1), -in.S(0, 1)}, {-in.S(1, 0), in.S(0, 0)}} / det;
-  in.d2 = in.v.dot(Sinv * in.v);
+  in.s00 = at(P, 0, 0) + r00;
+  in.s10 = at(P, 1, 0) + r01;
+  in.s01 = at(P, 0, 1) + r01;
+  in.s11 = at(P, 1, 1) + r11;
+  in.v0 = zx - m(0);
+  in.v1 = zy - m(1);
+  const double det = in.s00 * in.s11 - in.s10 * in.s01;
+  const double i00 = in.s11 / det, i01 = -in.s01 / det, i10 = -in.s10 / det, i11 = in.s00 / det;
+  const double w0 = i00 * in.v0 + i01 * in.v1, w1 = i10 * in.v0 + i11 * in.v1;
+  in.d2 = in.v0 * w0 + in.v1 * w1;
   in.lik = std::exp(-0.5 * in.d2) / std::sqrt(det);
   return in;
 }
 
-void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Eigen::Vector2d& v,
-                    const Eigen::Matrix2d& S) {
-  const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
-  const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
-  m += K * v;
-  P -= K * PHt.transpose();
-  P = 0.5 * (P + P.transpose());
+// The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form), then P symmetrised in place
+// column by column: the upper triangle reads the lower one already averaged, as Eigen's in-place
+// `P = 0.5 * (P + P.transpose())` did.
+void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Innovation& in) {
+  double pht[4][2];
+  for (int i = 0; i < 4; ++i) pht[i][0] = at(P, i, 0), pht[i][1] = at(P, i, 1);
+  const double invdet = 1.0 / (in.s00 * in.s11 - in.s10 * in.s01);
+  const double i00 = in.s11 * invdet, i10 = -in.s10 * invdet, i01 = -in.s01 * invdet,
+               i11 = in.s00 * invdet;
+  double k[4][2];
+  for (int i = 0; i < 4; ++i) {
+    k[i][0] = pht[i][0] * i00 + pht[i][1] * i10;
+    k[i][1] = pht[i][0] * i01 + pht[i][1] * i11;
+  }
+  for (int i = 0; i < 4; ++i) m(i) += k[i][0] * in.v0 + k[i][1] * in.v1;
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) at(P, i, j) -= k[i][0] * pht[j][0] + k[i][1] * pht[j][1];
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) at(P, i, j) = 0.5 * (at(P, i, j) + at(P, j, i));
+}
+
+// P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the
+// white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
+// the velocities. Products by F's ones and zeros are exact, so only the dt terms round.
+void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, double q2) {
+  double a[4][4];  // F P
+  for (int j = 0; j < 4; ++j) {
+    a[0][j] = at(P, 0, j) + dt * at(P, 2, j);
+    a[1][j] = at(P, 1, j) + dt * at(P, 3, j);
+    a[2][j] = at(P, 2, j);
+    a[3][j] = at(P, 3, j);
+  }
+  const double q[4][4] = {{q4, 0.0, q3, 0.0}, {0.0, q4, 0.0, q3}, {q3, 0.0, q2, 0.0},
+                          {0.0, q3, 0.0, q2}};
+  for (int i = 0; i < 4; ++i) {
+    at(P, i, 0) = (a[i][0] + dt * a[i][2]) + q[i][0];
+    at(P, i, 1) = (a[i][1] + dt * a[i][3]) + q[i][1];
+    at(P, i, 2) = a[i][2] + q[i][2];
+    at(P, i, 3) = a[i][3] + q[i][3];
+  }
 }
 
 // Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match.
 void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
                 const Eigen::Matrix4d& P, const Eigen::Vector4d& mu) {
-  const Eigen::Vector4d d = m - mu;
-  acc += w * (P + d * d.transpose());
+  const double d[4] = {m(0) - mu(0), m(1) - mu(1), m(2) - mu(2), m(3) - mu(3)};
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) at(acc, i, j) += w * (at(P, i, j) + d[i] * d[j]);
 }
 
 }  // namespace
@@ -187,17 +227,15 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     }
     if (kicking()) kick_mean_ = ball_mean_;
   } else {
-    Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
-    F(0, 2) = F(1, 3) = dt;
     const double q = params_.ball_accel_sd_cm_s2 * params_.ball_accel_sd_cm_s2;
-    Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
-    Q(0, 0) = Q(1, 1) = q * dt * dt * dt * dt / 4.0;
-    Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * dt * dt * dt / 2.0;
-    Q(2, 2) = Q(3, 3) = q * dt * dt;
+    const double q4 = q * dt * dt * dt * dt / 4.0;
+    const double q3 = q * dt * dt * dt / 2.0;
+    const double q2 = q * dt * dt;
     const double hx = world_.half_length_cm(), hy = world_.half_width_cm();
     // Both modes roll alike; they differ in how they were entered (mix_modes).
     const auto predict = [&](Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      const double speed = std::hypot(m(2), m(3));
+      // A ball at rest has speed 0 without asking hypot.
+      const double speed = m(2) != 0.0 || m(3) != 0.0 ? std::hypot(m(2), m(3)) : 0.0;
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
         const double mean_factor = 0.5 * (speed + new_speed) / speed;
@@ -214,7 +252,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         m(1) = std::copysign(hy, m(1));
         m(3) = -m(3) * world_.wall_restitution;
       }
-      P = F * P * F.transpose() + Q;
+      predict_covariance(P, dt, q4, q3, q2);
     };
     for (int i = 0; i < particle_count(); ++i) predict(ball_mean_[i], ball_cov_[i]);
     if (kicking()) {
@@ -301,35 +339,24 @@ void BallPoseFilter::ball_update(const Detection& d) {
       world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   const double across_var = across_sd * across_sd;
-  if (static_cast<int>(scratch_w_.size()) < 3 * n) scratch_w_.resize(3 * n);
-  double* lik = scratch_w_.data();
-  double* kick_lik = lik + n;
-  scratch_innov_.resize(n);
-  scratch_S_.resize(n);
-  if (with_kicked_mode) {
-    scratch_kick_innov_.resize(n);
-    scratch_kick_S_.resize(n);
-  }
+  if (static_cast<int>(scratch_innov_.size()) < (with_kicked_mode ? 2 : 1) * n)
+    scratch_innov_.resize((with_kicked_mode ? 2 : 1) * n);
+  Innovation* innov = scratch_innov_.data();
+  Innovation* kick_innov = innov + n;
   // The gate reads normalised weights: a landmark update earlier in this frame leaves them
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
   const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
   for (int i = 0; i < n; ++i) {
     const double c = cos_th_[i] * cb - sin_th_[i] * sb, s = sin_th_[i] * cb + cos_th_[i] * sb;
-    const Eigen::Vector2d z(x_[i] + d.range_cm * c, y_[i] + d.range_cm * s);
-    const Innovation r =
-        innovate(ball_mean_[i], ball_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
-    scratch_innov_[i] = r.v;
-    scratch_S_[i] = r.S;
-    lik[i] = r.lik;
-    double d2 = r.d2;
+    const double zx = x_[i] + d.range_cm * c, zy = y_[i] + d.range_cm * s;
+    innov[i] =
+        innovate(ball_mean_[i], ball_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
+    double d2 = innov[i].d2;
     if (with_kicked_mode) {
-      const Innovation k =
-          innovate(kick_mean_[i], kick_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
-      scratch_kick_innov_[i] = k.v;
-      scratch_kick_S_[i] = k.S;
-      kick_lik[i] = k.lik;
-      d2 = std::min(d2, k.d2);  // a detection either mode explains is not an outlier
+      kick_innov[i] =
+          innovate(kick_mean_[i], kick_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
+      d2 = std::min(d2, kick_innov[i].d2);  // a detection either mode explains is not an outlier
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
@@ -343,13 +370,14 @@ void BallPoseFilter::ball_update(const Detection& d) {
   }
   ball_rejections_ = 0;
   for (int i = 0; i < n; ++i) {
-    kalman_correct(ball_mean_[i], ball_cov_[i], scratch_innov_[i], scratch_S_[i]);
+    kalman_correct(ball_mean_[i], ball_cov_[i], innov[i]);
     if (!with_kicked_mode) {
-      w_[i] *= lik[i] + 1e-300;
+      w_[i] *= innov[i].lik + 1e-300;
       continue;
     }
-    kalman_correct(kick_mean_[i], kick_cov_[i], scratch_kick_innov_[i], scratch_kick_S_[i]);
-    const double pr = (1.0 - kick_prob_[i]) * lik[i], pk = kick_prob_[i] * kick_lik[i];
+    kalman_correct(kick_mean_[i], kick_cov_[i], kick_innov[i]);
+    const double pr = (1.0 - kick_prob_[i]) * innov[i].lik;
+    const double pk = kick_prob_[i] * kick_innov[i].lik;
     const double total = pr + pk;
     if (total > 0.0) kick_prob_[i] = pk / total;
     w_[i] *= total + 1e-300;

@@ -39,6 +39,15 @@ struct Estimate {
   bool ball_held = false;
 };
 
+// One mode's ball detection innovation for one particle: the filter's scratch between its gate
+// and its correction.
+struct BallInnovation {
+  double v0 = 0.0, v1 = 0.0;                          // z - H m
+  double s00 = 0.0, s01 = 0.0, s10 = 0.0, s11 = 0.0;  // S = H P Hᵀ + R
+  double d2 = 0.0;   // squared Mahalanobis distance
+  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
+};
+
 class BallPoseFilter {
  public:
   // With `opponent_plays` the ball may be kicked by someone else at params.ball_kick_rate_per_s;
@@ -109,13 +118,9 @@ class BallPoseFilter {
   Pose mean_pose_;
   Vec2 mean_ball_, mean_ball_velocity_;
   // Scratch buffers reused across resamplings and entropy computations.
-  std::vector<double> scratch_w_;
   std::vector<std::uint64_t> scratch_keys_;
   std::vector<int> scratch_idx_;
-  std::vector<Eigen::Vector2d> scratch_innov_;
-  std::vector<Eigen::Matrix2d> scratch_S_;
-  std::vector<Eigen::Vector2d> scratch_kick_innov_;
-  std::vector<Eigen::Matrix2d> scratch_kick_S_;
+  std::vector<BallInnovation> scratch_innov_;  // the rolling mode's, then the kicked mode's
 };
 
 }  // namespace activesense
