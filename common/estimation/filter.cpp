@@ -55,54 +55,45 @@ Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double z
   return in;
 }
 
-// The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form), then P symmetrised in place
-// column by column: the upper triangle reads the lower one already averaged, as Eigen's in-place
-// `P = 0.5 * (P + P.transpose())` did.
+// The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form). Left to Eigen: its packet
+// code for these shapes beat every hand-written variant tried (in instructions, callgrind).
 void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Innovation& in) {
-  double pht[4][2];
-  for (int i = 0; i < 4; ++i) pht[i][0] = at(P, i, 0), pht[i][1] = at(P, i, 1);
-  const double invdet = 1.0 / (in.s00 * in.s11 - in.s10 * in.s01);
-  const double i00 = in.s11 * invdet, i10 = -in.s10 * invdet, i01 = -in.s01 * invdet,
-               i11 = in.s00 * invdet;
-  double k[4][2];
-  for (int i = 0; i < 4; ++i) {
-    k[i][0] = pht[i][0] * i00 + pht[i][1] * i10;
-    k[i][1] = pht[i][0] * i01 + pht[i][1] * i11;
-  }
-  for (int i = 0; i < 4; ++i) m(i) += k[i][0] * in.v0 + k[i][1] * in.v1;
-  for (int j = 0; j < 4; ++j)
-    for (int i = 0; i < 4; ++i) at(P, i, j) -= k[i][0] * pht[j][0] + k[i][1] * pht[j][1];
-  for (int j = 0; j < 4; ++j)
-    for (int i = 0; i < 4; ++i) at(P, i, j) = 0.5 * (at(P, i, j) + at(P, j, i));
+  Eigen::Matrix2d S;
+  S << in.s00, in.s01, in.s10, in.s11;
+  const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
+  const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
+  m += K * Eigen::Vector2d(in.v0, in.v1);
+  P -= K * PHt.transpose();
+  P = 0.5 * (P + P.transpose());
 }
 
 // P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the
 // white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
 // the velocities. Products by F's ones and zeros are exact, so only the dt terms round.
 void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, double q2) {
-  double a[4][4];  // F P
+  double* p = P.data();
+  double a[16];  // F P, column-major
   for (int j = 0; j < 4; ++j) {
-    a[0][j] = at(P, 0, j) + dt * at(P, 2, j);
-    a[1][j] = at(P, 1, j) + dt * at(P, 3, j);
-    a[2][j] = at(P, 2, j);
-    a[3][j] = at(P, 3, j);
+    a[4 * j + 0] = p[4 * j + 0] + dt * p[4 * j + 2];
+    a[4 * j + 1] = p[4 * j + 1] + dt * p[4 * j + 3];
+    a[4 * j + 2] = p[4 * j + 2];
+    a[4 * j + 3] = p[4 * j + 3];
   }
-  const double q[4][4] = {{q4, 0.0, q3, 0.0}, {0.0, q4, 0.0, q3}, {q3, 0.0, q2, 0.0},
-                          {0.0, q3, 0.0, q2}};
+  const double q[16] = {q4, 0.0, q3, 0.0, 0.0, q4, 0.0, q3, q3, 0.0, q2, 0.0, 0.0, q3, 0.0, q2};
   for (int i = 0; i < 4; ++i) {
-    at(P, i, 0) = (a[i][0] + dt * a[i][2]) + q[i][0];
-    at(P, i, 1) = (a[i][1] + dt * a[i][3]) + q[i][1];
-    at(P, i, 2) = a[i][2] + q[i][2];
-    at(P, i, 3) = a[i][3] + q[i][3];
+    p[i] = (a[i] + dt * a[8 + i]) + q[i];
+    p[4 + i] = (a[4 + i] + dt * a[12 + i]) + q[4 + i];
+    p[8 + i] = a[8 + i] + q[8 + i];
+    p[12 + i] = a[12 + i] + q[12 + i];
   }
 }
 
-// Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match.
+// Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
+// packet code beat the element-by-element loop here.
 void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
                 const Eigen::Matrix4d& P, const Eigen::Vector4d& mu) {
-  const double d[4] = {m(0) - mu(0), m(1) - mu(1), m(2) - mu(2), m(3) - mu(3)};
-  for (int j = 0; j < 4; ++j)
-    for (int i = 0; i < 4; ++i) at(acc, i, j) += w * (at(P, i, j) + d[i] * d[j]);
+  const Eigen::Vector4d d = m - mu;
+  acc += w * (P + d * d.transpose());
 }
 
 }  // namespace
@@ -430,21 +421,24 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
     scratch_idx_[i] = j;
     u += step;
   }
-  const auto gather = [&](auto& v) {
-    auto copy = v;
-    for (int i = 0; i < n; ++i) v[i] = copy[scratch_idx_[i]];
+  // Gathered into a scratch array that then trades places with the particles' one: no heap
+  // allocation once the scratch arrays have their size.
+  const auto gather = [&](auto& v, auto& scratch) {
+    scratch.resize(n);
+    for (int i = 0; i < n; ++i) scratch[i] = v[scratch_idx_[i]];
+    v.swap(scratch);
   };
-  gather(x_);
-  gather(y_);
-  gather(th_);
-  gather(cos_th_);
-  gather(sin_th_);
-  gather(ball_mean_);
-  gather(ball_cov_);
+  gather(x_, scratch_w_);
+  gather(y_, scratch_w_);
+  gather(th_, scratch_w_);
+  gather(cos_th_, scratch_w_);
+  gather(sin_th_, scratch_w_);
+  gather(ball_mean_, scratch_mean_);
+  gather(ball_cov_, scratch_cov_);
   if (kicking()) {
-    gather(kick_mean_);
-    gather(kick_cov_);
-    gather(kick_prob_);
+    gather(kick_mean_, scratch_mean_);
+    gather(kick_cov_, scratch_cov_);
+    gather(kick_prob_, scratch_w_);
   }
   std::fill(w_.begin(), w_.end(), step);
   refresh_mean();

@@ -118,6 +118,9 @@ class BallPoseFilter {
   Pose mean_pose_;
   Vec2 mean_ball_, mean_ball_velocity_;
   // Scratch buffers reused across resamplings and entropy computations.
+  std::vector<double> scratch_w_;
+  std::vector<Eigen::Vector4d> scratch_mean_;
+  std::vector<Eigen::Matrix4d> scratch_cov_;
   std::vector<std::uint64_t> scratch_keys_;
   std::vector<int> scratch_idx_;
   std::vector<BallInnovation> scratch_innov_;  // the rolling mode's, then the kicked mode's
