@@ -15,3 +15,7 @@ target_link_libraries(bench_transport PRIVATE as_episode_wire)
 add_executable(bench_api_peer_server api_peer_server.cpp)
 target_include_directories(bench_api_peer_server PRIVATE ${CMAKE_SOURCE_DIR}/services/shared)
 target_link_libraries(bench_api_peer_server PRIVATE as_base PkgConfig::HTTPLIB Threads::Threads)
+# bench_episode's argument checks and its fingerprint on 1 vs 2 threads (no timing asserted).
+add_test(NAME BenchEpisode.ArgumentsAndFingerprint
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_episode_test.sh $<TARGET_FILE:bench_episode>
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
