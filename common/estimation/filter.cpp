@@ -96,6 +96,19 @@ void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
   acc += w * (P + d * d.transpose());
 }
 
+// The moment match of two weighted components into (m, P), a of the first and 1 - a of the
+// second, on top of `base` (zero, or the kick's impulse): the operations, in their order, of
+// m = a m1 + (1 - a) m2, P = base, add_moment(P, a, m1, P1, m), add_moment(P, 1 - a, m2, P2, m),
+// as one Eigen expression (one vectorised pass) and without copying the inputs.
+void match_moments(const Eigen::Matrix4d& base, double a, const Eigen::Vector4d& m1,
+                   const Eigen::Matrix4d& P1, const Eigen::Vector4d& m2, const Eigen::Matrix4d& P2,
+                   Eigen::Vector4d& m, Eigen::Matrix4d& P) {
+  const double b = 1.0 - a;
+  m = a * m1 + b * m2;
+  const Eigen::Vector4d d1 = m1 - m, d2 = m2 - m;
+  P.noalias() = (base + a * (P1 + d1 * d1.transpose())) + b * (P2 + d2 * d2.transpose());
+}
+
 }  // namespace
 
 BallPoseFilter::BallPoseFilter(const WorldParams& world, const FilterParams& params,
@@ -268,29 +281,31 @@ void BallPoseFilter::mix_modes(double dt_s) {
   impulse(0, 0) = impulse(1, 1) = kv * dt_s * dt_s / 3.0;
   impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt_s / 2.0;
   impulse(2, 2) = impulse(3, 3) = kv;
+  const Eigen::Matrix4d zero = Eigen::Matrix4d::Zero();
   for (int i = 0; i < particle_count(); ++i) {
     const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
     const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
     const double to_k = 1.0 - to_r;
-    const Eigen::Vector4d mr = ball_mean_[i], mk = kick_mean_[i];
-    const Eigen::Matrix4d Pr = ball_cov_[i], Pk = kick_cov_[i];
-    if (to_r > 1e-300) {
+    // Both restarts read the modes as they were: computed first, stored after.
+    Eigen::Vector4d mr, mk;
+    Eigen::Matrix4d Pr, Pk;
+    const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
+    if (to_rolling) {
       const double a = mu_r * (1.0 - p_kick) / to_r;  // of the rolling share, from rolling
-      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
-      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-      add_moment(P, a, mr, Pr, m);
-      add_moment(P, 1.0 - a, mk, Pk, m);
-      ball_mean_[i] = m;
-      ball_cov_[i] = P;
+      match_moments(zero, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mr, Pr);
     }
-    if (to_k > 1e-300) {
+    if (to_kicked) {
       const double a = mu_r * p_kick / to_k;  // of the kicked share, newly kicked
-      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
-      Eigen::Matrix4d P = a * impulse;
-      add_moment(P, a, mr, Pr, m);
-      add_moment(P, 1.0 - a, mk, Pk, m);
-      kick_mean_[i] = m;
-      kick_cov_[i] = P;
+      const Eigen::Matrix4d base = a * impulse;
+      match_moments(base, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mk, Pk);
+    }
+    if (to_rolling) {
+      ball_mean_[i] = mr;
+      ball_cov_[i] = Pr;
+    }
+    if (to_kicked) {
+      kick_mean_[i] = mk;
+      kick_cov_[i] = Pk;
     }
     kick_prob_[i] = to_k;
   }
