@@ -6,12 +6,12 @@
 // allocations per simulated frame (counted by this binary's operator new).
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
-#include <ctime>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <cerrno>
+#include <ctime>
 #include <new>
 #include <string>
 #include <thread>
@@ -85,10 +85,11 @@ void usage(std::FILE* to) {
                "usage: bench_episode [--episodes N] [--particles P] [--opponent]\n"
                "                     [--policies ball,pointing,random,greedy] [--threads T]\n"
                "  Prints, per policy and thread count: episodes/s, frames/s per core, the\n"
-               "  real-time factor per core and in total and per CPU second (all threads), heap allocations per frame, and the\n"
-               "  fingerprint of all episodes (equal across builds and thread counts when the\n"
-               "  episodes are bit-identical). Defaults: 400 episodes, 200 particles, no opponent,\n"
-               "  ball,pointing,random, 1 thread and then all cores (--threads T: T only).\n");
+               "  real-time factor per core, in total and per CPU second (all threads), heap\n"
+               "  allocations per frame, and the fingerprint of all episodes (equal across builds\n"
+               "  and thread counts when the episodes are bit-identical). Defaults: 400 episodes,\n"
+               "  200 particles, no opponent, ball,pointing,random, 1 thread and then all cores\n"
+               "  (--threads T: T only).\n");
 }
 
 // A whole number in [lo, hi], or nothing.
@@ -138,7 +139,8 @@ int main(int argc, char** argv) {
         const std::size_t comma = std::min(list.find(',', at), list.size());
         const std::string name = list.substr(at, comma - at);
         if (name != "ball" && name != "pointing" && name != "random" && name != "greedy") {
-          std::fprintf(stderr, "bench_episode: unknown policy '%s' (ball, pointing, random, greedy)\n",
+          std::fprintf(stderr,
+                       "bench_episode: unknown policy '%s' (ball, pointing, random, greedy)\n",
                        name.c_str());
           return 2;
         }
@@ -163,7 +165,8 @@ int main(int argc, char** argv) {
   std::printf("%-10s %8s %12s %14s %10s %10s %10s %12s %18s\n", "policy", "threads", "episodes/s",
               "frames/s/core", "RTF/core", "RTF total", "RTF/CPU-s", "allocs/frame", "fingerprint");
   for (const std::string& name : policies) {
-    std::unique_ptr<SensingPolicy> p = name == "ball"       ? make_always_policy(SensingAction::kLookAtBall)
+    std::unique_ptr<SensingPolicy> p = name == "ball"
+                                           ? make_always_policy(SensingAction::kLookAtBall)
                                        : name == "pointing" ? make_pointing_policy(c.pointing)
                                        : name == "greedy"   ? make_greedy_entropy_policy(c.greedy)
                                                             : make_random_policy();
@@ -184,9 +187,9 @@ int main(int argc, char** argv) {
       double sim_s = 0;
       for (const auto& r : results) sim_s += r.duration_s;
       const double frames = sim_s * c.episode.world.frame_rate_hz;
-      std::printf("%-10s %8d %12.1f %14.0f %10.0f %10.0f %10.0f %12.2f %18.16llx\n",
-                  name.c_str(), threads, episodes / wall, frames / wall / threads,
-                  sim_s / wall / threads, sim_s / wall, sim_s / cpu, allocs / frames,
+      std::printf("%-10s %8d %12.1f %14.0f %10.0f %10.0f %10.0f %12.2f %18.16llx\n", name.c_str(),
+                  threads, episodes / wall, frames / wall / threads, sim_s / wall / threads,
+                  sim_s / wall, sim_s / cpu, allocs / frames,
                   static_cast<unsigned long long>(fingerprint(results)));
     }
   }

@@ -22,7 +22,7 @@ void small_sincos(double a, double& c, double& s) {
 // arithmetic they do here (F is the identity plus dt in two places, H picks two rows). Each
 // element is computed with exactly the operations, in exactly the order, of the Eigen expressions
 // it replaces (`F * P * F.transpose() + Q`, `PHt * S.inverse()`, `P = 0.5 * (P + P.transpose())`
-// in place, ...), so results stay bit for bit what they were; bench_episode's fingerprint checks it.
+// in place, ...), so results stay bit for bit what they were (bench_episode's fingerprint).
 inline double& at(Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
 inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
 
@@ -32,8 +32,7 @@ using Innovation = BallInnovation;
 // measurement covariance is built at the mode's predicted bearing (the measured one when the
 // prediction sits on the particle).
 Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double zx, double zy,
-                    double px, double py, double c, double s, double range_var,
-                    double across_var) {
+                    double px, double py, double c, double s, double range_var, double across_var) {
   const double dx = m(0) - px, dy = m(1) - py;
   const double pn = std::sqrt(dx * dx + dy * dy);
   const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
