@@ -17,13 +17,12 @@ void small_sincos(double a, double& c, double& s) {
   s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
 }
 
-// The per-particle Kalman algebra below is written out element by element on the column-major
-// storage of the Eigen types: Eigen's generic fixed-size products cost several times the
-// arithmetic they do here (F is the identity plus dt in two places, H picks two rows). Each
-// element is computed with exactly the operations, in exactly the order, of the Eigen expressions
-// it replaces (`F * P * F.transpose() + Q`, `PHt * S.inverse()`, `P = 0.5 * (P + P.transpose())`
-// in place, ...), so results stay bit for bit what they were (bench_episode's fingerprint).
-inline double& at(Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
+// The ball's covariance prediction and innovation below are written out element by element on
+// the column-major storage of the Eigen types: Eigen's generic fixed-size products cost several
+// times the arithmetic they do here (F is the identity plus dt in two places, H picks two rows).
+// Each element is computed with exactly the operations, in exactly the order, of the Eigen
+// expressions they replace (`F * P * F.transpose() + Q`, `S.determinant()`, `v.dot(Sinv * v)`), so
+// results stay bit for bit what they were (bench_episode's fingerprint).
 inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
 
 using Innovation = BallInnovation;
