@@ -19,52 +19,94 @@ void small_sincos(double a, double& c, double& s) {
   s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
 }
 
-// One mode's ball detection innovation for one particle.
-struct Innovation {
-  Eigen::Vector2d v;
-  Eigen::Matrix2d S;
-  double d2 = 0.0;   // squared Mahalanobis distance
-  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
-};
+// The ball's covariance prediction and innovation below are written out element by element on
+// the column-major storage of the Eigen types: Eigen's generic fixed-size products cost several
+// times the arithmetic they do here (F is the identity plus dt in two places, H picks two rows).
+// Each element is computed with exactly the operations, in exactly the order, of the Eigen
+// expressions they replace (`F * P * F.transpose() + Q`, `S.determinant()`, `v.dot(Sinv * v)`), so
+// results stay bit for bit what they were (bench_episode's fingerprint).
+inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
+
+using Innovation = BallInnovation;
 
 // `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
 // measurement covariance is built at the mode's predicted bearing (the measured one when the
 // prediction sits on the particle).
-Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, const Eigen::Vector2d& z,
-                    double px, double py, double c, double s, double range_var,
-                    double across_var) {
+Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double zx, double zy,
+                    double px, double py, double c, double s, double range_var, double across_var) {
   const double dx = m(0) - px, dy = m(1) - py;
   const double pn = std::sqrt(dx * dx + dy * dy);
   const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
-  Eigen::Matrix2d R;
-  R(0, 0) = pc * pc * range_var + ps * ps * across_var;
-  R(1, 1) = ps * ps * range_var + pc * pc * across_var;
-  R(0, 1) = R(1, 0) = pc * ps * (range_var - across_var);
+  const double r00 = pc * pc * range_var + ps * ps * across_var;
+  const double r11 = ps * ps * range_var + pc * pc * across_var;
+  const double r01 = pc * ps * (range_var - across_var);
   Innovation in;
-  in.S = P.topLeftCorner<2, 2>() + R;
-  in.v = z - m.head<2>();
-  const double det = in.S.determinant();
-  const Eigen::Matrix2d Sinv =
-      Eigen::Matrix2d{{in.S(1, 1), -in.S(0, 1)}, {-in.S(1, 0), in.S(0, 0)}} / det;
-  in.d2 = in.v.dot(Sinv * in.v);
+  in.s00 = at(P, 0, 0) + r00;
+  in.s10 = at(P, 1, 0) + r01;
+  in.s01 = at(P, 0, 1) + r01;
+  in.s11 = at(P, 1, 1) + r11;
+  in.v0 = zx - m(0);
+  in.v1 = zy - m(1);
+  const double det = in.s00 * in.s11 - in.s10 * in.s01;
+  const double i00 = in.s11 / det, i01 = -in.s01 / det, i10 = -in.s10 / det, i11 = in.s00 / det;
+  const double w0 = i00 * in.v0 + i01 * in.v1, w1 = i10 * in.v0 + i11 * in.v1;
+  in.d2 = in.v0 * w0 + in.v1 * w1;
   in.lik = std::exp(-0.5 * in.d2) / std::sqrt(det);
   return in;
 }
 
-void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Eigen::Vector2d& v,
-                    const Eigen::Matrix2d& S) {
+// The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form). Left to Eigen: its packet
+// code for these shapes beat every hand-written variant tried (in instructions, callgrind).
+void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Innovation& in) {
+  Eigen::Matrix2d S;
+  S << in.s00, in.s01, in.s10, in.s11;
   const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
   const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
-  m += K * v;
+  m += K * Eigen::Vector2d(in.v0, in.v1);
   P -= K * PHt.transpose();
   P = 0.5 * (P + P.transpose());
 }
 
-// Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match.
+// P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the
+// white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
+// the velocities. Products by F's ones and zeros are exact, so only the dt terms round.
+void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, double q2) {
+  double* p = P.data();
+  double a[16];  // F P, column-major
+  for (int j = 0; j < 4; ++j) {
+    a[4 * j + 0] = p[4 * j + 0] + dt * p[4 * j + 2];
+    a[4 * j + 1] = p[4 * j + 1] + dt * p[4 * j + 3];
+    a[4 * j + 2] = p[4 * j + 2];
+    a[4 * j + 3] = p[4 * j + 3];
+  }
+  const double q[16] = {q4, 0.0, q3, 0.0, 0.0, q4, 0.0, q3, q3, 0.0, q2, 0.0, 0.0, q3, 0.0, q2};
+  for (int i = 0; i < 4; ++i) {
+    p[i] = (a[i] + dt * a[8 + i]) + q[i];
+    p[4 + i] = (a[4 + i] + dt * a[12 + i]) + q[4 + i];
+    p[8 + i] = a[8 + i] + q[8 + i];
+    p[12 + i] = a[12 + i] + q[12 + i];
+  }
+}
+
+// Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
+// packet code beat the element-by-element loop here.
 void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
                 const Eigen::Matrix4d& P, const Eigen::Vector4d& mu) {
   const Eigen::Vector4d d = m - mu;
   acc += w * (P + d * d.transpose());
+}
+
+// The moment match of two weighted components into (m, P), a of the first and 1 - a of the
+// second, on top of `base` (zero, or the kick's impulse): the operations, in their order, of
+// m = a m1 + (1 - a) m2, P = base, add_moment(P, a, m1, P1, m), add_moment(P, 1 - a, m2, P2, m),
+// as one Eigen expression (one vectorised pass) and without copying the inputs.
+void match_moments(const Eigen::Matrix4d& base, double a, const Eigen::Vector4d& m1,
+                   const Eigen::Matrix4d& P1, const Eigen::Vector4d& m2, const Eigen::Matrix4d& P2,
+                   Eigen::Vector4d& m, Eigen::Matrix4d& P) {
+  const double b = 1.0 - a;
+  m = a * m1 + b * m2;
+  const Eigen::Vector4d d1 = m1 - m, d2 = m2 - m;
+  P.noalias() = (base + a * (P1 + d1 * d1.transpose())) + b * (P2 + d2 * d2.transpose());
 }
 
 }  // namespace
@@ -191,13 +233,10 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     }
     if (kicking()) kick_mean_ = ball_mean_;
   } else {
-    Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
-    F(0, 2) = F(1, 3) = dt;
     const double q = params_.ball_accel_sd_cm_s2 * params_.ball_accel_sd_cm_s2;
-    Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
-    Q(0, 0) = Q(1, 1) = q * dt * dt * dt * dt / 4.0;
-    Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * dt * dt * dt / 2.0;
-    Q(2, 2) = Q(3, 3) = q * dt * dt;
+    const double q4 = q * dt * dt * dt * dt / 4.0;
+    const double q3 = q * dt * dt * dt / 2.0;
+    const double q2 = q * dt * dt;
     const double hx = world_.half_length_cm(), hy = world_.half_width_cm();
     // With an opponent its kicked ball meets our robot's body as a wall (the world's rule, in
     // sim/world.cpp bounce_off_our_body): each particle knows where its body is. Its own pushes
@@ -240,7 +279,8 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     };
     // Both modes roll alike; they differ in how they were entered (mix_modes).
     const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      const double speed = std::hypot(m(2), m(3));
+      // A ball at rest has speed 0 without asking hypot.
+      const double speed = m(2) != 0.0 || m(3) != 0.0 ? std::hypot(m(2), m(3)) : 0.0;
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
         const double mean_factor = 0.5 * (speed + new_speed) / speed;
@@ -257,7 +297,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         m(1) = std::copysign(hy, m(1));
         m(3) = -m(3) * world_.wall_restitution;
       }
-      P = F * P * F.transpose() + Q;
+      predict_covariance(P, dt, q4, q3, q2);
       if (kicking()) bounce_off_body(i, m, P);
     };
     for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
@@ -283,29 +323,31 @@ void BallPoseFilter::mix_modes(double dt_s) {
   impulse(0, 0) = impulse(1, 1) = kv * dt_s * dt_s / 3.0;
   impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt_s / 2.0;
   impulse(2, 2) = impulse(3, 3) = kv;
+  const Eigen::Matrix4d zero = Eigen::Matrix4d::Zero();
   for (int i = 0; i < particle_count(); ++i) {
     const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
     const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
     const double to_k = 1.0 - to_r;
-    const Eigen::Vector4d mr = ball_mean_[i], mk = kick_mean_[i];
-    const Eigen::Matrix4d Pr = ball_cov_[i], Pk = kick_cov_[i];
-    if (to_r > 1e-300) {
+    // Both restarts read the modes as they were: computed first, stored after.
+    Eigen::Vector4d mr, mk;
+    Eigen::Matrix4d Pr, Pk;
+    const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
+    if (to_rolling) {
       const double a = mu_r * (1.0 - p_kick) / to_r;  // of the rolling share, from rolling
-      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
-      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-      add_moment(P, a, mr, Pr, m);
-      add_moment(P, 1.0 - a, mk, Pk, m);
-      ball_mean_[i] = m;
-      ball_cov_[i] = P;
+      match_moments(zero, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mr, Pr);
     }
-    if (to_k > 1e-300) {
+    if (to_kicked) {
       const double a = mu_r * p_kick / to_k;  // of the kicked share, newly kicked
-      const Eigen::Vector4d m = a * mr + (1.0 - a) * mk;
-      Eigen::Matrix4d P = a * impulse;
-      add_moment(P, a, mr, Pr, m);
-      add_moment(P, 1.0 - a, mk, Pk, m);
-      kick_mean_[i] = m;
-      kick_cov_[i] = P;
+      const Eigen::Matrix4d base = a * impulse;
+      match_moments(base, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mk, Pk);
+    }
+    if (to_rolling) {
+      ball_mean_[i] = mr;
+      ball_cov_[i] = Pr;
+    }
+    if (to_kicked) {
+      kick_mean_[i] = mk;
+      kick_cov_[i] = Pk;
     }
     kick_prob_[i] = to_k;
   }
@@ -351,40 +393,29 @@ void BallPoseFilter::ball_update(const Detection& d) {
       world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   const double across_var = across_sd * across_sd;
-  if (static_cast<int>(scratch_w_.size()) < 3 * n) scratch_w_.resize(3 * n);
-  double* lik = scratch_w_.data();
-  double* kick_lik = lik + n;
-  scratch_innov_.resize(n);
-  scratch_S_.resize(n);
-  if (with_kicked_mode) {
-    scratch_kick_innov_.resize(n);
-    scratch_kick_S_.resize(n);
-  }
+  if (static_cast<int>(scratch_innov_.size()) < (with_kicked_mode ? 2 : 1) * n)
+    scratch_innov_.resize((with_kicked_mode ? 2 : 1) * n);
+  Innovation* innov = scratch_innov_.data();
+  Innovation* kick_innov = innov + n;
   // The gate reads normalised weights: a landmark update earlier in this frame leaves them
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
   const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
   for (int i = 0; i < n; ++i) {
     const double c = cos_th_[i] * cb - sin_th_[i] * sb, s = sin_th_[i] * cb + cos_th_[i] * sb;
-    const Eigen::Vector2d z(x_[i] + d.range_cm * c, y_[i] + d.range_cm * s);
-    const Innovation r =
-        innovate(ball_mean_[i], ball_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
-    scratch_innov_[i] = r.v;
-    scratch_S_[i] = r.S;
-    lik[i] = r.lik;
-    double d2 = r.d2;
+    const double zx = x_[i] + d.range_cm * c, zy = y_[i] + d.range_cm * s;
+    innov[i] =
+        innovate(ball_mean_[i], ball_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
+    double d2 = innov[i].d2;
     if (with_kicked_mode) {
-      const Innovation k =
-          innovate(kick_mean_[i], kick_cov_[i], z, x_[i], y_[i], c, s, range_var, across_var);
-      scratch_kick_innov_[i] = k.v;
-      scratch_kick_S_[i] = k.S;
-      kick_lik[i] = k.lik;
+      kick_innov[i] =
+          innovate(kick_mean_[i], kick_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
       // A detection either mode explains is not an outlier, but only a mode the particle believes
       // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
       // expected, or every detection went against it) and would widen the gate for every outlier.
       const double kicked_share = kick_prob_[i];
-      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, k.d2);
-      if (1.0 - kicked_share < kGateMinModeShare) d2 = k.d2;
+      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov[i].d2);
+      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov[i].d2;
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
@@ -398,13 +429,14 @@ void BallPoseFilter::ball_update(const Detection& d) {
   }
   ball_rejections_ = 0;
   for (int i = 0; i < n; ++i) {
-    kalman_correct(ball_mean_[i], ball_cov_[i], scratch_innov_[i], scratch_S_[i]);
+    kalman_correct(ball_mean_[i], ball_cov_[i], innov[i]);
     if (!with_kicked_mode) {
-      w_[i] *= lik[i] + 1e-300;
+      w_[i] *= innov[i].lik + 1e-300;
       continue;
     }
-    kalman_correct(kick_mean_[i], kick_cov_[i], scratch_kick_innov_[i], scratch_kick_S_[i]);
-    const double pr = (1.0 - kick_prob_[i]) * lik[i], pk = kick_prob_[i] * kick_lik[i];
+    kalman_correct(kick_mean_[i], kick_cov_[i], kick_innov[i]);
+    const double pr = (1.0 - kick_prob_[i]) * innov[i].lik;
+    const double pk = kick_prob_[i] * kick_innov[i].lik;
     const double total = pr + pk;
     if (total > 0.0) kick_prob_[i] = pk / total;
     w_[i] *= total + 1e-300;
@@ -457,21 +489,24 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
     scratch_idx_[i] = j;
     u += step;
   }
-  const auto gather = [&](auto& v) {
-    auto copy = v;
-    for (int i = 0; i < n; ++i) v[i] = copy[scratch_idx_[i]];
+  // Gathered into a scratch array that then trades places with the particles' one: no heap
+  // allocation once the scratch arrays have their size.
+  const auto gather = [&](auto& v, auto& scratch) {
+    scratch.resize(n);
+    for (int i = 0; i < n; ++i) scratch[i] = v[scratch_idx_[i]];
+    v.swap(scratch);
   };
-  gather(x_);
-  gather(y_);
-  gather(th_);
-  gather(cos_th_);
-  gather(sin_th_);
-  gather(ball_mean_);
-  gather(ball_cov_);
+  gather(x_, scratch_w_);
+  gather(y_, scratch_w_);
+  gather(th_, scratch_w_);
+  gather(cos_th_, scratch_w_);
+  gather(sin_th_, scratch_w_);
+  gather(ball_mean_, scratch_mean_);
+  gather(ball_cov_, scratch_cov_);
   if (kicking()) {
-    gather(kick_mean_);
-    gather(kick_cov_);
-    gather(kick_prob_);
+    gather(kick_mean_, scratch_mean_);
+    gather(kick_cov_, scratch_cov_);
+    gather(kick_prob_, scratch_w_);
   }
   std::fill(w_.begin(), w_.end(), step);
   refresh_mean();
