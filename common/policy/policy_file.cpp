@@ -196,6 +196,9 @@ Result<nlohmann::json> read_json_file(const std::string& path, const std::string
                       ErrorKind::kNotFound);
   if (std::filesystem::is_directory(status))
     return R::failure(what + " file " + path + " is a directory, not a file");
+  // Opening a FIFO blocks until someone writes to it (and a signal does not end the wait).
+  if (std::filesystem::is_fifo(status) || std::filesystem::is_socket(status))
+    return R::failure(what + " file " + path + " is a pipe or socket, not a file");
   if (std::filesystem::is_regular_file(status)) {
     const auto size = std::filesystem::file_size(path, ec);
     if (!ec && size > kMaxJsonFileBytes)

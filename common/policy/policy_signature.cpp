@@ -85,6 +85,9 @@ Result<std::string> read_small_file(const std::string& path, const std::string& 
   if (ec || !std::filesystem::exists(status))
     return R::failure(what + " " + path + " does not exist", ErrorKind::kNotFound);
   if (std::filesystem::is_directory(status)) return R::failure(what + " " + path + " is a directory");
+  // Opening a FIFO blocks until someone writes to it (and a signal does not end the wait).
+  if (std::filesystem::is_fifo(status) || std::filesystem::is_socket(status))
+    return R::failure(what + " " + path + " is a pipe or socket, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) return R::failure("cannot open " + what + " " + path + ": " + std::strerror(errno));
   std::string text;

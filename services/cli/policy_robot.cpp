@@ -163,6 +163,12 @@ int poll_once(ApiClient& client, const wire::ExperimentId& id, const std::string
   if (policy->experiment != id.str())
     return fail("the API answered a policy of experiment '" + printable(policy->experiment, 64) +
                 "', not " + id.str());
+  // The API's latest only moves forward: an older version, however validly signed, is a replayed
+  // answer (anyone on a plain-HTTP path can replay one), and would roll the robot back.
+  if (policy->policy_version < version)
+    return fail("the API answered policy version " + std::to_string(policy->policy_version) +
+                ", older than version " + std::to_string(version) + " that " + out +
+                " holds (a replayed answer?); only a newer or the same version replaces it");
   if (Status s = write_signed_pair(out, answer->body, answer->policy_signature); !s)
     return fail(s.error());
   version = policy->policy_version;

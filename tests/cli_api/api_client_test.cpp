@@ -948,6 +948,32 @@ TEST(CliCommands, PolicyIsWrittenAtomicallyAndOnlyWhenItIsAPolicy) {
     EXPECT_EQ(entry.path().filename().string().find(".downloaded_policy.json"), std::string::npos);
 }
 
+// pull never rolls a robot back: an older version, validly signed (a replayed answer), is refused
+// and the file kept; the same version again is fine (review of #17).
+TEST(CliCommands, PullRefusesAnOlderVersionThanTheFileHolds) {
+  FakeApi api;
+  const std::string out = testing::TempDir() + "/pulled_policy.json";
+  std::filesystem::remove(out);
+  std::filesystem::remove(out + ".sig");
+  const std::string pull = "policy pull --experiment exp-000000000001 -o " + out + " --api " +
+                           api.url() + " --public-key " + fake_public_key_file();
+  api.set_policy_body(valid_policy_text(3));
+  const CliRun first = cli(pull);
+  ASSERT_EQ(first.code, 0) << first.err;
+  const std::string written = slurp(out);
+  api.set_policy_body(valid_policy_text(2));
+  const CliRun older = cli(pull);
+  EXPECT_EQ(older.code, 1) << older.err;
+  EXPECT_NE(older.err.find("older than version 3"), std::string::npos) << older.err;
+  EXPECT_EQ(slurp(out), written);
+  api.set_policy_body(valid_policy_text(3));
+  EXPECT_EQ(cli(pull).code, 0);
+  api.set_policy_body(valid_policy_text(4));
+  const CliRun newer = cli(pull);
+  EXPECT_EQ(newer.code, 0) << newer.err;
+  EXPECT_NE(newer.err.find("policy version 4"), std::string::npos) << newer.err;
+}
+
 TEST(CliCommands, ResultsAsTablesAndAsJson) {
   FakeApi api;
   const std::string id = api.add("SUCCEEDED");

@@ -244,6 +244,12 @@ class Cluster:
                     made = run([self.args.api, "token", "create", "--db",
                                 os.path.join(self.dir, "results.sqlite"), "--scope", "write"])
                     self.token = made.stdout.strip()
+                    # Policy downloads verify the API's signature (issue #17): its public key.
+                    pub = run([self.args.api, "signing-key", "show-public", "--db",
+                               os.path.join(self.dir, "results.sqlite")])
+                    self.public_key = os.path.join(self.dir, "policy-signing.pub")
+                    with open(self.public_key, "w") as f:
+                        f.write(pub.stdout)
                     return
             if api.poll() is not None:
                 break
@@ -280,7 +286,8 @@ class Cluster:
     # HTTP, through the CLI in the API's namespace -------------------------------------------
 
     def cli(self, args, timeout=60):
-        env = dict(os.environ, ACTIVESENSE_API=self.api_url, ACTIVESENSE_TOKEN=self.token)
+        env = dict(os.environ, ACTIVESENSE_API=self.api_url, ACTIVESENSE_TOKEN=self.token,
+                   ACTIVESENSE_PUBLIC_KEY=self.public_key)
         return run(in_ns(self.api_host, [self.args.cli] + args), env=env, timeout=timeout)
 
     def submit(self, key, name):

@@ -281,6 +281,30 @@ TEST(PolicySignature, KeyFilesThatAreNotTheRightKeyAreRefused) {
   EXPECT_FALSE(PolicyPublicKey::from_raw(std::string(33, 'x')));
 }
 
+// A named pipe given as a key, a signature or a policy file is refused at once: opening one
+// blocks until someone writes to it, and hung `policy act` and the API's start (review of #17).
+TEST(PolicySignature, APipeIsRefusedNotWaitedOn) {
+  const fs::path dir = fresh_dir("fifo");
+  const fs::path fifo = dir / "pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const auto key = PolicyPublicKey::read_pem_file(fifo.string());
+  ASSERT_FALSE(key);
+  EXPECT_NE(key.error().find("pipe"), std::string::npos) << key.error();
+  const PolicySigningKey signer = key_of('p');
+  const auto policy = read_signed_policy_file(fifo.string(), signer.public_key());
+  ASSERT_FALSE(policy);
+  const auto json_file = read_json_file(fifo.string(), "state");
+  ASSERT_FALSE(json_file);
+  EXPECT_NE(json_file.error().find("pipe"), std::string::npos) << json_file.error();
+  // A good policy whose .sig is the pipe.
+  const std::string bytes = policy_text("exp-aaaaaaaaaaaa", 3);
+  const fs::path p = write_file(dir / "p.json", bytes);
+  ASSERT_EQ(::mkfifo((dir / "p.json.sig").c_str(), 0600), 0);
+  const auto with_pipe_sig = read_signed_policy_file(p.string(), signer.public_key());
+  ASSERT_FALSE(with_pipe_sig);
+  EXPECT_NE(with_pipe_sig.error().find("pipe"), std::string::npos) << with_pipe_sig.error();
+}
+
 TEST(PolicySignature, LoadOrMakeCreatesAPrivateFileOnceAndNeverReplacesABadOne) {
   const fs::path dir = fresh_dir("make");
   const fs::path path = dir / "api.signing-key";
