@@ -323,13 +323,23 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
                                    ? "; if the API serves HTTPS (--tls-cert), use https://"
                                    : ""),
                           ErrorKind::kUnavailable);
-      case httplib::Error::SSLServerVerification:
+      case httplib::Error::SSLServerVerification: {
+        // cpp-httplib checks the host name after the chain: a chain that verified ("ok") with a
+        // refused connection is a certificate for another name, which no --ca-cert mends.
+        const long result = http_->get_openssl_verify_result();
+        if (result == X509_V_OK)
+          return R::failure("the API at " + url_.text() +
+                                " presented a certificate that is not for host " + url_.host +
+                                " (the chain verified; the name did not): connect by a name the "
+                                "certificate lists",
+                            ErrorKind::kUnavailable);
         return R::failure(
             "the API at " + url_.text() + " presented a certificate that does not verify (" +
-                X509_verify_cert_error_string(http_->get_openssl_verify_result()) +
+                X509_verify_cert_error_string(result) +
                 "): a server with a private or self-signed certificate needs --ca-cert PEM "
                 "(or $ACTIVESENSE_CA_CERT) naming its CA",
             ErrorKind::kUnavailable);
+      }
       case httplib::Error::SSLConnection:
         return R::failure("no TLS connection to the API at " + url_.text() +
                               " (the handshake failed; if it serves plain HTTP, use http://)",

@@ -161,7 +161,9 @@ TEST(Tls, TlsToAPlainPortIsAClearError) {
       cli(dir, "list --api https://127.0.0.2:" + std::to_string(elsewhere.port()) + " --token " +
                    elsewhere.token() + " --ca-cert " + quoted(certs.ca.string()));
   EXPECT_EQ(wrong_name.code, 1);
-  EXPECT_NE(wrong_name.err.find("does not verify"), std::string::npos) << wrong_name.err;
+  // The chain verified: the message names the host, and does not send the user to --ca-cert.
+  EXPECT_NE(wrong_name.err.find("is not for host 127.0.0.2"), std::string::npos) << wrong_name.err;
+  EXPECT_EQ(wrong_name.err.find("needs --ca-cert"), std::string::npos) << wrong_name.err;
   // --ca-cert with a plain URL is a usage error, before any request.
   const CliRun usage = cli(dir, "list --api http://127.0.0.1:" + std::to_string(api.port()) +
                                     " --ca-cert " + quoted(certs.ca.string()));

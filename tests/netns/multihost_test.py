@@ -543,18 +543,20 @@ def phase_cut(args, domain, reference):
             1 for i, _ in c.stored(exp) if i // per_batch == cut_in) == per_batch, 50, c)
         expect(whole < 60, f"batch {cut_in} was stored whole {whole:.1f} s after the cut, before "
                "w2's 60 s leases were due: they ended because w2's workers fell silent")
-        gone = wait_until("w2's workers gone for the API", lambda: not c.live_workers() & w2, 20, c)
-        log(f"ok: w2's workers are gone for the API ({gone:.1f} s after the batch was stored)")
-        # Longer than Cyclone's participant lease (10 s): the two sides forget each other and
-        # must discover each other again.
-        time.sleep(max(0.0, cut_time + 12 - time.time()))
-        set_link("w2", True)
-        # w1's worker pauses until w2 has stored an episode: otherwise a loaded machine can finish
-        # the experiment on w1 alone before w2 is back (seen: SUCCEEDED 3.8 s after the link-up),
-        # and then the test could not tell a w2 that never rejoins from one that was late.
+        # w1's worker pauses from here until w2 has stored an episode: otherwise w1 alone can
+        # finish the experiment before w2 is back (seen: SUCCEEDED 3.8 s after the link-up, and,
+        # with faster episodes, all 80 batches done within the cut), and then the test could not
+        # tell a w2 that never rejoins from one that was late.
         w1_worker = next(p for name, p, _ in c.procs if name == "w1-0")
         w1_worker.send_signal(signal.SIGSTOP)
         try:
+            gone = wait_until("w2's workers gone for the API", lambda: not c.live_workers() & w2,
+                              20, c)
+            log(f"ok: w2's workers are gone for the API ({gone:.1f} s after the batch was stored)")
+            # Longer than Cyclone's participant lease (10 s): the two sides forget each other and
+            # must discover each other again.
+            time.sleep(max(0.0, cut_time + 12 - time.time()))
+            set_link("w2", True)
             up_at = batches_done(c.status(exp))
             back = wait_until("w2's workers back", lambda: c.live_workers() >= w2, 60, c)
             log(f"w2 linked up again in batch {up_at}; its workers are live again after "
