@@ -289,7 +289,27 @@ class Context:
 
 
 # libyaml's parser when python3-yaml has it (Debian's does): the pure-Python one is 20x slower.
-YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_YAML_BASE = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class YAML_LOADER(_YAML_BASE):
+    """Refuses a mapping with a key twice: PyYAML keeps the last silently, kubectl's parser refuses
+    the file (a doubled fsGroup once slipped through)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:  # an unhashable key: kubectl's parser decides
+                continue
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    "while constructing a mapping", node.start_mark,
+                    f"found the key {key!r} twice", key_node.start_mark)
+        return super().construct_mapping(node, deep)
 _parsed = {}
 
 
@@ -983,6 +1003,8 @@ def edit(path, old, new, count=1):
 FAULTS = [
     ("YAML that does not parse", edit("kubernetes/base/worker.yaml", "  replicas: 4\n",
                                       "  replicas: [4\n"), "does not parse as YAML"),
+    ("a key twice in one mapping", edit("kubernetes/base/worker.yaml", "  replicas: 4\n",
+                                        "  replicas: 4\n  replicas: 4\n"), "twice"),
     ("a selector the template's labels do not match",
      edit("kubernetes/base/worker.yaml", "      app.kubernetes.io/component: worker\n  template:",
           "      app.kubernetes.io/component: workers\n  template:"),

@@ -24,7 +24,9 @@ struct Trial {
   bool within_at_every_mark = true;  // ... and within two diameters at each 0.5 s mark
   bool lost = false;                 // the episode's blind-look rule fired within 4 s of the kick
   bool speed_seen = false;           // v_b > 100 cm/s within 5 frames of the kick
-  double kick_range_cm = 0.0;        // the ball's distance from the robot at the kick
+  // The ball's distance from the robot when the two conditions part (the landmark look begins,
+  // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
+  double kick_range_cm = 0.0;
   bool hit_our_robot = false;        // the kicked ball met our body within the 2 s
   bool hidden_by_kicker = false;     // the kicker's body hid it in a look within the 2 s
 };
@@ -85,7 +87,13 @@ Trial run_trial(std::uint64_t seed, bool watch) {
   int blind_run = 0;
   bool seen_in_window = false, seen_in_decision = false, hidden_in_decision = false;
   SensingAction decision_action = SensingAction::kLookAtBall;
-  for (int f = 0; f < kick_frame + after_frames; ++f) {
+  // Both conditions judge the same span: decisions that end by 4 s after the kick (the last check
+  // runs at kick_frame + after_frames, before that frame is stepped). Watching, decisions start at
+  // the kick; with the landmark, at look_away_from (0–0.5 s earlier), so its horizon is the same or
+  // up to 0.5 s shorter, never longer.
+  for (int f = 0; f <= kick_frame + after_frames; ++f) {
+    if (f == look_away_from)  // the same in both conditions: they differ only from here on
+      t.kick_range_cm = (w.ball.position_cm - w.robot.pose.position()).norm();
     // Decisions of 0.5 s: with a landmark look, one starts at look_away_from.
     const int since = f - look_away_from;
     if (!watch && since >= 0 && since % frames_per_decision == 0) {
@@ -98,13 +106,15 @@ Trial run_trial(std::uint64_t seed, bool watch) {
       decision_action = since == 0 ? SensingAction::kLookAtTargetGoal : SensingAction::kLookAtBall;
       seen_in_decision = hidden_in_decision = false;
     }
-    if (watch && f > kick_frame && (f - kick_frame) % frames_per_decision == 0) {
-      blind_run = seen_in_decision || hidden_in_decision ? 0 : blind_run + 1;
-      if (blind_run >= ep.lost_ball_after_blind_looks) t.lost = true;
-      seen_in_decision = hidden_in_decision = false;
+    if (watch && f >= kick_frame && (f - kick_frame) % frames_per_decision == 0) {
+      if (f > kick_frame) {
+        blind_run = seen_in_decision || hidden_in_decision ? 0 : blind_run + 1;
+        if (blind_run >= ep.lost_ball_after_blind_looks) t.lost = true;
+      }
+      seen_in_decision = hidden_in_decision = false;  // the first decision starts at the kick
     }
+    if (f == kick_frame + after_frames) break;  // the last checks are made
     if (f == kick_frame) {  // as the world's opponent kicks (sim/world.cpp, move_opponent)
-      t.kick_range_cm = (w.ball.position_cm - w.robot.pose.position()).norm();
       w.ball.velocity_cm_s = unit(kick_direction_rad) * wp.opponent_kick_speed_cm_s;
       w.ball.kicked_by_opponent = true;
       w.ball.leaving_opponent = true;
@@ -165,8 +175,9 @@ struct Counts {
 
 class KickTracking : public ::testing::Test {
  protected:
-  // 200 paired trials with the ball 40–150 cm away at the kick in both conditions (a start that
-  // walks closer or stays farther is skipped: the kick's range is the issue's, not the start's),
+  // 200 paired trials with the ball 40–150 cm away when the conditions part, just before the kick
+  // (a start that walks closer or stays farther is skipped: the kick's range is the issue's, not
+  // the start's; read before the conditions differ, so the selection cannot favour either),
   // shared by the three tests (about 3 s of CPU).
   static void SetUpTestSuite() {
     const double two_diameters_cm = 4.0 * WorldParams{}.ball_radius_cm;
@@ -178,7 +189,7 @@ class KickTracking : public ::testing::Test {
       const std::uint64_t seed = 77000 + 10 * static_cast<std::uint64_t>(i);
       const Trial watched = run_trial(seed, true);
       const Trial away = run_trial(seed, false);
-      if (!in_range(watched) || !in_range(away)) continue;
+      if (!in_range(watched)) continue;  // the same range as `away`'s (Trial::kick_range_cm)
       Counts& c = counts_;
       const bool kept = watched.seen_every_window && watched.mean_error_cm <= two_diameters_cm;
       ++c.trials;
@@ -204,10 +215,10 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 138, seen 147. Most of the rest are kicks the
-// kicker's own body hid (45 trials, 13 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (21, 12 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 95 only, not a majority: at 1–1.5 m one detection is off by 11–16 cm, and
+// Measured at the defaults (200 trials): kept 137, seen 145. Most of the rest are kicks the
+// kicker's own body hid (43 trials, 14 of them kept: the ball rolls on behind it, unseen) or that
+// met our robot (21, 11 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 93 only, not a majority: at 1–1.5 m one detection is off by 11–16 cm, and
 // the first frames after a kick lag (reported, not asserted).
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
@@ -220,8 +231,8 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
   EXPECT_GT(c.kept, c.trials * 6 / 10) << c.kept << " of " << c.trials;
 }
 
-// Measured: lost 25 watching vs 52 looking at the target goal, of 200 (2.08 times: it holds, with
-// little to spare).
+// Measured: lost 29 watching vs 60 looking at the target goal, of 200 (2.07 times: it holds, with
+// little to spare), both judged on the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
   const Counts& c = counts_;
   std::cout << "lost within 4 s of the kick: watching " << c.lost_watching
@@ -231,7 +242,7 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 52 of 90 kicks from 40–95 cm; 37 of 110 from 95–150 cm, not a majority (89 of 200 in
+// Measured: 55 of 90 kicks from 40–95 cm; 40 of 110 from 95–150 cm, not a majority (95 of 200 in
 // all): far off, four detections 12–13 cm apart in noise (range and bearing at 1.5 m) cannot show
 // 6 cm per frame of motion within five frames. Asserted where it holds, the far half reported.
 TEST_F(KickTracking, TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cm) {

@@ -43,7 +43,6 @@ spec:
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
-        fsGroup: 10001
       containers:
         - name: api
           image: activesense:latest

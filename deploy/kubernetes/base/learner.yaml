@@ -60,7 +60,6 @@ spec:
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
-        fsGroup: 10001
       containers:
         - name: learner
           image: activesense:latest
