@@ -14,8 +14,7 @@ OpponentView initial_opponent_view(double cap_cm) {
 }
 
 void update_opponent_view(OpponentView& view, const FrameObservation& obs, bool looking_at_ball,
-                          Vec2 ball_estimate_relative_cm, const WorldParams& world,
-                          double cap_cm) {
+                          Vec2 ball_estimate_relative_cm, const WorldParams& world, double cap_cm) {
   const Detection* ball = nullptr;
   const Detection* opponent = nullptr;
   double nearest_d2 = 0.0;

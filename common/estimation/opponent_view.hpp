@@ -1,6 +1,6 @@
 // What the camera tells the robot about the opponent relative to the ball, frame by frame: the
-// paper's o_d (distance from the ball to the opponent when both are seen) and o_u (distance from the
-// ball to the edge of the view when the ball is seen without the opponent), and, for the ball
+// paper's o_d (distance from the ball to the opponent when both are seen) and o_u (distance from
+// the ball to the edge of the view when the ball is seen without the opponent), and, for the ball
 // filter's kicked mode, a lower bound on the opponent's distance from the ball (kicks are expected
 // only while it may be at the ball). One implementation for the episode and the premise tests, so
 // that the tests measure the filter as the episode gates it.
@@ -32,8 +32,7 @@ OpponentView initial_opponent_view(double cap_cm);
 // in the robot frame; of several ball detections (a false positive is added last, anywhere up to
 // the camera's range) the one nearest it is taken for the ball.
 void update_opponent_view(OpponentView& view, const FrameObservation& obs, bool looking_at_ball,
-                          Vec2 ball_estimate_relative_cm, const WorldParams& world,
-                          double cap_cm);
+                          Vec2 ball_estimate_relative_cm, const WorldParams& world, double cap_cm);
 
 // Whether the filter should expect kicks now.
 inline bool kick_possible(const OpponentView& view, const FilterParams& params) {

@@ -42,17 +42,6 @@ const unsigned char* bytes_of(std::string_view s) {
   return reinterpret_cast<const unsigned char*>(s.data());
 }
 
-std::string hex(std::string_view bytes) {
-  static constexpr char kDigits[] = "0123456789abcdef";
-  std::string out;
-  out.reserve(bytes.size() * 2);
-  for (unsigned char c : bytes) {
-    out.push_back(kDigits[c >> 4]);
-    out.push_back(kDigits[c & 15]);
-  }
-  return out;
-}
-
 // Lower-case hex of exactly `n` bytes (one spelling per value), else nothing.
 std::optional<std::string> unhex(std::string_view text, std::size_t n) {
   if (text.size() != 2 * n) return std::nullopt;
@@ -125,13 +114,24 @@ bool is_hex_of(std::string_view text, std::size_t n) { return unhex(text, n).has
 
 }  // namespace
 
+std::string hex_of(std::string_view bytes) {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(bytes.size() * 2);
+  for (unsigned char c : bytes) {
+    out.push_back(kDigits[c >> 4]);
+    out.push_back(kDigits[c & 15]);
+  }
+  return out;
+}
+
 Result<PolicyPublicKey> PolicyPublicKey::from_raw(std::string_view raw) {
   if (raw.size() != kKeyBytes)
     return Result<PolicyPublicKey>::failure("an Ed25519 public key has 32 bytes, not " +
                                             std::to_string(raw.size()));
   PolicyPublicKey k;
   k.raw_ = std::string(raw);
-  k.key_id_ = hex(sha256(raw)).substr(0, 16);
+  k.key_id_ = hex_of(sha256(raw)).substr(0, 16);
   return k;
 }
 
@@ -251,7 +251,7 @@ std::string PolicySigningKey::signature_line(std::string_view policy_bytes) cons
       n != kSignatureBytes)
     throw std::runtime_error("Ed25519 signing failed");
   return std::string(kSignatureTag) + " " + std::to_string(kSignatureFormatVersion) + " ed25519 " +
-         public_.key_id() + " " + hex(sha256(policy_bytes)) + " " + hex(sig);
+         public_.key_id() + " " + hex_of(sha256(policy_bytes)) + " " + hex_of(sig);
 }
 
 namespace {
@@ -294,7 +294,7 @@ Result<SignatureLine> parse_signature_line(std::string_view line, const std::str
 Result<PolicyFile> verify_line(std::string_view bytes, const SignatureLine& s,
                                const PolicyPublicKey& key, const std::string& where) {
   using R = Result<PolicyFile>;
-  const std::string actual = hex(sha256(bytes));
+  const std::string actual = hex_of(sha256(bytes));
   if (s.sha256_hex != actual)
     return R::failure(where + "the signature is of other bytes (sha256 " +
                           s.sha256_hex.substr(0, 16) + "..., the policy's is " +

@@ -11,6 +11,8 @@
 #include <cerrno>
 #include <stdexcept>
 
+#include "policy/policy_signature.hpp"
+
 namespace activesense::api {
 
 std::string hmac_sha256(std::string_view key, std::string_view data) {
@@ -34,16 +36,7 @@ std::string random_bytes(std::size_t n) {
   return out;
 }
 
-std::string to_hex(std::string_view bytes) {
-  static constexpr char kDigits[] = "0123456789abcdef";
-  std::string out;
-  out.reserve(bytes.size() * 2);
-  for (unsigned char c : bytes) {
-    out.push_back(kDigits[c >> 4]);
-    out.push_back(kDigits[c & 15]);
-  }
-  return out;
-}
+std::string to_hex(std::string_view bytes) { return activesense::hex_of(bytes); }
 
 namespace {
 constexpr char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";

@@ -19,16 +19,16 @@ namespace activesense {
 namespace {
 
 struct Trial {
-  bool seen_every_window = true;  // the ball detected in each 0.5 s of the 2 s after the kick
-  double mean_error_cm = 0.0;     // estimate vs truth over those 2 s, in the robot's frame
+  bool seen_every_window = true;     // the ball detected in each 0.5 s of the 2 s after the kick
+  double mean_error_cm = 0.0;        // estimate vs truth over those 2 s, in the robot's frame
   bool within_at_every_mark = true;  // ... and within two diameters at each 0.5 s mark
   bool lost = false;                 // the episode's blind-look rule fired within 4 s of the kick
   bool speed_seen = false;           // v_b > 100 cm/s within 5 frames of the kick
   // The ball's distance from the robot when the two conditions part (the landmark look begins,
   // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
   double kick_range_cm = 0.0;
-  bool hit_our_robot = false;        // the kicked ball met our body within the 2 s
-  bool hidden_by_kicker = false;     // the kicker's body hid it in a look within the 2 s
+  bool hit_our_robot = false;     // the kicked ball met our body within the 2 s
+  bool hidden_by_kicker = false;  // the kicker's body hid it in a look within the 2 s
 };
 
 // One trial: the robot starts in its own half facing the target goal with the ball 40–150 cm ahead

@@ -1,8 +1,8 @@
 // estimation/opponent_view: which ball detection o_d, o_u and the kick bound read, and how one
 // missed opponent detection is not taken for an opponent far from the ball (review of #14).
-#include <gtest/gtest.h>
-
 #include "estimation/opponent_view.hpp"
+
+#include <gtest/gtest.h>
 
 namespace activesense {
 namespace {
