@@ -16,12 +16,15 @@ def fail(message):
 
 
 DIAGNOSTIC = "diagnostic: learned, ball within 30 cm"
+OPPONENT_DIAGNOSTIC = "diagnostic: adapted, ball while o_d < 30 cm"
 
 
 def short(p):
     p = p["policy"]
     if p.startswith("ball-near:"):
         return DIAGNOSTIC
+    if p.startswith("opponent-near:"):
+        return OPPONENT_DIAGNOSTIC
     if p.endswith(".json"):
         return os.path.basename(os.path.dirname(p))
     return p

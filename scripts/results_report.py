@@ -14,7 +14,7 @@ import sys
 
 sys.dont_write_bytecode = True  # no __pycache__ in the checkout
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_pairing import (DIAGNOSTIC, CLAIMS_HEAD, claim_rows, fail, p_text, paired,  # noqa: E402
+from results_pairing import (DIAGNOSTIC, OPPONENT_DIAGNOSTIC, CLAIMS_HEAD, claim_rows, fail, p_text, paired,  # noqa: E402
                              paired_table, short, verdict, PairingError)
 
 
@@ -233,6 +233,40 @@ def opponent_table(evaluation):
     return "\n".join(out)
 
 
+def opponent_why():
+    """The o_d claim's measurements, in words: when the decisions at small o_d are made (before or
+    after the opponent's one kick) and what the paper's rule is worth here (the diagnostic)."""
+    within_cm = [r for r in opp["results"] if short(r) == "opponent-warm"][0]["opponent_profile"]["ball_within_cm"]
+    small_all = opponent_share(opp, "opponent-warm", "near_ball", 0, 30)
+    small_before = opponent_share(opp, "opponent-warm", "near_ball_before_kick", 0, 30)
+    large_before = opponent_share(opp, "opponent-warm", "near_ball_before_kick", 100)
+    text = ("of the adapted policy's %d decisions with the ball within %d cm and o_d under 30 cm, "
+            "%d (%.0f %%) come before the opponent's one kick and the rest after it, when no kick "
+            "is left to watch for (o_d stays small: the opponent was last seen at the ball). Before "
+            "the kick it looks at the ball in %.0f %% of them at o_d under 30 cm and in %.0f %% at "
+            "100 cm or more (%d decisions)." % (
+                small_all[1], within_cm, small_before[1],
+                100.0 * small_before[1] / small_all[1] if small_all[1] else float("nan"),
+                small_before[0], large_before[0], large_before[1]))
+    if OPPONENT_DIAGNOSTIC not in oppn:
+        return text
+    row = paired(opp, "opponent-warm", OPPONENT_DIAGNOSTIC, "opponent diagnostic")
+    ret, lost, goals = row["return_difference"], row["lost_balls"], row["goals"]
+    d = oppn[OPPONENT_DIAGNOSTIC]
+    w = oppn["opponent-warm"]
+    return text + (
+        " What the paper's behaviour is worth here, tested directly: the adapted policy made to "
+        "look at the ball whenever o_d is under 30 cm (`opponent-near:` in `activesense evaluate`, "
+        "a diagnostic, not a strategy we claim) loses the ball in %.1f %% of the episodes against "
+        "%.1f %% (McNemar p %s), scores %d goals against %d (p %s), and its mean return differs by "
+        "%+.2f (paired t p %s): looking at the ball at small o_d %s." % (
+            100 * d["lost_ball_fraction"], 100 * w["lost_ball_fraction"], p_text(lost["mcnemar_p"]),
+            d["goals"], w["goals"], p_text(goals["mcnemar_p"]), -ret["mean"], p_text(ret["p"]),
+            "does not pay in return here, so LSPI has no reason to learn it"
+            if verdict(-ret["mean"], ret["p"], +1) != "holds"
+            else "would pay here, and LSPI did not find it"))
+
+
 is_ball = lambda k: k == "ball"
 G = rand[DIAGNOSTIC]
 is_goal = lambda k: k.endswith("goal")
@@ -287,8 +321,7 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   learning from scratch for as long, its final return is %s (%.2f against %.2f, p %s) and its
   lost-ball rate %s (%.1f %% against %.1f %%, p %s). %s: with the ball within %d cm it looks at
   the ball in %.0f %% of its decisions at o_d under 30 cm and in %.0f %% at 100 cm or more (from
-  scratch: %.0f %% and %.0f %%). What the remaining opponent claims need beyond this world we have
-  not found; the counts are reported as they are.""" % (
+  scratch: %.0f %% and %.0f %%). Why, as far as we measured: %s""" % (
     share(ev, "learned", is_ball, 0, 30), share(ev, "pointing", is_ball, 0, 30),
     share(ev, "learned", is_ball, 30, 100), share(ev, "learned", is_ball, 100),
     share(ev, "learned", is_goal, 30), L["goals"], P["goals"], L["miss_distance_mean_cm"],
@@ -308,7 +341,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
     100 - share(ev, "learned", is_ball, 0, 30),
     ", ".join("%s %.1f %%" % (short(r), 100 * r["summary"]["lost_ball_fraction"])
-              for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])),
+              for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])
+              if short(r) != OPPONENT_DIAGNOSTIC),
     100 * oppn["learned"]["lost_ball_fraction"], 100 * oppn["opponent-warm"]["lost_ball_fraction"],
     paired(opp, "opponent-warm", "learned", "opponent return")["return_difference"]["mean"],
     *opponent_comparison("pointing"),
@@ -322,7 +356,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     opponent_share(opp, "opponent-warm", "near_ball", 0, 30)[0],
     opponent_share(opp, "opponent-warm", "near_ball", 100)[0],
     opponent_share(opp, "opponent-scratch", "near_ball", 0, 30)[0],
-    opponent_share(opp, "opponent-scratch", "near_ball", 100)[0])
+    opponent_share(opp, "opponent-scratch", "near_ball", 100)[0],
+    opponent_why())
 
 last = learned[-1]
 reach_text = (("warm start reaches the scratch run's final return (%.2f, mean of its last three "

@@ -160,7 +160,11 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                             {"H_r", s.robot_entropy},
                             {"H_b", s.ball_entropy},
                             {"H_theta_g", s.goal_bearing_entropy},
-                            {"theta_g", s.goal_bearing_rad}};
+                            {"theta_g", s.goal_bearing_rad},
+                            {"v_b", s.ball_speed_cm_s},
+                            {"o_d", s.opponent_distance_cm},
+                            {"o_u", s.opponent_free_distance_cm},
+                            {"ball_held", s.ball_held}};
         *trace.out << j.dump() << '\n';
       }
     }
@@ -174,6 +178,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     motion.command(est, cmd);
     const FrameResult fr = step(world, wp, field, cmd, world_rng);
     motion.on_event(fr.event);
+    if (fr.opponent_kicked && result.opponent_kick_decision < 0)
+      result.opponent_kick_decision = static_cast<int>(result.actions.size()) - 1;
     filter.set_kick_possible(kick_possible(opp, cfg.filter));
     filter.update(fr.observation, filter_rng);
     if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
@@ -216,7 +222,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"ball_kicked_by_opponent", world.ball.kicked_by_opponent},
                                    {"ball_hidden_by_opponent",
                                     fr.observation.ball_hidden_by_opponent},
-                                   {"blind_ball_looks", blind_ball_looks}}
+                                   {"blind_ball_looks", blind_ball_looks},
+                                   {"opponent_at_least_cm", opp.at_least_cm}}
                         .dump()
                  << '\n';
     }

@@ -44,6 +44,9 @@ struct EpisodeResult {
   std::vector<AugmentedState> states;
   std::vector<SensingAction> actions;
   std::vector<double> rewards;
+  // The decision during which the opponent kicked (its one kick); -1: no kick. Decisions up to
+  // and including it were made before the kick.
+  int opponent_kick_decision = -1;
   int transition_count() const { return static_cast<int>(actions.size()); }
 };
 

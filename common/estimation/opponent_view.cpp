@@ -25,10 +25,17 @@ void update_opponent_view(OpponentView& view, const FrameObservation& obs, bool 
     const double d2 = (unit(d.bearing_rad) * d.range_cm - ball_estimate_relative_cm).squared_norm();
     if (ball == nullptr || d2 < nearest_d2) ball = &d, nearest_d2 = d2;
   }
-  // While the robot looks elsewhere the opponent may walk toward the ball at its top speed.
+  // The opponent may walk toward the ball at its top speed. o_d and o_u shrink by it only while
+  // the robot looks elsewhere (the paper: "If the robot looks at a landmark, then both distances
+  // decrease"; docs/simulator.md): a ball look keeps them, so a small o_d means an opponent seen
+  // near the ball, not one left unseen while the robot watched the ball. (Until 24 December they
+  // shrank on every frame, ball looks included: a deviation, see docs/results.md.) The filter's
+  // kick bound shrinks on every frame that does not renew it.
   const double shrink = world.opponent_speed_cm_s * world.frame_dt_s();
-  view.distance_cm = std::max(0.0, view.distance_cm - shrink);
-  view.free_distance_cm = std::max(0.0, view.free_distance_cm - shrink);
+  if (!looking_at_ball) {
+    view.distance_cm = std::max(0.0, view.distance_cm - shrink);
+    view.free_distance_cm = std::max(0.0, view.free_distance_cm - shrink);
+  }
   view.at_least_cm = std::max(0.0, view.at_least_cm - shrink);
   if (!looking_at_ball || ball == nullptr) {
     view.frames_ball_without_opponent = 0;

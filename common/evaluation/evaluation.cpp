@@ -22,6 +22,11 @@ Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& 
     if (!inner) return inner;
     return R(make_ball_near_policy(std::move(inner.value()), c.pointing.always_ball_within_cm));
   }
+  if (spec.rfind("opponent-near:", 0) == 0) {  // a diagnostic: ball looks while o_d is small
+    auto inner = make_policy_from_spec(spec.substr(14), c);
+    if (!inner) return inner;
+    return R(make_opponent_near_policy(std::move(inner.value()), c.pointing.always_ball_within_cm));
+  }
   if (spec.size() > 5 && spec.substr(spec.size() - 5) == ".json") {
     auto file = read_policy_file(spec);
     if (!file) return R::failure(file.error());
@@ -32,7 +37,7 @@ Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& 
   }
   return R::failure(
       "a policy must be random, ball, panning, pointing, greedy, always-ACTION, a .json policy "
-      "file, or ball-near:POLICY, got '" +
+      "file, ball-near:POLICY or opponent-near:POLICY, got '" +
       spec + "'");
 }
 
@@ -86,7 +91,11 @@ void ActionProfile::add(const EpisodeResult& e) {
     ++counts[bin_of(kProfileEdgesCm, s.ball_distance_cm)][a];
     const std::size_t o = bin_of(kOpponentEdgesCm, s.opponent_distance_cm);
     ++by_opponent[o][a];
-    if (s.ball_distance_cm < kNearBallCm) ++by_opponent_near_ball[o][a];
+    if (s.ball_distance_cm < kNearBallCm) {
+      ++by_opponent_near_ball[o][a];
+      if (e.opponent_kick_decision < 0 || t <= e.opponent_kick_decision)
+        ++by_opponent_near_ball_before_kick[o][a];
+    }
   }
 }
 
@@ -134,7 +143,9 @@ nlohmann::json evaluation_to_json(const Evaluation& e) {
     j["opponent_profile"] = {
         {"all", profile_json(kOpponentEdgesCm, e.profile.by_opponent)},
         {"ball_within_cm", kNearBallCm},
-        {"near_ball", profile_json(kOpponentEdgesCm, e.profile.by_opponent_near_ball)}};
+        {"near_ball", profile_json(kOpponentEdgesCm, e.profile.by_opponent_near_ball)},
+        {"near_ball_before_kick",
+         profile_json(kOpponentEdgesCm, e.profile.by_opponent_near_ball_before_kick)}};
   j["episodes"] = episode_records_to_json(e.episodes);
   return j;
 }

@@ -44,6 +44,9 @@ struct ActionProfile {
   std::array<Counts, kProfileEdgesCm.size() + 1> counts{};
   std::array<Counts, kOpponentEdgesCm.size() + 1> by_opponent{};
   std::array<Counts, kOpponentEdgesCm.size() + 1> by_opponent_near_ball{};
+  // The same, only decisions made before the opponent's one kick (the paper's reason to watch:
+  // after the kick there is no kick left to see).
+  std::array<Counts, kOpponentEdgesCm.size() + 1> by_opponent_near_ball_before_kick{};
   void add(const EpisodeResult& e);
 };
 
@@ -63,7 +66,8 @@ Result<Evaluation> evaluate(const EpisodeConfig& config, const SensingPolicy& po
                             const std::function<void(int, int)>& progress = {});
 
 // {"policy", "summary", "profile", "opponent_profile" (with the opponent: {"all": [...],
-// "ball_within_cm": 60, "near_ball": [...]}), "episodes" (episode_records_to_json)}.
+// "ball_within_cm": 60, "near_ball": [...], "near_ball_before_kick": [...]}), "episodes"
+// (episode_records_to_json)}.
 nlohmann::json evaluation_to_json(const Evaluation& e);
 // The paired rows of `evaluate`: results[0] against each of the others, in order.
 Result<std::vector<PairedComparison>> paired_against_first(const std::vector<Evaluation>& results);

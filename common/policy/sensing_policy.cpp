@@ -177,11 +177,16 @@ std::unique_ptr<SensingPolicy> make_greedy_entropy_policy(const GreedyParams& pa
 }
 
 namespace {
-class BallNearPolicy final : public SensingPolicy {
+// `inner`, except that while a distance of the state is under `within_cm` it looks at the ball.
+class NearRulePolicy final : public SensingPolicy {
  public:
-  BallNearPolicy(std::unique_ptr<SensingPolicy> inner, double within_cm)
-      : inner_(std::move(inner)), within_cm_(within_cm) {}
-  std::string name() const override { return inner_->name() + "+ball-near"; }
+  NearRulePolicy(std::unique_ptr<SensingPolicy> inner, double within_cm,
+                 double AugmentedState::*distance_cm, std::string suffix)
+      : inner_(std::move(inner)),
+        within_cm_(within_cm),
+        distance_cm_(distance_cm),
+        suffix_(std::move(suffix)) {}
+  std::string name() const override { return inner_->name() + suffix_; }
   void begin_episode() override { inner_->begin_episode(); }
   bool wants_entropy_predictions() const override { return inner_->wants_entropy_predictions(); }
   void set_entropy_predictions(const EntropyPredictions& p) override {
@@ -190,21 +195,30 @@ class BallNearPolicy final : public SensingPolicy {
   SensingAction choose(const AugmentedState& s, Rng& rng) override {
     // The inner policy chooses every time, so its own random draws stay in step.
     const SensingAction a = inner_->choose(s, rng);
-    return s.ball_distance_cm < within_cm_ ? SensingAction::kLookAtBall : a;
+    return s.*distance_cm_ < within_cm_ ? SensingAction::kLookAtBall : a;
   }
   std::unique_ptr<SensingPolicy> clone() const override {
-    return std::make_unique<BallNearPolicy>(inner_->clone(), within_cm_);
+    return std::make_unique<NearRulePolicy>(inner_->clone(), within_cm_, distance_cm_, suffix_);
   }
 
  private:
   std::unique_ptr<SensingPolicy> inner_;
   double within_cm_;
+  double AugmentedState::*distance_cm_;
+  std::string suffix_;
 };
 }  // namespace
 
 std::unique_ptr<SensingPolicy> make_ball_near_policy(std::unique_ptr<SensingPolicy> inner,
                                                      double within_cm) {
-  return std::make_unique<BallNearPolicy>(std::move(inner), within_cm);
+  return std::make_unique<NearRulePolicy>(std::move(inner), within_cm,
+                                          &AugmentedState::ball_distance_cm, "+ball-near");
+}
+
+std::unique_ptr<SensingPolicy> make_opponent_near_policy(std::unique_ptr<SensingPolicy> inner,
+                                                         double within_cm) {
+  return std::make_unique<NearRulePolicy>(std::move(inner), within_cm,
+                                          &AugmentedState::opponent_distance_cm, "+opponent-near");
 }
 
 std::unique_ptr<SensingPolicy> make_linear_policy(LinearPolicyData d) {

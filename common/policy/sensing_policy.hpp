@@ -43,6 +43,12 @@ std::unique_ptr<SensingPolicy> make_always_policy(SensingAction action);
 // learned policy's result comes from what it does near the ball.
 std::unique_ptr<SensingPolicy> make_ball_near_policy(std::unique_ptr<SensingPolicy> inner,
                                                      double within_cm);
+// A diagnostic of the opponent scenario: `inner`, except that while o_d (the opponent seen near
+// the ball) is under `within_cm` it looks at the ball — what the paper's adapted policy learned
+// ("always look at the ball when it knows that an opponent is near"). It tells what that rule is
+// worth in this world.
+std::unique_ptr<SensingPolicy> make_opponent_near_policy(std::unique_ptr<SensingPolicy> inner,
+                                                         double within_cm);
 
 struct ThresholdParams {
   double goal_bearing_entropy_threshold = 1.0;  // nats; tuned by a sweep

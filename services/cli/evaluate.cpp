@@ -29,6 +29,8 @@ and on lost balls.
   --policies LIST   comma-separated: random | ball | panning | pointing | greedy |
                     always-ACTION | PATH.json | ball-near:POLICY (a diagnostic: POLICY, but
                     looking at the ball within 30 cm of it, as the baselines do)
+                    | opponent-near:POLICY (a diagnostic: POLICY, but looking at the ball
+                    while o_d, the opponent seen near the ball, is under 30 cm)
                     (default: pointing,panning,greedy)
   --tuned LIST      comma-separated tune-baseline outputs whose best settings to apply
   --protocol P      random (default): --episodes random starts; robot: the paper's real-robot

@@ -269,6 +269,14 @@ TEST(Cli, EvaluateWithTheOpponentProfilesTheLooksByOpponentDistance) {
     for (const auto& [action, n] : bin["actions"].items()) decisions += n.get<long>();
   for (const auto& d : r["episodes"]["decisions"]) recorded += d.get<long>();
   EXPECT_EQ(decisions, recorded);
+  // The decisions before the opponent's kick are a part of those near the ball.
+  long near = 0, before_kick = 0;
+  for (const auto& bin : r["opponent_profile"]["near_ball"])
+    for (const auto& [action, n] : bin["actions"].items()) near += n.get<long>();
+  for (const auto& bin : r["opponent_profile"]["near_ball_before_kick"])
+    for (const auto& [action, n] : bin["actions"].items()) before_kick += n.get<long>();
+  EXPECT_LE(before_kick, near);
+  EXPECT_GT(before_kick, 0);
   // always-ball looks at the ball in every bin.
   for (const auto& bin : r["opponent_profile"]["all"])
     for (const auto& [action, n] : bin["actions"].items())

@@ -24,6 +24,7 @@ struct Measured {
   int episodes = 0;
   int episodes_with_a_kick = 0;
   int most_kicks = 0;
+  int kick_decision_mismatches = 0;
   double min_centre_distance_cm = 1e9;
   int opponent_ball_hits = 0;           // frames the opponent's ball met our body
   int kick_failures = 0;                // episodes ended as the paper's case 3
@@ -42,6 +43,7 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
   std::istringstream in(trace);
   std::string line;
   int kicks = 0;
+  int decision = -1, kick_decision = -1;
   std::vector<nlohmann::json> frames;
   // Per decision: looked at the ball, saw it, saw the opponent in its way.
   bool looking = false, seen = false, hidden = false, check_reset = false;
@@ -62,6 +64,7 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
     if (j.contains("decision")) {
       if (!first_decision) close_decision();
       first_decision = false;
+      ++decision;
       looking = j["action"] == "ball";
       seen = hidden = false;
       continue;
@@ -71,6 +74,7 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
       check_reset = false;
     }
     kicks += j["opponent_kicked"].get<bool>();
+    if (j["opponent_kicked"].get<bool>() && kick_decision < 0) kick_decision = decision;
     m.opponent_ball_hits += j["opponent_ball_hit_robot"].get<bool>();
     hidden |= j["ball_hidden_by_opponent"].get<bool>();
     for (const auto& d : j["detections"]) seen |= d["object"].get<int>() == 0;
@@ -79,6 +83,8 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
     frames.push_back(j);
   }
   ++m.episodes;
+  // The episode records the decision of the kick, as its trace shows it.
+  m.kick_decision_mismatches += result.opponent_kick_decision != kick_decision;
   m.most_kicks = std::max(m.most_kicks, kicks);
   m.episodes_with_a_kick += kicks > 0;
   if (!old_rule_ended) {
@@ -125,6 +131,7 @@ void expect_the_papers_opponent(const Measured& m, const char* who) {
   const WorldParams wp;
   SCOPED_TRACE(who);
   EXPECT_EQ(m.most_kicks, 1) << "most opponent kicks in one episode: " << m.most_kicks;
+  EXPECT_EQ(m.kick_decision_mismatches, 0);
   EXPECT_GT(m.episodes_with_a_kick, m.episodes / 5)
       << m.episodes_with_a_kick << " of " << m.episodes << " episodes saw the opponent kick";
   // Traces round positions to 0.01 cm.

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace activesense {
 namespace {
 
@@ -70,7 +72,29 @@ TEST(OpponentView, TheBoundShrinksAtTheOpponentsWalkingSpeed) {
   const double bound = v.at_least_cm;
   for (int k = 0; k < 30; ++k) update_opponent_view(v, frame({}), false, {200.0, 0.0}, wp, kCap);
   EXPECT_NEAR(v.at_least_cm, bound - 30 * wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
-  EXPECT_NEAR(v.distance_cm, kCap - 32 * wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
+  // o_d shrinks only over the 30 looks elsewhere (the paper), not over the two ball looks.
+  EXPECT_NEAR(v.distance_cm, kCap - 30 * wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
+}
+
+TEST(OpponentView, ABallLookKeepsTheOpponentSeenNearTheBall) {
+  const WorldParams wp;
+  OpponentView v = initial_opponent_view(kCap);
+  update_opponent_view(
+      v, frame({{ObjectId::kBall, 100.0, 0.0, false}, {ObjectId::kOpponent, 120.0, 0.0, false}}),
+      true, {100.0, 0.0}, wp, kCap);
+  ASSERT_NEAR(v.distance_cm, 20.0, 1e-9);
+  // Watching the ball without seeing the opponent again (a blurred frame, then the ball alone)
+  // neither forgets nor shrinks o_d; o_u reads the view's edge.
+  update_opponent_view(v, frame({}), true, {100.0, 0.0}, wp, kCap);
+  update_opponent_view(v, frame({{ObjectId::kBall, 100.0, 0.0, false}}), true, {100.0, 0.0}, wp,
+                       kCap);
+  EXPECT_NEAR(v.distance_cm, 20.0, 1e-9);
+  EXPECT_NEAR(v.free_distance_cm, 100.0 * std::sin(wp.camera_hfov_rad / 2.0), 1e-9);
+  // A look elsewhere shrinks both by the opponent's walk in one frame.
+  const double o_u = v.free_distance_cm;
+  update_opponent_view(v, frame({}), false, {100.0, 0.0}, wp, kCap);
+  EXPECT_NEAR(v.distance_cm, 20.0 - wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
+  EXPECT_NEAR(v.free_distance_cm, o_u - wp.opponent_speed_cm_s * wp.frame_dt_s(), 1e-9);
 }
 
 }  // namespace

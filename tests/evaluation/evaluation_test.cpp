@@ -79,6 +79,9 @@ TEST(PolicySpec, NamesAndErrors) {
   EXPECT_FALSE(make_policy_from_spec("/nonexistent/policy.json", c));
   EXPECT_FALSE(protocol_named("moon"));
   EXPECT_FALSE(make_policy_from_spec("ball-near:/nonexistent/policy.json", c));
+  EXPECT_FALSE(make_policy_from_spec("opponent-near:", c));
+  EXPECT_FALSE(make_policy_from_spec("opponent-near:../../etc/passwd", c));
+  EXPECT_FALSE(make_policy_from_spec("opponent-near:always-sky", c));
 }
 
 TEST(PolicySpec, BallNearLooksAtTheBallOnlyNearIt) {
@@ -92,6 +95,21 @@ TEST(PolicySpec, BallNearLooksAtTheBallOnlyNearIt) {
   s.ball_distance_cm = c.pointing.always_ball_within_cm + 1.0;
   EXPECT_EQ(p.value()->choose(s, rng), SensingAction::kLookAtMarker3);
   EXPECT_EQ(p.value()->clone()->choose(s, rng), SensingAction::kLookAtMarker3);
+}
+
+TEST(PolicySpec, OpponentNearLooksAtTheBallOnlyWhileTheOpponentIsSeenNearIt) {
+  ExperimentConfig c;
+  auto p = make_policy_from_spec("opponent-near:always-marker3", c);
+  ASSERT_TRUE(p) << p.error();
+  Rng rng(1);
+  AugmentedState s;
+  s.ball_distance_cm = 10.0;  // the ball's distance does not matter to this rule
+  s.opponent_distance_cm = c.pointing.always_ball_within_cm - 1.0;
+  EXPECT_EQ(p.value()->choose(s, rng), SensingAction::kLookAtBall);
+  s.opponent_distance_cm = c.pointing.always_ball_within_cm + 1.0;
+  EXPECT_EQ(p.value()->choose(s, rng), SensingAction::kLookAtMarker3);
+  EXPECT_EQ(p.value()->clone()->choose(s, rng), SensingAction::kLookAtMarker3);
+  EXPECT_NE(p.value()->name().find("opponent-near"), std::string::npos);
 }
 
 }  // namespace
