@@ -47,6 +47,7 @@ def curve(name):
 ev = load("eval-random.json")
 robot = load("eval-robot.json")
 opp = load("eval-opponent.json")
+opp_seeds = load("eval-opponent-seeds.json")
 last_policies = [r["summary"] for r in load("eval-last.json")["results"]]
 learned = curve("learned")
 warm = curve("opponent-warm")
@@ -231,6 +232,30 @@ def opponent_table(evaluation):
             cells.append("%.0f %% of %d / %.0f %% of %d" % (a[2], a[3], near[2], near[3]))
         out.append("| %d–%s cm | " % (lo, "" if hi is None else "%d" % hi) + " | ".join(cells) + " |")
     return "\n".join(out)
+
+
+def opponent_seed_spread():
+    """The opponent runs from training seeds 1-3 on the same evaluation episodes: how far a
+    single seed's warm-vs-scratch reading can be trusted."""
+    seeds = by_name(opp_seeds)
+    runs = [("1", oppn["opponent-warm"], oppn["opponent-scratch"])]
+    for s in ("2", "3"):
+        w, c = "opponent-warm-seed" + s, "opponent-scratch-seed" + s
+        if w not in seeds or c not in seeds:
+            fail("eval-opponent-seeds.json lacks %s or %s" % (w, c))
+        runs.append((s, seeds[w], seeds[c]))
+    text = "; ".join("seed %s: adapted %.2f (lost %.1f %%), from scratch %.2f (lost %.1f %%)" % (
+        s, w["return_mean"], 100 * w["lost_ball_fraction"], c["return_mean"],
+        100 * c["lost_ball_fraction"]) for s, w, c in runs)
+    wins = sum(w["return_mean"] > c["return_mean"] for _, w, c in runs)
+    mean_w = sum(w["return_mean"] for _, w, _ in runs) / len(runs)
+    mean_c = sum(c["return_mean"] for _, _, c in runs) / len(runs)
+    return ("1–3, final mean return on the same %d evaluation episodes" % runs[0][1]["episodes"],
+            text + "; the adapted policy's return is higher in %d of %d seeds (means %.2f and %.2f): %s"
+            % (wins, len(runs), mean_w, mean_c,
+               "the same direction in every seed" if wins in (0, len(runs)) else
+               "the direction changes with the training seed, so one seed's warm-versus-scratch "
+               "reading (the claims table) is within the spread between training seeds"))
 
 
 def opponent_why():
@@ -436,6 +461,7 @@ seeds.
   policy (warm start from its A and b) in %.1f %% — %.0f %% as many (the paper: about half; the
   paired test is in the claims table: %s).
 - Learning speed: %s.
+- Over training seeds (%s): %s.
 
 What the policies look at with the opponent near the ball: the share of decisions that look at
 the ball, by o_d (the estimated distance of the opponent from the ball; it starts at the cap and
@@ -472,7 +498,7 @@ For comparison, tuned pointing:
     len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
     paired_table(opp),
     100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
-    lost_reading, reach_text,
+    lost_reading, reach_text, *opponent_seed_spread(),
     near_cm, near_cm, near_small[0], near_small[1], near_large[0], near_large[1], opponent_table(opp),
     analysis, profile(ev, "learned"), profile(ev, "pointing"))
 with open(os.path.join(docs, "results.md"), "w") as f:
