@@ -76,12 +76,14 @@ int main(int argc, char** argv) {
     payload += m.states.size() * 8 + m.rewards.size() * 8 + m.actions.size() + 100;
   }
   const std::size_t bytes = payload / static_cast<std::size_t>(n);
-  // The secure mode's cost (scripts/bench_secure): a worker identity's directory.
+  // The secure mode's cost (scripts/bench_secure): the worker identity "bench"'s directory.
   if (const char* dir = std::getenv("BENCH_DDS_SECURITY_DIR"); dir && *dir)
-    o.security = {dir, "worker", ""};
+    o.security = {dir, "worker", "", "bench"};
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
+  // As worker "bench" sends: in its partition, which the learner reads as the sender.
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value(),
+                                                           wire::worker_partition("bench"));
   if (!w) return std::fprintf(stderr, "%s\n", w.error().c_str()), 1;
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (w->matched_readers() == 0) {

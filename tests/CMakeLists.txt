@@ -140,10 +140,11 @@ activesense_test(test_distributed SOURCES services/distributed_test.cpp LIBS as_
                  SQLite::SQLite3 LABELS services)
 add_dependencies(test_distributed activesense activesense-learner activesense-worker)
 activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
-                 learner/experiment_run_test.cpp learner/evaluation_phase_test.cpp LIBS as_learner
+                 learner/experiment_run_test.cpp learner/evaluation_phase_test.cpp
+                 shared/log_repeats_test.cpp LIBS as_learner
                  as_episode_wire LABELS services)
 activesense_test(test_secure_mode SOURCES services/secure_mode_test.cpp
-                 LIBS as_episode_wire SQLite::SQLite3 LABELS services)
+                 LIBS as_episode_wire SQLite::SQLite3 PkgConfig::HTTPLIB LABELS services)
 activesense_test(test_isolation SOURCES services/isolation_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp

@@ -95,11 +95,11 @@ Result<X509Ptr> read_certificate(const std::string& path) {
   return Result<X509Ptr>(std::move(c));
 }
 
-std::string common_name(X509* c) {
-  char cn[256] = {0};
-  const int n = X509_NAME_get_text_by_NID(X509_get_subject_name(c), NID_commonName, cn,
-                                          static_cast<int>(sizeof cn));
-  return n > 0 ? std::string(cn, static_cast<std::size_t>(n)) : std::string();
+std::string name_entry(X509* c, int nid) {
+  char text[256] = {0};
+  const int n = X509_NAME_get_text_by_NID(X509_get_subject_name(c), nid, text,
+                                          static_cast<int>(sizeof text));
+  return n > 0 ? std::string(text, static_cast<std::size_t>(n)) : std::string();
 }
 
 // The directory of libddsc itself (dladdr on one of its functions).
@@ -140,20 +140,47 @@ Status check_security_options(const SecurityOptions& s) {
     if (ec || bytes == 0 || bytes > kMaxSecurityFileBytes)
       return error_status("DDS security: " + p.string() + " is empty or larger than 1 MiB");
   }
-  auto cert = read_certificate((fs::path(s.dir) / "cert.pem").string());
+  const std::string cert_path = (fs::path(s.dir) / "cert.pem").string();
+  auto cert = read_certificate(cert_path);
   if (!cert) return error_status("DDS security: " + cert.error());
   auto ca = read_certificate((fs::path(s.dir) / "identity_ca.pem").string());
   if (!ca) return error_status("DDS security: " + ca.error());
-  const std::string cn = common_name(cert.value().get());
-  if (!s.role.empty() && cn != s.role)
-    return error_status("DDS security: " + (fs::path(s.dir) / "cert.pem").string() +
-                        " is the identity of '" + cn + "', not of the role " + s.role +
-                        " (give this service DIR/" + s.role + ")");
+  const std::string ou = name_entry(cert.value().get(), NID_organizationalUnitName);
+  const std::string cn = name_entry(cert.value().get(), NID_commonName);
+  if (!s.role.empty() && ou != s.role)
+    return error_status(
+        "DDS security: " + cert_path + " is the identity of '" + cn + "' in the role '" + ou +
+        "', not of the role " + s.role +
+        (ou.empty() ? " (made by an older scripts/make-certs: make new ones with --force)"
+         : s.role == "worker" ? " (give this service DIR/workers/ID)"
+                              : " (give this service DIR/" + s.role + ")"));
+  if (!s.identity.empty() && cn != s.identity)
+    return error_status("DDS security: " + cert_path + " is the identity of " + s.role + " '" +
+                        cn + "', not of '" + s.identity + "'");
   EVP_PKEY* ca_key = X509_get0_pubkey(ca.value().get());
   if (ca_key == nullptr || X509_verify(cert.value().get(), ca_key) != 1)
-    return error_status("DDS security: " + (fs::path(s.dir) / "cert.pem").string() +
-                        " is not signed by " + (fs::path(s.dir) / "identity_ca.pem").string());
+    return error_status("DDS security: " + cert_path + " is not signed by " +
+                        (fs::path(s.dir) / "identity_ca.pem").string());
+  // Cyclone refuses a key of another certificate only at participant creation, saying "Error".
+  const std::string key_path = (fs::path(s.dir) / "key.pem").string();
+  std::unique_ptr<FILE, decltype(&std::fclose)> kf(std::fopen(key_path.c_str(), "rb"),
+                                                   &std::fclose);
+  if (!kf) return error_status("DDS security: " + key_path + " cannot be read");
+  std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(
+      PEM_read_PrivateKey(kf.get(), nullptr, nullptr, nullptr), &EVP_PKEY_free);
+  if (!key)
+    return error_status("DDS security: " + key_path +
+                        " is not a PEM private key (or is encrypted: Cyclone takes no passphrase)");
+  if (X509_check_private_key(cert.value().get(), key.get()) != 1)
+    return error_status("DDS security: " + key_path + " is not the private key of " + cert_path +
+                        " (the two files come from different identities)");
   return ok_status();
+}
+
+Result<std::string> identity_name(const std::string& dir) {
+  auto cert = read_certificate((std::filesystem::path(dir) / "cert.pem").string());
+  if (!cert) return Result<std::string>::failure("DDS security: " + cert.error());
+  return name_entry(cert.value().get(), NID_commonName);
 }
 
 Status check_domain_options(const DomainOptions& o) {
@@ -303,7 +330,7 @@ namespace {
 // The publisher or subscriber of a partition (none for the default one).
 Result<Handle> partition_group(Participant& p, const std::string& partition, bool publisher) {
   if (partition.empty()) return Handle();
-  if (partition.find_first_of("*?[]\\") != std::string::npos)
+  if (publisher && partition.find_first_of("*?[]\\") != std::string::npos)
     return Result<Handle>::failure("partition name '" + partition + "' has wildcard characters");
   dds_qos_t* q = dds_create_qos();
   dds_qset_partition1(q, partition.c_str());
@@ -317,6 +344,24 @@ Result<Handle> partition_group(Participant& p, const std::string& partition, boo
   return Handle(g);
 }
 }  // namespace
+
+const std::string* WriterPartitions::find(dds_entity_t reader, dds_instance_handle_t publication) {
+  if (auto it = known_.find(publication); it != known_.end()) return &it->second;
+  dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, publication);
+  if (e == nullptr) return nullptr;
+  std::string first;
+  uint32_t n = 0;
+  char** names = nullptr;
+  if (e->qos != nullptr && dds_qget_partition(e->qos, &n, &names) && names != nullptr) {
+    // A writer in several partitions is nobody's: "" (no worker's partition).
+    if (n == 1 && names[0] != nullptr) first = names[0];
+    for (uint32_t i = 0; i < n; ++i) dds_free(names[i]);
+    dds_free(names);
+  }
+  dds_builtintopic_free_endpoint(e);
+  if (known_.size() >= kMaxWriters) known_.clear();
+  return &known_.emplace(publication, std::move(first)).first->second;
+}
 
 Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
                              const std::string& name, QosPreset preset,

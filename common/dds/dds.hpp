@@ -29,10 +29,12 @@ namespace activesense::dds {
 struct SecurityOptions {
   std::string dir;   // identity_ca.pem, cert.pem, key.pem, permissions_ca.pem, governance.p7s,
                      // permissions.p7s
-  std::string role;  // what the service is (api, learner, worker): cert.pem's CN must say so
+  std::string role;  // what the service is (api, learner, worker): cert.pem's OU must say so
   // Where libdds_security_{auth,ac,crypto}.so are; empty: next to libddsc (Debian keeps them in
   // its libddsc0debian/ subdirectory), else the loader's search path.
   std::string plugin_dir;
+  // Who the service is within its role: cert.pem's CN must say so (a worker's id); empty: any.
+  std::string identity;
   bool enabled() const { return !dir.empty(); }
 };
 inline constexpr const char* kSecurityFiles[] = {"identity_ca.pem", "cert.pem",
@@ -78,10 +80,13 @@ Status check_interface_name(const std::string& name);
 // name or an IPv4 address), an IPv6 address 2-45 of [0-9A-Fa-f:.], a port 1-65535.
 Status check_peer_address(const std::string& peer);
 // The security files of a role: each present, a regular readable file under 1 MiB, the
-// directory absolute or made so, cert.pem's subject CN equal to `role` and issued by
-// identity_ca.pem (read with OpenSSL; Cyclone's own check at participant creation says only
-// "Error"). Names the file and what is wrong.
+// directory absolute or made so, cert.pem's subject OU equal to `role` and CN to `identity`
+// (when set), cert.pem issued by identity_ca.pem, and key.pem the private key of cert.pem (read
+// with OpenSSL; Cyclone's own check at participant creation says only "Error"). Names the file
+// and what is wrong.
 Status check_security_options(const SecurityOptions& security);
+// The CN of DIR/cert.pem: the identity's name (api, learner, or a worker's id).
+Result<std::string> identity_name(const std::string& dir);
 // The checks above over the options, naming the offending value.
 Status check_domain_options(const DomainOptions& options);
 
@@ -153,7 +158,8 @@ struct Endpoint {
 };
 
 // partition: empty for the default partition; otherwise a name (no wildcards) that only readers
-// and writers of the same partition match, so a sample goes to those readers alone.
+// and writers of the same partition match, so a sample goes to those readers alone. A reader's
+// partition may be a pattern (`*`, `?`): it then matches every writer whose partition fits it.
 Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
                              const std::string& name, QosPreset qos,
                              const std::string& partition = "");
@@ -177,6 +183,23 @@ Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
                              ListenerContext* on_data = nullptr, const std::string& partition = "");
 
 std::string error_text(dds_return_t rc);
+
+// Where a sample came from: the partition of the writer (`publication_handle` of its sample
+// info) matched by `reader`, looked up in Cyclone's discovery data once per writer and kept.
+// With DDS Security the writer's partition is what its permissions granted (access control
+// refuses a remote writer outside its grant), so the partition authenticates the sender; without
+// it, the partition is what the sender chose. Bounded: beyond kMaxWriters known writers the
+// table starts again (a look-up costs one discovery read). One owner thread at a time.
+class WriterPartitions {
+ public:
+  static constexpr std::size_t kMaxWriters = 4096;
+  // The writer's partition ("" for the default one, and for a writer in several), or nullptr when the reader matches
+  // no such writer (gone before its sample was taken).
+  const std::string* find(dds_entity_t reader, dds_instance_handle_t publication);
+
+ private:
+  std::map<dds_instance_handle_t, std::string> known_;
+};
 
 // A writer of one generated type T.
 template <class T>
@@ -272,6 +295,26 @@ class Reader {
     for (int i = 0; i < n; ++i)
       if (info[i].valid_data) {
         on_sample(*static_cast<const T*>(buf[i]));
+        ++valid;
+      }
+    dds_return_loan(reader, buf, n);
+    return valid;
+  }
+  // As take(), with each sample's info (its writer: publication_handle).
+  int take(const std::function<void(const T&, const dds_sample_info_t&)>& on_sample,
+           int max = 64) const {
+    const dds_entity_t reader = e_.entity.get();
+    constexpr int kMax = 256;
+    if (max > kMax) max = kMax;
+    void* buf[kMax] = {nullptr};
+    dds_sample_info_t info[kMax];
+    const dds_return_t n =
+        dds_take(reader, buf, info, static_cast<size_t>(max), static_cast<uint32_t>(max));
+    if (n < 0) return n;
+    int valid = 0;
+    for (int i = 0; i < n; ++i)
+      if (info[i].valid_data) {
+        on_sample(*static_cast<const T*>(buf[i]), info[i]);
         ++valid;
       }
     dds_return_loan(reader, buf, n);

@@ -136,11 +136,25 @@ Status check_assigned_learner(std::string_view text, std::string_view field) {
   return check_process_id(text, field);
 }
 
-std::string order_partition(const std::string& worker_id) {
-  std::string p = "activesense.orders." + worker_id;
+namespace {
+constexpr std::string_view kWorkerPrefix = "activesense.worker.";
+}
+
+std::string worker_partition(const std::string& worker_id) {
+  std::string p = std::string(kWorkerPrefix) + worker_id;
   for (char& c : p)
     if (c == '*' || c == '?' || c == '[' || c == ']' || c == '\\') c = '_';
   return p;
+}
+
+std::string worker_of_partition(const std::string& partition) {
+  if (partition.size() <= kWorkerPrefix.size() ||
+      partition.compare(0, kWorkerPrefix.size(), kWorkerPrefix) != 0)
+    return {};
+  std::string id = partition.substr(kWorkerPrefix.size());
+  // Only a partition worker_partition makes names a worker: a checked id, unchanged.
+  if (!check_process_id(id, "worker") || worker_partition(id) != partition) return {};
+  return id;
 }
 
 // ---- Experiment

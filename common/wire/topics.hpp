@@ -34,10 +34,20 @@ ACTIVESENSE_TOPIC(activesense_msg_Ack, "activesense_Ack", QosPreset::kLatestStat
 
 namespace activesense::wire {
 
-// The partition of one worker's work orders: each order reaches only the worker it names, not
-// every worker (an order carries the configuration, ~4.5 kB, and a cluster has many workers).
+// The partition of one worker: its work orders (each reaches only the worker it names, not every
+// worker: an order carries the configuration, ~4.5 kB, and a cluster has many workers), and the
+// episodes and heartbeats it sends. In the secure mode each worker identity is granted its own
+// partition alone (scripts/make-certs), so the partition a sample arrived in names its sender
+// whatever its worker_id field says; readers of every worker use kWorkerPartitions.
 // Worker ids are checked process ids (no wildcard can occur); any other character DDS would read
 // as a wildcard is replaced all the same.
-std::string order_partition(const std::string& worker_id);
+std::string worker_partition(const std::string& worker_id);
+// The pattern every worker's partition fits (a reader's partition).
+inline constexpr const char* kWorkerPartitions = "activesense.worker.*";
+// The worker whose partition this is; empty for any other partition.
+std::string worker_of_partition(const std::string& partition);
+// Learners' heartbeats: granted to the learner identity alone, so a heartbeat read there is a
+// learner's (the API's view of live learners, which assignment hands experiments to).
+inline constexpr const char* kLearnerPartition = "activesense.role.learner";
 
 }  // namespace activesense::wire

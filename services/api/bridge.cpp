@@ -35,9 +35,14 @@ Result<std::unique_ptr<Bridge>> Bridge::create(BridgeOptions o, ResultsDb& db, M
   auto aw = dds::open_writer<activesense_msg_Ack>(part);
   if (!aw) return aw.error_value("DDS: ");
   b->acks_ = std::move(aw.value());
-  auto hr = dds::open_reader<activesense_msg_Heartbeat>(part);
-  if (!hr) return hr.error_value("DDS: ");
-  b->heartbeats_ = std::move(hr.value());
+  // One heartbeat reader per partition: the partition, granted per role (and per worker) in the
+  // secure mode, says who is beating; the message's role and id must agree with it.
+  auto hl = dds::open_reader<activesense_msg_Heartbeat>(part, {}, wire::kLearnerPartition);
+  if (!hl) return hl.error_value("DDS: ");
+  b->learner_beats_ = std::move(hl.value());
+  auto hw = dds::open_reader<activesense_msg_Heartbeat>(part, {}, wire::kWorkerPartitions);
+  if (!hw) return hw.error_value("DDS: ");
+  b->worker_beats_ = std::move(hw.value());
   auto sr = dds::open_reader<activesense_msg_ExperimentStatus>(part);
   if (!sr) return sr.error_value("DDS: ");
   b->statuses_ = std::move(sr.value());
@@ -54,7 +59,8 @@ Result<std::unique_ptr<Bridge>> Bridge::create(BridgeOptions o, ResultsDb& db, M
   if (!ws) return ws.error_value("DDS: ");
   b->waitset_ = std::make_unique<dds::WaitSet>(std::move(ws.value()));
   for (dds_entity_t r :
-       {b->heartbeats_.get(), b->statuses_.get(), b->reports_.get(), b->evaluations_.get()})
+       {b->learner_beats_.get(), b->worker_beats_.get(), b->statuses_.get(), b->reports_.get(),
+        b->evaluations_.get()})
     if (Status s = b->waitset_->attach(r); !s) return s.error_value("DDS: ");
   if (Status s = b->waitset_->attach(*b->wake_); !s) return s.error_value("DDS: ");
   return R(std::move(b));
@@ -99,11 +105,38 @@ void Bridge::run(const std::atomic<bool>& stop) {
 void Bridge::read_heartbeats() {
   const double now = now_s();
   std::vector<ProcessRow> to_record;
-  (void)heartbeats_.take(
-      [&](const activesense_msg_Heartbeat& m) {
+  std::vector<std::string> refusals;
+  const auto take = [&](const dds::Reader<activesense_msg_Heartbeat>& reader, wire::Role role) {
+    return reader.take(
+      [&](const activesense_msg_Heartbeat& m, const dds_sample_info_t& info) {
         auto h = wire::decode_heartbeat(m);
         if (!h) {
           metrics_->record_sample("Heartbeat", "refused");
+          return;
+        }
+        // A learner is whoever beats in the learners' partition; a worker is the worker whose
+        // partition it beats in. Anything else (a worker claiming to be a learner or another
+        // worker) is refused: assignment would hand experiments to a phantom.
+        std::string sender;
+        if (role == wire::Role::kWorker) {
+          const std::string* p = writers_.find(reader.get(), info.publication_handle);
+          sender = p ? wire::worker_of_partition(*p) : std::string();
+        }
+        if (h->role != role || (role == wire::Role::kWorker && h->process_id != sender)) {
+          metrics_->record_sample("Heartbeat", "refused");
+          std::lock_guard lock(mutex_);
+          if (refused_.size() < kMaxRefusedLogged &&
+              refused_.insert(sender + "\n" + h->process_id +
+                                  (h->role == wire::Role::kLearner ? "\nL" : "\nW"))
+                  .second)
+            refusals.push_back(
+                "refused heartbeats of '" + h->process_id + "' as a " +
+                (h->role == wire::Role::kLearner ? "learner" : "worker") + ", sent in " +
+                (role == wire::Role::kLearner
+                     ? std::string("the learners' partition")
+                     : sender.empty() ? std::string("no worker's partition")
+                                      : "worker '" + sender + "''s partition") +
+                " (logged once)");
           return;
         }
         metrics_->record_sample("Heartbeat", "accepted");
@@ -138,6 +171,10 @@ void Bridge::read_heartbeats() {
         }
       },
       256);
+  };
+  (void)take(learner_beats_, wire::Role::kLearner);
+  (void)take(worker_beats_, wire::Role::kWorker);
+  for (const std::string& r : refusals) log(r);
   for (const ProcessRow& p : to_record)
     if (Status s = db_->record_process(p); !s) log("cannot record process: " + s.error());
 }

@@ -74,7 +74,9 @@ class Bridge {
   std::unique_ptr<dds::Participant> participant_;
   dds::Writer<activesense_msg_Experiment> experiments_;
   dds::Writer<activesense_msg_Ack> acks_;
-  dds::Reader<activesense_msg_Heartbeat> heartbeats_;
+  dds::Reader<activesense_msg_Heartbeat> learner_beats_;  // wire::kLearnerPartition
+  dds::Reader<activesense_msg_Heartbeat> worker_beats_;   // wire::kWorkerPartitions
+  dds::WriterPartitions writers_;                         // worker heartbeats' senders
   dds::Reader<activesense_msg_ExperimentStatus> statuses_;
   dds::Reader<activesense_msg_BatchReport> reports_;
   dds::Reader<activesense_msg_Evaluation> evaluations_;
@@ -93,6 +95,9 @@ class Bridge {
   mutable std::mutex mutex_;  // guards seen_ and changed_
   std::map<std::string, Seen> seen_;
   std::set<std::string> changed_;
+  // Refused heartbeat claims already logged (sender, id, role), up to a bound.
+  static constexpr std::size_t kMaxRefusedLogged = 1024;
+  std::set<std::string> refused_;
   // What was last published per experiment (learner, attempt, state), so unchanged claims are
   // not written again each tick.
   std::map<std::string, std::string> published_;

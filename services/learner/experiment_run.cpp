@@ -103,7 +103,7 @@ ExperimentRun::Verdict ExperimentRun::check(const wire::EpisodeFacts& m, std::st
         (other_version  ? ": that worker's order named another policy version"
          : other_worker ? ": the index was ordered from another worker"
                         : ": no order of this learner asked for it");
-  return Verdict::kReject;
+  return Verdict::kUnordered;
 }
 
 void ExperimentRun::ordered(const LeaseScheduler::Order& o) {

@@ -47,12 +47,14 @@ class ExperimentRun {
   // Forgets the current batch's accounting and reads it back from the store.
   Status reload_batch(Store& store);
 
-  enum class Verdict { kStore, kIgnore, kReject };
+  enum class Verdict { kStore, kIgnore, kReject, kUnordered };
   // Whether an arrived episode belongs in the store: kIgnore for late copies of what was learned
   // from already (or after the end); kReject with the reason in `why` for what no honest worker
-  // sends (outside the batch, a policy version that does not exist, wrong seed, an index this
-  // learner never ordered from that worker under that policy version); the message itself was
-  // checked by wire::decode_episode.
+  // sends (outside the batch, a policy version that does not exist, wrong seed); kUnordered (also
+  // with `why`) for an index this learner never ordered from that worker under that policy
+  // version, which an honest worker sends after a learner restart (its order was the previous
+  // process's), counted apart from the rejected; neither is stored. The message itself was
+  // checked by wire::decode_episode, its sender by the learner.
   Verdict check(const wire::EpisodeFacts& m, std::string& why) const;
   // An order of the current batch went out (under the current policy version): its worker may
   // report its indices. Kept until the batch completes, also after the lease ends, so a worker
@@ -101,6 +103,9 @@ class ExperimentRun {
   // After the last batch: the tuning and evaluation phases (none with evaluation.enabled false).
   std::unique_ptr<EvaluationPhase> evaluation;
   std::uint64_t reported_rejected = 0;
+  // Samples no order of this learner asked their (authenticated or consistent) sender for
+  // (Verdict::kUnordered), since this learner's start: not stored with the rejected count.
+  std::uint64_t unordered = 0;
   bool require_orders = true;  // check() asks for an order (learner::Options::require_orders)
 
  private:

@@ -32,6 +32,8 @@ void Inbox::take(dds_entity_t reader) {
       if (info[i].valid_data) {
         std::unique_ptr<Arrival>& a = spare_.end()[-1 - i];
         a->decoded.emplace(wire::decode_episode(a->sample.value));
+        const std::string* partition = writers_.find(reader, info[i].publication_handle);
+        a->sender = partition ? wire::worker_of_partition(*partition) : std::string();
         arrived_.push_back(std::move(a));
       }
     spare_.erase(std::remove(filled, spare_.end(), nullptr), spare_.end());

@@ -11,10 +11,12 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "activesense.h"
 #include "dds/dds.hpp"
+#include "wire/topics.hpp"
 #include "status/result.hpp"
 #include "wire/messages.hpp"
 
@@ -29,6 +31,9 @@ class Inbox {
     explicit Arrival(const dds_topic_descriptor_t* d) : sample(d) {}
     dds::OwnedSample<activesense_msg_EpisodeResult> sample;
     std::optional<Result<wire::EpisodeView>> decoded;  // views into sample.value
+    // The worker whose partition the sample came in (wire::worker_partition; in the secure mode
+    // the identity that sent it); empty when it came from no worker's partition.
+    std::string sender;
   };
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
   // kWakeBatch are waiting.
@@ -72,6 +77,8 @@ class Inbox {
   bool quiet_ = true;     // the main thread's last look found nothing: wake it on an arrival
   bool woken_ = false;    // raised since the main thread's last look
   std::vector<std::unique_ptr<Arrival>> handling_;  // the main thread's share
+  // Senders by writer (under mutex_): one hash look-up per sample, a discovery read per writer.
+  dds::WriterPartitions writers_;
 };
 
 }  // namespace activesense::learner

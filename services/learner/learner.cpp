@@ -74,15 +74,17 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   l->arrivals_ = std::move(gc.value());
   l->inbox_.set_wake(&l->arrivals_);
   auto e = dds::open_reader<activesense_msg_Experiment>(P);
+  // Episodes and heartbeats come from every worker's partition, each telling its sender.
   auto ep = dds::open_reader<activesense_msg_EpisodeResult>(
-      P, [raw = l.get()](dds_entity_t reader) { raw->inbox_.take(reader); });
-  auto hb = dds::open_reader<activesense_msg_Heartbeat>(P);
+      P, [raw = l.get()](dds_entity_t reader) { raw->inbox_.take(reader); },
+      wire::kWorkerPartitions);
+  auto hb = dds::open_reader<activesense_msg_Heartbeat>(P, {}, wire::kWorkerPartitions);
   auto ack = dds::open_reader<activesense_msg_Ack>(P);
   auto po = dds::open_writer<activesense_msg_Policy>(P);
   auto br = dds::open_writer<activesense_msg_BatchReport>(P);
   auto ev = dds::open_writer<activesense_msg_Evaluation>(P);
   auto st = dds::open_writer<activesense_msg_ExperimentStatus>(P);
-  auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P);
+  auto hbo = dds::open_writer<activesense_msg_Heartbeat>(P, wire::kLearnerPartition);
   for (const std::string* err :
        {e ? nullptr : &e.error(), ep ? nullptr : &ep.error(), hb ? nullptr : &hb.error(),
         ack ? nullptr : &ack.error(), po ? nullptr : &po.error(), br ? nullptr : &br.error(),

@@ -137,9 +137,11 @@ class Learner {
   void store_arrivals(Clock::time_point now, bool timed_out);
   // m's arrays must stay valid until the store's next write_payload() (they are stored in place).
   // An error is the store's: the caller abandons the transaction.
-  // `decoded` is wire::decode_episode(m), made by the inbox.
+  // `decoded` is wire::decode_episode(m), made by the inbox, `sender` the worker whose partition
+  // it came in (Inbox::Arrival::sender): a sample naming another worker is refused.
   Status handle_episode(const activesense_msg_EpisodeResult& m,
-                        const Result<wire::EpisodeView>& decoded, Clock::time_point now);
+                        const Result<wire::EpisodeView>& decoded, const std::string& sender,
+                        Clock::time_point now);
   Status reject(ExperimentRun* run, const std::string& why);
   void commit(Clock::time_point now);
   void abandon_transaction(const std::string& error, Clock::time_point now);
@@ -210,7 +212,7 @@ class Learner {
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
   dds::Reader<activesense_msg_Ack> acks_in_;
-  // One writer per live worker, in that worker's order partition (wire::order_partition).
+  // One writer per live worker, in that worker's order partition (wire::worker_partition).
   std::map<std::string, dds::Writer<activesense_msg_WorkOrder>> orders_out_;
   dds::Writer<activesense_msg_Policy> policies_out_;
   dds::Writer<activesense_msg_BatchReport> reports_out_;
@@ -235,6 +237,10 @@ class Learner {
   };
   StageCpu stage_cpu_;
   std::uint64_t rejected_unknown_ = 0;     // samples of no known experiment
+  dds::WriterPartitions heartbeat_writers_;  // the senders of heartbeats (main thread)
+  // Refused heartbeat claims already logged (sender, claimed id), up to a bound.
+  static constexpr std::size_t kMaxRefusedHeartbeats = 1024;
+  std::set<std::string> refused_heartbeats_;
   std::uint64_t refused_submissions_ = 0;  // hostile ids and conflicting re-submissions
   std::uint64_t experiments_seen_ = 0;     // started, resumed or failed at the start
   std::map<std::string, wire::Ack, std::less<>> acks_;  // the latest Ack per experiment

@@ -18,7 +18,9 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
       open_ = true;
       opened_ = now;
     }
-    if (stored) stored = handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, now);
+    if (stored)
+      stored = handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, arrived[i]->sender,
+                              now);
     if (!stored) {
       // The rest of this drain is dropped with the transaction: their leases end, so they are
       // re-issued, and their runs count the failure.
@@ -44,7 +46,8 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
 }
 
 Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
-                               const Result<wire::EpisodeView>& decoded, Clock::time_point) {
+                               const Result<wire::EpisodeView>& decoded, const std::string& sender,
+                               Clock::time_point) {
   // Checked in place (no copy) by the inbox; the store writes the sample's arrays as they came.
   if (!decoded) {
     const auto it =
@@ -66,6 +69,22 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
                   "unknown experiment '" + std::string(m.experiment_id) + "'");  // counted only
   }
   ExperimentRun& r = *it->second;
+  // The partition names the sender (in the secure mode, by the permissions of its identity; in
+  // the plain mode as the sender chose: a consistency check only). A sample claiming another
+  // worker is refused before any order is looked at, training or evaluation alike.
+  if (m.worker_id != sender) {
+    if (!r.running()) return ok_status();  // late arrivals after the end change nothing
+    const std::string why =
+        "worker_id '" + std::string(m.worker_id) + "' sent by " +
+        (sender.empty() ? std::string("a writer in no worker's partition")
+                        : "worker '" + sender + "' (its partition " +
+                              wire::worker_partition(sender) + ")");
+    if (Status s = reject(&r, why); !s) {
+      r.uncommitted = true;
+      return s;
+    }
+    return ok_status();
+  }
   // An evaluation task's episode (possibly facts only) never enters the training store, A or b;
   // the evaluation phase takes it.
   if (m.task != 0) return evaluation_arrival(r, m);
@@ -78,6 +97,10 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
         r.uncommitted = true;
         return s;
       }
+      return ok_status();
+    case ExperimentRun::Verdict::kUnordered:
+      ++r.unordered;
+      log("experiment '" + r.stored.id.str() + "': not stored (late or unordered): " + why);
       return ok_status();
     case ExperimentRun::Verdict::kStore:
       break;

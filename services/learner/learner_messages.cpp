@@ -59,6 +59,7 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                             {"phase_episodes_done", m.phase_episodes_done},
                             {"phase_episodes_total", m.phase_episodes_total},
                             {"rejected_samples", m.rejected_samples},
+                            {"unordered_samples", run ? run->unordered : 0},
                             {"rejected_unknown_experiment", rejected_unknown_},
                             {"refused_submissions", refused_submissions_},
                             // Since the start, this learner's (not this experiment's): the costs
@@ -160,9 +161,24 @@ void Learner::take_experiments() {
 }
 
 void Learner::take_heartbeats(Clock::time_point now) {
-  heartbeats_in_.take([&](const activesense_msg_Heartbeat& m) {
+  heartbeats_in_.take([&](const activesense_msg_Heartbeat& m, const dds_sample_info_t& info) {
     auto h = wire::decode_heartbeat(m);
-    if (h && h->role == wire::Role::kWorker) scheduler_.heard_from(h->process_id, now);
+    if (!h) return;
+    // Only the worker whose partition it came in is heard from: one worker cannot keep another
+    // alive (or make a phantom one) to draw orders.
+    const std::string* partition = heartbeat_writers_.find(heartbeats_in_.get(),
+                                                           info.publication_handle);
+    const std::string sender = partition ? wire::worker_of_partition(*partition) : std::string();
+    if (h->role == wire::Role::kWorker && h->process_id == sender)
+      return scheduler_.heard_from(h->process_id, now);
+    // Logged once per (sender, claim): heartbeats repeat several times a second.
+    const std::string claim = sender + "\n" + h->process_id;
+    if (refused_heartbeats_.size() < kMaxRefusedHeartbeats && refused_heartbeats_.insert(claim).second)
+      log("refused heartbeats of '" + h->process_id + "' (role " +
+          (h->role == wire::Role::kWorker ? "worker" : "learner") + ") sent by " +
+          (sender.empty() ? std::string("a writer in no worker's partition")
+                          : "worker '" + sender + "'") +
+          " (logged once)");
   });
 }
 
@@ -170,7 +186,7 @@ const dds::Writer<activesense_msg_WorkOrder>* Learner::order_writer(const std::s
   auto it = orders_out_.find(worker);
   if (it == orders_out_.end()) {
     auto w =
-        dds::open_writer<activesense_msg_WorkOrder>(*participant_, wire::order_partition(worker));
+        dds::open_writer<activesense_msg_WorkOrder>(*participant_, wire::worker_partition(worker));
     if (!w) {
       log("worker '" + worker + "': " + w.error());
       return nullptr;

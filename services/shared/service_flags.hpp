@@ -15,6 +15,7 @@
 
 #include "dds/dds.hpp"
 #include "flags.hpp"
+#include "log_repeats.hpp"
 #include "policy/policy_file.hpp"
 
 namespace activesense::service {
@@ -38,15 +39,16 @@ inline constexpr const char* kDomainFlagsHelp =
                     (not with --interface). CYCLONEDDS_URI is not read
   --dds-security-dir DIR
                     secure mode (DDS Security: authentication, access control,
-                    encryption): this role's files as scripts/make-certs makes
-                    them in CERTS/ROLE (identity_ca.pem, cert.pem, key.pem,
-                    permissions_ca.pem, governance.p7s, permissions.p7s); the
-                    certificate must be this service's role. Default: none
+                    encryption): this identity's files as scripts/make-certs makes
+                    them in CERTS/api, CERTS/learner or CERTS/workers/ID
+                    (identity_ca.pem, cert.pem, key.pem, permissions_ca.pem,
+                    governance.p7s, permissions.p7s); the certificate must be of
+                    this service's role, and key.pem its key. Default: none
 )";
 
 inline constexpr std::uintmax_t kMaxDdsConfigBytes = std::uintmax_t{1} << 20;
 
-// role: what --dds-security-dir's certificate must name (api, learner, worker).
+// role: what --dds-security-dir's certificate must name as its OU (api, learner, worker).
 inline Result<dds::DomainOptions> domain_options(const cli::Flags& f, const std::string& role) {
   using R = Result<dds::DomainOptions>;
   dds::DomainOptions o;
@@ -169,8 +171,8 @@ inline Result<cli::Flags> parse_service_flags(const std::vector<std::string>& ar
 // Cyclone's warnings and errors into the service's log as "SERVICE: dds: MESSAGE". With DDS
 // Security this is where refusals show (a failed handshake names the certificate's subject and
 // why; a participant without a certificate is dropped without a word: Cyclone logs nothing for
-// it). A peer that keeps failing repeats its message every second, so a message is logged the
-// 1st, 10th, 100th, ... time with its count; at most 1,000 distinct messages are counted.
+// it). Repeats are thinned by LogRepeats: the 1st, 10th, 100th, ... time with the count, and
+// beyond its 4,096 distinct messages the new ones share one such count.
 class DdsLog {
  public:
   explicit DdsLog(std::string service)
@@ -179,22 +181,19 @@ class DdsLog {
  private:
   void write(const std::string& message) {
     std::lock_guard lock(mutex_);
-    std::uint64_t n = 1;
-    if (auto it = seen_.find(message); it != seen_.end())
-      n = ++it->second;
-    else if (seen_.size() < 1000)
-      seen_.emplace(message, 1);
-    for (std::uint64_t p = 1; p <= n; p *= 10)
-      if (p == n) {
-        std::cerr << service_ << ": dds: " << message;
-        if (n > 1) std::cerr << " (" << n << " times)";
-        std::cerr << '\n';
-        break;
-      }
+    const auto line = repeats_.occurred(message);
+    if (!line) return;
+    std::cerr << service_ << ": dds: " << message;
+    if (line->overflow)
+      std::cerr << " (new message " << line->count << " beyond the "
+                << LogRepeats::kMaxDistinct << " distinct ones counted; others not shown)";
+    else if (line->count > 1)
+      std::cerr << " (" << line->count << " times)";
+    std::cerr << '\n';
   }
   std::string service_;
   std::mutex mutex_;
-  std::map<std::string, std::uint64_t> seen_;
+  LogRepeats repeats_;
   dds::LogSink sink_;  // last: set once the rest exists, unset before it goes
 };
 

@@ -43,7 +43,8 @@ episode (all its transitions) on DDS; for evaluation orders (tuning and evaluati
 the learned policy) the episodes' outcomes and returns only. Stops cleanly on SIGTERM.
 
   --id NAME            worker id: 1-128 of [A-Za-z0-9._-], starting with a letter or digit
-                       (default: HOSTNAME-PID)
+                       (default: HOSTNAME-PID; with --dds-security-dir the certificate's CN,
+                       and a different --id is refused)
   --policy-wait-s S    give up an order whose policy version has not arrived after S s (default 30)
   --heartbeat-interval-s S
                        seconds between heartbeats (default 0.3; keep it well below the learner's
@@ -90,12 +91,26 @@ int run_worker(const std::vector<std::string>& args) {
   }
   auto domain = service::domain_options(flags.value(), "worker");
   if (!domain) return fail(domain.error());
+  // In the secure mode the certificate names the worker (its CN): the learner knows a sample's
+  // sender by the partition its identity is granted, so the id is the certificate's.
+  std::optional<std::string> certified;
+  if (domain->security.enabled()) {
+    auto cn = dds::identity_name(domain->security.dir);
+    if (!cn) return fail("--dds-security-dir: " + cn.error());
+    certified = cn.value();
+    if (auto given = flags->get("id"); given && *given != *certified)
+      return fail("--id '" + *given + "' is not the worker of --dds-security-dir " +
+                  domain->security.dir + ", whose certificate names '" + *certified +
+                  "' (give that id, or no --id)");
+  }
   char host[256] = "host";
   gethostname(host, sizeof host - 1);
-  const std::string id =
-      flags->get("id").value_or(std::string(host) + "-" + std::to_string(getpid()));
+  const std::string id = flags->get("id").value_or(
+      certified.value_or(std::string(host) + "-" + std::to_string(getpid())));
   if (Status s = wire::check_process_id(id, "--id"); !s)
-    return fail(s.error() + (flags->get("id") ? "" : " (the default, HOSTNAME-PID; give --id)"));
+    return fail(s.error() + (flags->get("id")  ? ""
+                             : certified ? " (the certificate's CN)"
+                                         : " (the default, HOSTNAME-PID; give --id)"));
   double policy_wait_s = 30.0;
   if (Status s = cli::read_number<double>(flags.value(), "policy-wait-s", policy_wait_s, 0.01, 1e6);
       !s)
@@ -117,9 +132,12 @@ int run_worker(const std::vector<std::string>& args) {
   if (!participant) return fail(participant.error());
   auto& P = *participant.value();
   auto policies_in = dds::open_reader<activesense_msg_Policy>(P);
-  auto orders_in = dds::open_reader<activesense_msg_WorkOrder>(P, {}, wire::order_partition(id));
-  auto episodes_out = dds::open_writer<activesense_msg_EpisodeResult>(P);
-  auto beats_out = dds::open_writer<activesense_msg_Heartbeat>(P);
+  auto orders_in = dds::open_reader<activesense_msg_WorkOrder>(P, {}, wire::worker_partition(id));
+  // Its episodes and heartbeats in its own partition: in the secure mode the only one it may
+  // write, so the learner knows who sent them.
+  auto episodes_out =
+      dds::open_writer<activesense_msg_EpisodeResult>(P, wire::worker_partition(id));
+  auto beats_out = dds::open_writer<activesense_msg_Heartbeat>(P, wire::worker_partition(id));
   for (const std::string* err :
        {policies_in ? nullptr : &policies_in.error(), orders_in ? nullptr : &orders_in.error(),
         episodes_out ? nullptr : &episodes_out.error(), beats_out ? nullptr : &beats_out.error()})

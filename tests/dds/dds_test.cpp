@@ -47,9 +47,9 @@ bool eventually(F done) {
 TEST(Dds, AnOrderPartitionReachesOnlyItsWorker) {
   auto p = participant(121);
   ASSERT_TRUE(p);
-  auto to_a = open_writer<activesense_msg_WorkOrder>(*p, wire::order_partition("a"));
-  auto reader_a = open_reader<activesense_msg_WorkOrder>(*p, {}, wire::order_partition("a"));
-  auto reader_b = open_reader<activesense_msg_WorkOrder>(*p, {}, wire::order_partition("b"));
+  auto to_a = open_writer<activesense_msg_WorkOrder>(*p, wire::worker_partition("a"));
+  auto reader_a = open_reader<activesense_msg_WorkOrder>(*p, {}, wire::worker_partition("a"));
+  auto reader_b = open_reader<activesense_msg_WorkOrder>(*p, {}, wire::worker_partition("b"));
   ASSERT_TRUE(to_a && reader_a && reader_b);
   ASSERT_TRUE(eventually([&] { return to_a->matched_readers() >= 1; }));
   EXPECT_EQ(to_a->matched_readers(), 1);  // b's reader is in another partition
@@ -76,7 +76,7 @@ TEST(Dds, PartitionNamesWithWildcardsAreRefused) {
   ASSERT_FALSE(w);
   EXPECT_NE(w.error().find("wildcard"), std::string::npos) << w.error();
   // Worker ids are made safe rather than refused.
-  EXPECT_EQ(wire::order_partition("w*1?"), "activesense.orders.w_1_");
+  EXPECT_EQ(wire::worker_partition("w*1?"), "activesense.worker.w_1_");
 }
 
 TEST(Dds, TheListenerTakesIntoOwnedSamplesWhoseBuffersAreReused) {

@@ -84,10 +84,12 @@ struct FakeLearner {
     EXPECT_TRUE(p) << p.error();
     if (!p) return nullptr;
     auto orders =
-        dds::open_writer<activesense_msg_WorkOrder>(*p.value(), wire::order_partition(worker));
+        dds::open_writer<activesense_msg_WorkOrder>(*p.value(), wire::worker_partition(worker));
     auto policies = dds::open_writer<activesense_msg_Policy>(*p.value());
-    auto episodes = dds::open_reader<activesense_msg_EpisodeResult>(*p.value());
-    auto beats = dds::open_reader<activesense_msg_Heartbeat>(*p.value());
+    // As a learner reads them: from every worker's partition.
+    auto episodes =
+        dds::open_reader<activesense_msg_EpisodeResult>(*p.value(), {}, wire::kWorkerPartitions);
+    auto beats = dds::open_reader<activesense_msg_Heartbeat>(*p.value(), {}, wire::kWorkerPartitions);
     EXPECT_TRUE(orders && policies && episodes && beats);
     if (!(orders && policies && episodes && beats)) return nullptr;
     return std::unique_ptr<FakeLearner>(new FakeLearner{

@@ -123,8 +123,9 @@ TEST(ExperimentRun, ASlowWorkersLateCopyAndTheReissuedCopyAreCountedOnce) {
 }
 
 // Isolation: whatever a sample claims, only an order of this run makes its worker, index and
-// policy version true together.
-TEST(ExperimentRun, ASampleNoOrderOfThisRunAskedForIsRejectedWithTheReason) {
+// policy version true together. What no order asked for is kUnordered (never stored, counted
+// apart from the rejected: an honest worker sends it after a learner restart).
+TEST(ExperimentRun, ASampleNoOrderOfThisRunAskedForIsNotStoredWithTheReason) {
   Bench b;
   const auto verdict = [&](std::uint64_t index, const std::string& worker, std::int64_t version,
                            std::string& why) {
@@ -135,12 +136,12 @@ TEST(ExperimentRun, ASampleNoOrderOfThisRunAskedForIsRejectedWithTheReason) {
     return b.run->check(v->facts, why);
   };
   std::string why;
-  EXPECT_EQ(verdict(0, "a", 0, why), ExperimentRun::Verdict::kReject);  // nobody was ordered
+  EXPECT_EQ(verdict(0, "a", 0, why), ExperimentRun::Verdict::kUnordered);  // nobody was ordered
   EXPECT_NE(why.find("no order of this learner asked for it"), std::string::npos) << why;
   b.run->ordered({"a", 7, {0, 1}});
-  EXPECT_EQ(verdict(0, "mallory", 0, why), ExperimentRun::Verdict::kReject);  // a's order
+  EXPECT_EQ(verdict(0, "mallory", 0, why), ExperimentRun::Verdict::kUnordered);  // a's order
   EXPECT_NE(why.find("ordered from another worker"), std::string::npos) << why;
-  EXPECT_EQ(verdict(2, "a", 0, why), ExperimentRun::Verdict::kReject);  // not in a's order
+  EXPECT_EQ(verdict(2, "a", 0, why), ExperimentRun::Verdict::kUnordered);  // not in a's order
   EXPECT_EQ(verdict(1, "a", 0, why), ExperimentRun::Verdict::kStore) << why;
   // Another worker ordered the same index later (a re-issue): both may deliver it.
   b.run->ordered({"b", 8, {0}});
@@ -148,7 +149,7 @@ TEST(ExperimentRun, ASampleNoOrderOfThisRunAskedForIsRejectedWithTheReason) {
   EXPECT_EQ(verdict(0, "a", 0, why), ExperimentRun::Verdict::kStore) << why;
 }
 
-TEST(ExperimentRun, ASampleUnderAnotherVersionThanItsOrderIsRejected) {
+TEST(ExperimentRun, ASampleUnderAnotherVersionThanItsOrderIsNotStored) {
   Bench b;
   for (std::uint64_t i = 0; i < 4; ++i) ASSERT_TRUE(b.deliver(i, "a"));
   auto learned = b.run->complete_batch(*b.store);
@@ -165,7 +166,7 @@ TEST(ExperimentRun, ASampleUnderAnotherVersionThanItsOrderIsRejected) {
     std::string why;
     const auto verdict = b.run->check(v->facts, why);
     if (version == 0) {  // a stale version: the order said 1
-      EXPECT_EQ(verdict, ExperimentRun::Verdict::kReject);
+      EXPECT_EQ(verdict, ExperimentRun::Verdict::kUnordered);
       EXPECT_NE(why.find("that worker's order named another policy version"), std::string::npos)
           << why;
     } else {

@@ -1,11 +1,13 @@
 // Experiment and worker isolation against a real activesense-learner on loopback (DDS domain 101,
 // no other test's traffic; without security, so anyone may write samples): the test plays two
-// workers (w1, w2) that receive real orders for two experiments, then, as w1, sends samples the
-// learner never asked w1 for: another experiment's index, w2's index, an index no one was ordered,
-// a future policy version, an unknown experiment. Every seed is right, so only the orders can
-// tell. The learner refuses each one with the reason in its log and in the experiment's
-// rejected count, stores none, and an honest worker then runs both experiments to the weights of
-// `activesense train`.
+// workers (w1, w2, each writing in its own partition) that receive real orders for two
+// experiments, then, as w1, sends samples the learner never asked w1 for: another experiment's
+// index, w2's index, an index no one was ordered (each "unordered": what an honest worker sends
+// after a learner restart, counted apart), a future policy version and w2's order under w2's
+// name from w1's partition (rejected: no honest worker sends them), an unknown experiment. Every
+// seed is right, so only the orders and the partitions can tell. The learner refuses each one
+// with the reason in its log and its count, stores none, and an honest worker then runs both
+// experiments to the weights of `activesense train`.
 #include <cmath>
 
 #include "episode/batch.hpp"
@@ -46,12 +48,18 @@ TEST(Isolation, SamplesNoOrderOfTheirWorkerAskedForNeverEnterAnExperiment) {
     o.domain_id = kDomain;
     auto p = dds::Participant::create(o);
     ASSERT_TRUE(p) << p.error();
-    auto beats = dds::open_writer<activesense_msg_Heartbeat>(*p.value());
-    auto episodes = dds::open_writer<activesense_msg_EpisodeResult>(*p.value());
-    ASSERT_TRUE(beats && episodes);
+    std::map<std::string, dds::Writer<activesense_msg_Heartbeat>> beats;
+    for (const char* w : {"w1", "w2"}) {
+      auto b = dds::open_writer<activesense_msg_Heartbeat>(*p.value(), wire::worker_partition(w));
+      ASSERT_TRUE(b) << b.error();
+      beats.emplace(w, std::move(b.value()));
+    }
+    auto episodes =
+        dds::open_writer<activesense_msg_EpisodeResult>(*p.value(), wire::worker_partition("w1"));
+    ASSERT_TRUE(episodes);
     std::map<std::string, dds::Reader<activesense_msg_WorkOrder>> inbox;
     for (const char* w : {"w1", "w2"}) {
-      auto r = dds::open_reader<activesense_msg_WorkOrder>(*p.value(), {}, wire::order_partition(w));
+      auto r = dds::open_reader<activesense_msg_WorkOrder>(*p.value(), {}, wire::worker_partition(w));
       ASSERT_TRUE(r) << r.error();
       inbox.emplace(w, std::move(r.value()));
     }
@@ -62,7 +70,7 @@ TEST(Isolation, SamplesNoOrderOfTheirWorkerAskedForNeverEnterAnExperiment) {
     while (held.size() < 4 && Clock::now() < until) {
       for (const char* w : {"w1", "w2"}) {
         const wire::Heartbeat h{w, wire::Role::kWorker, ++beat, 0};
-        ASSERT_TRUE(beats->write(wire::to_message(h)));
+        ASSERT_TRUE(beats.at(w).write(wire::to_message(h)));
         inbox.at(w).take([&](const activesense_msg_WorkOrder& m) {
           auto d = wire::decode_work_order(m);
           ASSERT_TRUE(d) << d.error();
@@ -81,16 +89,18 @@ TEST(Isolation, SamplesNoOrderOfTheirWorkerAskedForNeverEnterAnExperiment) {
         if (o.experiment == e && o.index == i && o.worker == w) return true;
       return false;
     };
-    std::map<std::string, int> hostile;  // per experiment, samples that must be refused
+    // Per experiment, samples that must be refused as unordered, and as rejected.
+    std::map<std::string, int> hostile, rejected;
     wire::EpisodeMessage m;
-    const auto send = [&](const std::string& e, std::uint64_t i, std::int64_t version) {
+    const auto send = [&](const std::string& e, std::uint64_t i, std::int64_t version,
+                          const std::string& as = "w1") {
       EpisodeResult r;
       r.seed = episode_seed(static_cast<std::uint64_t>(seeds.count(e) ? seeds.at(e) : 1), i);
       r.states.resize(3);
       r.actions = {SensingAction::kLookAtBall, SensingAction::kLookAtMarker1};
       r.rewards = {-0.05, -5.05};
       r.outcome = Outcome::kLostBall;
-      encode_episode({e, i, "w1", version}, r, m);
+      encode_episode({e, i, as, version}, r, m);
       ASSERT_TRUE(episodes->write(m.msg));
     };
     // Every index of batch 0 of each experiment not ordered from w1: another experiment's
@@ -108,24 +118,37 @@ TEST(Isolation, SamplesNoOrderOfTheirWorkerAskedForNeverEnterAnExperiment) {
     for (const auto& o : orders)
       if (o.worker == "w1") {
         send(o.experiment, o.index, 1);
-        ++hostile[o.experiment];
+        ++rejected[o.experiment];
+        break;
+      }
+    // w2's order under w2's name, from w1's partition: the partition names the sender.
+    for (const auto& o : orders)
+      if (o.worker == "w2" && !ordered_to(o.experiment, o.index, "w1")) {
+        send(o.experiment, o.index, 0, "w2");
+        ++rejected[o.experiment];
         break;
       }
     send("iso-c", 0, 0);  // no such experiment
     ASSERT_TRUE(episodes->wait_for_acks(10.0));
-    for (const auto& [e, n] : hostile)
-      ASSERT_TRUE(wait_status(f, "state", e, [n = n](const nlohmann::json& s) {
-        return s["rejected_samples"].get<int>() >= n;
+    for (const auto& [e, seed] : seeds)
+      ASSERT_TRUE(wait_status(f, "state", e, [&, e = e](const nlohmann::json& s) {
+        return s["unordered_samples"].get<int>() >= hostile[e] &&
+               s["rejected_samples"].get<int>() >= rejected[e];
       })) << e << f.log("learner.log");
-    for (const auto& [e, n] : hostile) {
+    for (const auto& [e, seed] : seeds) {
       const auto s = status_of(f, "state", e);
-      EXPECT_EQ(s["rejected_samples"], n) << e;
+      EXPECT_EQ(s["unordered_samples"], hostile[e]) << e;
+      EXPECT_EQ(s["rejected_samples"], rejected[e]) << e;
       EXPECT_EQ(s["episodes_stored"], 0) << e;
       EXPECT_EQ(s["policy_version"], 0) << e;
     }
+    EXPECT_EQ(rejected["iso-a"] + rejected["iso-b"], 2);
     const std::string log = f.log("learner.log");
     EXPECT_NE(log.find("the index was ordered from another worker"), std::string::npos) << log;
     EXPECT_NE(log.find("policy version 1 does not exist"), std::string::npos) << log;
+    EXPECT_NE(log.find("worker_id 'w2' sent by worker 'w1' (its partition activesense.worker.w1)"),
+              std::string::npos)
+        << log;
     EXPECT_NE(log.find("unknown experiment 'iso-c'"), std::string::npos) << log;
   }  // w1 and w2 fall silent: their leases end and go to the honest worker
 

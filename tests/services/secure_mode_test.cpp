@@ -1,14 +1,20 @@
 // The secure mode (DDS Security with Cyclone's plugins, certificates from scripts/make-certs) on
-// loopback, DDS domain 230 (used by no other test): a secure cluster (api identity submitting
-// through submit-dds, learner, worker) runs an experiment to the weights of `activesense train`,
-// while a participant without a certificate, one with a certificate of another CA and a worker
-// identity trying to publish a policy or an experiment change nothing the learner holds or
-// publishes; the learner logs the other CA's failed handshake and the worker identity's sample
-// that no order asked for. Bad security directories are refused before anything starts.
+// loopback, DDS domain 230 (used by no other test): a secure cluster (an API, the api identity
+// submitting through submit-dds, a learner, two workers with identities of their own) runs an
+// experiment to the weights of `activesense train`, while a participant without a certificate,
+// one with a certificate of another CA and worker-0's identity trying to publish a policy or an
+// experiment, to beat as a learner or as worker-1, to write in worker-1's partition or to report
+// under worker-1's name change nothing the learner holds or publishes nor the API's view of live
+// learners; the learner and the API log the refusals. Bad security directories (a key of another
+// identity among them) and a worker --id other than its certificate's are refused before
+// anything starts.
 #include <cmath>
 
 #include "episode/batch.hpp"
 #include "service_harness.hpp"
+// After Eigen (through the harness): one of the headers httplib includes defines a name Eigen's
+// products use.
+#include <httplib.h>
 
 namespace activesense::service_test {
 namespace {
@@ -19,9 +25,10 @@ constexpr const char* kConfig =
         "name": "sec", "seed": 5, "training": {"episodes_per_batch": 4, "max_batches": 2,
         "max_iterations": 4}})";
 
-// scripts/make-certs DIR; true when it succeeded.
-bool make_certs(const Fixture& f, const std::string& dir) {
-  Process p("/bin/bash", {ACTIVESENSE_MAKE_CERTS, f.path(dir)}, f.path("make-certs.log"));
+// scripts/make-certs DIR ARGS...; true when it succeeded.
+bool make_certs(const Fixture& f, const std::string& dir, std::vector<std::string> args = {}) {
+  args.insert(args.begin(), {ACTIVESENSE_MAKE_CERTS, f.path(dir)});
+  Process p("/bin/bash", args, f.path("make-certs.log"));
   return p.wait(60) == 0;
 }
 
@@ -29,7 +36,7 @@ dds::DomainOptions secure_options(const Fixture& f, const std::string& dir,
                                   const std::string& role) {
   dds::DomainOptions o;
   o.domain_id = kDomain;
-  if (!dir.empty()) o.security = {f.path(dir + "/" + role), role, ""};
+  if (!dir.empty()) o.security = {f.path(dir), role, "", ""};
   return o;
 }
 
@@ -54,14 +61,30 @@ void forge_episode(const std::string& worker, wire::EpisodeMessage& m) {
   encode_episode({"sec", 0, worker, 0}, e, m);
 }
 
-TEST(SecureMode, OutsidersChangeNothingAndASecureClusterRunsTheExperiment) {
+// The API's /metrics (open without a token).
+std::string api_metrics(const Fixture& f) {
+  std::ifstream in(f.path("api.port"));
+  int port = 0;
+  if (!(in >> port) || port <= 0) return {};
+  httplib::Client c("127.0.0.1", port);
+  c.set_connection_timeout(5, 0);
+  const auto r = c.Get("/metrics");
+  return r && r->status == 200 ? r->body : std::string();
+}
+
+TEST(SecureMode, OutsidersAndOtherWorkersChangeNothingAndASecureClusterRunsTheExperiment) {
   Fixture f("secure", kDomain);
-  ASSERT_TRUE(make_certs(f, "certs")) << f.log("make-certs.log");
+  ASSERT_TRUE(make_certs(f, "certs", {"--workers", "2"})) << f.log("make-certs.log");
   ASSERT_TRUE(make_certs(f, "other")) << f.log("make-certs.log");
   const std::string config = f.write("small.json", kConfig);
   const auto expected = train_weights(f, config);
   ASSERT_FALSE(expected.empty());
 
+  Process api(ACTIVESENSE_API,
+              {"--listen", "127.0.0.1:0", "--port-file", f.path("api.port"), "--db",
+               f.path("api.sqlite"), "--domain", f.domain, "--dds-security-dir",
+               f.path("certs/api")},
+              f.path("api.log"));
   auto learner = f.learner("", "state", {"--dds-security-dir", f.path("certs/learner")});
   // The api identity submits (submit-dds joins DDS as the API does).
   Process submit(ACTIVESENSE_CLI,
@@ -72,7 +95,11 @@ TEST(SecureMode, OutsidersChangeNothingAndASecureClusterRunsTheExperiment) {
   ASSERT_TRUE(wait_status(f, "state", "sec", [](const nlohmann::json& s) {
     return s["state"] == "RUNNING";
   })) << f.log("learner.log");
-
+  // The API sees the one learner.
+  ASSERT_TRUE(eventually([&] {
+    return api_metrics(f).find("activesense_processes_live{role=\"learner\"} 1\n") !=
+           std::string::npos;
+  })) << api_metrics(f) << f.log("api.log");
   // 1. No certificate: it hears nothing and is heard by no one. Its phase ends before any secure
   // participant of the test's exists: Cyclone 0.10.2 crashed (new_proxy_reader) in a process
   // holding a plain and a secure participant in one domain.
@@ -115,58 +142,102 @@ TEST(SecureMode, OutsidersChangeNothingAndASecureClusterRunsTheExperiment) {
   // keeps one access-control plugin per domain and process, and a second CA in the test's
   // process made it check the genuine identities' permissions against the wrong one.
   Process foreign(ACTIVESENSE_WORKER,
-                  {"--domain", f.domain, "--id", "foreign", "--dds-security-dir",
-                   f.path("other/worker")},
+                  {"--domain", f.domain, "--dds-security-dir", f.path("other/workers/worker-0")},
                   f.path("worker-foreign.log"));
 
-  // 3. A genuine worker identity: it may not even create a policy or experiment writer.
-  auto worker_id = dds::Participant::create(secure_options(f, "certs", "worker"));
-  ASSERT_TRUE(worker_id) << worker_id.error();
-  auto forged_policy = dds::open_writer<activesense_msg_Policy>(*worker_id.value());
-  ASSERT_FALSE(forged_policy);
-  EXPECT_NE(forged_policy.error().find("Not Allowed By Security"), std::string::npos)
-      << forged_policy.error();
-  auto forged_experiment = dds::open_writer<activesense_msg_Experiment>(*worker_id.value());
-  ASSERT_FALSE(forged_experiment);
-  EXPECT_NE(forged_experiment.error().find("Not Allowed By Security"), std::string::npos)
-      << forged_experiment.error();
-  // Its episode writer is allowed, and reaches the learner: it is the learner's isolation that
-  // refuses a sample no order asked for.
-  auto worker_episodes = dds::open_writer<activesense_msg_EpisodeResult>(*worker_id.value());
-  ASSERT_TRUE(worker_episodes) << worker_episodes.error();
-  ASSERT_TRUE(eventually([&] { return worker_episodes->matched_readers() > 0; }))
-      << f.log("learner.log");
-  ASSERT_TRUE(eventually([&] {
-    return f.log("learner.log").find("Certificate not valid") != std::string::npos;
-  })) << f.log("learner.log");
-
-  wire::EpisodeMessage m;
-  forge_episode("mallory", m);
-  ASSERT_TRUE(worker_episodes->write(m.msg));
-  ASSERT_TRUE(worker_episodes->wait_for_acks(10.0));
-  ASSERT_TRUE(wait_status(f, "state", "sec", [](const nlohmann::json& s) {
-    return s["rejected_samples"].get<int>() >= 1;
-  })) << f.log("learner.log");
   {
+    // 3. worker-0's genuine identity: it may not create a policy or experiment writer, nor write
+    // episodes or heartbeats anywhere but in its own partition.
+    auto worker_id = dds::Participant::create(secure_options(f, "certs/workers/worker-0", "worker"));
+    ASSERT_TRUE(worker_id) << worker_id.error();
+    auto& P = *worker_id.value();
+    const auto refused = [](const auto& writer) {
+      return !writer && writer.error().find("Not Allowed By Security") != std::string::npos;
+    };
+    EXPECT_TRUE(refused(dds::open_writer<activesense_msg_Policy>(P)));
+    EXPECT_TRUE(refused(dds::open_writer<activesense_msg_Experiment>(P)));
+    EXPECT_TRUE(refused(dds::open_writer<activesense_msg_Heartbeat>(P, wire::kLearnerPartition)));
+    EXPECT_TRUE(
+        refused(dds::open_writer<activesense_msg_Heartbeat>(P, wire::worker_partition("worker-1"))));
+    EXPECT_TRUE(refused(
+        dds::open_writer<activesense_msg_EpisodeResult>(P, wire::worker_partition("worker-1"))));
+    EXPECT_TRUE(refused(dds::open_writer<activesense_msg_EpisodeResult>(P)));
+    EXPECT_TRUE(refused(
+        dds::open_reader<activesense_msg_WorkOrder>(P, {}, wire::worker_partition("worker-1"))));
+    // In its own partition it reaches the learner, which knows it as worker-0 whatever the sample
+    // says: a sample under worker-1's name is rejected, its own without an order not stored.
+    auto episodes =
+        dds::open_writer<activesense_msg_EpisodeResult>(P, wire::worker_partition("worker-0"));
+    ASSERT_TRUE(episodes) << episodes.error();
+    auto beats = dds::open_writer<activesense_msg_Heartbeat>(P, wire::worker_partition("worker-0"));
+    ASSERT_TRUE(beats) << beats.error();
+    ASSERT_TRUE(eventually([&] { return episodes->matched_readers() > 0; }))
+        << f.log("learner.log");
+    ASSERT_TRUE(eventually([&] {
+      return f.log("learner.log").find("Certificate not valid") != std::string::npos;
+    })) << f.log("learner.log");
+
+    wire::EpisodeMessage m;
+    forge_episode("worker-1", m);
+    ASSERT_TRUE(episodes->write(m.msg));
+    forge_episode("worker-0", m);
+    ASSERT_TRUE(episodes->write(m.msg));
+    ASSERT_TRUE(episodes->wait_for_acks(10.0));
+    ASSERT_TRUE(wait_status(f, "state", "sec", [](const nlohmann::json& s) {
+      return s["rejected_samples"].get<int>() >= 1 && s["unordered_samples"].get<int>() >= 1;
+    })) << f.log("learner.log");
+    // Heartbeats as a learner and as worker-1, from worker-0's partition, for longer than the
+    // API's and the learner's view of them takes to form.
+    const std::string phantom = "phantom-learner", other = "worker-1";
+    for (int i = 0; i < 20; ++i) {
+      const wire::Heartbeat as_learner{phantom, wire::Role::kLearner,
+                                       static_cast<std::uint64_t>(i), 0};
+      const wire::Heartbeat as_other{other, wire::Role::kWorker, static_cast<std::uint64_t>(i), 0};
+      ASSERT_TRUE(beats->write(wire::to_message(as_learner)));
+      ASSERT_TRUE(beats->write(wire::to_message(as_other)));
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ASSERT_TRUE(eventually([&] {
+      const std::string log = f.log("api.log");
+      return log.find("refused heartbeats of 'phantom-learner' as a learner, sent in worker "
+                      "'worker-0''s partition") != std::string::npos &&
+             log.find("refused heartbeats of 'worker-1' as a worker, sent in worker 'worker-0''s "
+                      "partition") != std::string::npos;
+    })) << f.log("api.log");
+    const std::string metrics = api_metrics(f);
+    EXPECT_NE(metrics.find("activesense_processes_live{role=\"learner\"} 1\n"), std::string::npos)
+        << metrics;
+    EXPECT_NE(metrics.find("activesense_processes_live{role=\"worker\"} 0\n"), std::string::npos)
+        << metrics;
+    EXPECT_NE(f.log("learner.log")
+                  .find("refused heartbeats of 'worker-1' (role worker) sent by worker 'worker-0'"),
+              std::string::npos)
+        << f.log("learner.log");
     const auto s = status_of(f, "state", "sec");
     EXPECT_EQ(s["state"], "RUNNING");  // the outsider's STOPPED never arrived
     EXPECT_EQ(s["rejected_samples"], 1);
+    EXPECT_EQ(s["unordered_samples"], 1);
     EXPECT_EQ(s["episodes_stored"], 0);
     EXPECT_EQ(s["policy_version"], 0);
+    const std::string log = f.log("learner.log");
+    EXPECT_NE(log.find("worker_id 'worker-1' sent by worker 'worker-0'"), std::string::npos) << log;
+    EXPECT_NE(log.find("no order of this learner asked for it"), std::string::npos) << log;
   }
-  EXPECT_NE(f.log("learner.log").find("no order of this learner asked for it"), std::string::npos)
-      << f.log("learner.log");
 
   foreign.terminate();
   EXPECT_EQ(foreign.wait(30), 0) << f.log("worker-foreign.log");
   EXPECT_NE(f.log("worker-foreign.log").find("stopping after 0 episodes"), std::string::npos)
       << f.log("worker-foreign.log");
 
-  // The honest secure worker runs the experiment to the weights of `activesense train`.
-  Process worker(ACTIVESENSE_WORKER,
-                 {"--domain", f.domain, "--id", "honest", "--dds-security-dir",
-                  f.path("certs/worker")},
-                 f.path("worker-honest.log"));
+  // Two honest workers, each with its own identity (the id is the certificate's), run the
+  // experiment to the weights of `activesense train`.
+  Process w0(ACTIVESENSE_WORKER,
+             {"--domain", f.domain, "--dds-security-dir", f.path("certs/workers/worker-0")},
+             f.path("worker-0.log"));
+  Process w1(ACTIVESENSE_WORKER,
+             {"--domain", f.domain, "--id", "worker-1", "--dds-security-dir",
+              f.path("certs/workers/worker-1")},
+             f.path("worker-1.log"));
   ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
   const auto s = status_of(f, "state", "sec");
   EXPECT_EQ(s["state"], "SUCCEEDED");
@@ -174,7 +245,11 @@ TEST(SecureMode, OutsidersChangeNothingAndASecureClusterRunsTheExperiment) {
   EXPECT_EQ(weights_of(f.path("state/experiments/sec/policy.json")), expected);
   const auto rows = stored_episodes(f.path("state/samples.sqlite"), "sec");
   expect_every_index_once(rows, 8);
-  for (const auto& [index, by] : rows) EXPECT_EQ(by, "honest");
+  for (const auto& [index, by] : rows) EXPECT_TRUE(by == "worker-0" || by == "worker-1") << by;
+  EXPECT_NE(f.log("worker-0.log").find("activesense-worker[worker-0]"), std::string::npos)
+      << f.log("worker-0.log");
+  api.terminate();
+  EXPECT_EQ(api.wait(30), 0) << f.log("api.log");
 }
 
 TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
@@ -191,7 +266,10 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
   EXPECT_EQ(f.log("half/ca.pem"), "x");
   for (const std::vector<std::string>& bad :
        {std::vector<std::string>{}, {f.path("d1"), "--days", "abc"}, {f.path("d2"), "--days"},
-        {f.path("d3"), "--colour"}, {f.path("d4"), f.path("d5")}}) {
+        {f.path("d3"), "--colour"}, {f.path("d4"), f.path("d5")},
+        {f.path("d6"), "--worker", "../x"}, {f.path("d7"), "--worker"},
+        {f.path("d8"), "--workers", "1001"}, {f.path("d9"), "--worker", "-w"},
+        {f.path("d10"), "--worker", std::string(129, 'a')}}) {
     std::vector<std::string> argv = {ACTIVESENSE_MAKE_CERTS};
     argv.insert(argv.end(), bad.begin(), bad.end());
     Process p("/bin/bash", argv, f.path("make-certs-bad.log"));
@@ -199,19 +277,31 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
   }
   EXPECT_FALSE(fs::exists(f.path("d1")));
 
+  // Asked for workers it lacks, it adds them with the same CA and changes nothing else.
+  const std::string worker0_before = f.log("certs/workers/worker-0/cert.pem");
+  ASSERT_TRUE(make_certs(f, "certs", {"--worker", "w", "--worker", "v"}))
+      << f.log("make-certs.log");
+  EXPECT_EQ(f.log("certs/ca.pem"), ca_before);
+  EXPECT_EQ(f.log("certs/workers/worker-0/cert.pem"), worker0_before);
+  EXPECT_TRUE(fs::is_regular_file(f.path("certs/workers/v/permissions.p7s")));
   const auto copy_role = [&](const std::string& name) {
-    fs::copy(f.path("certs/worker"), f.path(name), fs::copy_options::recursive);
+    fs::copy(f.path("certs/workers/w"), f.path(name), fs::copy_options::recursive);
     return f.path(name);
   };
   const std::string no_key = copy_role("no-key");
   fs::remove(no_key + "/key.pem");
   const std::string foreign_cert = copy_role("foreign-cert");
-  fs::copy_file(f.path("other/worker/cert.pem"), foreign_cert + "/cert.pem",
+  fs::copy_file(f.path("other/workers/worker-0/cert.pem"), foreign_cert + "/cert.pem",
                 fs::copy_options::overwrite_existing);
   const std::string garbage = copy_role("garbage");
   f.write("garbage/cert.pem", "-----BEGIN CERTIFICATE-----\nnot base64 !\n");
   const std::string huge = copy_role("huge");
   f.write("huge/governance.p7s", std::string((1u << 20) + 1, 'x'));
+  const std::string other_key = copy_role("other-key");
+  fs::copy_file(f.path("certs/workers/v/key.pem"), other_key + "/key.pem",
+                fs::copy_options::overwrite_existing);
+  const std::string garbage_key = copy_role("garbage-key");
+  f.write("garbage-key/key.pem", "-----BEGIN PRIVATE KEY-----\nnot base64 !\n");
   const std::string dir_as_file = copy_role("dir-as-file");
   fs::remove(dir_as_file + "/permissions.p7s");
   fs::create_directories(dir_as_file + "/permissions.p7s");
@@ -223,7 +313,14 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
       {{"--dds-security-dir", foreign_cert}, "is not signed by"},
       {{"--dds-security-dir", garbage}, "is not a PEM certificate"},
       {{"--dds-security-dir", huge}, "larger than 1 MiB"},
-      {{"--dds-security-dir", f.path("certs/api")}, "identity of 'api', not of the role worker"},
+      {{"--dds-security-dir", other_key}, "key.pem is not the private key of"},
+      {{"--dds-security-dir", garbage_key}, "key.pem is not a PEM private key"},
+      {{"--dds-security-dir", f.path("certs/api")},
+       "identity of 'api' in the role 'api', not of the role worker"},
+      // The worker's id is its certificate's: another --id is refused.
+      {{"--dds-security-dir", f.path("certs/workers/v")},
+       "--id 'w' is not the worker of --dds-security-dir " + f.path("certs/workers/v") +
+           ", whose certificate names 'v'"},
   };
   int n = 0;
   for (const auto& [args, named] : cases) {
@@ -237,10 +334,11 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
   // Each service checks the role its certificate names.
   Process learner(ACTIVESENSE_LEARNER,
                   {"--domain", f.domain, "--state-dir", f.path("state"), "--dds-security-dir",
-                   f.path("certs/worker")},
+                   f.path("certs/workers/w")},
                   f.path("learner.log"));
   EXPECT_EQ(learner.wait(30), 2) << f.log("learner.log");
-  EXPECT_NE(f.log("learner.log").find("identity of 'worker', not of the role learner"), std::string::npos)
+  EXPECT_NE(f.log("learner.log").find("identity of 'w' in the role 'worker', not of the role learner"),
+            std::string::npos)
       << f.log("learner.log");
   EXPECT_FALSE(fs::exists(f.path("state/samples.sqlite")));
   Process submit(ACTIVESENSE_CLI,
@@ -248,7 +346,8 @@ TEST(SecureMode, BadSecurityDirectoriesAreRefusedByEveryServiceBeforeItStarts) {
                   "--dds-security-dir", f.path("certs/learner")},
                  f.path("submit.log"));
   EXPECT_EQ(submit.wait(30), 2) << f.log("submit.log");
-  EXPECT_NE(f.log("submit.log").find("identity of 'learner', not of the role api"), std::string::npos)
+  EXPECT_NE(f.log("submit.log").find("identity of 'learner' in the role 'learner', not of the role api"),
+            std::string::npos)
       << f.log("submit.log");
 }
 
