@@ -36,6 +36,7 @@ Status EvaluationPhase::enter(wire::Phase phase, std::vector<PlannedTask> tasks,
   stored_count_.assign(tasks_.size(), 0);
   taken_below_.assign(tasks_.size(), 0);
   pending_.clear();
+  ordered_.clear();
   done_ = total_ = 0;
   for (std::size_t k = 0; k < tasks_.size(); ++k) {
     const auto n = static_cast<std::uint64_t>(tasks_[k].episodes);
@@ -89,6 +90,20 @@ EvaluationPhase::Verdict EvaluationPhase::check(std::uint32_t task, std::uint64_
     return Verdict::kReject;
   }
   return taken_[k][index] ? Verdict::kIgnore : Verdict::kStore;
+}
+
+void EvaluationPhase::ordered(const LeaseScheduler::Order& o) {
+  for (const auto slot : o.indices) ordered_.emplace(slot, o.worker);
+}
+
+bool EvaluationPhase::ordered_from(std::uint32_t task, std::uint64_t index,
+                                   std::string_view worker) const {
+  const std::size_t k = task_position(task);
+  if (k == tasks_.size()) return false;
+  const auto [from, to] = ordered_.equal_range(first_slot_[k] + index);
+  for (auto it = from; it != to; ++it)
+    if (it->second == worker) return true;
+  return false;
 }
 
 std::uint64_t EvaluationPhase::arrived(EvaluationEpisode e) {

@@ -12,9 +12,11 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "evaluation/experiment_evaluation.hpp"
@@ -45,6 +47,12 @@ class EvaluationPhase {
   // worker sends.
   Verdict check(std::uint32_t task, std::uint64_t index, std::uint64_t seed,
                 std::int64_t policy_version, std::string& why) const;
+  // An evaluation order of the current phase went out (indices are slots): its worker may report
+  // those episodes. Kept for the phase, also after the lease ends, so a slow worker delivers.
+  void ordered(const LeaseScheduler::Order& o);
+  // Whether an order of this phase asked `worker` for episode `index` of `task` (isolation, as
+  // ExperimentRun::check asks of training episodes).
+  bool ordered_from(std::uint32_t task, std::uint64_t index, std::string_view worker) const;
   // An episode check() said to store: pending until flush(). Returns its slot (for its lease).
   std::uint64_t arrived(EvaluationEpisode e);
   bool has_pending() const { return !pending_.empty(); }
@@ -90,6 +98,7 @@ class EvaluationPhase {
   std::vector<std::uint64_t> stored_count_;
   std::vector<std::uint64_t> taken_below_;  // per task: every index below is taken
   std::vector<EvaluationEpisode> pending_;
+  std::multimap<std::uint64_t, std::string> ordered_;  // slot -> worker, this phase's orders
   std::uint64_t done_ = 0, total_ = 0;
 };
 

@@ -102,7 +102,7 @@ class ExperimentRun {
   std::size_t reported_in_batch = 0;  // what the last progress status said (or of the phase)
   // After the last batch: the tuning and evaluation phases (none with evaluation.enabled false).
   std::unique_ptr<EvaluationPhase> evaluation;
-  std::uint64_t reported_rejected = 0;
+  std::uint64_t reported_rejected = 0;  // what it said of the refused (rejected and unordered)
   // Samples no order of this learner asked their (authenticated or consistent) sender for
   // (Verdict::kUnordered), since this learner's start: not stored with the rejected count.
   std::uint64_t unordered = 0;

@@ -532,7 +532,7 @@ Status Learner::run(const std::atomic<bool>& stop, bool exit_when_done) {
       if (r.running()) assign_work(r, now);
       // Progress inside a batch, for submit-dds --wait and operators; reported counts are
       // committed ones.
-      const std::uint64_t rejected = r.stored.rejected + rejected_unknown_;
+      const std::uint64_t rejected = r.stored.rejected + rejected_unknown_ + r.unordered;
       if (progress_due && !open_ &&
           (r.stored_in_batch() != r.reported_in_batch || rejected != r.reported_rejected)) {
         r.reported_in_batch = r.stored_in_batch();

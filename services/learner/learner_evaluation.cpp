@@ -49,6 +49,15 @@ Status Learner::evaluation_arrival(ExperimentRun& r, const wire::EpisodeFacts& m
     case EvaluationPhase::Verdict::kStore:
       break;
   }
+  // Whatever task and index a worker claims, an evaluation order of this phase must have asked
+  // that worker for it: another experiment's participant cannot fill this one's tables.
+  if (r.require_orders && !r.evaluation->ordered_from(m.task, m.episode_index, m.worker_id)) {
+    ++r.unordered;
+    log("experiment '" + r.stored.id.str() + "': not stored (late or unordered): episode " +
+        std::to_string(m.episode_index) + " of evaluation task " + std::to_string(m.task) +
+        " from worker '" + std::string(m.worker_id) + "': no order of this learner asked for it");
+    return ok_status();
+  }
   EvaluationEpisode e;
   e.task = m.task;
   e.index = m.episode_index;
@@ -88,7 +97,7 @@ void Learner::step_evaluation(ExperimentRun& r, Clock::time_point now, bool prog
   }
   if (now >= r.orders_wait_until) assign_evaluation_work(r, now);
   // Progress, as in training: committed counts, rejections included.
-  const std::uint64_t rejected = r.stored.rejected + rejected_unknown_;
+  const std::uint64_t rejected = r.stored.rejected + rejected_unknown_ + r.unordered;
   if (progress_due &&
       (p.episodes_done() != r.reported_in_batch || rejected != r.reported_rejected)) {
     r.reported_in_batch = p.episodes_done();
@@ -110,7 +119,10 @@ void Learner::assign_evaluation_work(ExperimentRun& r, Clock::time_point now) {
     for (const auto& o : orders) {
       LeaseScheduler::Order episodes = o;  // the task's own episode numbers
       for (auto& i : episodes.indices) i -= t.first_slot;
-      if (send_order(r, episodes, task_json)) scheduler_.sent(p.leases, o, now);
+      if (send_order(r, episodes, task_json)) {
+        scheduler_.sent(p.leases, o, now);
+        p.ordered(o);
+      }
     }
   }
 }

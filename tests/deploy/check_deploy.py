@@ -6,8 +6,11 @@ image, command, flag, port, volume, environment variable and configuration file 
 must exist in the project and be accepted by the built binaries (their --help, and their flag
 parser); the probes' paths are asked of a running activesense-api; the Cyclone configuration in
 the ConfigMap must be deploy/cyclonedds/unicast.xml byte for byte; every service runs in the secure
-mode (--dds-security-dir on a read-only, not world-readable mount of its own role's Secret), and
-is started with scripts/make-certs' files in the Secret's place.
+mode (--dds-security-dir on a read-only, not world-readable mount of its own role's Secret; a
+worker's on an in-memory emptyDir its init container fills with the pod's own identity from the
+workers' Secret, which the worker container does not mount), and is started with
+scripts/make-certs' files in the Secret's place; the init container's script is run on such a
+Secret and must give a pod its own identity and refuse a pod that has none.
 
   check_deploy.py --repo DIR --api BIN --learner BIN --worker BIN --cli BIN --domain D
                   [--deploy DIR] [--self-test] [--runtime-dir DIR]
@@ -114,9 +117,11 @@ class Context:
         """A directory of DDS Security files as scripts/make-certs makes them (one per run)."""
         if self._certs is None:
             self._certs = tempfile.mkdtemp(prefix="check-deploy-certs-")
+            # The workers' identities of run_cluster's pods and of a start check's "x0".
             r = subprocess.run(["bash", os.path.join(self.repo, "scripts", "make-certs"),
-                                self._certs, "--force"], capture_output=True, text=True,
-                               timeout=60)
+                                self._certs, "--force", "--workers", "4", "--worker-prefix",
+                                "activesense-worker-", "--worker", "x0"],
+                               capture_output=True, text=True, timeout=60)
             if r.returncode != 0:
                 raise RuntimeError("scripts/make-certs failed: " + r.stderr)
         return self._certs
@@ -151,8 +156,12 @@ class Context:
             if a.startswith("/etc/activesense/cyclonedds/"):
                 a = cyclone_file
             elif a.startswith(SECURITY_MOUNT):
-                # The role's files, as its Secret would hold them.
-                a = os.path.join(self.certs(), SECURITY_ROLES[argv[0]])
+                # The role's files, as its Secret would hold them; a worker's own identity, as
+                # its init container picks it by the pod's name.
+                if argv[0] == "activesense-worker":
+                    a = os.path.join(self.certs(), "workers", values.get("POD_NAME", "x0"))
+                else:
+                    a = os.path.join(self.certs(), SECURITY_ROLES[argv[0]])
             elif a.startswith(("/var/", "/tmp/", "/data/")):
                 a = os.path.join(tmp, a.lstrip("/"))
                 os.makedirs(os.path.dirname(a), exist_ok=True)
@@ -503,6 +512,134 @@ def mounted_at(path, mounts):
 # Kubernetes
 
 
+WORKERS_SECRET = "activesense-dds-workers"
+WORKERS_MOUNT = "/etc/activesense/dds-workers"
+
+
+def secret_names(volume):
+    """The Secrets a volume shows: one, or those of a projected volume."""
+    if "secret" in volume:
+        return [volume["secret"].get("secretName")]
+    return [(s.get("secret") or {}).get("name")
+            for s in (volume.get("projected") or {}).get("sources") or [] if "secret" in s]
+
+
+def check_worker_identity(cw, pspec, c, pairs, volumes, errors):
+    """A worker's --dds-security-dir is its own identity: an in-memory emptyDir, read-only in the
+    worker, that an init container fills from the Secret of every worker's identity (mounted in
+    no other container, read-only, not world-readable) by the pod's name."""
+    sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
+    if not sec_dirs:
+        errors.append(f"{cw}: runs without --dds-security-dir (the manifests are the secure mode)")
+    mounts = c.get("volumeMounts") or []
+    for m in mounts:
+        if set(secret_names(volumes.get(m.get("name")) or {})) & {WORKERS_SECRET}:
+            errors.append(f"{cw}: mounts the Secret {WORKERS_SECRET} itself (every worker's key); "
+                          "only the init container may")
+    for value in sec_dirs:
+        m = mounted_at(value or "", mounts)
+        v = (volumes.get(m.get("name")) or {}) if m else {}
+        if m is None or "emptyDir" not in v:
+            errors.append(f"{cw}: --dds-security-dir {value} is not an emptyDir the init "
+                          "container fills")
+            continue
+        if (v["emptyDir"] or {}).get("medium") != "Memory":
+            errors.append(f"{cw}: the identity's emptyDir must be in memory (medium: Memory)")
+        if not m.get("readOnly"):
+            errors.append(f"{cw}: the identity must be mounted readOnly")
+        fillers = [i for i in pspec.get("initContainers") or []
+                   if any(im.get("name") == m.get("name") and not im.get("readOnly")
+                          for im in i.get("volumeMounts") or [])]
+        if not fillers:
+            errors.append(f"{cw}: no init container fills --dds-security-dir {value}")
+        for i in fillers:
+            script = " ".join(list(i.get("command") or []) + [str(a) for a in i.get("args")
+                                                                  or []])
+            if "POD_NAME" not in script or not any(e.get("name") == "POD_NAME"
+                                                   for e in i.get("env") or []):
+                errors.append(f"{cw}: init container {i.get('name')} does not pick the identity "
+                              "by POD_NAME")
+            sources = [(im, volumes.get(im.get("name")) or {}) for im in i.get("volumeMounts")
+                       or []]
+            secrets = [(im, vol) for im, vol in sources if secret_names(vol)]
+            if not any(WORKERS_SECRET in secret_names(vol) for _, vol in secrets):
+                errors.append(f"{cw}: init container {i.get('name')} mounts no Secret "
+                              f"{WORKERS_SECRET}")
+            for im, vol in secrets:
+                names = secret_names(vol)
+                if any(not (n or "").startswith(WORKERS_SECRET) for n in names):
+                    errors.append(f"{cw}: init container {i.get('name')} mounts Secret "
+                                  f"{', '.join(map(str, names))}, not the workers' "
+                                  f"{WORKERS_SECRET}")
+                if not im.get("readOnly"):
+                    errors.append(f"{cw}: the Secret {', '.join(map(str, names))} must be "
+                                  "mounted readOnly")
+                mode = (vol.get("secret") or vol.get("projected") or {}).get("defaultMode", 0o644)
+                if not isinstance(mode, int) or mode & 0o007:
+                    errors.append(f"{cw}: the Secret {', '.join(map(str, names))} is "
+                                  "world-readable (defaultMode must leave others nothing)")
+
+
+def worker_identity_script(deploy):
+    """The base worker's init container script (the one that picks a pod's identity); [] when the
+    file does not parse (reported by the YAML checks)."""
+    try:
+        with open(os.path.join(deploy, "kubernetes", "base", "worker.yaml")) as f:
+            docs = list(yaml.safe_load_all(f))
+    except (OSError, yaml.YAMLError):
+        return []
+    for d in docs:
+        for i in (pod_spec(d) or {}).get("initContainers") or []:
+            if i.get("name") == "identity":
+                return list(i.get("command") or []) + [str(a) for a in i.get("args") or []]
+    return None
+
+
+def check_worker_identity_script(deploy, ctx, errors):
+    """Runs the init container's script on a Secret laid out as deploy/README.md makes it from
+    scripts/make-certs' files: a pod gets its own identity, byte for byte, and a pod without one
+    fails with a message naming it."""
+    argv = worker_identity_script(deploy)
+    if argv is None:
+        errors.append("kubernetes/base/worker.yaml: no init container 'identity'")
+    if not argv:
+        return
+    tmp = tempfile.mkdtemp(prefix="check-deploy-identity-")
+    try:
+        secret = os.path.join(tmp, "secret")
+        flat_workers_secret(ctx.certs(), secret)
+        for pod, want_ok in (("activesense-worker-1", True), ("activesense-worker-99", False)):
+            out = os.path.join(tmp, pod)
+            os.makedirs(out)
+            script = [a.replace(WORKERS_MOUNT, secret).replace(SECURITY_MOUNT, out) for a in argv]
+            r = subprocess.run(script, env=dict(os.environ, POD_NAME=pod), capture_output=True,
+                               text=True, timeout=30)
+            if want_ok:
+                own = os.path.join(ctx.certs(), "workers", pod)
+                same = r.returncode == 0 and all(
+                    open(os.path.join(out, f), "rb").read() ==
+                    open(os.path.join(own, f), "rb").read() for f in sorted(os.listdir(own)))
+                if not same or sorted(os.listdir(out)) != sorted(os.listdir(own)):
+                    errors.append(f"the worker's init container did not give {pod} its identity "
+                                  f"({r.returncode}: {r.stderr.strip()})")
+            elif r.returncode == 0 or pod not in r.stderr:
+                errors.append(f"the worker's init container started {pod}, which has no identity, "
+                              f"or did not name it ({r.returncode}: {r.stderr.strip()})")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def flat_workers_secret(certs, out):
+    """The Secret activesense-dds-workers as deploy/README.md's commands make it, as files."""
+    os.makedirs(out, exist_ok=True)
+    workers = os.path.join(certs, "workers")
+    for wid in sorted(os.listdir(workers)):
+        for f in ("cert.pem", "key.pem", "permissions.p7s"):
+            shutil.copyfile(os.path.join(workers, wid, f), os.path.join(out, f"{wid}.{f}"))
+    for f in ("identity_ca.pem", "permissions_ca.pem", "governance.p7s"):
+        shutil.copyfile(os.path.join(certs, "learner", f), os.path.join(out, f))
+
+
 def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
     """One set of manifests (the base, or an overlay's result) as kubectl would receive it."""
     objs = {}
@@ -627,7 +764,9 @@ def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
                                       "which does not persist")
             # The secure mode: the service's own role's Secret, read-only, and not world-readable
             # (the private key is in it).
-            if argv[0] in SECURITY_ROLES:
+            if argv[0] == "activesense-worker":
+                check_worker_identity(cw, pspec, c, pairs, volumes, errors)
+            elif argv[0] in SECURITY_ROLES:
                 secret = "activesense-dds-" + SECURITY_ROLES[argv[0]]
                 sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
                 if not sec_dirs:
@@ -725,7 +864,8 @@ def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
                  or {}).get(k) == v for k, v in sel.items())]
             if not targets:
                 errors.append(f"{w}: its selector matches no workload's pods")
-            if not spec.get("ports"):
+            # A headless Service may only name a StatefulSet's pods (the workers').
+            if not spec.get("ports") and spec.get("clusterIP") != "None":
                 errors.append(f"{w}: has no ports")
             for p in spec.get("ports") or []:
                 tp = p.get("targetPort", p.get("port"))
@@ -982,6 +1122,7 @@ def check_deploy(deploy, ctx):
     if not sets:
         errors.append("kubernetes/: no kustomization found")
     check_cyclone_config(deploy, sets, errors)
+    check_worker_identity_script(deploy, ctx, errors)
     # Parse errors are reported once per file, however often a file is read.
     return list(dict.fromkeys(errors))
 
@@ -1026,9 +1167,28 @@ FAULTS = [
      edit("kubernetes/base/worker.yaml", "command: [activesense-worker]",
           "command: [activesense-wrker]"), "is not one of the built binaries"),
     ("a service mounting another role's Secret",
-     edit("kubernetes/base/worker.yaml", "secretName: activesense-dds-worker",
+     edit("kubernetes/base/api.yaml", "secretName: activesense-dds-api",
           "secretName: activesense-dds-learner"),
-     "mounts Secret activesense-dds-learner, not its role's activesense-dds-worker"),
+     "mounts Secret activesense-dds-learner, not its role's activesense-dds-api"),
+    ("a worker's identity from another role's Secret",
+     edit("kubernetes/base/worker.yaml", "secretName: activesense-dds-workers",
+          "secretName: activesense-dds-learner"),
+     "mounts Secret activesense-dds-learner, not the workers' activesense-dds-workers"),
+    ("a worker container holding every worker's key",
+     edit("kubernetes/base/worker.yaml", "            - name: dds-security\n"
+          "              mountPath: /etc/activesense/dds-security\n              readOnly: true\n",
+          "            - name: dds-security\n"
+          "              mountPath: /etc/activesense/dds-security\n              readOnly: true\n"
+          "            - name: dds-workers\n"
+          "              mountPath: /etc/activesense/dds-workers\n              readOnly: true\n"),
+     "mounts the Secret activesense-dds-workers itself"),
+    ("a worker's identity on disk",
+     edit("kubernetes/base/worker.yaml", "            medium: Memory\n", ""),
+     "must be in memory"),
+    ("an init container that picks no identity",
+     edit("kubernetes/base/worker.yaml", 'cp "$from/$POD_NAME.$f" "$to/$f"',
+          'cp "$from/activesense-worker-0.$f" "$to/$f"'),
+     "did not give activesense-worker-1 its identity"),
     ("a world-readable Secret",
      edit("kubernetes/base/learner.yaml", "defaultMode: 0440", "defaultMode: 0444"),
      "is world-readable"),
@@ -1050,7 +1210,8 @@ FAULTS = [
      edit("kubernetes/base/api.yaml", "            - 0.0.0.0:8080", "            - 0.0.0.0:8081"),
      "is not where the API listens (8081)"),
     ("an environment variable nothing reads",
-     edit("kubernetes/base/worker.yaml", "            - name: POD_NAME\n",
+     edit("kubernetes/base/worker.yaml", "            # its certificate names.\n"
+          "            - name: POD_NAME\n",
           "            - name: ACTIVESENSE_WORKERS\n              value: \"3\"\n"
           "            - name: POD_NAME\n"), "env ACTIVESENSE_WORKERS is read by nothing"),
     ("a $(VAR) the container does not set",
@@ -1078,7 +1239,7 @@ FAULTS = [
      "must run as a non-root user"),
     ("an autoscaler of a missing Deployment",
      edit("kubernetes/overlays/large/worker-autoscaler.yaml", "    name: activesense-worker\n",
-          "    name: activesense-workers\n"), "scales Deployment/activesense-workers"),
+          "    name: activesense-workers\n"), "scales StatefulSet/activesense-workers"),
     ("a worker without CPU limits",
      edit("kubernetes/base/worker.yaml", "            limits:\n              cpu: \"1\"\n",
           "            limits:\n"), "a worker needs CPU limits"),
@@ -1236,12 +1397,12 @@ def check_runtime(repo, ctx, out, build_dir=None, cmake="cmake"):
         os.makedirs(os.path.join(root, "etc/activesense/cyclonedds"), exist_ok=True)
         shutil.copy(os.path.join(repo, "deploy/cyclonedds/unicast.xml"),
                     os.path.join(root, "etc/activesense/cyclonedds/unicast.xml"))
-        shutil.copytree(os.path.join(ctx.certs(), "worker"),
+        shutil.copytree(os.path.join(ctx.certs(), "workers", "x0"),
                         os.path.join(root, SECURITY_MOUNT.lstrip("/")))
         log = os.path.join(out, "worker.log")
         with open(log, "w") as f:
             proc = subprocess.Popen(
-                [chroot, root, "/opt/activesense/bin/activesense-worker", "--id", "chroot0",
+                [chroot, root, "/opt/activesense/bin/activesense-worker", "--id", "x0",
                  "--domain", str(ctx.domain), "--dds-config",
                  "/etc/activesense/cyclonedds/unicast.xml", "--dds-security-dir", SECURITY_MOUNT],
                 stdout=f, stderr=subprocess.STDOUT,

@@ -293,7 +293,17 @@ TEST(EvaluationPhase, ForgedEvaluationEpisodesAreRejectedAndStoreNothing) {
   send(1, 0, episode_seed(1001, 1), 1);  // another index's seed
   send(1, 0, episode_seed(1001, 0), 0);  // not the final policy version
   ASSERT_TRUE(rejected(5)) << f.log("learner.log");
+  // Right in every respect but no order asked the forger for it: not stored either.
+  send(1, 0, episode_seed(1001, 0), 1);
+  ASSERT_TRUE(wait_status(f, "state", "fg", [](const nlohmann::json& s) {
+    return s["unordered_samples"].get<int>() >= 1;
+  })) << f.log("learner.log");
   EXPECT_EQ(evaluation_rows(f, "state", 1), 0);
+  EXPECT_NE(f.log("learner.log")
+                .find("episode 0 of evaluation task 1 from worker 'forger': no order of this "
+                      "learner asked for it"),
+            std::string::npos)
+      << f.log("learner.log");
   auto honest = f.worker("honest");
   ASSERT_EQ(learner->wait(120), 0) << f.log("learner.log");
   const auto s = status_of(f, "state", "fg");

@@ -1,14 +1,34 @@
 # activesense-worker: stateless episode runners, as many as the cluster has cores for. One episode
 # runs on one core (the heartbeat thread is negligible), so each pod asks for one CPU and is capped
-# at one: `kubectl scale deployment/activesense-worker --replicas=N`, or the autoscaler below.
-apiVersion: apps/v1
-kind: Deployment
+# at one: `kubectl scale statefulset/activesense-worker --replicas=N`, or the autoscaler below.
+# A StatefulSet for the names, not for storage: each worker has a DDS identity of its own (the
+# secure mode authenticates which worker sent a sample), issued for the pod names
+# activesense-worker-0, -1, ... that a StatefulSet gives (deploy/README.md). Parallel: pods start
+# and stop all at once, as a Deployment's would.
+apiVersion: v1
+kind: Service
 metadata:
   name: activesense-worker
   labels:
     app.kubernetes.io/name: activesense
     app.kubernetes.io/component: worker
 spec:
+  # Headless: it only names the StatefulSet's pods; nothing connects to workers.
+  clusterIP: None
+  selector:
+    app.kubernetes.io/name: activesense
+    app.kubernetes.io/component: worker
+---
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: activesense-worker
+  labels:
+    app.kubernetes.io/name: activesense
+    app.kubernetes.io/component: worker
+spec:
+  serviceName: activesense-worker
+  podManagementPolicy: Parallel
   replicas: 4
   selector:
     matchLabels:
@@ -31,6 +51,51 @@ spec:
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
+      initContainers:
+        # This pod's identity (named by the pod) out of the Secret of every worker's identity,
+        # into memory the worker container reads: the worker container never sees another
+        # worker's key. A pod without an identity in the Secret does not start.
+        - name: identity
+          image: activesense:latest
+          command: [/bin/sh, -c]
+          args:
+            - |
+              set -eu
+              from=/etc/activesense/dds-workers to=/etc/activesense/dds-security
+              for f in cert.pem key.pem permissions.p7s; do
+                if [ ! -s "$from/$POD_NAME.$f" ]; then
+                  echo "no DDS identity for $POD_NAME in the Secret activesense-dds-workers ($POD_NAME.$f is missing; deploy/README.md)" >&2
+                  exit 1
+                fi
+                cp "$from/$POD_NAME.$f" "$to/$f"
+              done
+              for f in identity_ca.pem permissions_ca.pem governance.p7s; do
+                cp "$from/$f" "$to/$f"
+              done
+              chmod 0440 "$to"/*
+          env:
+            - name: POD_NAME
+              valueFrom:
+                fieldRef:
+                  fieldPath: metadata.name
+          resources:
+            requests:
+              cpu: 10m
+              memory: 16Mi
+            limits:
+              cpu: 100m
+              memory: 32Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: [ALL]
+          volumeMounts:
+            - name: dds-workers
+              mountPath: /etc/activesense/dds-workers
+              readOnly: true
+            - name: dds-security
+              mountPath: /etc/activesense/dds-security
       containers:
         - name: worker
           image: activesense:latest
@@ -42,11 +107,14 @@ spec:
             - "0"
             - --dds-config
             - /etc/activesense/cyclonedds/unicast.xml
-            # DDS Security: this role's identity and permissions (deploy/README.md).
+            # DDS Security: this worker's own identity and permissions, as the init container
+            # left them (deploy/README.md); the worker refuses to start if its --id is not the
+            # certificate's.
             - --dds-security-dir
             - /etc/activesense/dds-security
           env:
-            # The worker's id in heartbeats, orders and stored episodes: the pod's name.
+            # The worker's id in heartbeats, orders and stored episodes: the pod's name, which
+            # its certificate names.
             - name: POD_NAME
               valueFrom:
                 fieldRef:
@@ -75,10 +143,15 @@ spec:
         - name: cyclonedds
           configMap:
             name: activesense-cyclonedds
-        # scripts/make-certs CERTS; kubectl create secret generic activesense-dds-worker \
-        #   --from-file=CERTS/worker   (one Secret per role; the key stays in it)
-        - name: dds-security
+        # Every worker's identity, flattened as ID.cert.pem, ID.key.pem, ID.permissions.p7s plus
+        # the CA and governance files (deploy/README.md). Only the init container mounts it.
+        - name: dds-workers
           secret:
-            secretName: activesense-dds-worker
+            secretName: activesense-dds-workers
             # Readable by the pod's group (fsGroup) only.
             defaultMode: 0440
+        # This pod's identity only, in memory (never on the node's disk).
+        - name: dds-security
+          emptyDir:
+            medium: Memory
+            sizeLimit: 1Mi
