@@ -134,7 +134,7 @@ Status check_security_options(const SecurityOptions& s) {
     const fs::path p = fs::path(s.dir) / name;
     if (!fs::is_regular_file(p, ec))
       return error_status("DDS security: " + p.string() +
-                          " is missing (scripts/make-certs DIR makes DIR/ROLE/" + name + ")");
+                          " is missing (scripts/make-certs DIR makes it in DIR/api, DIR/learner and DIR/workers/ID)");
     if (!std::ifstream(p)) return error_status("DDS security: " + p.string() + " cannot be read");
     const auto bytes = fs::file_size(p, ec);
     if (ec || bytes == 0 || bytes > kMaxSecurityFileBytes)

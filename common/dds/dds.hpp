@@ -25,7 +25,7 @@
 namespace activesense::dds {
 
 // DDS Security (the OMG specification, Cyclone's builtin plugins): the files of one role as
-// scripts/make-certs lays them out in DIR/ROLE. Empty `dir`: no security.
+// scripts/make-certs lays them out in DIR/api, DIR/learner, DIR/workers/ID. Empty `dir`: none.
 struct SecurityOptions {
   std::string dir;   // identity_ca.pem, cert.pem, key.pem, permissions_ca.pem, governance.p7s,
                      // permissions.p7s

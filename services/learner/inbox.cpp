@@ -6,6 +6,19 @@
 
 namespace activesense::learner {
 
+const std::string& Inbox::sender_of(dds_entity_t reader, dds_instance_handle_t writer) {
+  if (auto it = senders_.find(writer); it != senders_.end()) return it->second;
+  const std::string* partition = writers_.find(reader, writer);
+  std::string sender = partition ? wire::worker_of_partition(*partition) : std::string();
+  // An unknown writer (gone before its sample was taken) is not remembered: it may yet be found.
+  if (partition == nullptr) {
+    unknown_ = std::move(sender);
+    return unknown_;
+  }
+  if (senders_.size() >= dds::WriterPartitions::kMaxWriters) senders_.clear();
+  return senders_.emplace(writer, std::move(sender)).first->second;
+}
+
 void Inbox::take(dds_entity_t reader) {
   constexpr int kChunk = 64;
   std::lock_guard lock(mutex_);
@@ -32,8 +45,7 @@ void Inbox::take(dds_entity_t reader) {
       if (info[i].valid_data) {
         std::unique_ptr<Arrival>& a = spare_.end()[-1 - i];
         a->decoded.emplace(wire::decode_episode(a->sample.value));
-        const std::string* partition = writers_.find(reader, info[i].publication_handle);
-        a->sender = partition ? wire::worker_of_partition(*partition) : std::string();
+        a->sender = sender_of(reader, info[i].publication_handle);
         arrived_.push_back(std::move(a));
       }
     spare_.erase(std::remove(filled, spare_.end(), nullptr), spare_.end());

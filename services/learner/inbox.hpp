@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -77,8 +78,12 @@ class Inbox {
   bool quiet_ = true;     // the main thread's last look found nothing: wake it on an arrival
   bool woken_ = false;    // raised since the main thread's last look
   std::vector<std::unique_ptr<Arrival>> handling_;  // the main thread's share
-  // Senders by writer (under mutex_): one hash look-up per sample, a discovery read per writer.
+  // The sender of a sample by its writer (under mutex_): per sample one look-up in a table of the
+  // writers seen and a short string copy; per writer one discovery read.
+  const std::string& sender_of(dds_entity_t reader, dds_instance_handle_t writer);
   dds::WriterPartitions writers_;
+  std::map<dds_instance_handle_t, std::string> senders_;
+  std::string unknown_;  // the empty sender of a writer not (or no longer) matched
 };
 
 }  // namespace activesense::learner
