@@ -82,8 +82,8 @@ int main(int argc, char** argv) {
   auto p = dds::Participant::create(o);
   if (!p) return std::fprintf(stderr, "%s\n", p.error().c_str()), 1;
   // As worker "bench" sends: in its partition, which the learner reads as the sender.
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value(),
-                                                           wire::worker_partition("bench"));
+  auto w =
+      dds::open_writer<activesense_msg_EpisodeResult>(*p.value(), wire::worker_partition("bench"));
   if (!w) return std::fprintf(stderr, "%s\n", w.error().c_str()), 1;
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (w->matched_readers() == 0) {

@@ -193,8 +193,8 @@ std::string error_text(dds_return_t rc);
 class WriterPartitions {
  public:
   static constexpr std::size_t kMaxWriters = 4096;
-  // The writer's partition ("" for the default one, and for a writer in several), or nullptr when the reader matches
-  // no such writer (gone before its sample was taken).
+  // The writer's partition ("" for the default one, and for a writer in several), or nullptr when
+  // the reader matches no such writer (gone before its sample was taken).
   const std::string* find(dds_entity_t reader, dds_instance_handle_t publication);
 
  private:

@@ -17,9 +17,9 @@
 
 #include "activesense.h"
 #include "dds/dds.hpp"
-#include "wire/topics.hpp"
 #include "status/result.hpp"
 #include "wire/messages.hpp"
+#include "wire/topics.hpp"
 
 namespace activesense::learner {
 

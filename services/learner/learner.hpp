@@ -236,7 +236,7 @@ class Learner {
     double batch_main_thread_s = 0;  // the main thread's part of batch_s
   };
   StageCpu stage_cpu_;
-  std::uint64_t rejected_unknown_ = 0;     // samples of no known experiment
+  std::uint64_t rejected_unknown_ = 0;       // samples of no known experiment
   dds::WriterPartitions heartbeat_writers_;  // the senders of heartbeats (main thread)
   // Refused heartbeat claims already logged (sender, claimed id), up to a bound.
   static constexpr std::size_t kMaxRefusedHeartbeats = 1024;

@@ -19,8 +19,8 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
       opened_ = now;
     }
     if (stored)
-      stored = handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, arrived[i]->sender,
-                              now);
+      stored =
+          handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, arrived[i]->sender, now);
     if (!stored) {
       // The rest of this drain is dropped with the transaction: their leases end, so they are
       // re-issued, and their runs count the failure.
@@ -74,11 +74,10 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
   // worker is refused before any order is looked at, training or evaluation alike.
   if (m.worker_id != sender) {
     if (!r.running()) return ok_status();  // late arrivals after the end change nothing
-    const std::string why =
-        "worker_id '" + std::string(m.worker_id) + "' sent by " +
-        (sender.empty() ? std::string("a writer in no worker's partition")
-                        : "worker '" + sender + "' (its partition " +
-                              wire::worker_partition(sender) + ")");
+    const std::string why = "worker_id '" + std::string(m.worker_id) + "' sent by " +
+                            (sender.empty() ? std::string("a writer in no worker's partition")
+                                            : "worker '" + sender + "' (its partition " +
+                                                  wire::worker_partition(sender) + ")");
     if (Status s = reject(&r, why); !s) {
       r.uncommitted = true;
       return s;

@@ -166,14 +166,15 @@ void Learner::take_heartbeats(Clock::time_point now) {
     if (!h) return;
     // Only the worker whose partition it came in is heard from: one worker cannot keep another
     // alive (or make a phantom one) to draw orders.
-    const std::string* partition = heartbeat_writers_.find(heartbeats_in_.get(),
-                                                           info.publication_handle);
+    const std::string* partition =
+        heartbeat_writers_.find(heartbeats_in_.get(), info.publication_handle);
     const std::string sender = partition ? wire::worker_of_partition(*partition) : std::string();
     if (h->role == wire::Role::kWorker && h->process_id == sender)
       return scheduler_.heard_from(h->process_id, now);
     // Logged once per (sender, claim): heartbeats repeat several times a second.
     const std::string claim = sender + "\n" + h->process_id;
-    if (refused_heartbeats_.size() < kMaxRefusedHeartbeats && refused_heartbeats_.insert(claim).second)
+    if (refused_heartbeats_.size() < kMaxRefusedHeartbeats &&
+        refused_heartbeats_.insert(claim).second)
       log("refused heartbeats of '" + h->process_id + "' (role " +
           (h->role == wire::Role::kWorker ? "worker" : "learner") + ") sent by " +
           (sender.empty() ? std::string("a writer in no worker's partition")

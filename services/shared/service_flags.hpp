@@ -185,8 +185,8 @@ class DdsLog {
     if (!line) return;
     std::cerr << service_ << ": dds: " << message;
     if (line->overflow)
-      std::cerr << " (new message " << line->count << " beyond the "
-                << LogRepeats::kMaxDistinct << " distinct ones counted; others not shown)";
+      std::cerr << " (new message " << line->count << " beyond the " << LogRepeats::kMaxDistinct
+                << " distinct ones counted; others not shown)";
     else if (line->count > 1)
       std::cerr << " (" << line->count << " times)";
     std::cerr << '\n';

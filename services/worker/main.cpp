@@ -108,9 +108,9 @@ int run_worker(const std::vector<std::string>& args) {
   const std::string id = flags->get("id").value_or(
       certified.value_or(std::string(host) + "-" + std::to_string(getpid())));
   if (Status s = wire::check_process_id(id, "--id"); !s)
-    return fail(s.error() + (flags->get("id")  ? ""
-                             : certified ? " (the certificate's CN)"
-                                         : " (the default, HOSTNAME-PID; give --id)"));
+    return fail(s.error() + (flags->get("id") ? ""
+                             : certified      ? " (the certificate's CN)"
+                                              : " (the default, HOSTNAME-PID; give --id)"));
   double policy_wait_s = 30.0;
   if (Status s = cli::read_number<double>(flags.value(), "policy-wait-s", policy_wait_s, 0.01, 1e6);
       !s)

@@ -69,7 +69,8 @@ class FakeLearners {
     o.domain_id = static_cast<std::uint32_t>(domain);
     participant_ = std::move(dds::Participant::create(o).value());
     heartbeat_ = std::move(
-        dds::open_writer<activesense_msg_Heartbeat>(*participant_, wire::kLearnerPartition).value());
+        dds::open_writer<activesense_msg_Heartbeat>(*participant_, wire::kLearnerPartition)
+            .value());
     status_ = std::move(dds::open_writer<activesense_msg_ExperimentStatus>(*participant_).value());
     report_ = std::move(dds::open_writer<activesense_msg_BatchReport>(*participant_).value());
     evaluation_ = std::move(dds::open_writer<activesense_msg_Evaluation>(*participant_).value());

@@ -89,7 +89,8 @@ struct FakeLearner {
     // As a learner reads them: from every worker's partition.
     auto episodes =
         dds::open_reader<activesense_msg_EpisodeResult>(*p.value(), {}, wire::kWorkerPartitions);
-    auto beats = dds::open_reader<activesense_msg_Heartbeat>(*p.value(), {}, wire::kWorkerPartitions);
+    auto beats =
+        dds::open_reader<activesense_msg_Heartbeat>(*p.value(), {}, wire::kWorkerPartitions);
     EXPECT_TRUE(orders && policies && episodes && beats);
     if (!(orders && policies && episodes && beats)) return nullptr;
     return std::unique_ptr<FakeLearner>(new FakeLearner{

@@ -125,8 +125,8 @@ TEST(Distributed, MalformedSamplesChangeNothingButTheRejectionCounter) {
   o.domain_id = 115;
   auto p = dds::Participant::create(o);
   ASSERT_TRUE(p) << p.error();
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value(),
-                                                           wire::worker_partition("forger"));
+  auto w =
+      dds::open_writer<activesense_msg_EpisodeResult>(*p.value(), wire::worker_partition("forger"));
   ASSERT_TRUE(w) << w.error();
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (w->matched_readers() == 0 && Clock::now() < deadline)

@@ -250,8 +250,8 @@ TEST(EvaluationPhase, ForgedEvaluationEpisodesAreRejectedAndStoreNothing) {
   auto p = dds::Participant::create(o);
   ASSERT_TRUE(p) << p.error();
   // In the forger's own partition, so the learner's checks of the orders are what refuses it.
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.value(),
-                                                           wire::worker_partition("forger"));
+  auto w =
+      dds::open_writer<activesense_msg_EpisodeResult>(*p.value(), wire::worker_partition("forger"));
   ASSERT_TRUE(w) << w.error();
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (w->matched_readers() == 0 && Clock::now() < deadline)
