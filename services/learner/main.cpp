@@ -31,10 +31,11 @@ state directory it resumes every running experiment from its store.
   --exit-when-done       exit once every experiment has ended (and what it claimed by id is
                          acknowledged)
   --accept-unordered-samples
-                         benchmarks only (bench_ingest publishes without orders): a training
-                         episode needs no order naming its worker, index and policy version.
-                         Any participant may then fill any experiment's batch: never on a
-                         shared cluster
+                         benchmarks only (bench_ingest publishes without orders): an episode
+                         needs no order naming its worker, index and policy version (a sample
+                         must still name the worker whose partition it came in). Any
+                         participant may then fill any experiment's batch: never on a shared
+                         cluster
 )";
 
 }  // namespace
