@@ -8,15 +8,18 @@
 
 #include <chrono>
 #include <cstddef>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "activesense.h"
 #include "dds/dds.hpp"
 #include "status/result.hpp"
 #include "wire/messages.hpp"
+#include "wire/topics.hpp"
 
 namespace activesense::learner {
 
@@ -29,6 +32,9 @@ class Inbox {
     explicit Arrival(const dds_topic_descriptor_t* d) : sample(d) {}
     dds::OwnedSample<activesense_msg_EpisodeResult> sample;
     std::optional<Result<wire::EpisodeView>> decoded;  // views into sample.value
+    // The worker whose partition the sample came in (wire::worker_partition; in the secure mode
+    // the identity that sent it); empty when it came from no worker's partition.
+    std::string sender;
   };
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
   // kWakeBatch are waiting.
@@ -72,6 +78,12 @@ class Inbox {
   bool quiet_ = true;     // the main thread's last look found nothing: wake it on an arrival
   bool woken_ = false;    // raised since the main thread's last look
   std::vector<std::unique_ptr<Arrival>> handling_;  // the main thread's share
+  // The sender of a sample by its writer (under mutex_): per sample one look-up in a table of the
+  // writers seen and a short string copy; per writer one discovery read.
+  const std::string& sender_of(dds_entity_t reader, dds_instance_handle_t writer);
+  dds::WriterPartitions writers_;
+  std::map<dds_instance_handle_t, std::string> senders_;
+  std::string unknown_;  // the empty sender of a writer not (or no longer) matched
 };
 
 }  // namespace activesense::learner
