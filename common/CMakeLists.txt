@@ -42,8 +42,9 @@ target_link_libraries(as_config PUBLIC as_params as_policy nlohmann_json::nlohma
 add_library(as_lspi lspi/lspi.cpp)
 target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)
 
-# The learning protocol (samples from episodes, batches, LSPI): shared by the CLI and the learner.
-add_library(as_training training/samples.cpp training/trainer.cpp)
+# The learning protocol (samples from episodes, batches, LSPI) and the sample files LSPI reads:
+# shared by the CLI and the learner.
+add_library(as_training training/samples.cpp training/feature_samples.cpp training/trainer.cpp)
 target_link_libraries(as_training PUBLIC as_config as_episode as_lspi)
 
 # Strategy comparisons and baseline sweeps (the paper's section V).

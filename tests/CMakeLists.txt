@@ -119,7 +119,8 @@ if(ACTIVESENSE_PCH)
 endif()
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp LIBS as_test_support)
-activesense_test(test_training SOURCES training/training_test.cpp LIBS as_training)
+activesense_test(test_training SOURCES training/training_test.cpp training/feature_samples_test.cpp
+                 LIBS as_training)
 activesense_test(test_evaluation SOURCES evaluation/evaluation_test.cpp evaluation/paired_test.cpp
                  evaluation/experiment_evaluation_test.cpp LIBS as_evaluation)
 # The report's paired reading (scripts/results_pairing.py), with the standard library's unittest.

@@ -70,6 +70,8 @@ Status read_sample_lines(std::istream& in, SampleSet& samples) {
     const auto fail = [&](const std::string& m) {
       return error_status("sample line " + std::to_string(number) + ": " + m);
     };
+    // nlohmann-json ends its input at a NUL byte, so what follows one would pass unread.
+    if (line.find('\0') != std::string::npos) return fail("holds a NUL byte (not a line of text)");
     const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
     if (j.is_discarded()) return fail("not valid JSON");
     if (!j.is_object()) return fail("not a JSON object");

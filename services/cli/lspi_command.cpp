@@ -1,12 +1,9 @@
 // `activesense lspi`: LSPI offline on logged samples. Two input formats: this project's augmented
 // states (JSON lines, see common/training/samples.hpp; real-robot logs can be mixed in) or generic,
 // already featurized samples, so the solver can be checked against other LSPI implementations.
-#include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <iomanip>
 #include <iostream>
-#include <sstream>
 #include <thread>
 
 #include "commands.hpp"
@@ -14,6 +11,7 @@
 #include "flags.hpp"
 #include "lspi/lspi.hpp"
 #include "policy/policy_file.hpp"
+#include "training/feature_samples.hpp"
 #include "training/samples.hpp"
 
 namespace activesense::cli {
@@ -50,124 +48,6 @@ Runs LSPI offline on logged samples, from zero weights.
   --threads T         solver threads (default: all cores); results do not depend on T
   --help              this text
 )";
-
-// Featurized samples with their next-state features stored per action.
-struct FeatureSamples {
-  lspi::Problem problem;
-  std::vector<std::int64_t> next_offset{0};  // (sample * actions + action) -> entries
-  std::vector<int> next_index;
-  std::vector<double> next_value;
-};
-
-// Beyond this magnitude a feature value or reward squared in A overflows long before it means
-// anything; real features are scaled near 1.
-constexpr double kMaxMagnitude = 1e6;
-
-// LSPI on K features holds about this many K x K matrices of doubles at once (C, D, A, its copy,
-// the LU factors and a partial sum).
-constexpr double kLspiMatricesHeld = 6.0;
-
-double lspi_bytes(int features) {
-  return kLspiMatricesHeld * sizeof(double) * static_cast<double>(features) * features;
-}
-
-std::string gib_text(double bytes) {
-  std::ostringstream os;
-  os << std::setprecision(3) << bytes / double(1 << 30) << " GiB";
-  return os.str();
-}
-
-// Bytes a featurized sample costs in memory: its φ and its next features for every action.
-double feature_sample_bytes(std::size_t entries) {
-  return 64.0 + static_cast<double>(entries) * (sizeof(int) + sizeof(double));
-}
-
-Status parse_sparse(const nlohmann::json& j, int features, std::vector<int>& idx,
-                    std::vector<double>& val, const std::string& what) {
-  if (!j.is_array()) return error_status(what + " must be an array of [index, value] pairs");
-  for (const auto& e : j) {
-    if (!e.is_array() || e.size() != 2 || !e[0].is_number_integer() || !e[1].is_number())
-      return error_status(what + " entries must be [index, value]");
-    const auto i = e[0].get<std::int64_t>();
-    const double v = e[1].get<double>();
-    if (i < 0 || i >= features)
-      return error_status(what + " index " + std::to_string(i) + " is outside 0.." +
-                          std::to_string(features - 1));
-    if (!std::isfinite(v) || std::abs(v) > kMaxMagnitude)
-      return error_status(what + " values must be finite and at most 1e6 in magnitude");
-    idx.push_back(static_cast<int>(i));
-    val.push_back(v);
-  }
-  return ok_status();
-}
-
-Status read_feature_samples(std::istream& in, int features, int actions, FeatureSamples& out) {
-  lspi::Problem& p = out.problem;
-  p.feature_count = features;
-  p.action_count = actions;
-  std::string line;
-  long number = 0;
-  std::vector<int> idx;
-  std::vector<double> val;
-  while (std::getline(in, line)) {
-    ++number;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const auto fail = [&](const std::string& m) {
-      return error_status("sample line " + std::to_string(number) + ": " + m);
-    };
-    const auto j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return fail("not a JSON object");
-    if (!j.contains("phi") || !j.contains("r")) return fail("needs \"phi\" and \"r\"");
-    if (!j["r"].is_number() || !std::isfinite(j["r"].get<double>()) ||
-        std::abs(j["r"].get<double>()) > kMaxMagnitude)
-      return fail("\"r\" must be a finite number of at most 1e6 in magnitude");
-    if (j.contains("absorbing") && !j["absorbing"].is_boolean())
-      return fail("\"absorbing\" must be true or false");
-    const bool absorbing = j.contains("absorbing") && j["absorbing"].get<bool>();
-    idx.clear();
-    val.clear();
-    if (Status s = parse_sparse(j["phi"], features, idx, val, "phi"); !s) return fail(s.error());
-    if (static_cast<int>(idx.size()) > features) return fail("phi has too many entries");
-    const auto sample = static_cast<std::int64_t>(p.size());
-    p.add(idx.data(), val.data(), static_cast<int>(idx.size()), j["r"].get<double>(), absorbing,
-          sample);
-    const bool has_next = j.contains("next") && !j["next"].is_null();
-    if (!absorbing && !has_next) return fail("a sample that is not absorbing needs \"next\"");
-    if (has_next && (!j["next"].is_array() || static_cast<int>(j["next"].size()) != actions))
-      return fail("\"next\" must hold one sparse list per action (" + std::to_string(actions) +
-                  ")");
-    for (int a = 0; a < actions; ++a) {
-      if (has_next && !absorbing) {
-        idx.clear();
-        val.clear();
-        if (Status s =
-                parse_sparse(j["next"][a], features, idx, val, "next[" + std::to_string(a) + "]");
-            !s)
-          return fail(s.error());
-        out.next_index.insert(out.next_index.end(), idx.begin(), idx.end());
-        out.next_value.insert(out.next_value.end(), val.begin(), val.end());
-        p.max_next_nonzeros = std::max(p.max_next_nonzeros, static_cast<int>(idx.size()));
-      }
-      out.next_offset.push_back(static_cast<std::int64_t>(out.next_index.size()));
-    }
-    const double held = static_cast<double>(p.size()) * feature_sample_bytes(0) +
-                        feature_sample_bytes(p.phi_index.size() + out.next_index.size()) +
-                        lspi_bytes(features);
-    if (held > static_cast<double>(kMemoryBudgetBytes))
-      return fail("the samples so far and LSPI need " + gib_text(held) + ", more than the " +
-                  gib_text(static_cast<double>(kMemoryBudgetBytes)) + " a run may hold");
-  }
-  if (in.bad()) return error_status("error reading samples");
-  if (p.size() == 0) return error_status("no samples");
-  p.max_next_nonzeros = std::max(p.max_next_nonzeros, 1);
-  p.next_features = [&out, actions](std::int64_t next, int action, int* i, double* v) {
-    const std::size_t slot = static_cast<std::size_t>(next) * actions + action;
-    const auto b = out.next_offset[slot], e = out.next_offset[slot + 1];
-    for (auto k = b; k < e; ++k) i[k - b] = out.next_index[k], v[k - b] = out.next_value[k];
-    return static_cast<int>(e - b);
-  };
-  return ok_status();
-}
 
 nlohmann::json trace_json(const lspi::Solution& s, std::size_t samples) {
   return {{"iterations", s.iterations},
@@ -241,22 +121,17 @@ int lspi_command(const std::vector<std::string>& args) {
       return fail("--format features needs --features K and --actions M");
     auto k = parse_number<int>("features", *flags->get("features"), 1, 1'000'000);
     if (!k) return fail(k.error());
-    if (lspi_bytes(k.value()) > static_cast<double>(kMemoryBudgetBytes))
-      return fail("--features " + std::to_string(k.value()) + " needs " +
-                  std::to_string(static_cast<int>(kLspiMatricesHeld)) + " matrices of " +
-                  std::to_string(k.value()) + " x " + std::to_string(k.value()) +
-                  " doubles = " + gib_text(lspi_bytes(k.value())) + " for LSPI, more than the " +
-                  gib_text(static_cast<double>(kMemoryBudgetBytes)) + " a run may hold");
     auto m = parse_number<int>("actions", *flags->get("actions"), 1, 256);
     if (!m) return fail(m.error());
-    FeatureSamples samples;
-    if (Status s = read_feature_samples(in, k.value(), m.value(), samples); !s)
+    if (Status s = check_feature_shape(k.value(), m.value()); !s) return fail(s.error());
+    FeatureSamples samples(k.value(), m.value());
+    if (Status s = read_feature_samples(in, samples); !s)
       return fail(*samples_path + ": " + s.error());
-    std::cerr << "lspi: " << samples.problem.size() << " samples, " << k.value() << " features, "
+    std::cerr << "lspi: " << samples.size() << " samples, " << k.value() << " features, "
               << m.value() << " actions\n";
-    auto solution = lspi::lspi(samples.problem, Eigen::VectorXd::Zero(k.value()), options, nullptr);
+    auto solution = lspi::lspi(samples.problem(), Eigen::VectorXd::Zero(k.value()), options, nullptr);
     if (!solution) return fail(solution.error(), 1);
-    result = trace_json(solution.value(), samples.problem.size());
+    result = trace_json(solution.value(), samples.size());
     result["weights"] = std::vector<double>(solution->weights.data(),
                                             solution->weights.data() + solution->weights.size());
   } else {
