@@ -2,6 +2,7 @@
 #include "api_client.hpp"
 
 #include <httplib.h>
+#include <openssl/err.h>
 #include <openssl/pem.h>
 #include <openssl/x509.h>
 
@@ -53,6 +54,34 @@ bool looks_like_error_code(const std::string& code) {
           std::isdigit(static_cast<unsigned char>(c)) || c == '_'))
       return false;
   return true;
+}
+
+// Connect, read and write timeouts in seconds (cpp-httplib takes seconds and microseconds).
+template <class Client>
+void set_timeouts(Client& http, double connect_s, double read_s) {
+  const auto split = [](double s) {
+    const double whole = std::floor(s);
+    return std::pair{static_cast<time_t>(whole), static_cast<time_t>((s - whole) * 1e6)};
+  };
+  const auto [cs, cus] = split(connect_s);
+  const auto [rs, rus] = split(read_s);
+  http.set_connection_timeout(cs, cus);
+  http.set_read_timeout(rs, rus);
+  http.set_write_timeout(rs, rus);
+}
+
+// Whether the server at the URL's host and port completes a TLS handshake and answers over it: a
+// plain-HTTP request to an HTTPS port reads no answer, but so does one to a server that crashed,
+// closed or stalled, and only the first is mended by https://. The probe trusts any certificate,
+// since it only asks which protocol the port speaks, and so sends no token.
+bool answers_over_tls(const ApiUrl& url, double connect_s, double read_s) {
+  ApiUrl tls = url;
+  tls.scheme = "https";
+  httplib::Client probe(tls.text());
+  probe.enable_server_certificate_verification(false);
+  probe.set_follow_location(false);
+  set_timeouts(probe, connect_s, std::min(read_s, 5.0));
+  return static_cast<bool>(probe.Get("/healthz"));
 }
 
 std::string shown_seconds(double s) {
@@ -229,9 +258,12 @@ Status check_client_options(const ApiUrl& url, ClientOptions& o) {
   if (!f) return error_status(source + " " + printable(o.ca_cert_path, 300) + " cannot be read");
   X509* cert = PEM_read_X509(f, nullptr, nullptr, nullptr);
   std::fclose(f);
-  if (!cert)
+  if (!cert) {
+    // Else the failed read's errors stay in this thread's OpenSSL queue for its TLS calls.
+    ERR_clear_error();
     return error_status(source + " " + printable(o.ca_cert_path, 300) +
                         " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
+  }
   X509_free(cert);
   return ok_status();
 }
@@ -240,14 +272,7 @@ ApiClient::ApiClient(ApiUrl url, ClientOptions options)
     : url_(std::move(url)),
       options_(options),
       http_(std::make_unique<httplib::Client>(url_.text())) {
-  const auto set = [](double s, auto setter) {
-    const double whole = std::floor(s);
-    setter(static_cast<time_t>(whole), static_cast<time_t>((s - whole) * 1e6));
-  };
-  set(options_.connect_timeout_s,
-      [&](time_t s, time_t us) { http_->set_connection_timeout(s, us); });
-  set(options_.read_timeout_s, [&](time_t s, time_t us) { http_->set_read_timeout(s, us); });
-  set(options_.read_timeout_s, [&](time_t s, time_t us) { http_->set_write_timeout(s, us); });
+  set_timeouts(*http_, options_.connect_timeout_s, options_.read_timeout_s);
   // Without it every keep-alive request waits ~40 ms for Nagle (platform notes).
   http_->set_tcp_nodelay(true);
   http_->set_keep_alive(true);
@@ -319,8 +344,10 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
         return R::failure(where +
                               ": no complete answer (the connection closed, or nothing came "
                               "for the read timeout)" +
-                              (url_.scheme == "http"
-                                   ? "; if the API serves HTTPS (--tls-cert), use https://"
+                              (url_.scheme == "http" &&
+                                       answers_over_tls(url_, options_.connect_timeout_s,
+                                                        options_.read_timeout_s)
+                                   ? "; the server there speaks HTTPS (--tls-cert): use https://"
                                    : ""),
                           ErrorKind::kUnavailable);
       case httplib::Error::SSLServerVerification: {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -524,6 +526,56 @@ TEST(ApiClient, StalledAnswerEndsAtTheReadTimeout) {
   ASSERT_FALSE(r);
   EXPECT_EQ(r.kind(), ErrorKind::kUnavailable);
   EXPECT_NE(r.error().find("no complete answer"), std::string::npos) << r.error();
+  // A plain server that is slow is not sent to https:// (its port answers no TLS handshake).
+  EXPECT_EQ(r.error().find("https"), std::string::npos) << r.error();
+}
+
+// A listener on 127.0.0.1 that closes every connection it accepts without a byte of answer, as a
+// crashed or misconfigured server does.
+class ClosingListener {
+ public:
+  ClosingListener() {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t n = sizeof a;
+    if (fd_ < 0 || ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+        ::listen(fd_, 8) != 0 || ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n) != 0)
+      return;
+    port_ = ntohs(a.sin_port);
+    thread_ = std::thread([this] {
+      for (int c; (c = ::accept(fd_, nullptr, nullptr)) >= 0;) {
+        ++accepted_;
+        ::close(c);
+      }
+    });
+  }
+  ~ClosingListener() {
+    ::shutdown(fd_, SHUT_RDWR);  // ends the blocked accept
+    if (thread_.joinable()) thread_.join();
+    ::close(fd_);
+  }
+  int port() const { return port_; }
+  int accepted() const { return accepted_; }
+
+ private:
+  int fd_ = -1, port_ = 0;
+  std::atomic<int> accepted_{0};
+  std::thread thread_;
+};
+
+TEST(ApiClient, AConnectionClosedWithoutAnAnswerIsNotSentToHttps) {
+  ClosingListener listener;
+  ASSERT_GT(listener.port(), 0);
+  ApiClient client = client_for("http://127.0.0.1:" + std::to_string(listener.port()));
+  auto r = client.get_json("/experiments");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.kind(), ErrorKind::kUnavailable);
+  EXPECT_NE(r.error().find("no complete answer"), std::string::npos) << r.error();
+  EXPECT_EQ(r.error().find("https"), std::string::npos) << r.error();
+  // The request and the TLS probe both reached the port.
+  EXPECT_GE(listener.accepted(), 2);
 }
 
 TEST(ApiClient, PagesAreFollowedInOrderWithoutDuplicates) {
