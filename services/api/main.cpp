@@ -335,7 +335,10 @@ int run_api(int argc, char** argv) {
     if (cert.has_value() != key.has_value())
       return fail("--tls-cert and --tls-key go together (HTTPS needs the certificate and its key)");
     if (cert) {
-      if (Status s = api::check_tls_files(*cert, *key); !s) return fail(s.error());
+      auto checked = api::check_tls_files(*cert, *key);
+      if (!checked) return fail(checked.error());
+      if (!checked->warning.empty())
+        std::cerr << "activesense-api: warning: " << checked->warning << '\n';
       o.tls_cert_path = *cert;
       o.tls_key_path = *key;
     }

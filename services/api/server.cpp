@@ -8,8 +8,10 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <ctime>
 #include <deque>
 #include <iostream>
+#include <memory>
 #include <mutex>
 #include <unordered_map>
 #include <vector>
@@ -351,7 +353,27 @@ std::unique_ptr<httplib::Server> make_server(const ServerOptions& o) {
 
 }  // namespace
 
-Status check_tls_files(const std::string& cert_path, const std::string& key_path) {
+namespace {
+
+// An ASN.1 time as ISO 8601 UTC ("2026-12-24T01:02:03Z"), or "an unreadable time".
+std::string iso_time(const ASN1_TIME* t) {
+  std::tm tm{};
+  if (!t || ASN1_TIME_to_tm(t, &tm) != 1) return "an unreadable time";
+  char text[32];
+  std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return text;
+}
+
+}  // namespace
+
+Result<TlsFilesCheck> check_tls_files(const std::string& cert_path, const std::string& key_path) {
+  using R = Result<TlsFilesCheck>;
+  // A failed call below leaves errors in this thread's OpenSSL queue, where a later TLS call's
+  // SSL_get_error would read them as its own: what this check adds is taken back on every return.
+  struct OpenSslErrorScope {
+    OpenSslErrorScope() { ERR_set_mark(); }
+    ~OpenSslErrorScope() { ERR_pop_to_mark(); }
+  } errors;
   const auto open_pem = [](const std::string& path, const char* flag) -> Result<std::FILE*> {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec))
@@ -362,33 +384,46 @@ Status check_tls_files(const std::string& cert_path, const std::string& key_path
   };
   auto cf = open_pem(cert_path, "--tls-cert");
   if (!cf) return cf.error_value();
-  X509* cert = PEM_read_X509(cf.value(), nullptr, nullptr, nullptr);
+  using X509Ptr = std::unique_ptr<X509, decltype(&X509_free)>;
+  X509Ptr cert(PEM_read_X509(cf.value(), nullptr, nullptr, nullptr), &X509_free);
   std::fclose(cf.value());
   if (!cert)
-    return error_status("--tls-cert " + cert_path +
-                        " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
+    return R::failure("--tls-cert " + cert_path +
+                      " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
   auto kf = open_pem(key_path, "--tls-key");
-  if (!kf) {
-    X509_free(cert);
-    return kf.error_value();
-  }
+  if (!kf) return kf.error_value();
   // No password callback that could prompt: an encrypted key is refused.
-  EVP_PKEY* key = PEM_read_PrivateKey(
-      kf.value(), nullptr, [](char*, int, int, void*) { return 0; }, nullptr);
+  std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(
+      PEM_read_PrivateKey(
+          kf.value(), nullptr, [](char*, int, int, void*) { return 0; }, nullptr),
+      &EVP_PKEY_free);
   std::fclose(kf.value());
-  if (!key) {
-    X509_free(cert);
-    return error_status("--tls-key " + key_path +
-                        " holds no unencrypted PEM private key (-----BEGIN PRIVATE KEY----- ...)");
-  }
-  const bool match = X509_check_private_key(cert, key) == 1;
-  EVP_PKEY_free(key);
-  X509_free(cert);
-  ERR_clear_error();
-  if (!match)
-    return error_status("--tls-key " + key_path + " is not the key of the certificate in " +
-                        cert_path);
-  return ok_status();
+  if (!key)
+    return R::failure("--tls-key " + key_path +
+                      " holds no unencrypted PEM private key (-----BEGIN PRIVATE KEY----- ...)");
+  if (X509_check_private_key(cert.get(), key.get()) != 1)
+    return R::failure("--tls-key " + key_path + " is not the key of the certificate in " +
+                      cert_path);
+  // The server's own certificate (the file's first) against the clock. Expired: refused, since
+  // every client that verifies the server (the CLI always does) refuses it from now on, and an
+  // API that started would look healthy while no such client could reach it; only a new
+  // certificate mends that. Not yet valid: a warning, since it mends itself at its start (a
+  // certificate issued ahead, or this host's clock seconds behind the issuer's).
+  const ASN1_TIME* not_before = X509_get0_notBefore(cert.get());
+  const ASN1_TIME* not_after = X509_get0_notAfter(cert.get());
+  const int after = X509_cmp_current_time(not_after), before = X509_cmp_current_time(not_before);
+  if (after == 0 || before == 0)
+    return R::failure("--tls-cert " + cert_path + " has an unreadable validity period");
+  if (after < 0)
+    return R::failure("--tls-cert " + cert_path + " expired at " + iso_time(not_after) +
+                      " (valid from " + iso_time(not_before) +
+                      "): clients that verify the server refuse it; serve a renewed certificate");
+  TlsFilesCheck check;
+  if (before > 0)
+    check.warning = "--tls-cert " + cert_path + " is not valid before " + iso_time(not_before) +
+                    ": clients that verify the server refuse it until then (is this host's "
+                    "clock right?)";
+  return check;
 }
 
 struct ApiServer::Impl {

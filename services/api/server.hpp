@@ -56,8 +56,12 @@ struct ServerOptions {
 };
 
 // The certificate and key files an HTTPS server would use: readable PEM, a certificate chain and
-// a private key that belong together. The message names the file and what is wrong.
-Status check_tls_files(const std::string& cert_path, const std::string& key_path);
+// a private key that belong together, the server's certificate not expired. The message names the
+// file and what is wrong. A certificate not valid yet passes with a warning (server.cpp says why).
+struct TlsFilesCheck {
+  std::string warning;  // "" when there is nothing to warn of
+};
+Result<TlsFilesCheck> check_tls_files(const std::string& cert_path, const std::string& key_path);
 
 // What the HTTP side asks of the rest of the process.
 struct ServerHooks {

@@ -5,7 +5,8 @@
 // (no --ca-cert, another CA's, a certificate for another name: refused with a message saying how
 // to trust it); plain HTTP to the
 // TLS port and TLS to a plain port (domain 104) end with a clear error, not a hang; bad certificate
-// and key files stop the API at start (exit 2) naming the file.
+// and key files stop the API at start (exit 2) naming the file, as does an expired certificate
+// (one not valid yet starts with a warning).
 #include "policy/robot_harness.hpp"
 
 namespace activesense::robot_test {
@@ -49,6 +50,28 @@ struct Certificates {
                  "-out server.pem -days 2 -extfile ext 2>/dev/null") == 0;
   }
 };
+
+// A server certificate for 127.0.0.1 from the CA of `certs` with the validity period given
+// (openssl's YYYYMMDDHHMMSSZ), made with `openssl ca`, the one openssl command that takes
+// explicit dates; its key is certs.server_key. "" when openssl failed.
+std::string certificate_valid(const Certificates& certs, const std::string& name,
+                              const std::string& start, const std::string& end) {
+  const fs::path d = certs.dir / ("ca-" + name);
+  fs::create_directories(d);
+  std::ofstream(d / "ca.cnf") << "[ca]\ndefault_ca = d\n[d]\ndatabase = index.txt\n"
+                                 "serial = serial\nnew_certs_dir = .\ndefault_md = sha256\n"
+                                 "policy = p\n[p]\ncommonName = supplied\n";
+  std::ofstream(d / "index.txt") << "";
+  std::ofstream(d / "serial") << "01\n";
+  const std::string q = quoted(certs.dir.string());
+  const std::string out = (d / "server.pem").string();
+  const int code = shell("cd " + quoted(d.string()) +
+                         " && openssl ca -batch -notext -config ca.cnf -cert " + q + "/ca.pem" +
+                         " -keyfile " + q + "/ca.key -in " + q + "/server.csr -extfile " + q +
+                         "/ext -startdate " + start + " -enddate " + end + " -out server.pem" +
+                         " > log 2>&1");
+  return code == 0 ? out : "";
+}
 
 int count_lines_with(const std::string& text, const std::string& word) {
   int n = 0;
@@ -128,6 +151,20 @@ TEST(Tls, SubmitListAndPolicyPullOverHttpsAndTheServerIsVerified) {
                                     quoted(public_key) + base + ca);
   EXPECT_EQ(again.code, 0) << again.err;
   EXPECT_NE(again.err.find("304 Not Modified"), std::string::npos) << again.err;
+  // A FILE.sig damaged since (its signature's last digit changed): FILE is not offered as current
+  // (no If-None-Match), and the pair is fetched over HTTPS and written again.
+  std::string sig = read_text(policy.string() + ".sig");
+  ASSERT_GT(sig.size(), 2u);
+  const std::size_t last = sig.find_last_not_of("\n");
+  sig[last] = sig[last] == '0' ? '1' : '0';
+  std::ofstream(policy.string() + ".sig", std::ios::trunc) << sig;
+  const CliRun mended = cli(dir, "policy pull --experiment " + id + " -o " +
+                                     quoted(policy.string()) + " --public-key " +
+                                     quoted(public_key) + base + ca);
+  EXPECT_EQ(mended.code, 0) << mended.err;
+  EXPECT_NE(mended.err.find("wrote " + policy.string()), std::string::npos) << mended.err;
+  EXPECT_TRUE(read_signed_policy_file(policy.string(),
+                                      PolicyPublicKey::read_pem_file(public_key).value()));
   const CliRun acted = cli(dir, "policy act --policy " + quoted(policy.string()) +
                                     " --public-key " + quoted(public_key) +
                                     " --state /dev/null");
@@ -202,6 +239,46 @@ TEST(Tls, BadCertificateAndKeyFilesStopTheApiAtStart) {
     EXPECT_NE(read_text(err).find(words), std::string::npos) << args << ": " << read_text(err);
   }
   EXPECT_FALSE(fs::exists(dir / "never.sqlite"));
+}
+
+TEST(Tls, AnExpiredCertificateIsRefusedAndOneNotValidYetIsServedWithAWarning) {
+  const fs::path dir = fresh_dir("tls-dates");
+  const Certificates certs(dir);
+  ASSERT_TRUE(certs.made);
+  const std::string expired = certificate_valid(certs, "expired", "20200101000000Z",
+                                                "20200102000000Z");
+  const std::string future = certificate_valid(certs, "future", "20990101000000Z",
+                                               "20990102000000Z");
+  ASSERT_FALSE(expired.empty()) << read_text(dir / "ca-expired" / "log");
+  ASSERT_FALSE(future.empty()) << read_text(dir / "ca-future" / "log");
+  const std::string key = " --tls-key " + quoted(certs.server_key.string());
+
+  // Expired: exit 2 before anything is created, with the dates.
+  const std::string err = (dir / "expired.err").string();
+  const int code = shell(quoted(ACTIVESENSE_API) + " --db " +
+                         quoted((dir / "never.sqlite").string()) + " --domain 104 --tls-cert " +
+                         quoted(expired) + key + " > /dev/null 2> " + quoted(err));
+  EXPECT_EQ(code, 2);
+  EXPECT_NE(read_text(err).find("expired at 2020-01-02T00:00:00Z (valid from "
+                                "2020-01-01T00:00:00Z)"),
+            std::string::npos)
+      << read_text(err);
+  EXPECT_FALSE(fs::exists(dir / "never.sqlite"));
+
+  // Not valid yet: served, with a warning at start; the CLI refuses it, saying why.
+  ApiProcess api(dir, {"--domain", "104", "--tls-cert", future, "--tls-key",
+                       certs.server_key.string()},
+                 "api", /*probe=*/false);
+  ASSERT_TRUE(api.up()) << api.process().log();
+  EXPECT_NE(api.process().log().find("warning: --tls-cert " + future +
+                                     " is not valid before 2099-01-01T00:00:00Z"),
+            std::string::npos)
+      << api.process().log();
+  const CliRun r = cli(dir, "list --api https://127.0.0.1:" + std::to_string(api.port()) +
+                                " --token " + api.token() + " --ca-cert " +
+                                quoted(certs.ca.string()));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("certificate is not yet valid"), std::string::npos) << r.err;
 }
 
 }  // namespace
