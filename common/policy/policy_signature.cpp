@@ -2,6 +2,7 @@
 #include "policy/policy_signature.hpp"
 
 #include <fcntl.h>
+#include <openssl/err.h>
 #include <openssl/evp.h>
 #include <openssl/pem.h>
 #include <openssl/rand.h>
@@ -37,6 +38,18 @@ struct MdCtxFree {
 using Pkey = std::unique_ptr<EVP_PKEY, PkeyFree>;
 using Bio = std::unique_ptr<BIO, BioFree>;
 using MdCtx = std::unique_ptr<EVP_MD_CTX, MdCtxFree>;
+
+// A failed OpenSSL call leaves errors in the calling thread's queue, and a later unrelated call
+// on that thread may read them as its own (SSL_get_error, which a robot's TLS client or the API's
+// HTTPS threads call, looks at the queue first). Every entry point below that calls OpenSSL takes
+// back what it added, failed or not, and leaves what was there before.
+class OpenSslErrorScope {
+ public:
+  OpenSslErrorScope() { ERR_set_mark(); }
+  ~OpenSslErrorScope() { ERR_pop_to_mark(); }
+  OpenSslErrorScope(const OpenSslErrorScope&) = delete;
+  OpenSslErrorScope& operator=(const OpenSslErrorScope&) = delete;
+};
 
 const unsigned char* bytes_of(std::string_view s) {
   return reinterpret_cast<const unsigned char*>(s.data());
@@ -126,6 +139,7 @@ std::string hex_of(std::string_view bytes) {
 }
 
 Result<PolicyPublicKey> PolicyPublicKey::from_raw(std::string_view raw) {
+  const OpenSslErrorScope errors;
   if (raw.size() != kKeyBytes)
     return Result<PolicyPublicKey>::failure("an Ed25519 public key has 32 bytes, not " +
                                             std::to_string(raw.size()));
@@ -136,6 +150,7 @@ Result<PolicyPublicKey> PolicyPublicKey::from_raw(std::string_view raw) {
 }
 
 Result<PolicyPublicKey> PolicyPublicKey::read_pem_file(const std::string& path) {
+  const OpenSslErrorScope errors;
   using R = Result<PolicyPublicKey>;
   auto text = read_small_file(path, "public key file", kMaxKeyFileBytes);
   if (!text) return text.error_value();
@@ -161,12 +176,14 @@ Result<PolicyPublicKey> PolicyPublicKey::read_pem_file(const std::string& path) 
 }
 
 std::string PolicyPublicKey::pem() const {
+  const OpenSslErrorScope errors;
   Pkey key(EVP_PKEY_new_raw_public_key(EVP_PKEY_ED25519, nullptr, bytes_of(raw_), raw_.size()));
   if (!key) throw std::runtime_error("an Ed25519 public key could not be made");
   return pem_of(key.get(), false);
 }
 
 PolicySigningKey PolicySigningKey::generate() {
+  const OpenSslErrorScope errors;
   std::string seed(kKeyBytes, '\0');
   if (RAND_bytes(reinterpret_cast<unsigned char*>(seed.data()), static_cast<int>(seed.size())) != 1)
     throw std::runtime_error("no random bytes for a signing key");
@@ -174,6 +191,7 @@ PolicySigningKey PolicySigningKey::generate() {
 }
 
 Result<PolicySigningKey> PolicySigningKey::from_seed(std::string_view seed) {
+  const OpenSslErrorScope errors;
   using R = Result<PolicySigningKey>;
   if (seed.size() != kKeyBytes)
     return R::failure("an Ed25519 private key has 32 bytes, not " + std::to_string(seed.size()));
@@ -190,6 +208,7 @@ Result<PolicySigningKey> PolicySigningKey::from_seed(std::string_view seed) {
 }
 
 Result<PolicySigningKey> PolicySigningKey::read_pem_file(const std::string& path) {
+  const OpenSslErrorScope errors;
   using R = Result<PolicySigningKey>;
   auto text = read_small_file(path, "signing key file", kMaxKeyFileBytes);
   if (!text) return text.error_value();
@@ -238,9 +257,13 @@ Result<PolicySigningKey> PolicySigningKey::load_or_make(const std::string& path)
   return key;
 }
 
-std::string PolicySigningKey::pem() const { return pem_of(private_pkey(seed_).get(), true); }
+std::string PolicySigningKey::pem() const {
+  const OpenSslErrorScope errors;
+  return pem_of(private_pkey(seed_).get(), true);
+}
 
 std::string PolicySigningKey::signature_line(std::string_view policy_bytes) const {
+  const OpenSslErrorScope errors;
   Pkey key = private_pkey(seed_);
   MdCtx ctx(EVP_MD_CTX_new());
   std::string sig(kSignatureBytes, '\0');
@@ -324,6 +347,7 @@ Result<PolicyFile> verify_line(std::string_view bytes, const SignatureLine& s,
 Result<PolicyFile> verify_signed_policy(std::string_view policy_bytes,
                                         std::string_view signature_line, const PolicyPublicKey& key,
                                         const std::string& where) {
+  const OpenSslErrorScope errors;
   const std::string prefix = where.empty() ? "" : where + ": ";
   auto line = parse_signature_line(signature_line, prefix);
   if (!line) return line.error_value();
@@ -333,7 +357,15 @@ Result<PolicyFile> verify_signed_policy(std::string_view policy_bytes,
 }
 
 Result<PolicyFile> read_signed_policy_file(const std::string& path, const PolicyPublicKey& key) {
-  using R = Result<PolicyFile>;
+  auto r = read_signed_policy_bytes(path, key);
+  if (!r) return r.error_value();
+  return std::move(r->policy);
+}
+
+Result<SignedPolicyBytes> read_signed_policy_bytes(const std::string& path,
+                                                   const PolicyPublicKey& key) {
+  using R = Result<SignedPolicyBytes>;
+  const OpenSslErrorScope errors;
   const std::string sig_path = signature_path(path);
   for (int attempt = 0;; ++attempt) {
     // The signature first: a writer renames FILE, then FILE.sig, so a signature read before the
@@ -351,7 +383,8 @@ Result<PolicyFile> read_signed_policy_file(const std::string& path, const Policy
     auto bytes = read_small_file(path, "policy file", kMaxJsonFileBytes);
     if (!bytes) return bytes.error_value();
     auto r = verify_line(bytes.value(), line.value(), key, path + ": ");
-    if (r || r.kind() != ErrorKind::kConflict) return r;
+    if (r) return SignedPolicyBytes{std::move(r.value()), std::move(bytes.value())};
+    if (r.kind() != ErrorKind::kConflict) return r.error_value();
     if (attempt == 4)
       return R::failure(r.error() + "; " + sig_path +
                         " does not belong to this file (replaced without its signature?)");

@@ -86,6 +86,15 @@ inline std::string signature_path(const std::string& policy_path) { return polic
 // unreadable files, a bad signature, a signature of another key: an error saying which.
 Result<PolicyFile> read_signed_policy_file(const std::string& path, const PolicyPublicKey& key);
 
+// The same, with the exact bytes of FILE that verified: what a caller hashes (the API's ETag) or
+// passes on is then what was checked, not a second read of a FILE replaced in between.
+struct SignedPolicyBytes {
+  PolicyFile policy;
+  std::string bytes;
+};
+Result<SignedPolicyBytes> read_signed_policy_bytes(const std::string& path,
+                                                   const PolicyPublicKey& key);
+
 // Lower-case hex of bytes, two digits a byte: the signature line's spelling (the API's token ids
 // and experiment ids use it too).
 std::string hex_of(std::string_view bytes);

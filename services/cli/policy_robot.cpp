@@ -128,15 +128,12 @@ Result<AugmentedState> state_of_line(const Basis& basis, const std::string& line
 
 // The ETag the API would give the policy file at `path`, or "" when there is none to offer (no
 // file, or one without a signature that verifies: it is fetched and written again).
+// The ETag is of the very bytes that verified: a second read could meet a FILE replaced in
+// between (by hand, or by another pull) and offer the ETag of bytes whose signature was never
+// checked, which the API would confirm with a 304.
 std::string etag_of_file(const std::string& path, const PolicyPublicKey& key) {
-  if (!read_signed_policy_file(path, key)) return "";
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return "";
-  std::string bytes;
-  char chunk[1 << 16];
-  for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) bytes.append(chunk, n);
-  std::fclose(f);
-  return service::policy_etag(bytes);
+  auto file = read_signed_policy_bytes(path, key);
+  return file ? service::policy_etag(file->bytes) : "";
 }
 
 // One poll: 0 when FILE is current afterwards, 1 when it could not be made so. The ETag offered

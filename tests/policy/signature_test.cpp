@@ -4,6 +4,7 @@
 // truncated, empty, huge or non-hex signature, a missing FILE.sig, experiment A's policy with
 // B's signature; key files that are garbage, of another algorithm, truncated, or the wrong half.
 #include <gtest/gtest.h>
+#include <openssl/err.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -64,6 +65,19 @@ fs::path write_signed(const fs::path& dir, const std::string& name, const std::s
   return path;
 }
 
+// Runs `call` with an error of the caller's own already in this thread's OpenSSL queue: what the
+// call adds (a failed PEM read leaves "DECODER routines::unsupported") must be gone afterwards,
+// and the caller's error still there, alone (SSL_get_error would read a leftover as its own).
+template <class F>
+void expect_openssl_queue_kept(F call, const std::string& what) {
+  ERR_clear_error();
+  ERR_raise(ERR_LIB_USER, 42);
+  call();
+  EXPECT_EQ(ERR_peek_last_error(), ERR_PACK(ERR_LIB_USER, 0, 42)) << what;
+  EXPECT_EQ(ERR_get_error(), ERR_PACK(ERR_LIB_USER, 0, 42)) << what;
+  EXPECT_EQ(ERR_peek_error(), 0ul) << what;
+}
+
 void expect_refused(const Result<PolicyFile>& r, const std::string& words, const std::string& what) {
   ASSERT_FALSE(r) << what << ": accepted";
   EXPECT_NE(r.error().find(words), std::string::npos) << what << ": " << r.error();
@@ -90,6 +104,27 @@ TEST(PolicySignature, AGoodSignatureVerifiesAndSaysWhoseKey) {
   EXPECT_EQ(key.signature_line(bytes), line);
   // Whitespace around the line (an editor's newline) is no change.
   EXPECT_TRUE(verify_signed_policy(bytes, "  " + line + "\r\n", key.public_key(), ""));
+}
+
+TEST(PolicySignature, TheBytesThatVerifiedAreTheBytesReturned) {
+  // `policy pull` takes its If-None-Match ETag from these bytes: they must be the very bytes the
+  // signature was checked against, not a second read of the file.
+  const fs::path dir = fresh_dir("bytes");
+  const PolicySigningKey key = key_of('k');
+  const std::string bytes = policy_text("exp-aaaaaaaaaaaa", 4);
+  const fs::path path = write_signed(dir, "policy.json", bytes, key);
+  auto r = read_signed_policy_bytes(path.string(), key.public_key());
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_EQ(r->bytes, bytes);
+  EXPECT_EQ(r->policy.policy_version, 4);
+  EXPECT_TRUE(verify_signed_policy(r->bytes, read_text(signature_path(path.string())),
+                                   key.public_key(), ""));
+  // Another key's file: refused, as by read_signed_policy_file, and no bytes to hash.
+  expect_openssl_queue_kept(
+      [&] { EXPECT_FALSE(read_signed_policy_bytes(path.string(), key_of('o').public_key())); },
+      "another key");
+  write_file(path, policy_text("exp-aaaaaaaaaaaa", 5));
+  EXPECT_FALSE(read_signed_policy_bytes(path.string(), key.public_key()));
 }
 
 TEST(PolicySignature, OpensslAgreesThatTheSignatureIsOfTheExactBytes) {
@@ -239,14 +274,18 @@ TEST(PolicySignature, KeyFilesThatAreNotTheRightKeyAreRefused) {
 
   const auto pub_refused = [&](const std::string& text, const std::string& words) {
     const fs::path p = write_file(dir / "bad.pem", text);
-    auto r = PolicyPublicKey::read_pem_file(p.string());
+    Result<PolicyPublicKey> r = Error{};
+    expect_openssl_queue_kept([&] { r = PolicyPublicKey::read_pem_file(p.string()); },
+                              "public key " + text.substr(0, 40));
     ASSERT_FALSE(r) << "accepted as a public key: " << text.substr(0, 80);
     EXPECT_NE(r.error().find(words), std::string::npos) << r.error();
     EXPECT_NE(r.error().find(p.string()), std::string::npos) << r.error();
   };
   const auto priv_refused = [&](const std::string& text, const std::string& words) {
     const fs::path p = write_file(dir / "bad.key", text);
-    auto r = PolicySigningKey::read_pem_file(p.string());
+    Result<PolicySigningKey> r = Error{};
+    expect_openssl_queue_kept([&] { r = PolicySigningKey::read_pem_file(p.string()); },
+                              "signing key " + text.substr(0, 40));
     ASSERT_FALSE(r) << "accepted as a signing key: " << text.substr(0, 80);
     EXPECT_NE(r.error().find(words), std::string::npos) << r.error();
   };
