@@ -11,18 +11,12 @@
 #include "policy/policy_file.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense::api_test {
 namespace {
 
-bool eventually(const std::function<bool()>& f, double seconds = 20) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
+constexpr testing_support::Eventually eventually{20, std::chrono::milliseconds(20)};
 
 std::string read_text(const fs::path& p) {
   std::ifstream in(p);

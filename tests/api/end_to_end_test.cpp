@@ -4,6 +4,7 @@
 // experiment moves to another learner and ends with the same weights; with max_attempts 1 it
 // ends FAILED with the reason). Small: 4 episodes a batch, 3 batches.
 #include "api_harness.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense::api_test {
 namespace {
@@ -19,14 +20,7 @@ const Json kConfig = {{"training", {{"max_batches", 3}, {"episodes_per_batch", 4
                         {"tuning_values", {1.0}},
                         {"also", Json::array()}}}};
 
-bool eventually(const std::function<bool()>& f, double seconds = 60) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return f();
-}
+constexpr testing_support::Eventually eventually{60, std::chrono::milliseconds(50)};
 
 struct Cluster {
   fs::path dir;

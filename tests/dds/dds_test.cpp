@@ -19,6 +19,7 @@
 
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense::dds {
 namespace {
@@ -33,16 +34,7 @@ std::unique_ptr<Participant> participant(std::uint32_t domain) {
   return p ? std::move(p.value()) : nullptr;
 }
 
-// Polls until done() or 10 s pass (a bound against hanging, not a speed requirement).
-template <class F>
-bool eventually(F done) {
-  const auto until = Clock::now() + std::chrono::seconds(10);
-  while (!done()) {
-    if (Clock::now() > until) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return true;
-}
+constexpr testing_support::Eventually eventually{10, std::chrono::milliseconds(5)};
 
 TEST(Dds, AnOrderPartitionReachesOnlyItsWorker) {
   auto p = participant(121);

@@ -19,6 +19,7 @@
 
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "support/eventually.hpp"
 
 extern char** environ;
 
@@ -29,15 +30,7 @@ using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 constexpr std::uint32_t kDomain = 142;
 
-template <class F>
-bool eventually(F done, double seconds = 30) {
-  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
-  while (!done()) {
-    if (Clock::now() > until) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return true;
-}
+constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(10)};
 
 std::string read(const fs::path& p) {
   std::ifstream in(p);

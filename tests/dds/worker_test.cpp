@@ -25,6 +25,7 @@
 #include "support/child_process.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "support/eventually.hpp"
 
 extern char** environ;
 
@@ -50,15 +51,7 @@ class Worker : public testing_support::ChildProcess {
   }
 };
 
-template <class F>
-bool eventually(F done, double seconds = 30) {
-  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
-  while (!done()) {
-    if (Clock::now() > until) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return true;
-}
+constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5)};
 
 std::string log_path(const std::string& name) {
   return (fs::path(testing::TempDir()) /

@@ -11,19 +11,13 @@
 
 #include "api/api_harness.hpp"
 #include "policy/policy_signature.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense::robot_test {
 
 using namespace activesense::api_test;
 
-inline bool eventually(const std::function<bool()>& f, double seconds = 120) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return f();
-}
+inline constexpr testing_support::Eventually eventually{120, std::chrono::milliseconds(50)};
 
 inline std::string read_text(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

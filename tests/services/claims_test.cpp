@@ -10,6 +10,7 @@
 
 #include "service_harness.hpp"
 #include "wire/messages.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense {
 namespace {
@@ -52,14 +53,7 @@ long long stored_episodes_of(const Fixture& f, const std::string& learner, const
                      "SELECT count(*) FROM episodes WHERE experiment_id = '" + id + "';");
 }
 
-bool eventually(const std::function<bool()>& done, double seconds = 60) {
-  const auto end = Clock::now() + std::chrono::duration<double>(seconds);
-  while (Clock::now() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return false;
-}
+constexpr testing_support::Eventually eventually{60, std::chrono::milliseconds(20)};
 
 TEST(Claims, ALearnerRunsOnlyWhatNamesIt) {
   Fixture f("claims-own", 165);

@@ -9,6 +9,7 @@
 
 #include "episode/batch.hpp"
 #include "service_harness.hpp"
+#include "support/eventually.hpp"
 
 namespace activesense::service_test {
 namespace {
@@ -33,15 +34,7 @@ dds::DomainOptions secure_options(const Fixture& f, const std::string& dir,
   return o;
 }
 
-template <class F>
-bool eventually(F done, double seconds = 30) {
-  const auto until = Clock::now() + std::chrono::duration<double>(seconds);
-  while (!done()) {
-    if (Clock::now() > until) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return true;
-}
+constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(10)};
 
 // A genuine-looking first episode of the experiment (seed right for index 0).
 void forge_episode(const std::string& worker, wire::EpisodeMessage& m) {

@@ -24,6 +24,7 @@
 
 #include "dds/dds.hpp"
 #include "episode/episode_wire.hpp"
+#include "support/eventually.hpp"
 #include "wire/topics.hpp"
 
 extern char** environ;
@@ -144,13 +145,12 @@ inline nlohmann::json status_of(const Fixture& f, const std::string& state, cons
 template <class P>
 bool wait_status(const Fixture& f, const std::string& state, const std::string& id, P pred,
                  double seconds = 60) {
-  const auto end = Clock::now() + std::chrono::duration<double>(seconds);
-  while (Clock::now() < end) {
-    const auto s = status_of(f, state, id);
-    if (s.is_object() && pred(s)) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return false;
+  return testing_support::poll_until(
+      [&] {
+        const auto s = status_of(f, state, id);
+        return s.is_object() && pred(s);
+      },
+      seconds, std::chrono::milliseconds(20));
 }
 
 // (episode index, worker) of every stored episode, straight from the learner's SQLite file.
