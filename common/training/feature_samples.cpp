@@ -5,14 +5,17 @@
 #include <cmath>
 #include <iomanip>
 #include <istream>
-#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+
+#include "training/sample_lines.hpp"
 
 namespace activesense {
 namespace {
 
-constexpr double kMaxMagnitude = 1e6;
+// Feature values as rewards (sample_lines.hpp): larger ones overflow A long before they mean
+// anything; real features are scaled near 1.
+constexpr double kMaxMagnitude = sample_lines::kMaxRewardMagnitude;
 constexpr double kLspiMatricesHeld = 6.0;
 constexpr int kMaxFeatures = 1'000'000, kMaxActions = 256;
 
@@ -99,39 +102,25 @@ Status read_feature_samples(std::istream& in, FeatureSamples& out,
                             std::uint64_t memory_budget_bytes) {
   lspi::Problem& p = out.problem_;
   const int features = p.feature_count, actions = p.action_count;
-  std::string line;
-  long number = 0;
   std::vector<int> idx;
   std::vector<double> val;
-  while (std::getline(in, line)) {
-    ++number;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const auto fail = [&](const std::string& m) {
-      return error_status("sample line " + std::to_string(number) + ": " + m);
-    };
-    // nlohmann-json ends its input at a NUL byte, so what follows one would pass unread.
-    if (line.find('\0') != std::string::npos) return fail("holds a NUL byte (not a line of text)");
-    const auto j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return fail("not a JSON object");
-    if (!j.contains("phi") || !j.contains("r")) return fail("needs \"phi\" and \"r\"");
-    if (!j["r"].is_number() || !std::isfinite(j["r"].get<double>()) ||
-        std::abs(j["r"].get<double>()) > kMaxMagnitude)
-      return fail("\"r\" must be a finite number of at most 1e6 in magnitude");
-    if (j.contains("absorbing") && !j["absorbing"].is_boolean())
-      return fail("\"absorbing\" must be true or false");
-    const bool absorbing = j.contains("absorbing") && j["absorbing"].get<bool>();
+  Status read = sample_lines::read(in, [&](const nlohmann::json& j) -> Status {
+    if (!j.contains("phi") || !j.contains("r")) return error_status("needs \"phi\" and \"r\"");
+    auto outcome = sample_lines::outcome_of(j);
+    if (!outcome) return outcome.error_value();
+    const bool absorbing = outcome->absorbing;
     idx.clear();
     val.clear();
-    if (Status s = parse_sparse(j["phi"], features, idx, val, "phi"); !s) return fail(s.error());
-    if (static_cast<int>(idx.size()) > features) return fail("phi has too many entries");
+    if (Status s = parse_sparse(j["phi"], features, idx, val, "phi"); !s) return s;
+    if (static_cast<int>(idx.size()) > features) return error_status("phi has too many entries");
     const auto sample = static_cast<std::int64_t>(p.size());
-    p.add(idx.data(), val.data(), static_cast<int>(idx.size()), j["r"].get<double>(), absorbing,
-          sample);
+    p.add(idx.data(), val.data(), static_cast<int>(idx.size()), outcome->reward, absorbing, sample);
     const bool has_next = j.contains("next") && !j["next"].is_null();
-    if (!absorbing && !has_next) return fail("a sample that is not absorbing needs \"next\"");
+    if (!absorbing && !has_next)
+      return error_status("a sample that is not absorbing needs \"next\"");
     if (has_next && (!j["next"].is_array() || static_cast<int>(j["next"].size()) != actions))
-      return fail("\"next\" must hold one sparse list per action (" + std::to_string(actions) +
-                  ")");
+      return error_status("\"next\" must hold one sparse list per action (" +
+                          std::to_string(actions) + ")");
     for (int a = 0; a < actions; ++a) {
       if (has_next && !absorbing) {
         idx.clear();
@@ -139,7 +128,7 @@ Status read_feature_samples(std::istream& in, FeatureSamples& out,
         if (Status s =
                 parse_sparse(j["next"][a], features, idx, val, "next[" + std::to_string(a) + "]");
             !s)
-          return fail(s.error());
+          return s;
         out.next_index_.insert(out.next_index_.end(), idx.begin(), idx.end());
         out.next_value_.insert(out.next_value_.end(), val.begin(), val.end());
         p.max_next_nonzeros = std::max(p.max_next_nonzeros, static_cast<int>(idx.size()));
@@ -151,10 +140,12 @@ Status read_feature_samples(std::istream& in, FeatureSamples& out,
         static_cast<double>(p.phi_index.size() + out.next_index_.size()) * kEntryBytes +
         lspi_bytes(features);
     if (held > static_cast<double>(memory_budget_bytes))
-      return fail("the samples so far and LSPI need " + gib_text(held) + ", more than the " +
-                  gib_text(static_cast<double>(memory_budget_bytes)) + " a run may hold");
-  }
-  if (in.bad()) return error_status("error reading samples");
+      return error_status("the samples so far and LSPI need " + gib_text(held) +
+                          ", more than the " + gib_text(static_cast<double>(memory_budget_bytes)) +
+                          " a run may hold");
+    return ok_status();
+  });
+  if (!read) return read;
   if (p.size() == 0) return error_status("no samples");
   return ok_status();
 }

@@ -7,6 +7,7 @@
 
 #include "config/experiment_config.hpp"
 #include "policy/state_json.hpp"
+#include "training/sample_lines.hpp"
 
 namespace activesense {
 
@@ -62,49 +63,33 @@ void write_sample_lines(std::ostream& out, const EpisodeResult& e) {
 }
 
 Status read_sample_lines(std::istream& in, SampleSet& samples) {
-  std::string line;
-  long number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const auto fail = [&](const std::string& m) {
-      return error_status("sample line " + std::to_string(number) + ": " + m);
-    };
-    // nlohmann-json ends its input at a NUL byte, so what follows one would pass unread.
-    if (line.find('\0') != std::string::npos) return fail("holds a NUL byte (not a line of text)");
-    const nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
-    if (j.is_discarded()) return fail("not valid JSON");
-    if (!j.is_object()) return fail("not a JSON object");
+  return sample_lines::read(in, [&](const nlohmann::json& j) -> Status {
     if (!j.contains("s") || !j.contains("a") || !j.contains("r"))
-      return fail("needs \"s\", \"a\" and \"r\"");
+      return error_status("needs \"s\", \"a\" and \"r\"");
     auto s = state_from_json(j["s"]);
-    if (!s) return fail(s.error());
-    if (!j["a"].is_string()) return fail("\"a\" must be an action name");
+    if (!s) return s.error_value();
+    if (!j["a"].is_string()) return error_status("\"a\" must be an action name");
     const auto a = action_named(j["a"].get<std::string>());
-    if (!a) return fail("unknown action \"" + j["a"].get<std::string>() + "\"");
-    if (!j["r"].is_number() || !std::isfinite(j["r"].get<double>()) ||
-        std::abs(j["r"].get<double>()) > kMaxStateMagnitude)
-      return fail("\"r\" must be a finite number of at most 1e6 in magnitude");
-    if (j.contains("absorbing") && !j["absorbing"].is_boolean())
-      return fail("\"absorbing\" must be true or false");
-    const bool absorbing = j.contains("absorbing") && j["absorbing"].get<bool>();
+    if (!a) return error_status("unknown action \"" + j["a"].get<std::string>() + "\"");
+    auto outcome = sample_lines::outcome_of(j);
+    if (!outcome) return outcome.error_value();
     AugmentedState next = s.value();
     if (j.contains("s_next")) {
       auto sn = state_from_json(j["s_next"]);
-      if (!sn) return fail("s_next: " + sn.error());
+      if (!sn) return sn.error_value("s_next: ");
       next = sn.value();
-    } else if (!absorbing) {
-      return fail("a sample that is not absorbing needs \"s_next\"");
+    } else if (!outcome->absorbing) {
+      return error_status("a sample that is not absorbing needs \"s_next\"");
     }
     if (static_cast<double>(samples.size() + 1) * sample_bytes_per_transition() >
         static_cast<double>(kMemoryBudgetBytes))
-      return fail("more than " + std::to_string(samples.size()) + " samples (" +
-                  std::to_string(sample_bytes_per_transition()) + " bytes each) exceed the " +
-                  std::to_string(kMemoryBudgetBytes >> 30) + " GiB a run may hold");
-    samples.add(s.value(), *a, j["r"].get<double>(), absorbing, next);
-  }
-  if (in.bad()) return error_status("error reading samples");
-  return ok_status();
+      return error_status("more than " + std::to_string(samples.size()) + " samples (" +
+                          std::to_string(sample_bytes_per_transition()) +
+                          " bytes each) exceed the " + std::to_string(kMemoryBudgetBytes >> 30) +
+                          " GiB a run may hold");
+    samples.add(s.value(), *a, outcome->reward, outcome->absorbing, next);
+    return ok_status();
+  });
 }
 
 }  // namespace activesense

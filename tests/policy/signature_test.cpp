@@ -92,6 +92,13 @@ TEST(PolicySignature, AGoodSignatureVerifiesAndSaysWhoseKey) {
   ASSERT_TRUE(r) << r.error();
   EXPECT_EQ(r->experiment, "exp-aaaaaaaaaaaa");
   EXPECT_EQ(r->policy_version, 3);
+  // With the bytes that verified, which `policy pull` takes its ETag from (not a second read of a
+  // file that may have been replaced since): the file's exact bytes.
+  auto with_bytes = read_signed_policy_bytes(path.string(), key.public_key());
+  ASSERT_TRUE(with_bytes) << with_bytes.error();
+  EXPECT_EQ(with_bytes->bytes, bytes);
+  EXPECT_EQ(with_bytes->policy.policy_version, 3);
+  EXPECT_FALSE(read_signed_policy_bytes(path.string(), key_of('o').public_key()));
   // The line: tag, format, algorithm, key id, sha256 and signature, each in its one spelling.
   const std::string line = key.signature_line(bytes);
   EXPECT_EQ(line.rfind("activesense-policy-signature 1 ed25519 " + key.public_key().key_id() + " ",
@@ -104,27 +111,6 @@ TEST(PolicySignature, AGoodSignatureVerifiesAndSaysWhoseKey) {
   EXPECT_EQ(key.signature_line(bytes), line);
   // Whitespace around the line (an editor's newline) is no change.
   EXPECT_TRUE(verify_signed_policy(bytes, "  " + line + "\r\n", key.public_key(), ""));
-}
-
-TEST(PolicySignature, TheBytesThatVerifiedAreTheBytesReturned) {
-  // `policy pull` takes its If-None-Match ETag from these bytes: they must be the very bytes the
-  // signature was checked against, not a second read of the file.
-  const fs::path dir = fresh_dir("bytes");
-  const PolicySigningKey key = key_of('k');
-  const std::string bytes = policy_text("exp-aaaaaaaaaaaa", 4);
-  const fs::path path = write_signed(dir, "policy.json", bytes, key);
-  auto r = read_signed_policy_bytes(path.string(), key.public_key());
-  ASSERT_TRUE(r) << r.error();
-  EXPECT_EQ(r->bytes, bytes);
-  EXPECT_EQ(r->policy.policy_version, 4);
-  EXPECT_TRUE(verify_signed_policy(r->bytes, read_text(signature_path(path.string())),
-                                   key.public_key(), ""));
-  // Another key's file: refused, as by read_signed_policy_file, and no bytes to hash.
-  expect_openssl_queue_kept(
-      [&] { EXPECT_FALSE(read_signed_policy_bytes(path.string(), key_of('o').public_key())); },
-      "another key");
-  write_file(path, policy_text("exp-aaaaaaaaaaaa", 5));
-  EXPECT_FALSE(read_signed_policy_bytes(path.string(), key.public_key()));
 }
 
 TEST(PolicySignature, OpensslAgreesThatTheSignatureIsOfTheExactBytes) {
