@@ -1,11 +1,11 @@
 // Generic, already featurized LSPI samples: the `activesense lspi --format features` file, so the
 // solver can be checked against other LSPI implementations on problems that are not RoboCup's.
 // One sample per line (JSON), blank lines skipped:
-//   {"phi": [[index, value], ...], "r": R, "absorbing": false, "next": [[[index, value], ...], ...]}
-// with one sparse list per action in "next" (ignored, and optional, when absorbing). Indices lie in
-// 0..K-1, values and rewards are finite and at most 1e6 in magnitude (squared in A, larger ones
-// overflow long before they mean anything; real features are scaled near 1).
-// A FeatureSamples is filled by one thread; afterwards its problem() is read-only (lspi.hpp).
+//   {"phi": [[i, v], ...], "r": R, "absorbing": false, "next": [[[i, v], ...], ...]}
+// with one sparse list of [index, value] pairs per action in "next" (ignored, and optional, when
+// absorbing). Indices lie in 0..K-1, values and rewards are finite and at most 1e6 in magnitude
+// (squared in A, larger ones overflow long before they mean anything; real features are scaled near
+// 1). A FeatureSamples is filled by one thread; afterwards its problem() is read-only (lspi.hpp).
 #pragma once
 
 #include <cstdint>

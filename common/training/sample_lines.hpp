@@ -47,7 +47,8 @@ struct Outcome {
 // "absorbing" (optional, true or false; false when absent).
 inline Result<Outcome> outcome_of(const nlohmann::json& sample) {
   const nlohmann::json& r = sample["r"];
-  if (!r.is_number() || !std::isfinite(r.get<double>()) || std::abs(r.get<double>()) > kMaxRewardMagnitude)
+  if (!r.is_number() || !std::isfinite(r.get<double>()) ||
+      std::abs(r.get<double>()) > kMaxRewardMagnitude)
     return Result<Outcome>::failure("\"r\" must be a finite number of at most 1e6 in magnitude");
   const auto a = sample.find("absorbing");
   if (a != sample.end() && !a->is_boolean())

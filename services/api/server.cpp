@@ -1,6 +1,9 @@
 // The HTTP routes of activesense-api; see server.hpp.
 #include "server.hpp"
 
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 #include <sys/socket.h>
 
 #include <atomic>
@@ -10,17 +13,12 @@
 #include <condition_variable>
 #include <ctime>
 #include <deque>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <mutex>
 #include <unordered_map>
 #include <vector>
-
-#include <openssl/err.h>
-#include <openssl/pem.h>
-#include <openssl/x509.h>
-
-#include <filesystem>
 
 #include "access_tokens.hpp"
 #include "crypto.hpp"

@@ -341,15 +341,15 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
                               shown_seconds(options_.connect_timeout_s) + " s",
                           ErrorKind::kUnavailable);
       case httplib::Error::Read:
-        return R::failure(where +
-                              ": no complete answer (the connection closed, or nothing came "
-                              "for the read timeout)" +
-                              (url_.scheme == "http" &&
-                                       answers_over_tls(url_, options_.connect_timeout_s,
-                                                        options_.read_timeout_s)
-                                   ? "; the server there speaks HTTPS (--tls-cert): use https://"
-                                   : ""),
-                          ErrorKind::kUnavailable);
+        return R::failure(
+            where +
+                ": no complete answer (the connection closed, or nothing came "
+                "for the read timeout)" +
+                (url_.scheme == "http" &&
+                         answers_over_tls(url_, options_.connect_timeout_s, options_.read_timeout_s)
+                     ? "; the server there speaks HTTPS (--tls-cert): use https://"
+                     : ""),
+            ErrorKind::kUnavailable);
       case httplib::Error::SSLServerVerification: {
         // cpp-httplib checks the host name after the chain: a chain that verified ("ok") with a
         // refused connection is a certificate for another name, which no --ca-cert mends.

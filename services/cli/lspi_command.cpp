@@ -129,7 +129,8 @@ int lspi_command(const std::vector<std::string>& args) {
       return fail(*samples_path + ": " + s.error());
     std::cerr << "lspi: " << samples.size() << " samples, " << k.value() << " features, "
               << m.value() << " actions\n";
-    auto solution = lspi::lspi(samples.problem(), Eigen::VectorXd::Zero(k.value()), options, nullptr);
+    auto solution =
+        lspi::lspi(samples.problem(), Eigen::VectorXd::Zero(k.value()), options, nullptr);
     if (!solution) return fail(solution.error(), 1);
     result = trace_json(solution.value(), samples.size());
     result["weights"] = std::vector<double>(solution->weights.data(),

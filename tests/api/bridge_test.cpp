@@ -9,9 +9,9 @@
 #include "api_harness.hpp"
 #include "dds/dds.hpp"
 #include "policy/policy_file.hpp"
+#include "support/eventually.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
-#include "support/eventually.hpp"
 
 namespace activesense::api_test {
 namespace {

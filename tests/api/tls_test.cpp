@@ -65,11 +65,10 @@ std::string certificate_valid(const Certificates& certs, const std::string& name
   std::ofstream(d / "serial") << "01\n";
   const std::string q = quoted(certs.dir.string());
   const std::string out = (d / "server.pem").string();
-  const int code = shell("cd " + quoted(d.string()) +
-                         " && openssl ca -batch -notext -config ca.cnf -cert " + q + "/ca.pem" +
-                         " -keyfile " + q + "/ca.key -in " + q + "/server.csr -extfile " + q +
-                         "/ext -startdate " + start + " -enddate " + end + " -out server.pem" +
-                         " > log 2>&1");
+  const int code =
+      shell("cd " + quoted(d.string()) + " && openssl ca -batch -notext -config ca.cnf -cert " + q +
+            "/ca.pem" + " -keyfile " + q + "/ca.key -in " + q + "/server.csr -extfile " + q +
+            "/ext -startdate " + start + " -enddate " + end + " -out server.pem" + " > log 2>&1");
   return code == 0 ? out : "";
 }
 
@@ -158,13 +157,13 @@ TEST(Tls, SubmitListAndPolicyPullOverHttpsAndTheServerIsVerified) {
   const std::size_t last = sig.find_last_not_of("\n");
   sig[last] = sig[last] == '0' ? '1' : '0';
   std::ofstream(policy.string() + ".sig", std::ios::trunc) << sig;
-  const CliRun mended = cli(dir, "policy pull --experiment " + id + " -o " +
-                                     quoted(policy.string()) + " --public-key " +
-                                     quoted(public_key) + base + ca);
+  const CliRun mended =
+      cli(dir, "policy pull --experiment " + id + " -o " + quoted(policy.string()) +
+                   " --public-key " + quoted(public_key) + base + ca);
   EXPECT_EQ(mended.code, 0) << mended.err;
   EXPECT_NE(mended.err.find("wrote " + policy.string()), std::string::npos) << mended.err;
-  EXPECT_TRUE(read_signed_policy_file(policy.string(),
-                                      PolicyPublicKey::read_pem_file(public_key).value()));
+  EXPECT_TRUE(
+      read_signed_policy_file(policy.string(), PolicyPublicKey::read_pem_file(public_key).value()));
   const CliRun acted = cli(dir, "policy act --policy " + quoted(policy.string()) +
                                     " --public-key " + quoted(public_key) +
                                     " --state /dev/null");
@@ -245,19 +244,19 @@ TEST(Tls, AnExpiredCertificateIsRefusedAndOneNotValidYetIsServedWithAWarning) {
   const fs::path dir = fresh_dir("tls-dates");
   const Certificates certs(dir);
   ASSERT_TRUE(certs.made);
-  const std::string expired = certificate_valid(certs, "expired", "20200101000000Z",
-                                                "20200102000000Z");
-  const std::string future = certificate_valid(certs, "future", "20990101000000Z",
-                                               "20990102000000Z");
+  const std::string expired =
+      certificate_valid(certs, "expired", "20200101000000Z", "20200102000000Z");
+  const std::string future =
+      certificate_valid(certs, "future", "20990101000000Z", "20990102000000Z");
   ASSERT_FALSE(expired.empty()) << read_text(dir / "ca-expired" / "log");
   ASSERT_FALSE(future.empty()) << read_text(dir / "ca-future" / "log");
   const std::string key = " --tls-key " + quoted(certs.server_key.string());
 
   // Expired: exit 2 before anything is created, with the dates.
   const std::string err = (dir / "expired.err").string();
-  const int code = shell(quoted(ACTIVESENSE_API) + " --db " +
-                         quoted((dir / "never.sqlite").string()) + " --domain 104 --tls-cert " +
-                         quoted(expired) + key + " > /dev/null 2> " + quoted(err));
+  const int code =
+      shell(quoted(ACTIVESENSE_API) + " --db " + quoted((dir / "never.sqlite").string()) +
+            " --domain 104 --tls-cert " + quoted(expired) + key + " > /dev/null 2> " + quoted(err));
   EXPECT_EQ(code, 2);
   EXPECT_NE(read_text(err).find("expired at 2020-01-02T00:00:00Z (valid from "
                                 "2020-01-01T00:00:00Z)"),
@@ -266,17 +265,17 @@ TEST(Tls, AnExpiredCertificateIsRefusedAndOneNotValidYetIsServedWithAWarning) {
   EXPECT_FALSE(fs::exists(dir / "never.sqlite"));
 
   // Not valid yet: served, with a warning at start; the CLI refuses it, saying why.
-  ApiProcess api(dir, {"--domain", "104", "--tls-cert", future, "--tls-key",
-                       certs.server_key.string()},
+  ApiProcess api(dir,
+                 {"--domain", "104", "--tls-cert", future, "--tls-key", certs.server_key.string()},
                  "api", /*probe=*/false);
   ASSERT_TRUE(api.up()) << api.process().log();
   EXPECT_NE(api.process().log().find("warning: --tls-cert " + future +
                                      " is not valid before 2099-01-01T00:00:00Z"),
             std::string::npos)
       << api.process().log();
-  const CliRun r = cli(dir, "list --api https://127.0.0.1:" + std::to_string(api.port()) +
-                                " --token " + api.token() + " --ca-cert " +
-                                quoted(certs.ca.string()));
+  const CliRun r =
+      cli(dir, "list --api https://127.0.0.1:" + std::to_string(api.port()) + " --token " +
+                   api.token() + " --ca-cert " + quoted(certs.ca.string()));
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("certificate is not yet valid"), std::string::npos) << r.err;
 }

@@ -467,11 +467,15 @@ TEST(CliBadInput, SampleFilesAndTheirSizes) {
       write_file("phi.jsonl", R"({"phi": [[0, 1e300]], "r": 0, "absorbing": true})"
                               "\n");
   const std::string garbage = write_file("garbage.jsonl", std::string("\x89PNG\r\n\x1a\n", 8));
-  const std::string nul_line = write_file(
-      "nul.jsonl", "{\"phi\": [[0, 1]], \"r\": 0, \"absorbing\": true}" + std::string(1, '\0') +
-                       "junk\n");
-  const std::string features = "lspi --format features --features ";
+  const std::string nul_line =
+      write_file("nul.jsonl", "{\"phi\": [[0, 1]], \"r\": 0, \"absorbing\": true}" +
+                                  std::string(1, '\0') + "junk\n");
   const std::string out = testing::TempDir() + "/lspi-out.json";
+  // A flag of the featurized format with a bad value, on an otherwise good command.
+  const auto bad_features = [&](const std::string& flags, const std::string& message) {
+    return BadInput{"lspi --format features " + flags + " --samples " + huge_phi + " --out " + out,
+                    2, message};
+  };
   expect_refused({
       {"lspi --samples " + action5 + " --out " + out, 2,
        "sample line 1: \"a\" must be an action name"},
@@ -484,20 +488,15 @@ TEST(CliBadInput, SampleFilesAndTheirSizes) {
       {"lspi --format features --features 1000000 --actions 2 --samples " + huge_phi + " --out " +
            out,
        2, "--features 1000000 needs 6 matrices of 1000000 x 1000000 doubles"},
-      {features + "abc --actions 1 --samples " + huge_phi + " --out " + out, 2,
-       "--features must be a number between 1 and 1000000, got 'abc'"},
-      {features + "-1 --actions 1 --samples " + huge_phi + " --out " + out, 2,
-       "--features must be a number between 1 and 1000000, got '-1'"},
-      {features + "1e3 --actions 1 --samples " + huge_phi + " --out " + out, 2,
-       "--features must be a number between 1 and 1000000, got '1e3'"},
-      {features + "2 --actions 257 --samples " + huge_phi + " --out " + out, 2,
-       "--actions must be a number between 1 and 256, got '257'"},
-      {features + "2 --actions nan --samples " + huge_phi + " --out " + out, 2,
-       "--actions must be a number between 1 and 256, got 'nan'"},
-      {features + "2 --samples " + huge_phi + " --out " + out, 2,
-       "--format features needs --features K and --actions M"},
+      bad_features("--features abc --actions 1",
+                   "--features must be a number between 1 and 1000000"),
+      bad_features("--features -1 --actions 1", "got '-1'"),
+      bad_features("--features 1e3 --actions 1", "got '1e3'"),
+      bad_features("--features 2 --actions 257", "--actions must be a number between 1 and 256"),
+      bad_features("--features 2 --actions nan", "got 'nan'"),
+      bad_features("--features 2", "--format features needs --features K and --actions M"),
       // nlohmann-json ends its input at a NUL byte: the junk after one passed unread before.
-      {features + "2 --actions 1 --samples " + nul_line + " --out " + out, 2,
+      {"lspi --format features --features 2 --actions 1 --samples " + nul_line + " --out " + out, 2,
        "sample line 1: holds a NUL byte (not a line of text)"},
   });
 }

@@ -17,9 +17,9 @@
 #include <thread>
 #include <vector>
 
+#include "support/eventually.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
-#include "support/eventually.hpp"
 
 namespace activesense::dds {
 namespace {

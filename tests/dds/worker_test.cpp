@@ -23,9 +23,9 @@
 #include "episode/batch.hpp"
 #include "evaluation/experiment_evaluation.hpp"
 #include "support/child_process.hpp"
+#include "support/eventually.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
-#include "support/eventually.hpp"
 
 extern char** environ;
 

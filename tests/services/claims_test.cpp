@@ -9,8 +9,8 @@
 #include <sqlite3.h>
 
 #include "service_harness.hpp"
-#include "wire/messages.hpp"
 #include "support/eventually.hpp"
+#include "wire/messages.hpp"
 
 namespace activesense {
 namespace {

@@ -15,8 +15,7 @@ namespace activesense::testing_support {
 
 template <class F>
 bool poll_until(F&& done, double seconds, std::chrono::milliseconds poll) {
-  const auto until =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (!done()) {
     if (std::chrono::steady_clock::now() >= until) return false;
     std::this_thread::sleep_for(poll);

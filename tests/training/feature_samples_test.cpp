@@ -1,12 +1,12 @@
 // The featurized-sample reader of `activesense lspi --format features`: what it reads, what it
 // refuses (each bad line with the line's number and what is wrong), and its memory bound.
+#include "training/feature_samples.hpp"
+
 #include <gtest/gtest.h>
 
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include "training/feature_samples.hpp"
 
 namespace activesense {
 namespace {
@@ -19,10 +19,11 @@ Status read(const std::string& text, FeatureSamples& samples,
 
 TEST(FeatureSamples, ReadsPhiRewardsAndNextFeaturesPerAction) {
   FeatureSamples s(3, 2);
-  ASSERT_TRUE(read("{\"phi\": [[2, 0.5], [0, 1]], \"r\": -1.5, \"next\": [[[1, 2]], []]}\n"
-                   "\n"
-                   "{\"phi\": [[1, 1]], \"r\": 2, \"absorbing\": true}\n",
-                   s));
+  ASSERT_TRUE(
+      read("{\"phi\": [[2, 0.5], [0, 1]], \"r\": -1.5, \"next\": [[[1, 2]], []]}\n"
+           "\n"
+           "{\"phi\": [[1, 1]], \"r\": 2, \"absorbing\": true}\n",
+           s));
   const lspi::Problem& p = s.problem();
   ASSERT_EQ(s.size(), 2u);
   EXPECT_EQ(p.feature_count, 3);
@@ -47,9 +48,10 @@ TEST(FeatureSamples, ReadsPhiRewardsAndNextFeaturesPerAction) {
 TEST(FeatureSamples, LspiSolvesTheHandCaseItReads) {
   // 2 states, 1 action, γ 0.9, one-hot: (s=0, r=1, s'=0) and (s=1, r=-1, s'=1) -> [10, -10].
   FeatureSamples s(2, 1);
-  ASSERT_TRUE(read("{\"phi\": [[0, 1]], \"r\": 1, \"next\": [[[0, 1]]]}\n"
-                   "{\"phi\": [[1, 1]], \"r\": -1, \"next\": [[[1, 1]]]}\n",
-                   s));
+  ASSERT_TRUE(
+      read("{\"phi\": [[0, 1]], \"r\": 1, \"next\": [[[0, 1]]]}\n"
+           "{\"phi\": [[1, 1]], \"r\": -1, \"next\": [[[1, 1]]]}\n",
+           s));
   auto w = lspi::lspi(s.problem(), Eigen::VectorXd::Zero(2), lspi::Options{});
   ASSERT_TRUE(w) << w.error();
   EXPECT_NEAR(w->weights[0], 10.0, 1e-9);

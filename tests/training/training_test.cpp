@@ -145,8 +145,8 @@ TEST(SampleSet, EveryBadSampleNamesTheLineAndTheField) {
       {R"([1, 2, 3])", "sample line 1: not a JSON object"},
       {std::string("\x7f\x45\x4c\x46\xff\xfe", 6), "sample line 1: not valid JSON"},
       // nlohmann-json ends its input at a NUL byte: what follows one would pass unread.
-      {R"({"s": )" + state + R"(, "a": "ball", "r": 0, "absorbing": true})" +
-           std::string(1, '\0') + "garbage",
+      {R"({"s": )" + state + R"(, "a": "ball", "r": 0, "absorbing": true})" + std::string(1, '\0') +
+           "garbage",
        "sample line 1: holds a NUL byte (not a line of text)"},
   };
   for (const auto& [line, message] : cases) {
