@@ -2,6 +2,8 @@
 #include "api_client.hpp"
 
 #include <httplib.h>
+#include <pthread.h>
+#include <signal.h>
 #include <openssl/err.h>
 #include <openssl/pem.h>
 #include <openssl/x509.h>
@@ -56,6 +58,38 @@ bool looks_like_error_code(const std::string& code) {
   return true;
 }
 
+// SIGPIPE held off for one request in this thread. OpenSSL writes to its socket with write(), not
+// send(MSG_NOSIGNAL), so an HTTPS request (or the TLS probe below) to a server that closes the
+// connection raised SIGPIPE and ended the command with exit 141 and no message. Blocked, the
+// write fails with EPIPE and becomes the request's error; a SIGPIPE raised meanwhile (it is the
+// writing thread's) is taken before the mask is restored. The process's own handling is left as
+// it is, so a closed standard output still ends the command.
+class SigpipeHeld {
+ public:
+  SigpipeHeld() {
+    sigemptyset(&pipe_);
+    sigaddset(&pipe_, SIGPIPE);
+    sigset_t pending;
+    sigpending(&pending);
+    was_pending_ = sigismember(&pending, SIGPIPE) == 1;
+    pthread_sigmask(SIG_BLOCK, &pipe_, &old_);
+  }
+  ~SigpipeHeld() {
+    if (!was_pending_) {
+      const timespec now{0, 0};
+      while (sigtimedwait(&pipe_, nullptr, &now) == SIGPIPE) {
+      }
+    }
+    pthread_sigmask(SIG_SETMASK, &old_, nullptr);
+  }
+  SigpipeHeld(const SigpipeHeld&) = delete;
+  SigpipeHeld& operator=(const SigpipeHeld&) = delete;
+
+ private:
+  sigset_t pipe_, old_;
+  bool was_pending_ = false;
+};
+
 // Connect, read and write timeouts in seconds (cpp-httplib takes seconds and microseconds).
 template <class Client>
 void set_timeouts(Client& http, double connect_s, double read_s) {
@@ -81,6 +115,7 @@ bool answers_over_tls(const ApiUrl& url, double connect_s, double read_s) {
   probe.enable_server_certificate_verification(false);
   probe.set_follow_location(false);
   set_timeouts(probe, connect_s, std::min(read_s, 5.0));
+  const SigpipeHeld held;
   return static_cast<bool>(probe.Get("/healthz"));
 }
 
@@ -322,7 +357,11 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
   };
   httplib::Response res;
   httplib::Error err = httplib::Error::Success;
-  const bool sent = http_->send(req, res, err);
+  bool sent = false;
+  {
+    const SigpipeHeld held;
+    sent = http_->send(req, res, err);
+  }
   last_connected_ =
       sent || (err != httplib::Error::Connection && err != httplib::Error::ConnectionTimeout);
   if (too_large)

@@ -717,6 +717,22 @@ std::string write_file(const std::string& name, const std::string& text) {
   return path;
 }
 
+// A server that closes every connection unanswered: an error naming the API, never death by SIGPIPE
+// (exit 141 and no word): over https:// OpenSSL writes with write(), which raised it every time
+// before, and the TLS probe after a plain request raised it in about a third of the runs.
+TEST(CliCommands, AServerThatClosesEveryConnectionIsAnErrorNotASignal) {
+  ClosingListener listener;
+  ASSERT_GT(listener.port(), 0);
+  const std::string where = "127.0.0.1:" + std::to_string(listener.port());
+  for (const std::string scheme : {"http", "https"})
+    for (int run = 0; run < 5; ++run) {
+      const CliRun r = cli("list --api " + scheme + "://" + where + " --token as_test");
+      EXPECT_EQ(r.code, 1) << scheme << ": " << r.err;
+      EXPECT_NE(r.err.find(where), std::string::npos) << scheme << ": " << r.err;
+      EXPECT_EQ(r.err.find("use https://"), std::string::npos) << r.err;
+    }
+}
+
 constexpr const char* kConfig = R"({"name": "cli", "training": {"max_batches": 2}})";
 
 TEST(CliCommands, SubmitWaitFollowsEveryPhaseThenPrintsTheTables) {
