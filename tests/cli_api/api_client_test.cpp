@@ -719,7 +719,7 @@ std::string write_file(const std::string& name, const std::string& text) {
 
 // A server that closes every connection unanswered: an error naming the API, never death by SIGPIPE
 // (exit 141 and no word): over https:// OpenSSL writes with write(), which raised it every time
-// before, and the TLS probe after a plain request raised it in about a third of the runs.
+// before, and the TLS probe after a plain request raised it in 8 of 40 runs.
 TEST(CliCommands, AServerThatClosesEveryConnectionIsAnErrorNotASignal) {
   ClosingListener listener;
   ASSERT_GT(listener.port(), 0);
