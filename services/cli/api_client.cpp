@@ -2,6 +2,9 @@
 #include "api_client.hpp"
 
 #include <httplib.h>
+#include <pthread.h>
+#include <signal.h>
+#include <openssl/err.h>
 #include <openssl/pem.h>
 #include <openssl/x509.h>
 
@@ -53,6 +56,67 @@ bool looks_like_error_code(const std::string& code) {
           std::isdigit(static_cast<unsigned char>(c)) || c == '_'))
       return false;
   return true;
+}
+
+// SIGPIPE held off for one request in this thread. OpenSSL writes to its socket with write(), not
+// send(MSG_NOSIGNAL), so an HTTPS request (or the TLS probe below) to a server that closes the
+// connection raised SIGPIPE and ended the command with exit 141 and no message. Blocked, the
+// write fails with EPIPE and becomes the request's error; a SIGPIPE raised meanwhile (it is the
+// writing thread's) is taken before the mask is restored. The process's own handling is left as
+// it is, so a closed standard output still ends the command.
+class SigpipeHeld {
+ public:
+  SigpipeHeld() {
+    sigemptyset(&pipe_);
+    sigaddset(&pipe_, SIGPIPE);
+    sigset_t pending;
+    sigpending(&pending);
+    was_pending_ = sigismember(&pending, SIGPIPE) == 1;
+    pthread_sigmask(SIG_BLOCK, &pipe_, &old_);
+  }
+  ~SigpipeHeld() {
+    if (!was_pending_) {
+      const timespec now{0, 0};
+      while (sigtimedwait(&pipe_, nullptr, &now) == SIGPIPE) {
+      }
+    }
+    pthread_sigmask(SIG_SETMASK, &old_, nullptr);
+  }
+  SigpipeHeld(const SigpipeHeld&) = delete;
+  SigpipeHeld& operator=(const SigpipeHeld&) = delete;
+
+ private:
+  sigset_t pipe_, old_;
+  bool was_pending_ = false;
+};
+
+// Connect, read and write timeouts in seconds (cpp-httplib takes seconds and microseconds).
+template <class Client>
+void set_timeouts(Client& http, double connect_s, double read_s) {
+  const auto split = [](double s) {
+    const double whole = std::floor(s);
+    return std::pair{static_cast<time_t>(whole), static_cast<time_t>((s - whole) * 1e6)};
+  };
+  const auto [cs, cus] = split(connect_s);
+  const auto [rs, rus] = split(read_s);
+  http.set_connection_timeout(cs, cus);
+  http.set_read_timeout(rs, rus);
+  http.set_write_timeout(rs, rus);
+}
+
+// Whether the server at the URL's host and port completes a TLS handshake and answers over it: a
+// plain-HTTP request to an HTTPS port reads no answer, but so does one to a server that crashed,
+// closed or stalled, and only the first is mended by https://. The probe trusts any certificate,
+// since it only asks which protocol the port speaks, and so sends no token.
+bool answers_over_tls(const ApiUrl& url, double connect_s, double read_s) {
+  ApiUrl tls = url;
+  tls.scheme = "https";
+  httplib::Client probe(tls.text());
+  probe.enable_server_certificate_verification(false);
+  probe.set_follow_location(false);
+  set_timeouts(probe, connect_s, std::min(read_s, 5.0));
+  const SigpipeHeld held;
+  return static_cast<bool>(probe.Get("/healthz"));
 }
 
 std::string shown_seconds(double s) {
@@ -229,9 +293,12 @@ Status check_client_options(const ApiUrl& url, ClientOptions& o) {
   if (!f) return error_status(source + " " + printable(o.ca_cert_path, 300) + " cannot be read");
   X509* cert = PEM_read_X509(f, nullptr, nullptr, nullptr);
   std::fclose(f);
-  if (!cert)
+  if (!cert) {
+    // Else the failed read's errors stay in this thread's OpenSSL queue for its TLS calls.
+    ERR_clear_error();
     return error_status(source + " " + printable(o.ca_cert_path, 300) +
                         " holds no PEM certificate (-----BEGIN CERTIFICATE----- ...)");
+  }
   X509_free(cert);
   return ok_status();
 }
@@ -240,14 +307,7 @@ ApiClient::ApiClient(ApiUrl url, ClientOptions options)
     : url_(std::move(url)),
       options_(options),
       http_(std::make_unique<httplib::Client>(url_.text())) {
-  const auto set = [](double s, auto setter) {
-    const double whole = std::floor(s);
-    setter(static_cast<time_t>(whole), static_cast<time_t>((s - whole) * 1e6));
-  };
-  set(options_.connect_timeout_s,
-      [&](time_t s, time_t us) { http_->set_connection_timeout(s, us); });
-  set(options_.read_timeout_s, [&](time_t s, time_t us) { http_->set_read_timeout(s, us); });
-  set(options_.read_timeout_s, [&](time_t s, time_t us) { http_->set_write_timeout(s, us); });
+  set_timeouts(*http_, options_.connect_timeout_s, options_.read_timeout_s);
   // Without it every keep-alive request waits ~40 ms for Nagle (platform notes).
   http_->set_tcp_nodelay(true);
   http_->set_keep_alive(true);
@@ -297,7 +357,11 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
   };
   httplib::Response res;
   httplib::Error err = httplib::Error::Success;
-  const bool sent = http_->send(req, res, err);
+  bool sent = false;
+  {
+    const SigpipeHeld held;
+    sent = http_->send(req, res, err);
+  }
   last_connected_ =
       sent || (err != httplib::Error::Connection && err != httplib::Error::ConnectionTimeout);
   if (too_large)
@@ -316,13 +380,15 @@ Result<ApiAnswer> ApiClient::request(const std::string& method, const std::strin
                               shown_seconds(options_.connect_timeout_s) + " s",
                           ErrorKind::kUnavailable);
       case httplib::Error::Read:
-        return R::failure(where +
-                              ": no complete answer (the connection closed, or nothing came "
-                              "for the read timeout)" +
-                              (url_.scheme == "http"
-                                   ? "; if the API serves HTTPS (--tls-cert), use https://"
-                                   : ""),
-                          ErrorKind::kUnavailable);
+        return R::failure(
+            where +
+                ": no complete answer (the connection closed, or nothing came "
+                "for the read timeout)" +
+                (url_.scheme == "http" &&
+                         answers_over_tls(url_, options_.connect_timeout_s, options_.read_timeout_s)
+                     ? "; the server there speaks HTTPS (--tls-cert): use https://"
+                     : ""),
+            ErrorKind::kUnavailable);
       case httplib::Error::SSLServerVerification: {
         // cpp-httplib checks the host name after the chain: a chain that verified ("ok") with a
         // refused connection is a certificate for another name, which no --ca-cert mends.

@@ -9,20 +9,14 @@
 #include "api_harness.hpp"
 #include "dds/dds.hpp"
 #include "policy/policy_file.hpp"
+#include "support/eventually.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
 
 namespace activesense::api_test {
 namespace {
 
-bool eventually(const std::function<bool()>& f, double seconds = 20) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return f();
-}
+constexpr testing_support::Eventually eventually{20, std::chrono::milliseconds(20)};
 
 std::string read_text(const fs::path& p) {
   std::ifstream in(p);

@@ -4,6 +4,7 @@
 // truncated, empty, huge or non-hex signature, a missing FILE.sig, experiment A's policy with
 // B's signature; key files that are garbage, of another algorithm, truncated, or the wrong half.
 #include <gtest/gtest.h>
+#include <openssl/err.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -64,6 +65,19 @@ fs::path write_signed(const fs::path& dir, const std::string& name, const std::s
   return path;
 }
 
+// Runs `call` with an error of the caller's own already in this thread's OpenSSL queue: what the
+// call adds (a failed PEM read leaves "DECODER routines::unsupported") must be gone afterwards,
+// and the caller's error still there, alone (SSL_get_error would read a leftover as its own).
+template <class F>
+void expect_openssl_queue_kept(F call, const std::string& what) {
+  ERR_clear_error();
+  ERR_raise(ERR_LIB_USER, 42);
+  call();
+  EXPECT_EQ(ERR_peek_last_error(), ERR_PACK(ERR_LIB_USER, 0, 42)) << what;
+  EXPECT_EQ(ERR_get_error(), ERR_PACK(ERR_LIB_USER, 0, 42)) << what;
+  EXPECT_EQ(ERR_peek_error(), 0ul) << what;
+}
+
 void expect_refused(const Result<PolicyFile>& r, const std::string& words, const std::string& what) {
   ASSERT_FALSE(r) << what << ": accepted";
   EXPECT_NE(r.error().find(words), std::string::npos) << what << ": " << r.error();
@@ -78,6 +92,13 @@ TEST(PolicySignature, AGoodSignatureVerifiesAndSaysWhoseKey) {
   ASSERT_TRUE(r) << r.error();
   EXPECT_EQ(r->experiment, "exp-aaaaaaaaaaaa");
   EXPECT_EQ(r->policy_version, 3);
+  // With the bytes that verified, which `policy pull` takes its ETag from (not a second read of a
+  // file that may have been replaced since): the file's exact bytes.
+  auto with_bytes = read_signed_policy_bytes(path.string(), key.public_key());
+  ASSERT_TRUE(with_bytes) << with_bytes.error();
+  EXPECT_EQ(with_bytes->bytes, bytes);
+  EXPECT_EQ(with_bytes->policy.policy_version, 3);
+  EXPECT_FALSE(read_signed_policy_bytes(path.string(), key_of('o').public_key()));
   // The line: tag, format, algorithm, key id, sha256 and signature, each in its one spelling.
   const std::string line = key.signature_line(bytes);
   EXPECT_EQ(line.rfind("activesense-policy-signature 1 ed25519 " + key.public_key().key_id() + " ",
@@ -239,14 +260,18 @@ TEST(PolicySignature, KeyFilesThatAreNotTheRightKeyAreRefused) {
 
   const auto pub_refused = [&](const std::string& text, const std::string& words) {
     const fs::path p = write_file(dir / "bad.pem", text);
-    auto r = PolicyPublicKey::read_pem_file(p.string());
+    Result<PolicyPublicKey> r = Error{};
+    expect_openssl_queue_kept([&] { r = PolicyPublicKey::read_pem_file(p.string()); },
+                              "public key " + text.substr(0, 40));
     ASSERT_FALSE(r) << "accepted as a public key: " << text.substr(0, 80);
     EXPECT_NE(r.error().find(words), std::string::npos) << r.error();
     EXPECT_NE(r.error().find(p.string()), std::string::npos) << r.error();
   };
   const auto priv_refused = [&](const std::string& text, const std::string& words) {
     const fs::path p = write_file(dir / "bad.key", text);
-    auto r = PolicySigningKey::read_pem_file(p.string());
+    Result<PolicySigningKey> r = Error{};
+    expect_openssl_queue_kept([&] { r = PolicySigningKey::read_pem_file(p.string()); },
+                              "signing key " + text.substr(0, 40));
     ASSERT_FALSE(r) << "accepted as a signing key: " << text.substr(0, 80);
     EXPECT_NE(r.error().find(words), std::string::npos) << r.error();
   };
