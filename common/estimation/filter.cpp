@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 namespace activesense {
@@ -28,6 +29,17 @@ void small_sincos(double a, double& c, double& s) {
 inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
 
 using Innovation = BallInnovation;
+
+// Two doubles in one vector register (SSE2 on x86-64, NEON on Arm; GCC and Clang): the restart
+// below works on half a column at a time. Each lane does the scalar operations in the scalar order.
+typedef double Pair __attribute__((vector_size(16)));
+
+inline Pair load_pair(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
 
 // `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
 // measurement covariance is built at the mode's predicted bearing (the measured one when the
@@ -90,23 +102,55 @@ void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, dou
 
 // Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
 // packet code beat the element-by-element loop here.
-void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m,
-                const Eigen::Matrix4d& P, const Eigen::Vector4d& mu) {
+void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m, const Eigen::Matrix4d& P,
+                const Eigen::Vector4d& mu) {
   const Eigen::Vector4d d = m - mu;
   acc += w * (P + d * d.transpose());
 }
 
-// The moment match of two weighted components into (m, P), a of the first and 1 - a of the
-// second, on top of `base` (zero, or the kick's impulse): the operations, in their order, of
-// m = a m1 + (1 - a) m2, P = base, add_moment(P, a, m1, P1, m), add_moment(P, 1 - a, m2, P2, m),
-// as one Eigen expression (one vectorised pass) and without copying the inputs.
-void match_moments(const Eigen::Matrix4d& base, double a, const Eigen::Vector4d& m1,
-                   const Eigen::Matrix4d& P1, const Eigen::Vector4d& m2, const Eigen::Matrix4d& P2,
-                   Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-  const double b = 1.0 - a;
-  m = a * m1 + b * m2;
-  const Eigen::Vector4d d1 = m1 - m, d2 = m2 - m;
-  P.noalias() = (base + a * (P1 + d1 * d1.transpose())) + b * (P2 + d2 * d2.transpose());
+// One particle's IMM restart of both modes, in place: the rolling mode from a_r of itself and
+// 1 - a_r of the kicked one, the kicked mode from a_k of the rolling one and 1 - a_k of itself on
+// top of a_k times the kick's impulse; a mode is restarted only if it has a share to restart.
+// Each element is computed with the operations, in their order, of the Eigen moment match it
+// replaced (m = a m1 + (1 - a) m2, P = (base + a (P1 + d1 d1ᵀ)) + (1 - a) (P2 + d2 d2ᵀ), base
+// the zero matrix for the rolling mode), so results are bit for bit what they were; doing both
+// restarts in one pass over the inputs spares the copies of the modes and of the restarts.
+template <bool kRolling, bool kKicked>
+void restart_modes(double a_r, double a_k, const double* impulse, Eigen::Vector4d& m1,
+                   Eigen::Matrix4d& P1, Eigen::Vector4d& m2, Eigen::Matrix4d& P2) {
+  const double b_r = 1.0 - a_r, b_k = 1.0 - a_k;
+  double d1r[4], d2r[4], d1k[4], d2k[4];
+  Pair mr[2], mk[2], v1r[2], v2r[2], v1k[2], v2k[2];
+  for (int h = 0; h < 2; ++h) {
+    const Pair x1 = load_pair(m1.data() + 2 * h), x2 = load_pair(m2.data() + 2 * h);
+    mr[h] = a_r * x1 + b_r * x2;
+    mk[h] = a_k * x1 + b_k * x2;
+    v1r[h] = x1 - mr[h];
+    v2r[h] = x2 - mr[h];
+    v1k[h] = x1 - mk[h];
+    v2k[h] = x2 - mk[h];
+    store_pair(d1r + 2 * h, v1r[h]);
+    store_pair(d2r + 2 * h, v2r[h]);
+    store_pair(d1k + 2 * h, v1k[h]);
+    store_pair(d2k + 2 * h, v2k[h]);
+  }
+  double* p1 = P1.data();
+  double* p2 = P2.data();
+  for (int j = 0; j < 4; ++j) {
+    for (int h = 0; h < 2; ++h) {
+      const int e = 2 * h + 4 * j;
+      const Pair q1 = load_pair(p1 + e), q2 = load_pair(p2 + e);
+      const Pair r = (0.0 + a_r * (q1 + v1r[h] * d1r[j])) + b_r * (q2 + v2r[h] * d2r[j]);
+      const Pair k = (a_k * load_pair(impulse + e) + a_k * (q1 + v1k[h] * d1k[j])) +
+                     b_k * (q2 + v2k[h] * d2k[j]);
+      if (kRolling) store_pair(p1 + e, r);
+      if (kKicked) store_pair(p2 + e, k);
+    }
+  }
+  for (int h = 0; h < 2; ++h) {
+    if (kRolling) store_pair(m1.data() + 2 * h, mr[h]);
+    if (kKicked) store_pair(m2.data() + 2 * h, mk[h]);
+  }
 }
 
 }  // namespace
@@ -175,8 +219,7 @@ void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share) {
   }
   if (kicking()) {
     // The kicked mode starts at the detection with the kick's velocity prior.
-    const double kick_var =
-        params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
+    const double kick_var = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
     kick_mean_ = ball_mean_;
     kick_cov_ = ball_cov_;
     for (auto& P : kick_cov_) P(2, 2) = P(3, 3) = kick_var;
@@ -245,8 +288,9 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     const double back = -(world_.body_length_cm / 2.0 + world_.ball_radius_cm);
     const double front = world_.grab_window_ahead_cm;
     const double side = world_.body_width_cm / 2.0 + world_.ball_radius_cm;
+    const double fastest_push2 = our_fastest_push_cm_s_ * our_fastest_push_cm_s_;
+    // Called for a ball faster than our fastest push only (a NaN speed included, as before).
     const auto bounce_off_body = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      if (m(2) * m(2) + m(3) * m(3) <= our_fastest_push_cm_s_ * our_fastest_push_cm_s_) return;
       const double c = cos_th_[i], s = sin_th_[i];
       const double dx = m(0) - x_[i], dy = m(1) - y_[i];
       double rx = c * dx + s * dy, ry = -s * dx + c * dy;  // the ball in the particle's body frame
@@ -278,11 +322,12 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       P = J * P * J.transpose();
     };
     // Both modes roll alike; they differ in how they were entered (mix_modes).
+    const double slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
     const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
       // A ball at rest has speed 0 without asking hypot.
       const double speed = m(2) != 0.0 || m(3) != 0.0 ? std::hypot(m(2), m(3)) : 0.0;
       if (speed > 0.0) {
-        const double new_speed = std::max(0.0, speed - world_.ball_deceleration_cm_s2 * dt);
+        const double new_speed = std::max(0.0, speed - slow_down_cm_s);
         const double mean_factor = 0.5 * (speed + new_speed) / speed;
         m(0) += m(2) * dt * mean_factor;
         m(1) += m(3) * dt * mean_factor;
@@ -298,7 +343,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         m(3) = -m(3) * world_.wall_restitution;
       }
       predict_covariance(P, dt, q4, q3, q2);
-      if (kicking()) bounce_off_body(i, m, P);
+      if (kicking() && !(m(2) * m(2) + m(3) * m(3) <= fastest_push2)) bounce_off_body(i, m, P);
     };
     for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
     if (kicking()) {
@@ -315,39 +360,31 @@ void BallPoseFilter::mix_modes(double dt_s) {
   // velocity gets the kick's prior, the position the displacement of a kick at a uniform moment
   // within dt_s), a kicked ball is taken for a rolling one again at the exit rate; each mode then
   // restarts from the mixture of what flows into it, moment-matched.
-  const double p_kick =
-      kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
+  const double p_kick = kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
   const double p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt_s);
   const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
-  Eigen::Matrix4d impulse = Eigen::Matrix4d::Zero();
-  impulse(0, 0) = impulse(1, 1) = kv * dt_s * dt_s / 3.0;
-  impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt_s / 2.0;
-  impulse(2, 2) = impulse(3, 3) = kv;
-  const Eigen::Matrix4d zero = Eigen::Matrix4d::Zero();
+  // The kick's impulse, column-major.
+  double impulse[16] = {};
+  impulse[0] = impulse[5] = kv * dt_s * dt_s / 3.0;
+  impulse[8] = impulse[2] = impulse[13] = impulse[7] = kv * dt_s / 2.0;
+  impulse[10] = impulse[15] = kv;
   for (int i = 0; i < particle_count(); ++i) {
     const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
     const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
     const double to_k = 1.0 - to_r;
-    // Both restarts read the modes as they were: computed first, stored after.
-    Eigen::Vector4d mr, mk;
-    Eigen::Matrix4d Pr, Pk;
     const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
-    if (to_rolling) {
-      const double a = mu_r * (1.0 - p_kick) / to_r;  // of the rolling share, from rolling
-      match_moments(zero, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mr, Pr);
-    }
-    if (to_kicked) {
-      const double a = mu_r * p_kick / to_k;  // of the kicked share, newly kicked
-      const Eigen::Matrix4d base = a * impulse;
-      match_moments(base, a, ball_mean_[i], ball_cov_[i], kick_mean_[i], kick_cov_[i], mk, Pk);
-    }
-    if (to_rolling) {
-      ball_mean_[i] = mr;
-      ball_cov_[i] = Pr;
-    }
-    if (to_kicked) {
-      kick_mean_[i] = mk;
-      kick_cov_[i] = Pk;
+    // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
+    const double a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : 0.0;
+    const double a_k = to_kicked ? mu_r * p_kick / to_k : 0.0;
+    if (to_rolling && to_kicked) {
+      restart_modes<true, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                                kick_cov_[i]);
+    } else if (to_rolling) {
+      restart_modes<true, false>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                                 kick_cov_[i]);
+    } else if (to_kicked) {
+      restart_modes<false, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                                 kick_cov_[i]);
     }
     kick_prob_[i] = to_k;
   }
@@ -533,8 +570,7 @@ void BallPoseFilter::refresh_mean() {
     // The estimate follows each particle's more probable mode: a resting ball's estimate is not
     // stirred by the small kicked share every detection keeps (it did stir the approach: legs
     // touched the ball twice as often), and a believed kick shows its full speed at once.
-    const Eigen::Vector4d& b =
-        kicking() && kick_prob_[i] > 0.5 ? kick_mean_[i] : ball_mean_[i];
+    const Eigen::Vector4d& b = kicking() && kick_prob_[i] > 0.5 ? kick_mean_[i] : ball_mean_[i];
     bx += w * b(0);
     by += w * b(1);
     bvx += w * b(2);
