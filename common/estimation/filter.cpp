@@ -44,8 +44,10 @@ inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
 // `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
 // measurement covariance is built at the mode's predicted bearing (the measured one when the
 // prediction sits on the particle).
-Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double zx, double zy,
-                    double px, double py, double c, double s, double range_var, double across_var) {
+[[gnu::always_inline]] inline Innovation innovate(const Eigen::Vector4d& m,
+                                                  const Eigen::Matrix4d& P, double zx, double zy,
+                                                  double px, double py, double c, double s,
+                                                  double range_var, double across_var) {
   const double dx = m(0) - px, dy = m(1) - py;
   const double pn = std::sqrt(dx * dx + dy * dy);
   const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
@@ -69,7 +71,13 @@ Innovation innovate(const Eigen::Vector4d& m, const Eigen::Matrix4d& P, double z
 
 // The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form). Left to Eigen: its packet
 // code for these shapes beat every hand-written variant tried (in instructions, callgrind).
-void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P, const Innovation& in) {
+// The last line is evaluated in place, column by column (Eigen does not copy for a transpose
+// inside a sum), so an element above the diagonal averages with its mirror already averaged and
+// P is not exactly symmetric afterwards; kept, since a true average changes every episode.
+// innovate and this are forced inline into ball_update: their calls' argument passing was ~7 %
+// of their cost (callgrind).
+[[gnu::always_inline]] inline void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P,
+                                                  const Innovation& in) {
   Eigen::Matrix2d S;
   S << in.s00, in.s01, in.s10, in.s11;
   const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
