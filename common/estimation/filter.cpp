@@ -89,23 +89,27 @@ inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
 
 // P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the
 // white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
-// the velocities. Products by F's ones and zeros are exact, so only the dt terms round.
+// the velocities. Products by F's ones and zeros are exact, so only the dt terms round; Q's zeros
+// are added too (that turns a −0 into +0, as Eigen's sum did). On pairs of rows (top: x, y;
+// bottom: vx, vy) held in registers: Q built in a stack array, then read back as pairs, stalled
+// on store forwarding for most of this function's time (perf annotate).
 void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, double q2) {
   double* p = P.data();
-  double a[16];  // F P, column-major
+  Pair top[4], bottom[4];  // F P's columns
   for (int j = 0; j < 4; ++j) {
-    a[4 * j + 0] = p[4 * j + 0] + dt * p[4 * j + 2];
-    a[4 * j + 1] = p[4 * j + 1] + dt * p[4 * j + 3];
-    a[4 * j + 2] = p[4 * j + 2];
-    a[4 * j + 3] = p[4 * j + 3];
+    bottom[j] = load_pair(p + 4 * j + 2);
+    top[j] = load_pair(p + 4 * j) + dt * bottom[j];
   }
-  const double q[16] = {q4, 0.0, q3, 0.0, 0.0, q4, 0.0, q3, q3, 0.0, q2, 0.0, 0.0, q3, 0.0, q2};
-  for (int i = 0; i < 4; ++i) {
-    p[i] = (a[i] + dt * a[8 + i]) + q[i];
-    p[4 + i] = (a[4 + i] + dt * a[12 + i]) + q[4 + i];
-    p[8 + i] = a[8 + i] + q[8 + i];
-    p[12 + i] = a[12 + i] + q[12 + i];
-  }
+  const Pair q4_0 = {q4, 0.0}, q3_0 = {q3, 0.0}, q2_0 = {q2, 0.0};
+  const Pair z_q4 = {0.0, q4}, z_q3 = {0.0, q3}, z_q2 = {0.0, q2};
+  store_pair(p + 0, (top[0] + dt * top[2]) + q4_0);
+  store_pair(p + 2, (bottom[0] + dt * bottom[2]) + q3_0);
+  store_pair(p + 4, (top[1] + dt * top[3]) + z_q4);
+  store_pair(p + 6, (bottom[1] + dt * bottom[3]) + z_q3);
+  store_pair(p + 8, top[2] + q3_0);
+  store_pair(p + 10, bottom[2] + q2_0);
+  store_pair(p + 12, top[3] + z_q3);
+  store_pair(p + 14, bottom[3] + z_q2);
 }
 
 // Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
@@ -353,49 +357,59 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       predict_covariance(P, dt, q4, q3, q2);
       if (kicking() && !(m(2) * m(2) + m(3) * m(3) <= fastest_push2)) bounce_off_body(i, m, P);
     };
-    for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
     if (kicking()) {
-      for (int i = 0; i < particle_count(); ++i) predict(i, kick_mean_[i], kick_cov_[i]);
-      mix_modes(dt);
+      // Particle by particle, both modes' prediction and then their restart: the same operations
+      // as one pass of each over all particles, while the particle's matrices are in cache.
+      const ModeMixing mixing = mode_mixing(dt);
+      for (int i = 0; i < particle_count(); ++i) {
+        predict(i, ball_mean_[i], ball_cov_[i]);
+        predict(i, kick_mean_[i], kick_cov_[i]);
+        mix_modes(i, mixing);
+      }
+    } else {
+      for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
     }
   }
   pending_ = {};
   pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
 }
 
-void BallPoseFilter::mix_modes(double dt_s) {
+BallPoseFilter::ModeMixing BallPoseFilter::mode_mixing(double dt_s) const {
   // The interacting-multiple-model step over dt_s: a rolling ball is kicked at the kick rate (its
   // velocity gets the kick's prior, the position the displacement of a kick at a uniform moment
   // within dt_s), a kicked ball is taken for a rolling one again at the exit rate; each mode then
-  // restarts from the mixture of what flows into it, moment-matched.
-  const double p_kick = kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
-  const double p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt_s);
+  // restarts from the mixture of what flows into it, moment-matched (mix_modes).
+  ModeMixing m;
+  m.p_kick = kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
+  m.p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt_s);
   const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
-  // The kick's impulse, column-major.
-  double impulse[16] = {};
-  impulse[0] = impulse[5] = kv * dt_s * dt_s / 3.0;
-  impulse[8] = impulse[2] = impulse[13] = impulse[7] = kv * dt_s / 2.0;
-  impulse[10] = impulse[15] = kv;
-  for (int i = 0; i < particle_count(); ++i) {
-    const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
-    const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
-    const double to_k = 1.0 - to_r;
-    const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
-    // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
-    const double a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : 0.0;
-    const double a_k = to_kicked ? mu_r * p_kick / to_k : 0.0;
-    if (to_rolling && to_kicked) {
-      restart_modes<true, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                                kick_cov_[i]);
-    } else if (to_rolling) {
-      restart_modes<true, false>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                                 kick_cov_[i]);
-    } else if (to_kicked) {
-      restart_modes<false, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                                 kick_cov_[i]);
-    }
-    kick_prob_[i] = to_k;
+  m.impulse[0] = m.impulse[5] = kv * dt_s * dt_s / 3.0;
+  m.impulse[8] = m.impulse[2] = m.impulse[13] = m.impulse[7] = kv * dt_s / 2.0;
+  m.impulse[10] = m.impulse[15] = kv;
+  return m;
+}
+
+void BallPoseFilter::mix_modes(int i, const ModeMixing& mixing) {
+  const double p_kick = mixing.p_kick, p_exit = mixing.p_exit;
+  const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
+  const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
+  const double to_k = 1.0 - to_r;
+  const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
+  // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
+  const double a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : 0.0;
+  const double a_k = to_kicked ? mu_r * p_kick / to_k : 0.0;
+  const double* impulse = mixing.impulse;
+  if (to_rolling && to_kicked) {
+    restart_modes<true, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                              kick_cov_[i]);
+  } else if (to_rolling) {
+    restart_modes<true, false>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                               kick_cov_[i]);
+  } else if (to_kicked) {
+    restart_modes<false, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
+                               kick_cov_[i]);
   }
+  kick_prob_[i] = to_k;
 }
 
 void BallPoseFilter::flush(Rng& rng) {

@@ -91,7 +91,14 @@ class BallPoseFilter {
   void reset_ball_from(const Detection& d, double kicked_share);
   void refresh_mean();
   void set_heading(int i, double theta_rad);
-  void mix_modes(double dt_s);
+  // The IMM step's transition probabilities and the kick's impulse (column-major) over dt_s, and
+  // particle i's restart of both modes with them.
+  struct ModeMixing {
+    double p_kick = 0.0, p_exit = 0.0;
+    double impulse[16] = {};
+  };
+  ModeMixing mode_mixing(double dt_s) const;
+  void mix_modes(int i, const ModeMixing& mixing);
   bool kicking() const { return kicking_; }
 
   const WorldParams& world_;
