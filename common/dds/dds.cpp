@@ -82,6 +82,12 @@ Status check_peer_address(const std::string& peer) {
 }
 
 namespace {
+// OpenSSL's default would prompt for an encrypted key's passphrase on a terminal and block the
+// service; Cyclone takes no passphrase, so an encrypted key is refused at once instead.
+int no_passphrase(char*, int, int, void*) { return 0; }
+}  // namespace
+
+namespace {
 
 constexpr std::uintmax_t kMaxSecurityFileBytes = std::uintmax_t{1} << 20;
 
@@ -97,8 +103,8 @@ Result<X509Ptr> read_certificate(const std::string& path) {
 
 std::string name_entry(X509* c, int nid) {
   char text[256] = {0};
-  const int n = X509_NAME_get_text_by_NID(X509_get_subject_name(c), nid, text,
-                                          static_cast<int>(sizeof text));
+  const int n =
+      X509_NAME_get_text_by_NID(X509_get_subject_name(c), nid, text, static_cast<int>(sizeof text));
   return n > 0 ? std::string(text, static_cast<std::size_t>(n)) : std::string();
 }
 
@@ -116,8 +122,8 @@ std::string plugin_path(const SecurityOptions& s, const std::string& plugin) {
   if (!s.plugin_dir.empty()) return (std::filesystem::path(s.plugin_dir) / file).string();
   const std::string dir = ddsc_dir();
   std::error_code ec;
-  for (const auto& candidate : {std::filesystem::path(dir) / "libddsc0debian" / file,
-                                std::filesystem::path(dir) / file})
+  for (const auto& candidate :
+       {std::filesystem::path(dir) / "libddsc0debian" / file, std::filesystem::path(dir) / file})
     if (!dir.empty() && std::filesystem::is_regular_file(candidate, ec)) return candidate.string();
   return "dds_security_" + plugin;  // the loader's search path
 }
@@ -134,7 +140,8 @@ Status check_security_options(const SecurityOptions& s) {
     const fs::path p = fs::path(s.dir) / name;
     if (!fs::is_regular_file(p, ec))
       return error_status("DDS security: " + p.string() +
-                          " is missing (scripts/make-certs DIR makes it in DIR/api, DIR/learner and DIR/workers/ID)");
+                          " is missing (scripts/make-certs DIR makes it in DIR/api, DIR/learner "
+                          "and DIR/workers/ID)");
     if (!std::ifstream(p)) return error_status("DDS security: " + p.string() + " cannot be read");
     const auto bytes = fs::file_size(p, ec);
     if (ec || bytes == 0 || bytes > kMaxSecurityFileBytes)
@@ -148,15 +155,15 @@ Status check_security_options(const SecurityOptions& s) {
   const std::string ou = name_entry(cert.value().get(), NID_organizationalUnitName);
   const std::string cn = name_entry(cert.value().get(), NID_commonName);
   if (!s.role.empty() && ou != s.role)
-    return error_status(
-        "DDS security: " + cert_path + " is the identity of '" + cn + "' in the role '" + ou +
-        "', not of the role " + s.role +
-        (ou.empty() ? " (made by an older scripts/make-certs: make new ones with --force)"
-         : s.role == "worker" ? " (give this service DIR/workers/ID)"
-                              : " (give this service DIR/" + s.role + ")"));
+    return error_status("DDS security: " + cert_path + " is the identity of '" + cn +
+                        "' in the role '" + ou + "', not of the role " + s.role +
+                        (ou.empty()
+                             ? " (made by an older scripts/make-certs: make new ones with --force)"
+                         : s.role == "worker" ? " (give this service DIR/workers/ID)"
+                                              : " (give this service DIR/" + s.role + ")"));
   if (!s.identity.empty() && cn != s.identity)
-    return error_status("DDS security: " + cert_path + " is the identity of " + s.role + " '" +
-                        cn + "', not of '" + s.identity + "'");
+    return error_status("DDS security: " + cert_path + " is the identity of " + s.role + " '" + cn +
+                        "', not of '" + s.identity + "'");
   EVP_PKEY* ca_key = X509_get0_pubkey(ca.value().get());
   if (ca_key == nullptr || X509_verify(cert.value().get(), ca_key) != 1)
     return error_status("DDS security: " + cert_path + " is not signed by " +
@@ -167,7 +174,7 @@ Status check_security_options(const SecurityOptions& s) {
                                                    &std::fclose);
   if (!kf) return error_status("DDS security: " + key_path + " cannot be read");
   std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(
-      PEM_read_PrivateKey(kf.get(), nullptr, nullptr, nullptr), &EVP_PKEY_free);
+      PEM_read_PrivateKey(kf.get(), nullptr, no_passphrase, nullptr), &EVP_PKEY_free);
   if (!key)
     return error_status("DDS security: " + key_path +
                         " is not a PEM private key (or is encrypted: Cyclone takes no passphrase)");
@@ -254,8 +261,8 @@ Result<std::unique_ptr<Participant>> Participant::create(const DomainOptions& o)
     qos = dds_create_qos();
     const auto file = [&](const char* name) {
       std::error_code ec;
-      return "file:" + std::filesystem::absolute(std::filesystem::path(o.security.dir) / name, ec)
-                           .string();
+      return "file:" +
+             std::filesystem::absolute(std::filesystem::path(o.security.dir) / name, ec).string();
     };
     const std::pair<const char*, std::string> props[] = {
         {"dds.sec.auth.library.path", plugin_path(o.security, "auth")},

@@ -612,16 +612,29 @@ def check_worker_identity_script(deploy, ctx, errors):
             out = os.path.join(tmp, pod)
             os.makedirs(out)
             script = [a.replace(WORKERS_MOUNT, secret).replace(SECURITY_MOUNT, out) for a in argv]
-            r = subprocess.run(script, env=dict(os.environ, POD_NAME=pod), capture_output=True,
-                               text=True, timeout=30)
+            # As the pod's unprivileged user where we can (root ignores the files' 0440), and twice:
+            # Kubernetes reruns init containers when it recreates a pod's sandbox, and the
+            # emptyDir keeps what the first run wrote.
+            if os.geteuid() == 0 and shutil.which("setpriv"):
+                for root, dirs, files in os.walk(tmp):
+                    for n in dirs + files:
+                        os.chown(os.path.join(root, n), 65534, 65534)
+                os.chown(tmp, 65534, 65534)
+                script = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"] + script
+            runs = 2 if want_ok else 1
+            for _ in range(runs):
+                r = subprocess.run(script, env=dict(os.environ, POD_NAME=pod), capture_output=True,
+                                   text=True, timeout=30)
+                if r.returncode != 0:
+                    break
             if want_ok:
                 own = os.path.join(ctx.certs(), "workers", pod)
                 same = r.returncode == 0 and all(
                     open(os.path.join(out, f), "rb").read() ==
                     open(os.path.join(own, f), "rb").read() for f in sorted(os.listdir(own)))
                 if not same or sorted(os.listdir(out)) != sorted(os.listdir(own)):
-                    errors.append(f"the worker's init container did not give {pod} its identity "
-                                  f"({r.returncode}: {r.stderr.strip()})")
+                    errors.append(f"the worker's init container did not give {pod} its identity, "
+                                  f"or failed when run again ({r.returncode}: {r.stderr.strip()})")
             elif r.returncode == 0 or pod not in r.stderr:
                 errors.append(f"the worker's init container started {pod}, which has no identity, "
                               f"or did not name it ({r.returncode}: {r.stderr.strip()})")

@@ -67,9 +67,11 @@ spec:
                   echo "no DDS identity for $POD_NAME in the Secret activesense-dds-workers ($POD_NAME.$f is missing; deploy/README.md)" >&2
                   exit 1
                 fi
+                rm -f "$to/$f"  # a rerun of this container (a new pod sandbox) finds them 0440
                 cp "$from/$POD_NAME.$f" "$to/$f"
               done
               for f in identity_ca.pem permissions_ca.pem governance.p7s; do
+                rm -f "$to/$f"
                 cp "$from/$f" "$to/$f"
               done
               chmod 0440 "$to"/*
