@@ -283,22 +283,7 @@ class Reader {
   }
   // Returns the number of valid samples taken (or a negative DDS error code).
   int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
-    const dds_entity_t reader = e_.entity.get();
-    constexpr int kMax = 256;
-    if (max > kMax) max = kMax;
-    void* buf[kMax] = {nullptr};
-    dds_sample_info_t info[kMax];
-    const dds_return_t n =
-        dds_take(reader, buf, info, static_cast<size_t>(max), static_cast<uint32_t>(max));
-    if (n < 0) return n;
-    int valid = 0;
-    for (int i = 0; i < n; ++i)
-      if (info[i].valid_data) {
-        on_sample(*static_cast<const T*>(buf[i]));
-        ++valid;
-      }
-    dds_return_loan(reader, buf, n);
-    return valid;
+    return take([&](const T& sample, const dds_sample_info_t&) { on_sample(sample); }, max);
   }
   // As take(), with each sample's info (its writer: publication_handle).
   int take(const std::function<void(const T&, const dds_sample_info_t&)>& on_sample,
