@@ -71,9 +71,11 @@ inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
 
 // The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form). Left to Eigen: its packet
 // code for these shapes beat every hand-written variant tried (in instructions, callgrind).
-// The last line is evaluated in place, column by column (Eigen does not copy for a transpose
-// inside a sum), so an element above the diagonal averages with its mirror already averaged and
-// P is not exactly symmetric afterwards; kept, since a true average changes every episode.
+// The symmetrisation is written out over the upper triangle: `P = 0.5 * (P + P.transpose())`
+// is evaluated by Eigen in place, column by column, so an element above the diagonal averaged
+// with its mirror already averaged (0.75 P_ij + 0.25 P_ji) and P stayed asymmetric. Here both
+// halves get the one rounded average, so P leaves exactly symmetric (the diagonal is unchanged:
+// 0.5 (x + x) is x).
 // innovate and this are forced inline into ball_update: their calls' argument passing was ~7 %
 // of their cost (callgrind).
 [[gnu::always_inline]] inline void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P,
@@ -84,7 +86,13 @@ inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
   const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
   m += K * Eigen::Vector2d(in.v0, in.v1);
   P -= K * PHt.transpose();
-  P = 0.5 * (P + P.transpose());
+  for (int j = 1; j < 4; ++j) {
+    for (int i = 0; i < j; ++i) {
+      const double mean = 0.5 * (P(i, j) + P(j, i));
+      P(i, j) = mean;
+      P(j, i) = mean;
+    }
+  }
 }
 
 // P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iostream>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -85,6 +86,15 @@ TEST(TradeOff, ExistsOn500EpisodesByThreeStandardErrors) {
       << " of the episodes, standard error " << never_lost.standard_error;
 
   const Estimate more_goals = paired_difference(pointing, ball, goal);
+  // Reported on a pass too, so that a change of the filter or the world shows its margins.
+  for (const auto& [name, other] : others) {
+    const Estimate d = paired_difference(*other, ball, lost);
+    std::cout << name << " - always-ball, lost per episode: " << d.mean << " (se "
+              << d.standard_error << ")\n";
+  }
+  std::cout << "never looking at the ball: lost in " << never_lost.mean << " (se "
+            << never_lost.standard_error << "); pointing - always-ball, goals per episode: "
+            << more_goals.mean << " (se " << more_goals.standard_error << ")\n";
   EXPECT_GT(more_goals.mean, kStandardErrors * more_goals.standard_error)
       << "pointing scores more than always-ball by " << more_goals.mean << " goals per episode, "
       << "standard error " << more_goals.standard_error;

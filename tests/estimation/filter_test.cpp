@@ -1,5 +1,6 @@
 // The estimator: pose error bounded with marker views and growing without; entropies fall after
-// looking at the matching objects and rise when looking away; the ball Kalman filter is consistent.
+// looking at the matching objects and rise when looking away; the ball Kalman filter is consistent
+// and leaves every particle's ball covariance exactly symmetric after a correction.
 #include "estimation/filter.hpp"
 
 #include <gtest/gtest.h>
@@ -158,6 +159,35 @@ TEST(BallKalmanFilter, NormalisedEstimationErrorWithinChiSquareBounds) {
   // chi2(600) 2.5 % and 97.5 % quantiles: 533.2 and 670.6.
   EXPECT_GT(mean, 533.2 / runs);
   EXPECT_LT(mean, 670.6 / runs);
+}
+
+
+TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
+  // An in-place `0.5 * (P + Pᵀ)` reads elements it has already overwritten and leaves P off its
+  // transpose in the last bits; the correction must give both halves the same value.
+  Drive d(77);
+  int corrected_frames = 0;
+  for (int i = 0; i < 90; ++i) {
+    const Estimate e = d.pf.estimate();
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, e, d.field, d.world);
+    Commands c;
+    c.walk_velocity = {15, 0, 0.25};
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    const FrameResult r = step(d.w, d.world, d.field, c, d.world_rng);
+    d.pf.update(r.observation, d.filter_rng);
+    bool ball_seen = false;
+    for (int k = 0; k < r.observation.detection_count; ++k)
+      ball_seen = ball_seen || r.observation.detections[k].object == ObjectId::kBall;
+    if (!ball_seen) continue;
+    ++corrected_frames;
+    for (int p = 0; p < d.pf.particle_count(); ++p) {
+      const Eigen::Matrix4d P = d.pf.ball_cov(p);
+      ASSERT_TRUE(P == P.transpose()) << "frame " << i << ", particle " << p << ":\n" << P;
+    }
+  }
+  EXPECT_GT(corrected_frames, 30);
 }
 
 }  // namespace
