@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <functional>
+#include <iomanip>
+#include <iostream>
 
 #include "control/controllers.hpp"
 
@@ -156,6 +158,8 @@ TEST(BallKalmanFilter, NormalisedEstimationErrorWithinChiSquareBounds) {
     nees_sum += err.dot(P.ldlt().solve(err));
   }
   const double mean = nees_sum / runs;
+  std::cout << "mean NEES over " << runs << " runs: " << std::setprecision(17) << mean
+            << " (2 dof; bounds " << 533.2 / runs << " .. " << 670.6 / runs << ")\n";
   // chi2(600) 2.5 % and 97.5 % quantiles: 533.2 and 670.6.
   EXPECT_GT(mean, 533.2 / runs);
   EXPECT_LT(mean, 670.6 / runs);
