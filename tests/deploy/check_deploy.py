@@ -524,13 +524,20 @@ def secret_names(volume):
             for s in (volume.get("projected") or {}).get("sources") or [] if "secret" in s]
 
 
+def security_dirs(cw, pairs, errors):
+    """The container's --dds-security-dir values; none is a fault (the manifests are the secure
+    mode)."""
+    sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
+    if not sec_dirs:
+        errors.append(f"{cw}: runs without --dds-security-dir (the manifests are the secure mode)")
+    return sec_dirs
+
+
 def check_worker_identity(cw, pspec, c, pairs, volumes, errors):
     """A worker's --dds-security-dir is its own identity: an in-memory emptyDir, read-only in the
     worker, that an init container fills from the Secret of every worker's identity (mounted in
     no other container, read-only, not world-readable) by the pod's name."""
-    sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
-    if not sec_dirs:
-        errors.append(f"{cw}: runs without --dds-security-dir (the manifests are the secure mode)")
+    sec_dirs = security_dirs(cw, pairs, errors)
     mounts = c.get("volumeMounts") or []
     for m in mounts:
         if set(secret_names(volumes.get(m.get("name")) or {})) & {WORKERS_SECRET}:
@@ -781,10 +788,7 @@ def check_manifests(source_docs, label, ctx, image_files, image_user, errors):
                 check_worker_identity(cw, pspec, c, pairs, volumes, errors)
             elif argv[0] in SECURITY_ROLES:
                 secret = "activesense-dds-" + SECURITY_ROLES[argv[0]]
-                sec_dirs = [v for f, v in pairs if f == "dds-security-dir"]
-                if not sec_dirs:
-                    errors.append(f"{cw}: runs without --dds-security-dir (the manifests are "
-                                  "the secure mode)")
+                sec_dirs = security_dirs(cw, pairs, errors)
                 for value in sec_dirs:
                     m = mounted_at(value or "", mounts)
                     v = (volumes.get(m.get("name")) or {}) if m else {}
