@@ -29,7 +29,7 @@ void update_opponent_view(OpponentView& view, const FrameObservation& obs, bool 
   // the robot looks elsewhere (the paper: "If the robot looks at a landmark, then both distances
   // decrease"; docs/simulator.md): a ball look keeps them, so a small o_d means an opponent seen
   // near the ball, not one left unseen while the robot watched the ball. (Until 24 December they
-  // shrank on every frame, ball looks included: a deviation, see docs/results.md.) The filter's
+  // shrank on every frame, ball looks included: a deviation, see docs/history-2026-12.md.) The filter's
   // kick bound shrinks on every frame that does not renew it.
   const double shrink = world.opponent_speed_cm_s * world.frame_dt_s();
   if (!looking_at_ball) {

@@ -23,6 +23,9 @@ Result<std::unique_ptr<SensingPolicy>> make_policy_from_spec(const std::string& 
     return R(make_ball_near_policy(std::move(inner.value()), c.pointing.always_ball_within_cm));
   }
   if (spec.rfind("opponent-near:", 0) == 0) {  // a diagnostic: ball looks while o_d is small
+    // Without the opponent o_d only shrinks from its cap: the rule would mean nothing.
+    if (!c.episode.opponent)
+      return R::failure("'" + spec + "': opponent-near: needs the opponent (--opponent)");
     auto inner = make_policy_from_spec(spec.substr(14), c);
     if (!inner) return inner;
     return R(make_opponent_near_policy(std::move(inner.value()), c.pointing.always_ball_within_cm));

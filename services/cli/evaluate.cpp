@@ -30,7 +30,7 @@ and on lost balls.
                     always-ACTION | PATH.json | ball-near:POLICY (a diagnostic: POLICY, but
                     looking at the ball within 30 cm of it, as the baselines do)
                     | opponent-near:POLICY (a diagnostic: POLICY, but looking at the ball
-                    while o_d, the opponent seen near the ball, is under 30 cm)
+                    while o_d, the opponent seen near the ball, is under 30 cm; --opponent)
                     (default: pointing,panning,greedy)
   --tuned LIST      comma-separated tune-baseline outputs whose best settings to apply
   --protocol P      random (default): --episodes random starts; robot: the paper's real-robot

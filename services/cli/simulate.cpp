@@ -25,7 +25,7 @@ Runs episodes of the goal-scoring task with one sensing policy and prints a summ
                    PATH.json (a learned policy file) | ball-near:POLICY (a diagnostic:
                    POLICY, but looking at the ball within 30 cm of it)
                    | opponent-near:POLICY (a diagnostic: POLICY, but looking at the ball
-                   while o_d, the opponent seen near the ball, is under 30 cm)
+                   while o_d, the opponent seen near the ball, is under 30 cm; --opponent)
                    (default: ball)
   --episodes N     number of episodes (default 100)
   --seed S         experiment seed; episode i is seeded from (S, i) (default: the config's, 1)

@@ -45,7 +45,9 @@ TEST(Cli, HelpExplainsEveryCommand) {
 TEST(Cli, BadInputExitsWithCode2AndAMessage) {
   for (const char* args : {"simulate --bogus", "simulate --episodes zero", "simulate --episodes 0",
                            "simulate --policy nonsense", "simulate --config /nonexistent.json",
-                           "frobnicate", "simulate --policy /nonexistent.json"}) {
+                           "frobnicate", "simulate --policy /nonexistent.json",
+                           "simulate --policy opponent-near:ball",  // needs --opponent
+                           "evaluate --policies ball,opponent-near:../x.json --opponent"}) {
     const Output o = run(args);
     EXPECT_EQ(o.code, 2) << args << ": " << o.out;
     EXPECT_FALSE(o.out.empty()) << args;

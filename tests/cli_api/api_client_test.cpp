@@ -531,10 +531,11 @@ TEST(ApiClient, StalledAnswerEndsAtTheReadTimeout) {
 }
 
 // A listener on 127.0.0.1 that closes every connection it accepts without a byte of answer, as a
-// crashed or misconfigured server does.
+// crashed or misconfigured server does: at once, or (`read_first`) after reading what the client
+// sent, so that the client's failure is a read error, not a write error or a read error by timing.
 class ClosingListener {
  public:
-  ClosingListener() {
+  explicit ClosingListener(bool read_first = false) {
     fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
@@ -544,9 +545,11 @@ class ClosingListener {
         ::listen(fd_, 8) != 0 || ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n) != 0)
       return;
     port_ = ntohs(a.sin_port);
-    thread_ = std::thread([this] {
+    thread_ = std::thread([this, read_first] {
       for (int c; (c = ::accept(fd_, nullptr, nullptr)) >= 0;) {
         ++accepted_;
+        char request[4096];
+        if (read_first) (void)::recv(c, request, sizeof request, 0);
         ::close(c);
       }
     });
@@ -566,7 +569,7 @@ class ClosingListener {
 };
 
 TEST(ApiClient, AConnectionClosedWithoutAnAnswerIsNotSentToHttps) {
-  ClosingListener listener;
+  ClosingListener listener(/*read_first=*/true);
   ASSERT_GT(listener.port(), 0);
   ApiClient client = client_for("http://127.0.0.1:" + std::to_string(listener.port()));
   auto r = client.get_json("/experiments");
@@ -969,8 +972,8 @@ TEST(CliCommands, PolicyIsWrittenAtomicallyAndOnlyWhenItIsAPolicy) {
   const std::string written = slurp(out), written_sig = slurp(out + ".sig");
   // Without a public key nothing is asked: the answer could not be verified.
   const int before = api.requests();
-  const CliRun no_key = cli("policy exp-000000000001 -o " + out + " --api " + api.url(),
-                            "ACTIVESENSE_PUBLIC_KEY=");
+  const CliRun no_key =
+      cli("policy exp-000000000001 -o " + out + " --api " + api.url(), "ACTIVESENSE_PUBLIC_KEY=");
   EXPECT_EQ(no_key.code, 2);
   EXPECT_NE(no_key.err.find("no public key"), std::string::npos) << no_key.err;
   EXPECT_EQ(api.requests(), before);

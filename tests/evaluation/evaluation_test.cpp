@@ -79,6 +79,8 @@ TEST(PolicySpec, NamesAndErrors) {
   EXPECT_FALSE(make_policy_from_spec("/nonexistent/policy.json", c));
   EXPECT_FALSE(protocol_named("moon"));
   EXPECT_FALSE(make_policy_from_spec("ball-near:/nonexistent/policy.json", c));
+  EXPECT_FALSE(make_policy_from_spec("opponent-near:pointing", c));  // no opponent
+  c.episode.opponent = true;
   EXPECT_FALSE(make_policy_from_spec("opponent-near:", c));
   EXPECT_FALSE(make_policy_from_spec("opponent-near:../../etc/passwd", c));
   EXPECT_FALSE(make_policy_from_spec("opponent-near:always-sky", c));
@@ -99,6 +101,7 @@ TEST(PolicySpec, BallNearLooksAtTheBallOnlyNearIt) {
 
 TEST(PolicySpec, OpponentNearLooksAtTheBallOnlyWhileTheOpponentIsSeenNearIt) {
   ExperimentConfig c;
+  c.episode.opponent = true;
   auto p = make_policy_from_spec("opponent-near:always-marker3", c);
   ASSERT_TRUE(p) << p.error();
   Rng rng(1);
