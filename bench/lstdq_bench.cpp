@@ -48,14 +48,32 @@ std::uint64_t fingerprint(const Eigen::VectorXd& w) {
 }
 
 // The timed part of the floor, a function of its own so that `valgrind --tool=callgrind` counts
-// its instructions apart from the set-up.
-[[gnu::noinline]] void scatter_adds(const lspi::Problem& p,
+// its instructions apart from the set-up. `order`: the samples in the order to add them (all of
+// them, each once).
+[[gnu::noinline]] void scatter_adds(const lspi::Problem& p, const std::vector<std::int32_t>& order,
+                                    bool prefetch,
                                     const std::vector<std::int64_t>& next_offset,
                                     const std::vector<int>& next_index,
                                     const std::vector<double>& next_value, std::vector<double>& M) {
   const int k = p.feature_count;
   std::fill(M.begin(), M.end(), 0.0);
-  for (std::size_t s = 0; s < p.size(); ++s) {
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    const auto s = static_cast<std::size_t>(order[i]);
+    // Taken out of sample order, the samples' arrays are no longer read in a stream the
+    // hardware prefetches: their lines are asked for eight samples ahead.
+    if (prefetch && i + 8 < order.size()) {
+      const auto f = static_cast<std::size_t>(order[i + 8]);
+      for (const std::int64_t at : {p.phi_offset[f], p.phi_offset[f + 1] - 1}) {
+        __builtin_prefetch(p.phi_index.data() + at);
+        __builtin_prefetch(p.phi_value.data() + at);
+      }
+      __builtin_prefetch(p.phi_value.data() + p.phi_offset[f] + 8);
+      for (const std::int64_t at : {next_offset[f], next_offset[f + 1] - 1}) {
+        __builtin_prefetch(next_index.data() + at);
+        __builtin_prefetch(next_value.data() + at);
+      }
+      __builtin_prefetch(next_value.data() + next_offset[f] + 8);
+    }
     const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
     const std::int64_t f0 = next_offset[s], f1 = next_offset[s + 1];
     for (std::int64_t e = e0; e < e1; ++e) {
@@ -70,7 +88,9 @@ std::uint64_t fingerprint(const Eigen::VectorXd& w) {
 // The floor of one solve's accumulation on one thread: the products of every sample's pairs of
 // nonzeros added into a k × k matrix, with nothing else (no next-state look-up, no greedy action,
 // no solve). The next-state rows are made beforehand and not timed.
-double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats,
+// grouped: the samples taken action block by action block (each block in sample order, with
+// their arrays prefetched), as the solver's row slabs take them; otherwise in sample order.
+double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats, bool grouped,
                      double& checksum, double& cpu_s) {
   const std::size_t n = p.size();
   const int k = p.feature_count;
@@ -94,11 +114,22 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
     next_value.insert(next_value.end(), val.begin(), val.begin() + c);
     next_offset.push_back(static_cast<std::int64_t>(next_index.size()));
   }
+  std::vector<std::int32_t> order;
+  const int block = k / p.action_count;
+  for (int a = 0; a < (grouped ? p.action_count : 1); ++a)
+    for (std::size_t s = 0; s < n; ++s)
+      if (!grouped || (p.phi_offset[s] < p.phi_offset[s + 1] &&
+                       p.phi_index[static_cast<std::size_t>(p.phi_offset[s])] / block == a))
+        order.push_back(static_cast<std::int32_t>(s));
+  if (order.size() != n) {
+    std::fprintf(stderr, "bench_lstdq: samples are not in one action block each\n");
+    std::exit(1);
+  }
   std::vector<double> M(static_cast<std::size_t>(k) * k);
   return best_of(
       repeats,
       [&] {
-        scatter_adds(p, next_offset, next_index, next_value, M);
+        scatter_adds(p, order, grouped, next_offset, next_index, next_value, M);
         checksum = 0;
         for (double x : M) checksum += x;
       },
@@ -137,17 +168,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_lstdq: %s\n", data.error().c_str());
     return 1;
   }
-  double checksum = 0, floor_cpu_s = 0;
-  const double floor_s =
-      scatter_floor(data->problem, data->policy_weights, repeats, checksum, floor_cpu_s);
-  std::printf(
-      "floor: the scattered adds alone, 200000 samples, 1 thread: %.4f s, CPU %.4f s (checksum "
-      "%.3e)\n",
-      floor_s, floor_cpu_s, checksum);
+  for (const bool grouped : {false, true}) {
+    double checksum = 0, floor_cpu_s = 0;
+    const double floor_s = scatter_floor(data->problem, data->policy_weights, repeats, grouped,
+                                         checksum, floor_cpu_s);
+    std::printf(
+        "floor%s: the scattered adds alone, 200000 samples, 1 thread: %.4f s, CPU %.4f s "
+        "(checksum %.3e)\n",
+        grouped ? " by action block" : "", floor_s, floor_cpu_s, checksum);
+  }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  for (int threads : {1, cores}) {
+  // Sample order first (the row slabs off), for comparison on one thread only.
+  for (int threads : {0, 1, cores}) {
     lspi::Options o;
-    o.threads = threads;
+    o.threads = std::max(1, threads);
+    o.row_slabs = threads > 0;
     double rel = 0;
     std::uint64_t bits = 0;
     std::string failed;
@@ -169,9 +204,10 @@ int main(int argc, char** argv) {
       return 1;
     }
     std::printf(
-        "lstdq 200000 samples, %d thread(s): %.4f s, CPU %.4f s (relative error %.1e, weights "
+        "lstdq 200000 samples, %d thread(s)%s: %.4f s, CPU %.4f s (relative error %.1e, weights "
         "%016llx)\n",
-        threads, t, cpu_s, rel, static_cast<unsigned long long>(bits));
+        o.threads, o.row_slabs ? "" : " in sample order", t, cpu_s, rel,
+        static_cast<unsigned long long>(bits));
     if (threads == cores) break;
   }
   if (solve_only) return 0;
