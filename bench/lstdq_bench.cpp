@@ -89,7 +89,9 @@ std::uint64_t fingerprint(const Eigen::VectorXd& w) {
 // nonzeros added into a k × k matrix, with nothing else (no next-state look-up, no greedy action,
 // no solve). The next-state rows are made beforehand and not timed.
 // grouped: the samples taken action block by action block (each block in sample order, with
-// their arrays prefetched), as the solver's row slabs take them; otherwise in sample order.
+// their arrays prefetched), so that a run of samples adds into a 36-row slab of the matrix only
+// (tried in the solver on 24 December and not kept: docs/speed-2026-12-24-lstdq.md);
+// otherwise in sample order.
 double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats, bool grouped,
                      double& checksum, double& cpu_s) {
   const std::size_t n = p.size();
@@ -178,11 +180,9 @@ int main(int argc, char** argv) {
         grouped ? " by action block" : "", floor_s, floor_cpu_s, checksum);
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  // Sample order first (the row slabs off), for comparison on one thread only.
-  for (int threads : {0, 1, cores}) {
+  for (int threads : {1, cores}) {
     lspi::Options o;
-    o.threads = std::max(1, threads);
-    o.row_slabs = threads > 0;
+    o.threads = threads;
     double rel = 0;
     std::uint64_t bits = 0;
     std::string failed;
@@ -204,10 +204,9 @@ int main(int argc, char** argv) {
       return 1;
     }
     std::printf(
-        "lstdq 200000 samples, %d thread(s)%s: %.4f s, CPU %.4f s (relative error %.1e, weights "
+        "lstdq 200000 samples, %d thread(s): %.4f s, CPU %.4f s (relative error %.1e, weights "
         "%016llx)\n",
-        o.threads, o.row_slabs ? "" : " in sample order", t, cpu_s, rel,
-        static_cast<unsigned long long>(bits));
+        threads, t, cpu_s, rel, static_cast<unsigned long long>(bits));
     if (threads == cores) break;
   }
   if (solve_only) return 0;

@@ -86,11 +86,8 @@ inline void add_products(double* P, int k, const int* phi_index, const double* p
 // must be φ itself with strictly ascending indices, and only M's upper triangle is summed (the
 // caller mirrors it): ΦᵀΦ is symmetric, so half its products are repeats. distinct_rows: every
 // φ lists each feature once (see add_products).
-// `order`, when not empty, is the order in which each chunk's samples are summed (a permutation
-// of the chunk's own samples; see row_slab_order).
 template <bool kUpperOnly = false, class RowVector>
 void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool distinct_rows,
-                      const std::vector<std::int32_t>& order,
                       std::vector<std::vector<double>>& partial, std::vector<double>& M,
                       RowVector row_vector) {
   const int k = p.feature_count;
@@ -112,25 +109,13 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool dist
       const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
       for (std::size_t r0 = s0; r0 < s1; r0 += kRun) {
         const std::size_t r1 = std::min(s1, r0 + kRun);
-        for (std::size_t i = r0; i < r1; ++i) {
-          const std::size_t s = order.empty() ? i : static_cast<std::size_t>(order[i]);
-          rows[i - r0] =
-              row_vector(s, idx.data() + (i - r0) * width, val.data() + (i - r0) * width);
-          if (!order.empty()) {
-            const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
-            for (std::int64_t e = e0; e < e1; e += 8) {
-              __builtin_prefetch(p.phi_value.data() + e);
-              __builtin_prefetch(p.phi_index.data() + e);
-            }
-            __builtin_prefetch(p.phi_value.data() + e1 - 1);
-            __builtin_prefetch(p.phi_index.data() + e1 - 1);
-          }
-        }
-        for (std::size_t i = r0; i < r1; ++i) {
-          const std::size_t s = order.empty() ? i : static_cast<std::size_t>(order[i]);
+        for (std::size_t s = r0; s < r1; ++s)
+          rows[s - r0] =
+              row_vector(s, idx.data() + (s - r0) * width, val.data() + (s - r0) * width);
+        for (std::size_t s = r0; s < r1; ++s) {
           const std::int64_t e0 = p.phi_offset[s];
           add_products<kUpperOnly>(P.data(), k, p.phi_index.data() + e0, p.phi_value.data() + e0,
-                                   static_cast<int>(p.phi_offset[s + 1] - e0), rows[i - r0],
+                                   static_cast<int>(p.phi_offset[s + 1] - e0), rows[s - r0],
                                    distinct_rows);
         }
       }
@@ -269,61 +254,8 @@ Status validate(const Problem& p) {
   return ok_status();
 }
 
-// The order in which accumulate_outer sums each chunk's samples so that a run of samples adds
-// into a few rows of the matrix only (a slab that stays in a near cache, instead of the whole
-// k × k matrix: 840 kB at k = 324), or empty when φ offers no such split. Rows are cut into
-// the finest slabs such that every sample's φ lies within one slab (LSPI's per-action blocks,
-// when φ(s, a) is nonzero in action a's block only); each chunk's samples are then ordered by
-// slab, stably. Row i of a product φψᵀ only takes terms from samples whose φ holds i, all of
-// them in i's slab: every element of the matrix receives the same terms in the same order as
-// in sample order, so the sums are bit for bit the same.
-std::vector<std::int32_t> row_slab_order(const Problem& p) {
-  const int k = p.feature_count;
-  const std::size_t n = p.size();
-  // reach[i]: the highest feature of any sample whose lowest feature is i (or -1).
-  std::vector<int> reach(static_cast<std::size_t>(k), -1);
-  std::vector<int> lowest(n, -1);
-  for (std::size_t s = 0; s < n; ++s) {
-    const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
-    if (e0 == e1) continue;
-    int lo = p.phi_index[e0], hi = lo;
-    for (std::int64_t e = e0 + 1; e < e1; ++e) {
-      lo = std::min(lo, p.phi_index[e]);
-      hi = std::max(hi, p.phi_index[e]);
-    }
-    lowest[s] = lo;
-    reach[static_cast<std::size_t>(lo)] = std::max(reach[static_cast<std::size_t>(lo)], hi);
-  }
-  std::vector<int> slab_of(static_cast<std::size_t>(k));
-  int slabs = 0;
-  for (int i = 0, end = -1; i < k; ++i) {
-    if (i > end) ++slabs;  // no sample's span reaching i starts before it: a new slab
-    slab_of[static_cast<std::size_t>(i)] = slabs - 1;
-    end = std::max(end, reach[static_cast<std::size_t>(i)]);
-  }
-  if (slabs < 2) return {};
-  // A stable counting sort by slab within each chunk (samples without features go first; they
-  // add nothing).
-  std::vector<std::int32_t> order(n);
-  std::vector<std::size_t> start(static_cast<std::size_t>(slabs) + 1);
-  for (int c = 0; c < kSampleChunks; ++c) {
-    const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
-    const auto key = [&](std::size_t s) {
-      return lowest[s] < 0 ? 0 : static_cast<std::size_t>(slab_of[static_cast<std::size_t>(lowest[s])]);
-    };
-    std::fill(start.begin(), start.end(), 0);
-    for (std::size_t s = s0; s < s1; ++s) ++start[key(s) + 1];
-    start[0] = s0;
-    for (std::size_t g = 1; g < start.size(); ++g) start[g] += start[g - 1];
-    for (std::size_t s = s0; s < s1; ++s) order[start[key(s)]++] = static_cast<std::int32_t>(s);
-  }
-  return order;
-}
-
-// The policy-independent part: C = ΦᵀΦ, b = Φᵀr, the distinct next states and the order of
-// the sums.
+// The policy-independent part: C = ΦᵀΦ, b = Φᵀr and the distinct next states.
 struct Fixed {
-  std::vector<std::int32_t> order;
   std::vector<double> C;
   bool ascending = true;  // every φ lists its features in strictly ascending order
   Eigen::VectorXd b;
@@ -339,10 +271,8 @@ struct Workspace {
   std::vector<std::vector<double>> partial;
 };
 
-Fixed fixed_part(const Problem& p, const Options& o, Workspace& ws) {
-  const int threads = o.threads;
+Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
   Fixed f;
-  if (o.row_slabs) f.order = row_slab_order(p);
   int widest = 1;
   bool ascending = true;
   for (std::size_t s = 0; s < p.size(); ++s) {
@@ -359,12 +289,12 @@ Fixed fixed_part(const Problem& p, const Options& o, Workspace& ws) {
   if (ascending) {
     // Every pair of distinct features of a sample lands above the diagonal exactly once, so the
     // mirrored sums are bit for bit what the full sum would give.
-    accumulate_outer<true>(p, widest, threads, true, f.order, ws.partial, f.C, own_row);
+    accumulate_outer<true>(p, widest, threads, true, ws.partial, f.C, own_row);
     for (int i = 0; i < k; ++i)
       for (int j = 0; j < i; ++j)
         f.C[static_cast<std::size_t>(i) * k + j] = f.C[static_cast<std::size_t>(j) * k + i];
   } else {
-    accumulate_outer(p, widest, threads, false, f.order, ws.partial, f.C, own_row);
+    accumulate_outer(p, widest, threads, false, ws.partial, f.C, own_row);
   }
   f.ascending = ascending;
   f.b = Eigen::VectorXd::Zero(k);
@@ -382,7 +312,7 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
   greedy_actions(p, fixed.next, w, o.threads, ws.distinct_best, ws.best_action, ws.next_rows);
   const NextRows& kept = ws.next_rows;
   if (kept.kept)
-    accumulate_outer(p, 1, o.threads, fixed.ascending, fixed.order, ws.partial, D,
+    accumulate_outer(p, 1, o.threads, fixed.ascending, ws.partial, D,
                      [&](std::size_t s, int*, double*) {
                        const std::int32_t j = fixed.next.slot[s];
                        if (j < 0) return Row{nullptr, nullptr, 0};
@@ -391,8 +321,7 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
                                   kept.count[static_cast<std::size_t>(j)]};
                      });
   else
-    accumulate_outer(p, p.max_next_nonzeros, o.threads, fixed.ascending, fixed.order, ws.partial,
-                     D,
+    accumulate_outer(p, p.max_next_nonzeros, o.threads, fixed.ascending, ws.partial, D,
                      [&](std::size_t s, int* idx, double* val) {
                        const std::uint16_t a = ws.best_action[s];
                        const int c =
@@ -451,7 +380,7 @@ Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, opt, ws);
+  const Fixed fixed = fixed_part(p, opt.threads, ws);
   auto s = evaluate(p, fixed, w, opt, prior, ws);
   if (s) s->iterations = 1;
   return s;
@@ -465,7 +394,7 @@ Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Op
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, opt, ws);
+  const Fixed fixed = fixed_part(p, opt.threads, ws);
   Eigen::VectorXd w = initial;
   Solution last;
   std::vector<double> changes;

@@ -48,9 +48,6 @@ struct Options {
   int max_iterations = 20;
   double ridge = 0.0;
   int threads = 1;
-  // Sum the samples slab by slab of A's rows when φ allows it (see lspi.cpp): the same bits,
-  // fewer cache misses. Off only to compare the two orders.
-  bool row_slabs = true;
 };
 
 struct Prior {
