@@ -238,7 +238,13 @@ void greedy_actions(const Problem& p, const NextStates& next, const Eigen::Vecto
     best[s] = next.slot[s] < 0 ? kAbsorbing : distinct_best[static_cast<std::size_t>(next.slot[s])];
 }
 
-Status validate(const Problem& p) {
+// What validate finds on its way that the fixed part needs.
+struct Scan {
+  int widest = 1;          // the most nonzeros of one φ (at least 1)
+  bool ascending = false;  // every φ lists its features in strictly ascending order
+};
+
+Status validate(const Problem& p, Scan& scan) {
   if (p.feature_count <= 0 || p.action_count <= 0)
     return error_status("feature and action counts must be positive");
   const std::size_t n = p.size();
@@ -246,11 +252,38 @@ Status validate(const Problem& p) {
     return error_status("sample arrays have inconsistent lengths");
   if (n == 0) return error_status("no samples");
   if (n > static_cast<std::size_t>(INT32_MAX)) return error_status("more than 2^31 - 1 samples");
-  for (int i : p.phi_index)
-    if (i < 0 || i >= p.feature_count)
-      return error_status("feature index " + std::to_string(i) + " out of range");
+  if (p.phi_offset[0] != 0 || p.phi_index.size() != p.phi_value.size() ||
+      p.phi_offset[n] != static_cast<std::int64_t>(p.phi_index.size()))
+    return error_status("feature offsets do not match the feature arrays");
+  for (std::size_t s = 0; s < n; ++s)
+    if (p.phi_offset[s + 1] < p.phi_offset[s])
+      return error_status("feature offsets decrease at sample " + std::to_string(s));
+  // One pass over the indices (9.6 MB at 200,000 samples: memory-bound, so one pass, not two)
+  // for their range and their steps down, in a loop without exits or branches that the
+  // compiler vectorises; the offender is looked for only when there is one. φ is ascending
+  // when every step down falls where a sample starts.
+  const int* index = p.phi_index.data();
+  const std::int64_t entries = p.phi_offset[n];
+  int lo = entries > 0 ? index[0] : 0, hi = lo;
+  std::int64_t steps_down = 0;
+  for (std::int64_t e = 1; e < entries; ++e) {
+    lo = std::min(lo, index[e]);
+    hi = std::max(hi, index[e]);
+    steps_down += index[e - 1] >= index[e];
+  }
+  if (lo < 0 || hi >= p.feature_count)
+    for (std::int64_t e = 0; e < entries; ++e)
+      if (index[e] < 0 || index[e] >= p.feature_count)
+        return error_status("feature index " + std::to_string(index[e]) + " out of range");
   if (!p.next_features || p.max_next_nonzeros <= 0)
     return error_status("next_features callback missing");
+  scan.widest = 1;
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
+    scan.widest = std::max(scan.widest, static_cast<int>(e1 - e0));
+    if (e0 > 0 && e0 < e1) steps_down -= index[e0 - 1] >= index[e0];
+  }
+  scan.ascending = steps_down == 0;
   return ok_status();
 }
 
@@ -271,15 +304,10 @@ struct Workspace {
   std::vector<std::vector<double>> partial;
 };
 
-Fixed fixed_part(const Problem& p, int threads, Workspace& ws) {
+Fixed fixed_part(const Problem& p, const Scan& scan, int threads, Workspace& ws) {
   Fixed f;
-  int widest = 1;
-  bool ascending = true;
-  for (std::size_t s = 0; s < p.size(); ++s) {
-    const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
-    widest = std::max(widest, static_cast<int>(e1 - e0));
-    for (std::int64_t e = e0 + 1; e < e1; ++e) ascending &= p.phi_index[e - 1] < p.phi_index[e];
-  }
+  const int widest = scan.widest;
+  const bool ascending = scan.ascending;
   const auto own_row = [&](std::size_t s, int*, double*) {
     const std::int64_t e0 = p.phi_offset[s];
     return Row{p.phi_index.data() + e0, p.phi_value.data() + e0,
@@ -374,13 +402,14 @@ void Problem::add(const int* idx, const double* val, int count, double r, bool i
 
 Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options& o,
                        const Prior* prior) {
-  if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
+  Scan scan;
+  if (Status v = validate(p, scan); !v) return Result<Solution>::failure(v.error());
   if (w.size() != p.feature_count)
     return Result<Solution>::failure("policy weights have the wrong dimension");
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, opt.threads, ws);
+  const Fixed fixed = fixed_part(p, scan, opt.threads, ws);
   auto s = evaluate(p, fixed, w, opt, prior, ws);
   if (s) s->iterations = 1;
   return s;
@@ -388,13 +417,14 @@ Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options
 
 Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Options& o,
                       const Prior* prior) {
-  if (Status v = validate(p); !v) return Result<Solution>::failure(v.error());
+  Scan scan;
+  if (Status v = validate(p, scan); !v) return Result<Solution>::failure(v.error());
   if (initial.size() != p.feature_count)
     return Result<Solution>::failure("initial weights have the wrong dimension");
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, opt.threads, ws);
+  const Fixed fixed = fixed_part(p, scan, opt.threads, ws);
   Eigen::VectorXd w = initial;
   Solution last;
   std::vector<double> changes;

@@ -79,6 +79,38 @@ TEST(Lstdq, RejectsMalformedProblems) {
   EXPECT_FALSE(lstdq(p, Eigen::VectorXd::Zero(2), Options{}));
 }
 
+// Offsets a caller filled in by hand, not through add(): each inconsistency is an error with
+// its reason, never a read past the arrays; a negative index among valid ones is found too.
+TEST(Lstdq, RejectsInconsistentFeatureOffsets) {
+  const auto base = [] {
+    Problem p = one_hot_problem(2, 1);
+    add_one_hot(p, 0, 0, 1.0, false, 1);
+    add_one_hot(p, 1, 0, 0.0, false, 0);
+    return p;
+  };
+  ASSERT_TRUE(lstdq(base(), Eigen::VectorXd::Zero(2), Options{}));
+  const auto error_of = [](const Problem& p) {
+    auto s = lstdq(p, Eigen::VectorXd::Zero(2), Options{});
+    return s ? std::string("accepted") : s.error();
+  };
+  Problem past_end = base();
+  past_end.phi_offset.back() = 1000;  // would read 998 entries past the arrays
+  EXPECT_NE(error_of(past_end).find("offsets do not match"), std::string::npos);
+  Problem not_from_zero = base();
+  not_from_zero.phi_offset[0] = 1;
+  EXPECT_NE(error_of(not_from_zero).find("offsets do not match"), std::string::npos);
+  Problem decreasing = base();
+  decreasing.phi_offset[1] = 3;  // {0, 3, 2}: sample 1 would end before it starts
+  EXPECT_NE(error_of(decreasing).find("offsets decrease at sample 1"), std::string::npos)
+      << error_of(decreasing);
+  Problem values_short = base();
+  values_short.phi_value.pop_back();
+  EXPECT_NE(error_of(values_short).find("offsets do not match"), std::string::npos);
+  Problem negative = base();
+  negative.phi_index[1] = -3;
+  EXPECT_NE(error_of(negative).find("feature index -3 out of range"), std::string::npos);
+}
+
 // The chain walk: actions L (0) and R (1) move one state with probability 0.9, the other way
 // otherwise; the ends bounce. Reward 1 on entering a rewarded state.
 struct Chain {
