@@ -2,7 +2,8 @@
 // thread and on all cores (best of 5), checked against the reference answer; and the time of one
 // LSPI iteration at 1,000,000 samples (the set repeated five times). Beside them, the floor: only
 // the scattered adds an LSTDQ solve cannot avoid (ΦᵀΦ's upper triangle and Φᵀ Φ′, one product
-// added per pair of nonzeros, with φ(s′, π(s′)) made beforehand), into one zeroed matrix.
+// added per pair of nonzeros, with φ(s′, π(s′)) made beforehand), into one zeroed matrix, in
+// sample order and in three orders that keep a run of samples in a few rows of the matrix.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,6 +13,7 @@
 #include <ctime>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "support/lstdq_synthetic.hpp"
@@ -39,68 +41,82 @@ double best_of(int n, F&& f, double* cpu_s = nullptr) {
 }
 
 // FNV-1a of the weights' bytes: equal fingerprints, equal bits (compares builds in one line).
-std::uint64_t fingerprint(const Eigen::VectorXd& w) {
+std::uint64_t fingerprint(const double* x, std::size_t count) {
   std::uint64_t h = 1469598103934665603ULL;
-  const auto* b = reinterpret_cast<const unsigned char*>(w.data());
-  for (std::size_t i = 0; i < sizeof(double) * static_cast<std::size_t>(w.size()); ++i)
-    h = (h ^ b[i]) * 1099511628211ULL;
+  const auto* b = reinterpret_cast<const unsigned char*>(x);
+  for (std::size_t i = 0; i < sizeof(double) * count; ++i) h = (h ^ b[i]) * 1099511628211ULL;
   return h;
 }
 
+// The samples' nonzeros and their next-state rows φ(s′, π(s′)), flat, in the order the floor
+// adds them.
+struct FloorSamples {
+  std::vector<std::int64_t> offset{0}, next_offset{0};
+  std::vector<int> index, next_index;
+  std::vector<double> value, next_value;
+};
+
 // The timed part of the floor, a function of its own so that `valgrind --tool=callgrind` counts
 // its instructions apart from the set-up. `order`: the samples in the order to add them (all of
-// them, each once).
-[[gnu::noinline]] void scatter_adds(const lspi::Problem& p, const std::vector<std::int32_t>& order,
-                                    bool prefetch,
-                                    const std::vector<std::int64_t>& next_offset,
-                                    const std::vector<int>& next_index,
-                                    const std::vector<double>& next_value, std::vector<double>& M) {
-  const int k = p.feature_count;
+// them, each once); with `prefetch`, the lines of the sample eight ahead are asked for first
+// (taken out of order, the arrays are no longer a stream the hardware prefetches).
+[[gnu::noinline]] void scatter_adds(const FloorSamples& f, int k,
+                                    const std::vector<std::int32_t>& order, bool prefetch,
+                                    std::vector<double>& M) {
   std::fill(M.begin(), M.end(), 0.0);
   for (std::size_t i = 0; i < order.size(); ++i) {
     const auto s = static_cast<std::size_t>(order[i]);
-    // Taken out of sample order, the samples' arrays are no longer read in a stream the
-    // hardware prefetches: their lines are asked for eight samples ahead.
     if (prefetch && i + 8 < order.size()) {
-      const auto f = static_cast<std::size_t>(order[i + 8]);
-      for (const std::int64_t at : {p.phi_offset[f], p.phi_offset[f + 1] - 1}) {
-        __builtin_prefetch(p.phi_index.data() + at);
-        __builtin_prefetch(p.phi_value.data() + at);
+      const auto t = static_cast<std::size_t>(order[i + 8]);
+      for (const std::int64_t at : {f.offset[t], f.offset[t + 1] - 1}) {
+        __builtin_prefetch(f.index.data() + at);
+        __builtin_prefetch(f.value.data() + at);
       }
-      __builtin_prefetch(p.phi_value.data() + p.phi_offset[f] + 8);
-      for (const std::int64_t at : {next_offset[f], next_offset[f + 1] - 1}) {
-        __builtin_prefetch(next_index.data() + at);
-        __builtin_prefetch(next_value.data() + at);
+      __builtin_prefetch(f.value.data() + f.offset[t] + 8);
+      for (const std::int64_t at : {f.next_offset[t], f.next_offset[t + 1] - 1}) {
+        __builtin_prefetch(f.next_index.data() + at);
+        __builtin_prefetch(f.next_value.data() + at);
       }
-      __builtin_prefetch(next_value.data() + next_offset[f] + 8);
+      __builtin_prefetch(f.next_value.data() + f.next_offset[t] + 8);
     }
-    const std::int64_t e0 = p.phi_offset[s], e1 = p.phi_offset[s + 1];
-    const std::int64_t f0 = next_offset[s], f1 = next_offset[s + 1];
+    const std::int64_t e0 = f.offset[s], e1 = f.offset[s + 1];
+    const std::int64_t n0 = f.next_offset[s], n1 = f.next_offset[s + 1];
     for (std::int64_t e = e0; e < e1; ++e) {
-      const double u = p.phi_value[e];
-      double* row = M.data() + static_cast<std::size_t>(p.phi_index[e]) * k;
-      for (std::int64_t q = e; q < e1; ++q) row[p.phi_index[q]] += u * p.phi_value[q];
-      for (std::int64_t q = f0; q < f1; ++q) row[next_index[q]] -= u * next_value[q];
+      const double u = f.value[e];
+      double* row = M.data() + static_cast<std::size_t>(f.index[e]) * k;
+      for (std::int64_t q = e; q < e1; ++q) row[f.index[q]] += u * f.value[q];
+      for (std::int64_t q = n0; q < n1; ++q) row[f.next_index[q]] -= u * f.next_value[q];
     }
   }
 }
 
+// The orders the floor is measured in. By action block: a run of samples adds into one 36-row
+// slab of the matrix (93 kB) only; by block pair (a, π(s′)): into one 36 × 36 block of ΦᵀΦ and one
+// of ΦᵀΦ′ (10 kB each, L1-resident). Either through an order array over the arrays in sample
+// order (prefetched), as a solver would read the caller's arrays, or with the arrays copied
+// into that order beforehand (not timed), which shows what the matrix's locality alone is worth.
+// By block pair the floor's matrix has other bits: it holds ΦᵀΦ and ΦᵀΦ′ in one, and a diagonal
+// block takes ΦᵀΦ's terms from samples of every pair (the solver keeps ΦᵀΦ′ apart, where the
+// pair order would keep the bits).
+enum class FloorOrder { kSample, kBlockInPlace, kBlockCopied, kPairCopied };
+
 // The floor of one solve's accumulation on one thread: the products of every sample's pairs of
 // nonzeros added into a k × k matrix, with nothing else (no next-state look-up, no greedy action,
 // no solve). The next-state rows are made beforehand and not timed.
-// grouped: the samples taken action block by action block (each block in sample order, with
-// their arrays prefetched), so that a run of samples adds into a 36-row slab of the matrix only
-// (tried in the solver on 24 December and not kept: docs/speed-2026-12-24-lstdq.md);
-// otherwise in sample order.
-double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats, bool grouped,
-                     double& checksum, double& cpu_s) {
+// `bits`: the fingerprint of the matrix (by action block each element's terms still come in
+// sample order, so the bits are those of sample order).
+double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats,
+                     FloorOrder how, std::uint64_t& bits, double& cpu_s) {
   const std::size_t n = p.size();
   const int k = p.feature_count;
-  std::vector<std::int64_t> next_offset{0};
-  std::vector<int> next_index;
-  std::vector<double> next_value;
+  const int block = k / p.action_count;
+  FloorSamples f;
+  f.index = p.phi_index;
+  f.value = p.phi_value;
+  f.offset = p.phi_offset;
   std::vector<int> idx(static_cast<std::size_t>(p.max_next_nonzeros));
   std::vector<double> val(idx.size());
+  std::vector<int> pair(n);  // a · (actions + 1) + π(s′), or + actions when absorbing
   for (std::size_t s = 0; s < n; ++s) {
     int best = 0;
     double best_q = -INFINITY;
@@ -112,28 +128,50 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
     }
     const int c =
         p.absorbing[s] ? 0 : p.next_features(p.next_state[s], best, idx.data(), val.data());
-    next_index.insert(next_index.end(), idx.begin(), idx.begin() + c);
-    next_value.insert(next_value.end(), val.begin(), val.begin() + c);
-    next_offset.push_back(static_cast<std::int64_t>(next_index.size()));
+    f.next_index.insert(f.next_index.end(), idx.begin(), idx.begin() + c);
+    f.next_value.insert(f.next_value.end(), val.begin(), val.begin() + c);
+    f.next_offset.push_back(static_cast<std::int64_t>(f.next_index.size()));
+    if (p.phi_offset[s] == p.phi_offset[s + 1] ||
+        p.phi_index[static_cast<std::size_t>(p.phi_offset[s + 1] - 1)] / block !=
+            p.phi_index[static_cast<std::size_t>(p.phi_offset[s])] / block) {
+      std::fprintf(stderr, "bench_lstdq: sample %zu is not in one action block\n", s);
+      std::exit(1);
+    }
+    const int a = p.phi_index[static_cast<std::size_t>(p.phi_offset[s])] / block;
+    pair[s] = a * (p.action_count + 1) + (c == 0 ? p.action_count : best);
   }
-  std::vector<std::int32_t> order;
-  const int block = k / p.action_count;
-  for (int a = 0; a < (grouped ? p.action_count : 1); ++a)
-    for (std::size_t s = 0; s < n; ++s)
-      if (!grouped || (p.phi_offset[s] < p.phi_offset[s + 1] &&
-                       p.phi_index[static_cast<std::size_t>(p.phi_offset[s])] / block == a))
-        order.push_back(static_cast<std::int32_t>(s));
-  if (order.size() != n) {
-    std::fprintf(stderr, "bench_lstdq: samples are not in one action block each\n");
-    std::exit(1);
+  // A stable order by action block or by block pair.
+  std::vector<std::int32_t> order(n);
+  for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
+  if (how != FloorOrder::kSample) {
+    const bool by_pair = how == FloorOrder::kPairCopied;
+    std::stable_sort(order.begin(), order.end(), [&](std::int32_t x, std::int32_t y) {
+      const int kx = pair[static_cast<std::size_t>(x)], ky = pair[static_cast<std::size_t>(y)];
+      return by_pair ? kx < ky : kx / (p.action_count + 1) < ky / (p.action_count + 1);
+    });
+  }
+  if (how == FloorOrder::kBlockCopied || how == FloorOrder::kPairCopied) {
+    FloorSamples g;
+    for (const std::int32_t t : order) {
+      const auto s = static_cast<std::size_t>(t);
+      g.index.insert(g.index.end(), f.index.begin() + f.offset[s], f.index.begin() + f.offset[s + 1]);
+      g.value.insert(g.value.end(), f.value.begin() + f.offset[s], f.value.begin() + f.offset[s + 1]);
+      g.offset.push_back(static_cast<std::int64_t>(g.index.size()));
+      g.next_index.insert(g.next_index.end(), f.next_index.begin() + f.next_offset[s],
+                          f.next_index.begin() + f.next_offset[s + 1]);
+      g.next_value.insert(g.next_value.end(), f.next_value.begin() + f.next_offset[s],
+                          f.next_value.begin() + f.next_offset[s + 1]);
+      g.next_offset.push_back(static_cast<std::int64_t>(g.next_index.size()));
+    }
+    f = std::move(g);
+    for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
   }
   std::vector<double> M(static_cast<std::size_t>(k) * k);
   return best_of(
       repeats,
       [&] {
-        scatter_adds(p, order, grouped, next_offset, next_index, next_value, M);
-        checksum = 0;
-        for (double x : M) checksum += x;
+        scatter_adds(f, k, order, how == FloorOrder::kBlockInPlace, M);
+        bits = fingerprint(M.data(), M.size());
       },
       &cpu_s);
 }
@@ -170,14 +208,20 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_lstdq: %s\n", data.error().c_str());
     return 1;
   }
-  for (const bool grouped : {false, true}) {
-    double checksum = 0, floor_cpu_s = 0;
-    const double floor_s = scatter_floor(data->problem, data->policy_weights, repeats, grouped,
-                                         checksum, floor_cpu_s);
+  const std::pair<FloorOrder, const char*> floors[] = {
+      {FloorOrder::kSample, "in sample order"},
+      {FloorOrder::kBlockInPlace, "by action block, read in place"},
+      {FloorOrder::kBlockCopied, "by action block, copied into that order"},
+      {FloorOrder::kPairCopied, "by block pair (a, pi(s')), copied into that order"}};
+  for (const auto& [how, name] : floors) {
+    std::uint64_t bits = 0;
+    double floor_cpu_s = 0;
+    const double floor_s =
+        scatter_floor(data->problem, data->policy_weights, repeats, how, bits, floor_cpu_s);
     std::printf(
-        "floor%s: the scattered adds alone, 200000 samples, 1 thread: %.4f s, CPU %.4f s "
-        "(checksum %.3e)\n",
-        grouped ? " by action block" : "", floor_s, floor_cpu_s, checksum);
+        "floor %s: the scattered adds alone, 200000 samples, 1 thread: %.4f s, CPU %.4f s "
+        "(matrix %016llx)\n",
+        name, floor_s, floor_cpu_s, static_cast<unsigned long long>(bits));
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (int threads : {1, cores}) {
@@ -196,7 +240,7 @@ int main(int argc, char** argv) {
             return;
           }
           rel = (s->weights - data->reference_weights).norm() / data->reference_weights.norm();
-          bits = fingerprint(s->weights);
+          bits = fingerprint(s->weights.data(), static_cast<std::size_t>(s->weights.size()));
         },
         &cpu_s);
     if (!failed.empty()) {
