@@ -105,8 +105,8 @@ enum class FloorOrder { kSample, kBlockInPlace, kBlockCopied, kPairCopied };
 // no solve). The next-state rows are made beforehand and not timed.
 // `bits`: the fingerprint of the matrix (by action block each element's terms still come in
 // sample order, so the bits are those of sample order).
-double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats,
-                     FloorOrder how, std::uint64_t& bits, double& cpu_s) {
+double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repeats, FloorOrder how,
+                     std::uint64_t& bits, double& cpu_s) {
   const std::size_t n = p.size();
   const int k = p.feature_count;
   const int block = k / p.action_count;
@@ -154,8 +154,10 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
     FloorSamples g;
     for (const std::int32_t t : order) {
       const auto s = static_cast<std::size_t>(t);
-      g.index.insert(g.index.end(), f.index.begin() + f.offset[s], f.index.begin() + f.offset[s + 1]);
-      g.value.insert(g.value.end(), f.value.begin() + f.offset[s], f.value.begin() + f.offset[s + 1]);
+      g.index.insert(g.index.end(), f.index.begin() + f.offset[s],
+                     f.index.begin() + f.offset[s + 1]);
+      g.value.insert(g.value.end(), f.value.begin() + f.offset[s],
+                     f.value.begin() + f.offset[s + 1]);
       g.offset.push_back(static_cast<std::int64_t>(g.index.size()));
       g.next_index.insert(g.next_index.end(), f.next_index.begin() + f.next_offset[s],
                           f.next_index.begin() + f.next_offset[s + 1]);
