@@ -58,15 +58,19 @@ struct FloorSamples {
 
 // The timed part of the floor, a function of its own so that `valgrind --tool=callgrind` counts
 // its instructions apart from the set-up. `order`: the samples in the order to add them (all of
-// them, each once); with `prefetch`, the lines of the sample eight ahead are asked for first
-// (taken out of order, the arrays are no longer a stream the hardware prefetches).
+// them, each once) when kOrdered, else sample order; with kPrefetch, the lines of the sample eight
+// ahead are asked for first (taken out of order, the arrays are no longer a stream the hardware
+// prefetches).
+template <bool kOrdered, bool kPrefetch>
 [[gnu::noinline]] void scatter_adds(const FloorSamples& f, int k,
-                                    const std::vector<std::int32_t>& order, bool prefetch,
+                                    const std::vector<std::int32_t>& order,
                                     std::vector<double>& M) {
   std::fill(M.begin(), M.end(), 0.0);
-  for (std::size_t i = 0; i < order.size(); ++i) {
-    const auto s = static_cast<std::size_t>(order[i]);
-    if (prefetch && i + 8 < order.size()) {
+  const std::size_t n = f.offset.size() - 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    // Sample order without an order array: the plain loop (the indirection cost ~5 %).
+    const std::size_t s = kOrdered ? static_cast<std::size_t>(order[i]) : i;
+    if (kPrefetch && i + 8 < n) {
       const auto t = static_cast<std::size_t>(order[i + 8]);
       for (const std::int64_t at : {f.offset[t], f.offset[t + 1] - 1}) {
         __builtin_prefetch(f.index.data() + at);
@@ -141,9 +145,10 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
     pair[s] = a * (p.action_count + 1) + (c == 0 ? p.action_count : best);
   }
   // A stable order by action block or by block pair.
-  std::vector<std::int32_t> order(n);
-  for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
+  std::vector<std::int32_t> order;
   if (how != FloorOrder::kSample) {
+    order.resize(n);
+    for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
     const bool by_pair = how == FloorOrder::kPairCopied;
     std::stable_sort(order.begin(), order.end(), [&](std::int32_t x, std::int32_t y) {
       const int kx = pair[static_cast<std::size_t>(x)], ky = pair[static_cast<std::size_t>(y)];
@@ -166,13 +171,16 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
       g.next_offset.push_back(static_cast<std::int64_t>(g.next_index.size()));
     }
     f = std::move(g);
-    for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
+    order.clear();
   }
   std::vector<double> M(static_cast<std::size_t>(k) * k);
   return best_of(
       repeats,
       [&] {
-        scatter_adds(f, k, order, how == FloorOrder::kBlockInPlace, M);
+        if (how == FloorOrder::kBlockInPlace)
+          scatter_adds<true, true>(f, k, order, M);
+        else
+          scatter_adds<false, false>(f, k, order, M);
         bits = fingerprint(M.data(), M.size());
       },
       &cpu_s);
