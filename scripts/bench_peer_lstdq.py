@@ -3,14 +3,19 @@
 """The peers for the LSTDQ benchmark: the same solve with scipy.sparse (CSR) and with dense numpy
 (OpenBLAS), best of 3, timed after loading: wall clock, and the process's CPU time (which a
 loaded machine inflates less; OpenBLAS's threads add theirs to the dense figure).
---sparse-only skips the dense peer (for many interleaved rounds). Usage: bench_peer_lstdq.py [DATA_DIR]
+--sparse-only skips the dense peer (for many interleaved rounds) and runs OpenBLAS on one thread. Usage: bench_peer_lstdq.py [DATA_DIR]
 (default tests/data/lstdq-synthetic, relative to the repository root)."""
-import gzip, pathlib, sys, time
-import numpy as np
-import scipy.sparse as sp
+import gzip, os, pathlib, sys, time
 
 args = [a for a in sys.argv[1:] if a != "--sparse-only"]
 sparse_only = len(args) < len(sys.argv) - 1
+# The sparse peer is the one-core comparison: OpenBLAS (np.linalg.solve) on one thread, since
+# its idle threads spin and, with a core free, added up to a third to the process's CPU time
+# (0.81 s against 0.58 s wall, 24 December). Set before numpy loads OpenBLAS.
+if sparse_only:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
+import scipy.sparse as sp
 d = args[0] if args else str(
     pathlib.Path(__file__).resolve().parent.parent / "tests" / "data" / "lstdq-synthetic")
 F = np.zeros((10000, 36))
