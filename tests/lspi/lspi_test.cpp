@@ -322,6 +322,28 @@ TEST(Lspi, FourRowsAtATimeAndKeptNextRowsLeaveTheBits) {
   EXPECT_LT((one->A - A).norm(), 1e-12 * A.norm());
 }
 
+// b = Σ φ(s) r(s) is summed inside the pass over ΦᵀΦ (on one thread all of it, else the first
+// chunk, the rest after): bit for bit the sum in sample order, for any thread count and for φ
+// in either feature order.
+TEST(Lstdq, BIsTheSumInSampleOrderForAnyThreadCount) {
+  for (const bool reversed : {false, true}) {
+    const Problem p = table_problem(NextIds::kShared, reversed, 5);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(p.feature_count);
+    for (std::size_t s = 0; s < p.size(); ++s)
+      for (auto e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
+        b[p.phi_index[e]] += p.phi_value[e] * p.reward[s];
+    for (const int threads : {1, 2, 3}) {
+      Options o;
+      o.ridge = 1e-3;
+      o.threads = threads;
+      auto one = lstdq(p, Eigen::VectorXd::Zero(p.feature_count), o);
+      ASSERT_TRUE(one) << one.error();
+      EXPECT_EQ(std::memcmp(one->b.data(), b.data(), sizeof(double) * p.feature_count), 0)
+          << "threads " << threads << ", reversed " << reversed;
+    }
+  }
+}
+
 TEST(Lspi, WarmStartFromAPriorAandB) {
   Problem p = one_hot_problem(2, 1);
   add_one_hot(p, 0, 0, 1.0, false, 0);
