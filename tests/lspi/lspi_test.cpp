@@ -79,6 +79,38 @@ TEST(Lstdq, RejectsMalformedProblems) {
   EXPECT_FALSE(lstdq(p, Eigen::VectorXd::Zero(2), Options{}));
 }
 
+// Offsets a caller filled in by hand, not through add(): each inconsistency is an error with
+// its reason, never a read past the arrays; a negative index among valid ones is found too.
+TEST(Lstdq, RejectsInconsistentFeatureOffsets) {
+  const auto base = [] {
+    Problem p = one_hot_problem(2, 1);
+    add_one_hot(p, 0, 0, 1.0, false, 1);
+    add_one_hot(p, 1, 0, 0.0, false, 0);
+    return p;
+  };
+  ASSERT_TRUE(lstdq(base(), Eigen::VectorXd::Zero(2), Options{}));
+  const auto error_of = [](const Problem& p) {
+    auto s = lstdq(p, Eigen::VectorXd::Zero(2), Options{});
+    return s ? std::string("accepted") : s.error();
+  };
+  Problem past_end = base();
+  past_end.phi_offset.back() = 1000;  // would read 998 entries past the arrays
+  EXPECT_NE(error_of(past_end).find("offsets do not match"), std::string::npos);
+  Problem not_from_zero = base();
+  not_from_zero.phi_offset[0] = 1;
+  EXPECT_NE(error_of(not_from_zero).find("offsets do not match"), std::string::npos);
+  Problem decreasing = base();
+  decreasing.phi_offset[1] = 3;  // {0, 3, 2}: sample 1 would end before it starts
+  EXPECT_NE(error_of(decreasing).find("offsets decrease at sample 1"), std::string::npos)
+      << error_of(decreasing);
+  Problem values_short = base();
+  values_short.phi_value.pop_back();
+  EXPECT_NE(error_of(values_short).find("offsets do not match"), std::string::npos);
+  Problem negative = base();
+  negative.phi_index[1] = -3;
+  EXPECT_NE(error_of(negative).find("feature index -3 out of range"), std::string::npos);
+}
+
 // The chain walk: actions L (0) and R (1) move one state with probability 0.9, the other way
 // otherwise; the ends bounce. Reward 1 on entering a rewarded state.
 struct Chain {
@@ -288,6 +320,28 @@ TEST(Lspi, FourRowsAtATimeAndKeptNextRowsLeaveTheBits) {
     A += phi * (phi - plain.gamma * next).transpose();
   }
   EXPECT_LT((one->A - A).norm(), 1e-12 * A.norm());
+}
+
+// b = Σ φ(s) r(s) is summed inside the pass over ΦᵀΦ (on one thread all of it, else the first
+// chunk, the rest after): bit for bit the sum in sample order, for any thread count and for φ
+// in either feature order.
+TEST(Lstdq, BIsTheSumInSampleOrderForAnyThreadCount) {
+  for (const bool reversed : {false, true}) {
+    const Problem p = table_problem(NextIds::kShared, reversed, 5);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(p.feature_count);
+    for (std::size_t s = 0; s < p.size(); ++s)
+      for (auto e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
+        b[p.phi_index[e]] += p.phi_value[e] * p.reward[s];
+    for (const int threads : {1, 2, 3}) {
+      Options o;
+      o.ridge = 1e-3;
+      o.threads = threads;
+      auto one = lstdq(p, Eigen::VectorXd::Zero(p.feature_count), o);
+      ASSERT_TRUE(one) << one.error();
+      EXPECT_EQ(std::memcmp(one->b.data(), b.data(), sizeof(double) * p.feature_count), 0)
+          << "threads " << threads << ", reversed " << reversed;
+    }
+  }
 }
 
 TEST(Lspi, WarmStartFromAPriorAandB) {
