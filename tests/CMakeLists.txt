@@ -86,6 +86,7 @@ activesense_test(test_tradeoff SOURCES episode/tradeoff_test.cpp LIBS as_config 
 activesense_test(test_config SOURCES config/config_test.cpp LIBS as_config)
 activesense_test(test_status SOURCES status/result_test.cpp LIBS as_base)
 activesense_test(test_random SOURCES random/rng_test.cpp LIBS as_base)
+activesense_test(test_geometry SOURCES geometry/geometry_test.cpp LIBS as_base)
 activesense_test(test_wire SOURCES wire/experiment_id_test.cpp wire/messages_test.cpp
                  wire/submission_fingerprint_test.cpp LIBS as_wire
                  LABELS services)

@@ -344,8 +344,9 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     // Both modes roll alike; they differ in how they were entered (mix_modes).
     const double slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
     const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      // A ball at rest has speed 0 without asking hypot.
-      const double speed = m(2) != 0.0 || m(3) != 0.0 ? std::hypot(m(2), m(3)) : 0.0;
+      // sqrt of the sum of squares, not hypot: a ball's speed in cm/s cannot overflow the
+      // squares, and hypot's care for that was this loop's most expensive call.
+      const double speed = std::sqrt(m(2) * m(2) + m(3) * m(3));
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - slow_down_cm_s);
         const double mean_factor = 0.5 * (speed + new_speed) / speed;
@@ -526,7 +527,7 @@ void BallPoseFilter::landmark_update(const Detection& d) {
     const double range = std::sqrt(ex * ex + ey * ey);
     // Bearing error: the angle between the expected direction and the measured one in the field.
     const double mx = cos_th_[i] * cb - sin_th_[i] * sb, my = sin_th_[i] * cb + cos_th_[i] * sb;
-    const double bearing_err = std::atan2(mx * ey - my * ex, mx * ex + my * ey);
+    const double bearing_err = atan2_near_axis(mx * ey - my * ex, mx * ex + my * ey);
     const double zr = (d.range_cm - range) / range_sd, zb = bearing_err / bearing_sd;
     const double g = norm * std::exp(-0.5 * (zr * zr + zb * zb));
     w_[i] *= (1.0 - eps) * g + outlier;

@@ -215,10 +215,10 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 137, seen 145. Most of the rest are kicks the
-// kicker's own body hid (43 trials, 14 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (21, 11 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 93 only, not a majority: at 1–1.5 m one detection is off by 11–16 cm, and
+// Measured at the defaults (200 trials): kept 142, seen 149. Most of the rest are kicks the
+// kicker's own body hid (48 trials, 13 of them kept: the ball rolls on behind it, unseen) or that
+// met our robot (21, 15 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 102 only, a bare majority: at 1–1.5 m one detection is off by 11–16 cm, and
 // the first frames after a kick lag (reported, not asserted).
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
@@ -231,8 +231,8 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
   EXPECT_GT(c.kept, c.trials * 6 / 10) << c.kept << " of " << c.trials;
 }
 
-// Measured: lost 29 watching vs 60 looking at the target goal, of 200 (2.07 times: it holds, with
-// little to spare), both judged on the decisions that end within 4 s of the kick.
+// Measured: lost 22 watching vs 63 looking at the target goal, of 200 (2.86 times), both judged on
+// the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
   const Counts& c = counts_;
   std::cout << "lost within 4 s of the kick: watching " << c.lost_watching
@@ -242,9 +242,10 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 55 of 90 kicks from 40–95 cm; 40 of 110 from 95–150 cm, not a majority (95 of 200 in
-// all): far off, four detections 12–13 cm apart in noise (range and bearing at 1.5 m) cannot show
-// 6 cm per frame of motion within five frames. Asserted where it holds, the far half reported.
+// Measured: 47 of 88 kicks from 40–95 cm (a majority with little to spare); 36 of 112 from
+// 95–150 cm, not a majority (83 of 200 in all): far off, four detections 12–13 cm apart in noise
+// (range and bearing at 1.5 m) cannot show 6 cm per frame of motion within five frames. Asserted
+// where it holds, the far half reported.
 TEST_F(KickTracking, TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cm) {
   const Counts& c = counts_;
   std::cout << "v_b > 100 cm/s within 5 frames of a watched kick: " << c.speed_seen_near << " of "

@@ -10,9 +10,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
+#include <vector>
 
 namespace activesense {
 namespace {
@@ -83,20 +86,98 @@ TEST(Rng, BelowIsTheHighWordOfOutputTimesN) {
     EXPECT_EQ(rng.below(1000), below_1000[i]) << i;
 }
 
-TEST(Rng, NormalIsBoxMullerOverTheUniforms) {
+TEST(Rng, NormalIsTheZigguratOverTheOutputs) {
   // No reference publishes normal draws for this generator; what is pinned is the documented
-  // transform (Box & Muller 1958) on the published outputs: r = √(−2 ln u₁), φ = 2π u₂, the cosine
-  // first and then the sine of the same pair. From {1, 2, 3, 4}: u₁ = 5 · 2⁻⁵³ and u₂ = 0, so
-  // the first draw is √(−2 ln(5 · 2⁻⁵³)) and the second exactly 0. libm may differ in the last
-  // bit between platforms, hence the tolerance on the others.
+  // method (Marsaglia & Tsang 2000) on the published outputs: the low byte picks the strip, bit 8
+  // the sign, the top 53 bits j the point j · x[i] · 2⁻⁵³. From {1, 2, 3, 4}: 11520 is strip 0,
+  // negative, j = 5; 0 is strip 0, +0; 1509978240 strip 128, positive, j = 737294;
+  // 1215971899390074240 strip 128, negative, j = 593736278999059 (all inside the next strip).
+  const auto& z = ziggurat::kTables;
   Rng rng = Rng::from_state({1, 2, 3, 4});
-  const double first = rng.normal();
-  EXPECT_NEAR(first, std::sqrt(-2.0 * (std::log(5.0) - 53.0 * std::log(2.0))), 1e-12);
-  EXPECT_NEAR(first, 8.381809191009182, 1e-12);
-  EXPECT_EQ(rng.normal(), 0.0);
-  const std::array<double, 4> next = {6.2393130464138, 2.742825155914183, 2.282202280012355,
-                                      0.47949124488606226};
-  for (std::size_t i = 0; i < next.size(); ++i) EXPECT_NEAR(rng.normal(), next[i], 1e-12) << i;
+  EXPECT_EQ(rng.normal(), -(5.0 * z.scale[0]));
+  const double second = rng.normal();
+  EXPECT_EQ(second, 0.0);
+  EXPECT_FALSE(std::signbit(second));
+  EXPECT_EQ(rng.normal(), 737294.0 * z.scale[128]);
+  EXPECT_EQ(rng.normal(), -(593736278999059.0 * z.scale[128]));
+  EXPECT_EQ(rng.normal(2.0, 3.0), 2.0 + 3.0 * -(593834050068499.0 * z.scale[128]));
+}
+
+TEST(Ziggurat, StripsHaveEqualAreaAndLieOnTheDensity) {
+  // The method is exact only if every strip has the same area v and the strips' corners are on
+  // f(x) = exp(-x²/2): checked against libm and erfc, independently of the compile-time
+  // arithmetic that built the tables.
+  const auto& z = ziggurat::kTables;
+  const int n = ziggurat::kLayers;
+  const double tail = std::sqrt(std::numbers::pi / 2.0) * std::erfc(ziggurat::kR / std::sqrt(2.0));
+  const double fr = std::exp(-0.5 * ziggurat::kR * ziggurat::kR);
+  EXPECT_NEAR(z.area, ziggurat::kR * fr + tail, 1e-15);
+  EXPECT_NEAR(z.area, 0.00492867323399, 5e-14);  // the paper's v for 256 strips, 12 digits
+  EXPECT_DOUBLE_EQ(z.x[0] * z.f[0], z.area);   // the base strip with its tail
+  for (int i = 1; i < n - 1; ++i) {
+    EXPECT_GT(z.x[i], z.x[i + 1]) << i;
+    EXPECT_NEAR(z.x[i] * (z.f[i + 1] - z.f[i]) / z.area, 1.0, 1e-12) << i;
+  }
+  for (int i = 1; i < n; ++i)
+    EXPECT_NEAR(z.f[i] / std::exp(-0.5 * z.x[i] * z.x[i]), 1.0, 1e-14) << i;
+  // r closes the ziggurat: the top strip, up to f(0) = 1, has the same area as the others.
+  EXPECT_NEAR(z.top_strip_area / z.area, 1.0, 1e-11);
+  EXPECT_EQ(z.x[n], 0.0);
+  EXPECT_EQ(z.f[n], 1.0);
+}
+
+// The standard normal's distribution function.
+double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
+
+TEST(Rng, NormalHasTheStandardNormalsMomentsTailsAndShape) {
+  // A fixed seed, so this is a fixed check; every bound is at about 5 standard errors (or a
+  // 1e-4 quantile), far from what a wrong strip, a missing tail or a lost sign would give.
+  constexpr int kDraws = 1 << 20;
+  Rng rng(20261224);
+  std::vector<double> z(kDraws);
+  double sum = 0.0, sum2 = 0.0, sum4 = 0.0;
+  int beyond3 = 0, beyond4 = 0, positive = 0;
+  for (double& v : z) {
+    v = rng.normal();
+    sum += v;
+    sum2 += v * v;
+    sum4 += v * v * v * v;
+    beyond3 += std::abs(v) > 3.0;
+    beyond4 += std::abs(v) > 4.0;
+    positive += v > 0.0;
+  }
+  const double n = kDraws;
+  EXPECT_NEAR(sum / n, 0.0, 5.0 / std::sqrt(n));
+  EXPECT_NEAR(sum2 / n, 1.0, 5.0 * std::sqrt(2.0 / n));
+  EXPECT_NEAR(sum4 / n, 3.0, 5.0 * std::sqrt(96.0 / n));  // E z⁴ = 3, Var z⁴ = 105 − 9
+  EXPECT_NEAR(positive / n, 0.5, 5.0 * std::sqrt(0.25 / n));
+  const auto near_binomial = [&](int count, double p) {
+    EXPECT_NEAR(count, n * p, 5.0 * std::sqrt(n * p * (1.0 - p))) << "p = " << p;
+  };
+  near_binomial(beyond3, 2.0 * normal_cdf(-3.0));  // 0.0027
+  near_binomial(beyond4, 2.0 * normal_cdf(-4.0));  // 6.3e-5: the tail beyond r = 3.65 is drawn
+  // Kolmogorov–Smirnov against Φ: √n D below 1.95 (p ≈ 0.001 for a true normal).
+  std::sort(z.begin(), z.end());
+  double d = 0.0;
+  for (int i = 0; i < kDraws; ++i) {
+    const double cdf = normal_cdf(z[i]);
+    d = std::max({d, cdf - i / n, (i + 1) / n - cdf});
+  }
+  EXPECT_LT(std::sqrt(n) * d, 1.95);
+  // χ² over 0.1-wide bins on [-4, 4] and the two tails: 81 degrees of freedom, below 130
+  // (p ≈ 0.0006 for a true normal). Fine bins see a strip's shape that KS would average out.
+  std::vector<double> edges = {-INFINITY};
+  for (int k = -40; k <= 40; ++k) edges.push_back(k / 10.0);
+  edges.push_back(INFINITY);
+  double chi2 = 0.0;
+  for (std::size_t b = 0; b + 1 < edges.size(); ++b) {
+    const auto lo = std::lower_bound(z.begin(), z.end(), edges[b]);
+    const auto hi = std::lower_bound(z.begin(), z.end(), edges[b + 1]);
+    const double expected = n * (normal_cdf(edges[b + 1]) - normal_cdf(edges[b]));
+    const double observed = static_cast<double>(hi - lo);
+    chi2 += (observed - expected) * (observed - expected) / expected;
+  }
+  EXPECT_LT(chi2, 130.0);
 }
 
 TEST(DeriveSeed, IsSplitmix64OfTheSeedMixedWithIndexThenStream) {
