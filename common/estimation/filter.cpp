@@ -261,13 +261,17 @@ void BallPoseFilter::apply_motion(Rng& rng) {
   const double dx = len > 1e-12 ? pending_.x_cm / len : 1.0;
   const double dy = len > 1e-12 ? pending_.y_cm / len : 0.0;
   const bool moved = pending_dist_cm_ > 0.0 || pending_turn_rad_ > 0.0;
+  // The same draws from a local copy of the stream, handed back after the loop: through the
+  // reference every draw loaded and stored the generator's state (the compiler cannot tell it
+  // apart from the particles' arrays); the copy's state stays in registers.
+  Rng draws = rng;
   for (int i = 0; i < particle_count(); ++i) {
     double mx = pending_.x_cm, my = pending_.y_cm, mth = pending_.theta_rad;
     if (moved) {
-      const double a = sd_along * rng.normal(), b = sd_across * rng.normal();
+      const double a = sd_along * draws.normal(), b = sd_across * draws.normal();
       mx += a * dx - b * dy;
       my += a * dy + b * dx;
-      mth += sd_head * rng.normal();
+      mth += sd_head * draws.normal();
     }
     const double c = cos_th_[i], s = sin_th_[i];
     x_[i] += c * mx - s * my;
@@ -286,6 +290,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       set_heading(i, wrap_angle(th_[i] + mth));
     }
   }
+  rng = draws;
   // Ball: constant-velocity prediction with rolling friction on the mean and white-acceleration
   // process noise on the covariance; a held ball follows each particle's grab point.
   const double dt = pending_dt_s_;
