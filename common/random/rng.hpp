@@ -104,11 +104,11 @@ constexpr double tail_area_ct(double r) {
 }
 
 struct Tables {
-  double x[kLayers + 1] = {};      // strip widths; x[0] the base strip's pseudo-width
-  double f[kLayers + 1] = {};      // f(x[i]); f[0] = f(r) too (the base strip's top is f(r))
-  double scale[kLayers] = {};      // x[i] · 2⁻⁵³: a 53-bit integer times this is x in [0, x[i])
-  double area = 0.0;               // v, each strip's
-  double top_strip_area = 0.0;     // the last strip's, from the recurrence: v if r closes it
+  double x[kLayers + 1] = {};   // strip widths; x[0] the base strip's pseudo-width
+  double f[kLayers + 1] = {};   // f(x[i]); f[0] = f(r) too (the base strip's top is f(r))
+  double scale[kLayers] = {};   // x[i] · 2⁻⁵³: a 53-bit integer times this is x in [0, x[i])
+  double area = 0.0;            // v, each strip's
+  double top_strip_area = 0.0;  // the last strip's, from the recurrence: v if r closes it
 };
 
 constexpr Tables build() {

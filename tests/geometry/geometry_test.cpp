@@ -37,9 +37,9 @@ TEST(Atan2NearAxis, WithinTwoUlpsOfLibmNearThePositiveXAxis) {
 
 TEST(Atan2NearAxis, IsLibmsAtan2OutsideItsRange) {
   constexpr double inf = std::numeric_limits<double>::infinity();
-  const double cases[][2] = {{1.0, 1.0},   {0.26, 1.0}, {1.0, -1.0}, {-1.0, -1.0}, {0.0, -1.0},
-                             {-0.0, -1.0}, {1.0, 0.0},  {0.0, 0.0},  {1.0, inf},   {inf, inf},
-                             {-inf, 1.0},  {3.0, -1e-300}};
+  const double cases[][2] = {{1.0, 1.0},  {0.26, 1.0},  {1.0, -1.0}, {-1.0, -1.0},
+                             {0.0, -1.0}, {-0.0, -1.0}, {1.0, 0.0},  {0.0, 0.0},
+                             {1.0, inf},  {inf, inf},   {-inf, 1.0}, {3.0, -1e-300}};
   for (const auto& c : cases) EXPECT_EQ(atan2_near_axis(c[0], c[1]), std::atan2(c[0], c[1]));
   EXPECT_TRUE(std::isnan(atan2_near_axis(NAN, 1.0)));
   EXPECT_TRUE(std::isnan(atan2_near_axis(0.1, NAN)));

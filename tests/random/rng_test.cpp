@@ -113,7 +113,7 @@ TEST(Ziggurat, StripsHaveEqualAreaAndLieOnTheDensity) {
   const double fr = std::exp(-0.5 * ziggurat::kR * ziggurat::kR);
   EXPECT_NEAR(z.area, ziggurat::kR * fr + tail, 1e-15);
   EXPECT_NEAR(z.area, 0.00492867323399, 5e-14);  // the paper's v for 256 strips, 12 digits
-  EXPECT_DOUBLE_EQ(z.x[0] * z.f[0], z.area);   // the base strip with its tail
+  EXPECT_DOUBLE_EQ(z.x[0] * z.f[0], z.area);     // the base strip with its tail
   for (int i = 1; i < n - 1; ++i) {
     EXPECT_GT(z.x[i], z.x[i + 1]) << i;
     EXPECT_NEAR(z.x[i] * (z.f[i + 1] - z.f[i]) / z.area, 1.0, 1e-12) << i;
