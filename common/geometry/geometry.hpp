@@ -22,7 +22,8 @@ inline double wrap_angle(double a) {
 }
 
 // atan2(y, x), by atan's Taylor series in t = y / x when the angle is within atan(1/4) of the
-// +x axis: the particle filter's bearing errors, nearly all small, at a fifth of libm's cost.
+// +x axis: the particle filter's bearing errors, nearly all small (glibc's atan2 took ~140
+// instructions a call there, callgrind).
 // 13 terms leave a remainder below t²⁷/27 < 6e-18 there, under a quarter ulp; the evaluation
 // adds a few ulps at most (tests/geometry). Anywhere else: std::atan2.
 inline double atan2_near_axis(double y, double x) {
