@@ -261,13 +261,17 @@ void BallPoseFilter::apply_motion(Rng& rng) {
   const double dx = len > 1e-12 ? pending_.x_cm / len : 1.0;
   const double dy = len > 1e-12 ? pending_.y_cm / len : 0.0;
   const bool moved = pending_dist_cm_ > 0.0 || pending_turn_rad_ > 0.0;
+  // The same draws from a local copy of the stream, handed back after the loop: through the
+  // reference every draw loaded and stored the generator's state (the compiler cannot tell it
+  // apart from the particles' arrays); the copy's state stays in registers.
+  Rng draws = rng;
   for (int i = 0; i < particle_count(); ++i) {
     double mx = pending_.x_cm, my = pending_.y_cm, mth = pending_.theta_rad;
     if (moved) {
-      const double a = sd_along * rng.normal(), b = sd_across * rng.normal();
+      const double a = sd_along * draws.normal(), b = sd_across * draws.normal();
       mx += a * dx - b * dy;
       my += a * dy + b * dx;
-      mth += sd_head * rng.normal();
+      mth += sd_head * draws.normal();
     }
     const double c = cos_th_[i], s = sin_th_[i];
     x_[i] += c * mx - s * my;
@@ -286,6 +290,7 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       set_heading(i, wrap_angle(th_[i] + mth));
     }
   }
+  rng = draws;
   // Ball: constant-velocity prediction with rolling friction on the mean and white-acceleration
   // process noise on the covariance; a held ball follows each particle's grab point.
   const double dt = pending_dt_s_;
@@ -344,8 +349,9 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     // Both modes roll alike; they differ in how they were entered (mix_modes).
     const double slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
     const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      // A ball at rest has speed 0 without asking hypot.
-      const double speed = m(2) != 0.0 || m(3) != 0.0 ? std::hypot(m(2), m(3)) : 0.0;
+      // sqrt of the sum of squares, not hypot: a ball's speed in cm/s cannot overflow the
+      // squares, and hypot's care for that was this loop's most expensive call.
+      const double speed = std::sqrt(m(2) * m(2) + m(3) * m(3));
       if (speed > 0.0) {
         const double new_speed = std::max(0.0, speed - slow_down_cm_s);
         const double mean_factor = 0.5 * (speed + new_speed) / speed;
@@ -526,7 +532,7 @@ void BallPoseFilter::landmark_update(const Detection& d) {
     const double range = std::sqrt(ex * ex + ey * ey);
     // Bearing error: the angle between the expected direction and the measured one in the field.
     const double mx = cos_th_[i] * cb - sin_th_[i] * sb, my = sin_th_[i] * cb + cos_th_[i] * sb;
-    const double bearing_err = std::atan2(mx * ey - my * ex, mx * ex + my * ey);
+    const double bearing_err = atan2_near_axis(mx * ey - my * ex, mx * ex + my * ey);
     const double zr = (d.range_cm - range) / range_sd, zb = bearing_err / bearing_sd;
     const double g = norm * std::exp(-0.5 * (zr * zr + zb * zb));
     w_[i] *= (1.0 - eps) * g + outlier;
