@@ -146,6 +146,8 @@ activesense_test(test_learner_rooms SOURCES learner/lease_scheduler_test.cpp
                  as_episode_wire LABELS services)
 activesense_test(test_secure_mode SOURCES services/secure_mode_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 PkgConfig::HTTPLIB LABELS services)
+activesense_test(test_worker_identity SOURCES services/worker_identity_test.cpp
+                 LIBS as_learner as_episode_wire SQLite::SQLite3 PkgConfig::HTTPLIB LABELS services)
 activesense_test(test_isolation SOURCES services/isolation_test.cpp
                  LIBS as_episode_wire SQLite::SQLite3 LABELS services)
 activesense_test(test_learner_service SOURCES services/learner_service_test.cpp

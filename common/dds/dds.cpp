@@ -352,10 +352,10 @@ Result<Handle> partition_group(Participant& p, const std::string& partition, boo
 }
 }  // namespace
 
-const std::string* WriterPartitions::find(dds_entity_t reader, dds_instance_handle_t publication) {
-  if (auto it = known_.find(publication); it != known_.end()) return &it->second;
+std::optional<std::string> WriterPartitions::discover(dds_entity_t reader,
+                                                      dds_instance_handle_t publication) {
   dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, publication);
-  if (e == nullptr) return nullptr;
+  if (e == nullptr) return std::nullopt;
   std::string first;
   uint32_t n = 0;
   char** names = nullptr;
@@ -366,8 +366,47 @@ const std::string* WriterPartitions::find(dds_entity_t reader, dds_instance_hand
     dds_free(names);
   }
   dds_builtintopic_free_endpoint(e);
-  if (known_.size() >= kMaxWriters) known_.clear();
-  return &known_.emplace(publication, std::move(first)).first->second;
+  return first;
+}
+
+void WriterPartitions::keep(dds_instance_handle_t publication, const std::string& partition) {
+  if (!known_.emplace(publication, partition).second) return;
+  order_.push_back(publication);
+  while (order_.size() > kMaxWriters) {
+    known_.erase(order_.front());
+    order_.pop_front();
+  }
+}
+
+std::optional<std::string> WriterPartitions::find(dds_entity_t reader,
+                                                  dds_instance_handle_t publication) {
+  std::lock_guard lock(mutex_);
+  if (auto it = known_.find(publication); it != known_.end()) return it->second;
+  auto found = discover(reader, publication);
+  if (found) keep(publication, *found);
+  return found;
+}
+
+std::vector<dds_instance_handle_t> WriterPartitions::matched(dds_entity_t reader) {
+  // The count may grow between the calls: ask again with room for more.
+  std::vector<dds_instance_handle_t> handles(16);
+  for (;;) {
+    const dds_return_t n = dds_get_matched_publications(reader, handles.data(), handles.size());
+    if (n < 0) return {};
+    if (static_cast<std::size_t>(n) <= handles.size()) {
+      handles.resize(static_cast<std::size_t>(n));
+      return handles;
+    }
+    handles.resize(static_cast<std::size_t>(n) + 16);
+  }
+}
+
+void WriterPartitions::learn(dds_entity_t reader) {
+  const auto handles = matched(reader);
+  std::lock_guard lock(mutex_);
+  for (const dds_instance_handle_t h : handles)
+    if (known_.count(h) == 0)
+      if (auto found = discover(reader, h)) keep(h, *found);
 }
 
 Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
@@ -407,11 +446,21 @@ Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
   if (on_data) {
     on_data->published.store(true, std::memory_order_release);
     l = dds_create_listener(on_data);
-    dds_lset_data_available(l, [](dds_entity_t reader, void* arg) {
-      auto* context = static_cast<ListenerContext*>(arg);
-      if (context->published.load(std::memory_order_acquire)) context->on_data(reader);
-      context->finished.fetch_add(1, std::memory_order_release);
-    });
+    if (on_data->on_data)
+      dds_lset_data_available(l, [](dds_entity_t reader, void* arg) {
+        auto* context = static_cast<ListenerContext*>(arg);
+        if (context->published.load(std::memory_order_acquire)) context->on_data(reader);
+        context->finished.fetch_add(1, std::memory_order_release);
+      });
+    // Cyclone matches a writer before it delivers the writer's first sample, so the sender of
+    // every sample is recorded before the sample can be taken.
+    if (on_data->senders != nullptr)
+      dds_lset_subscription_matched(
+          l, [](dds_entity_t reader, const dds_subscription_matched_status_t, void* arg) {
+            auto* context = static_cast<ListenerContext*>(arg);
+            if (context->published.load(std::memory_order_acquire)) context->senders->learn(reader);
+            context->finished.fetch_add(1, std::memory_order_release);
+          });
   }
   const dds_entity_t r = dds_create_reader(parent, t.value(), q, l);
   if (l) dds_delete_listener(l);

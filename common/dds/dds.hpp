@@ -14,9 +14,12 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -171,34 +174,53 @@ Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
 // Likewise Cyclone returns from deleting a reader only once no callback runs; each callback ends
 // with a release increment of `finished` that the reader's owner acquires after the delete, before
 // the context is freed.
+class WriterPartitions;
 struct ListenerContext {
   std::function<void(dds_entity_t)> on_data;
+  // Told of every writer the reader matches, when it matches (SUBSCRIPTION_MATCHED).
+  WriterPartitions* senders = nullptr;
   std::atomic<bool> published{false};
   std::atomic<std::uint64_t> finished{0};
 };
-// on_data, if set, runs on Cyclone's receive thread whenever samples arrive (DATA_AVAILABLE), with
-// the reader's entity, and must outlive the reader.
+// The context's on_data, if set, runs on Cyclone's receive thread whenever samples arrive
+// (DATA_AVAILABLE), with the reader's entity; its senders, if set, learn each writer's partition
+// as the writer is matched. The context must outlive the reader.
 Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
                              const std::string& name, QosPreset qos,
-                             ListenerContext* on_data = nullptr, const std::string& partition = "");
+                             ListenerContext* context = nullptr, const std::string& partition = "");
 
 std::string error_text(dds_return_t rc);
 
 // Where a sample came from: the partition of the writer (`publication_handle` of its sample
-// info) matched by `reader`, looked up in Cyclone's discovery data once per writer and kept.
+// info) matched by a reader, read from Cyclone's discovery data once per writer and kept.
 // With DDS Security the writer's partition is what its permissions granted (access control
 // refuses a remote writer outside its grant), so the partition authenticates the sender; without
-// it, the partition is what the sender chose. Bounded: beyond kMaxWriters known writers the
-// table starts again (a look-up costs one discovery read). One owner thread at a time.
+// it, the partition is what the sender chose.
+// A reader made with this table as its context's `senders` records each writer when it is matched
+// (learn()), so a sample taken after its writer is gone (a worker that exits right after writing)
+// still has its sender: Cyclone forgets an unmatched writer's discovery data, not its samples.
+// Bounded: beyond kMaxWriters the writers recorded first are forgotten first (a writer still
+// matched is found again at the cost of one discovery read). Thread-safe: the matched listener
+// runs on Cyclone's threads.
 class WriterPartitions {
  public:
   static constexpr std::size_t kMaxWriters = 4096;
-  // The writer's partition ("" for the default one, and for a writer in several), or nullptr when
-  // the reader matches no such writer (gone before its sample was taken).
-  const std::string* find(dds_entity_t reader, dds_instance_handle_t publication);
+  // The writer's partition ("" for the default one, and for a writer in several), or nothing when
+  // the writer was never recorded and `reader` matches no such writer now.
+  std::optional<std::string> find(dds_entity_t reader, dds_instance_handle_t publication);
+  // Records every writer `reader` matches now (the matched listener calls it).
+  void learn(dds_entity_t reader);
+  // The writers `reader` matches now.
+  static std::vector<dds_instance_handle_t> matched(dds_entity_t reader);
 
  private:
+  // The partition of a matched writer from discovery data; nothing when it is not matched.
+  static std::optional<std::string> discover(dds_entity_t reader,
+                                             dds_instance_handle_t publication);
+  void keep(dds_instance_handle_t publication, const std::string& partition);  // under mutex_
+  std::mutex mutex_;
   std::map<dds_instance_handle_t, std::string> known_;
+  std::deque<dds_instance_handle_t> order_;  // known_'s keys, oldest first
 };
 
 // A writer of one generated type T.
@@ -251,11 +273,13 @@ class Reader {
   static Result<Reader> create(Participant& p, const dds_topic_descriptor_t* d,
                                const std::string& name, QosPreset qos,
                                std::function<void(dds_entity_t)> on_data = {},
-                               const std::string& partition = "") {
+                               const std::string& partition = "",
+                               WriterPartitions* senders = nullptr) {
     Reader r;
-    if (on_data) {
+    if (on_data || senders) {
       r.on_data_ = std::make_unique<ListenerContext>();
       r.on_data_->on_data = std::move(on_data);
+      r.on_data_->senders = senders;
     }
     auto h = make_reader(p, d, name, qos, r.on_data_.get(), partition);
     if (!h) return Result<Reader>::failure(h.error());
@@ -392,9 +416,10 @@ struct Topic;
 
 template <class T>
 Result<Reader<T>> open_reader(Participant& p, std::function<void(dds_entity_t)> on_data = {},
-                              const std::string& partition = "") {
+                              const std::string& partition = "",
+                              WriterPartitions* senders = nullptr) {
   return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos,
-                           std::move(on_data), partition);
+                           std::move(on_data), partition, senders);
 }
 template <class T>
 Result<Writer<T>> open_writer(Participant& p, const std::string& partition = "") {

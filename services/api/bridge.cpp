@@ -40,9 +40,11 @@ Result<std::unique_ptr<Bridge>> Bridge::create(BridgeOptions o, ResultsDb& db, M
   auto hl = dds::open_reader<activesense_msg_Heartbeat>(part, {}, wire::kLearnerPartition);
   if (!hl) return hl.error_value("DDS: ");
   b->learner_beats_ = std::move(hl.value());
-  auto hw = dds::open_reader<activesense_msg_Heartbeat>(part, {}, wire::kWorkerPartitions);
+  // Workers' beats through a reader per worker partition (service::WorkerBeats), so that no
+  // identity can displace another's.
+  auto hw = service::WorkerBeats::open(part);
   if (!hw) return hw.error_value("DDS: ");
-  b->worker_beats_ = std::move(hw.value());
+  b->worker_beats_.emplace(std::move(hw.value()));
   auto sr = dds::open_reader<activesense_msg_ExperimentStatus>(part);
   if (!sr) return sr.error_value("DDS: ");
   b->statuses_ = std::move(sr.value());
@@ -58,7 +60,7 @@ Result<std::unique_ptr<Bridge>> Bridge::create(BridgeOptions o, ResultsDb& db, M
   auto ws = dds::WaitSet::create(part);
   if (!ws) return ws.error_value("DDS: ");
   b->waitset_ = std::make_unique<dds::WaitSet>(std::move(ws.value()));
-  for (dds_entity_t r : {b->learner_beats_.get(), b->worker_beats_.get(), b->statuses_.get(),
+  for (dds_entity_t r : {b->learner_beats_.get(), b->worker_beats_->get(), b->statuses_.get(),
                          b->reports_.get(), b->evaluations_.get()})
     if (Status s = b->waitset_->attach(r); !s) return s.error_value("DDS: ");
   if (Status s = b->waitset_->attach(*b->wake_); !s) return s.error_value("DDS: ");
@@ -105,74 +107,72 @@ void Bridge::read_heartbeats() {
   const double now = now_s();
   std::vector<ProcessRow> to_record;
   std::vector<std::string> refusals;
-  const auto take = [&](const dds::Reader<activesense_msg_Heartbeat>& reader, wire::Role role) {
-    return reader.take(
-        [&](const activesense_msg_Heartbeat& m, const dds_sample_info_t& info) {
-          auto h = wire::decode_heartbeat(m);
-          if (!h) {
-            metrics_->record_sample("Heartbeat", "refused");
-            return;
-          }
-          // A learner is whoever beats in the learners' partition; a worker is the worker whose
-          // partition it beats in. Anything else (a worker claiming to be a learner or another
-          // worker) is refused: assignment would hand experiments to a phantom.
-          std::string sender;
-          if (role == wire::Role::kWorker) {
-            const std::string* p = writers_.find(reader.get(), info.publication_handle);
-            sender = p ? wire::worker_of_partition(*p) : std::string();
-          }
-          if (h->role != role || (role == wire::Role::kWorker && h->process_id != sender)) {
-            metrics_->record_sample("Heartbeat", "refused");
-            std::lock_guard lock(mutex_);
-            if (refused_.size() < kMaxRefusedLogged &&
-                refused_
-                    .insert(sender + "\n" + h->process_id +
-                            (h->role == wire::Role::kLearner ? "\nL" : "\nW"))
-                    .second)
-              refusals.push_back(
-                  "refused heartbeats of '" + h->process_id + "' as a " +
-                  (h->role == wire::Role::kLearner ? "learner" : "worker") + ", sent in " +
-                  (role == wire::Role::kLearner ? std::string("the learners' partition")
-                   : sender.empty()             ? std::string("no worker's partition")
-                                                : "worker '" + sender + "''s partition") +
-                  " (logged once)");
-            return;
-          }
-          metrics_->record_sample("Heartbeat", "accepted");
-          std::lock_guard lock(mutex_);
-          auto [it, fresh] = seen_.try_emplace(h->process_id);
-          Seen& s = it->second;
-          const std::string at = now_rfc3339();
-          if (fresh) {
-            s.first_seen_s = s.rate_from_s = now;
-            s.first_seen_at = at;
-            s.rate_episodes = h->episodes_done;
-          }
-          s.role = h->role;
-          s.last_seen_s = now;
-          s.last_seen_at = at;
-          s.sequence_number = h->sequence_number;
-          s.episodes_done = h->episodes_done;
-          if (now - s.rate_from_s >= 1.0) {
-            const double done = h->episodes_done >= s.rate_episodes
-                                    ? static_cast<double>(h->episodes_done - s.rate_episodes)
-                                    : 0.0;
-            s.episodes_per_s = done / (now - s.rate_from_s);
-            s.rate_from_s = now;
-            s.rate_episodes = h->episodes_done;
-          }
-          if (now - s.last_recorded_s >= 5.0) {
-            s.last_recorded_s = now;
-            to_record.push_back({h->process_id,
-                                 h->role == wire::Role::kLearner ? "learner" : "worker",
-                                 static_cast<std::int64_t>(h->sequence_number),
-                                 static_cast<std::int64_t>(h->episodes_done), s.first_seen_at, at});
-          }
-        },
-        256);
+  // sender: the worker whose partition a worker beat came in ("" for none); unused for learners.
+  const auto handle = [&](const activesense_msg_Heartbeat& m, wire::Role role,
+                          const std::string& sender) {
+    auto h = wire::decode_heartbeat(m);
+    if (!h) {
+      metrics_->record_sample("Heartbeat", "refused");
+      return;
+    }
+    // A learner is whoever beats in the learners' partition; a worker is the worker whose
+    // partition it beats in. Anything else (a worker claiming to be a learner or another
+    // worker) is refused: assignment would hand experiments to a phantom.
+    if (h->role != role || (role == wire::Role::kWorker && h->process_id != sender)) {
+      metrics_->record_sample("Heartbeat", "refused");
+      std::lock_guard lock(mutex_);
+      if (refused_.size() < kMaxRefusedLogged &&
+          refused_
+              .insert(sender + "\n" + h->process_id +
+                      (h->role == wire::Role::kLearner ? "\nL" : "\nW"))
+              .second)
+        refusals.push_back("refused heartbeats of '" + h->process_id + "' as a " +
+                           (h->role == wire::Role::kLearner ? "learner" : "worker") + ", sent in " +
+                           (role == wire::Role::kLearner ? std::string("the learners' partition")
+                            : sender.empty()             ? std::string("no worker's partition")
+                                                         : "worker '" + sender + "''s partition") +
+                           " (logged once)");
+      return;
+    }
+    metrics_->record_sample("Heartbeat", "accepted");
+    std::lock_guard lock(mutex_);
+    auto [it, fresh] = seen_.try_emplace(h->process_id);
+    Seen& s = it->second;
+    const std::string at = now_rfc3339();
+    if (fresh) {
+      s.first_seen_s = s.rate_from_s = now;
+      s.first_seen_at = at;
+      s.rate_episodes = h->episodes_done;
+    }
+    s.role = h->role;
+    s.last_seen_s = now;
+    s.last_seen_at = at;
+    s.sequence_number = h->sequence_number;
+    s.episodes_done = h->episodes_done;
+    if (now - s.rate_from_s >= 1.0) {
+      const double done = h->episodes_done >= s.rate_episodes
+                              ? static_cast<double>(h->episodes_done - s.rate_episodes)
+                              : 0.0;
+      s.episodes_per_s = done / (now - s.rate_from_s);
+      s.rate_from_s = now;
+      s.rate_episodes = h->episodes_done;
+    }
+    if (now - s.last_recorded_s >= 5.0) {
+      s.last_recorded_s = now;
+      to_record.push_back({h->process_id, h->role == wire::Role::kLearner ? "learner" : "worker",
+                           static_cast<std::int64_t>(h->sequence_number),
+                           static_cast<std::int64_t>(h->episodes_done), s.first_seen_at, at});
+    }
   };
-  (void)take(learner_beats_, wire::Role::kLearner);
-  (void)take(worker_beats_, wire::Role::kWorker);
+  (void)learner_beats_.take(
+      [&](const activesense_msg_Heartbeat& m) { handle(m, wire::Role::kLearner, ""); }, 256);
+  const Status opened =
+      worker_beats_->take([&](const activesense_msg_Heartbeat& m, const std::string& sender) {
+        handle(m, wire::Role::kWorker, sender);
+      });
+  if (!opened)
+    if (const auto line = log_repeats_.occurred(opened.error()))
+      refusals.push_back(service::counted_line(opened.error(), *line));
   for (const std::string& r : refusals) log(r);
   for (const ProcessRow& p : to_record)
     if (Status s = db_->record_process(p); !s) log("cannot record process: " + s.error());

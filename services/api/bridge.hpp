@@ -24,15 +24,18 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <string>
 
 #include "dds/dds.hpp"
+#include "log_repeats.hpp"
 #include "metrics.hpp"
 #include "results_db.hpp"
 #include "status/result.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "worker_beats.hpp"
 
 namespace activesense::api {
 
@@ -75,8 +78,8 @@ class Bridge {
   dds::Writer<activesense_msg_Experiment> experiments_;
   dds::Writer<activesense_msg_Ack> acks_;
   dds::Reader<activesense_msg_Heartbeat> learner_beats_;  // wire::kLearnerPartition
-  dds::Reader<activesense_msg_Heartbeat> worker_beats_;   // wire::kWorkerPartitions
-  dds::WriterPartitions writers_;                         // worker heartbeats' senders
+  std::optional<service::WorkerBeats> worker_beats_;      // wire::kWorkerPartitions, per worker
+  service::LogRepeats log_repeats_;                       // worker_beats_' failures
   dds::Reader<activesense_msg_ExperimentStatus> statuses_;
   dds::Reader<activesense_msg_BatchReport> reports_;
   dds::Reader<activesense_msg_Evaluation> evaluations_;

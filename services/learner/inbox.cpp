@@ -8,13 +8,14 @@ namespace activesense::learner {
 
 const std::string& Inbox::sender_of(dds_entity_t reader, dds_instance_handle_t writer) {
   if (auto it = senders_.find(writer); it != senders_.end()) return it->second;
-  const std::string* partition = writers_.find(reader, writer);
-  std::string sender = partition ? wire::worker_of_partition(*partition) : std::string();
-  // An unknown writer (gone before its sample was taken) is not remembered: it may yet be found.
-  if (partition == nullptr) {
-    unknown_ = std::move(sender);
+  const auto partition = writers_.find(reader, writer);
+  // A writer never recorded and no longer matched (gone before the listener could record it: not
+  // seen in tests, where the matched listener always ran first) is not remembered either.
+  if (!partition) {
+    unknown_.clear();
     return unknown_;
   }
+  std::string sender = wire::worker_of_partition(*partition);
   if (senders_.size() >= dds::WriterPartitions::kMaxWriters) senders_.clear();
   return senders_.emplace(writer, std::move(sender)).first->second;
 }

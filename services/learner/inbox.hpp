@@ -62,6 +62,11 @@ class Inbox {
   // Hands the main thread's share back as spares, whose buffers Cyclone reuses.
   void recycle();
 
+  // The table of the episode reader's writers: the reader is made with it (open_reader's
+  // `senders`), so each writer's partition is recorded when it is matched and a sample of a
+  // writer gone since still names its sender.
+  dds::WriterPartitions& senders() { return writers_; }
+
   // The main thread's last look found nothing: it may sleep longer.
   bool quiet() {
     std::lock_guard lock(mutex_);

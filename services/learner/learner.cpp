@@ -77,8 +77,8 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   // Episodes and heartbeats come from every worker's partition, each telling its sender.
   auto ep = dds::open_reader<activesense_msg_EpisodeResult>(
       P, [raw = l.get()](dds_entity_t reader) { raw->inbox_.take(reader); },
-      wire::kWorkerPartitions);
-  auto hb = dds::open_reader<activesense_msg_Heartbeat>(P, {}, wire::kWorkerPartitions);
+      wire::kWorkerPartitions, &l->inbox_.senders());
+  auto hb = service::WorkerBeats::open(P);
   auto ack = dds::open_reader<activesense_msg_Ack>(P);
   auto po = dds::open_writer<activesense_msg_Policy>(P);
   auto br = dds::open_writer<activesense_msg_BatchReport>(P);
@@ -92,7 +92,7 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
     if (err) return R::failure(*err, ErrorKind::kUnavailable);
   l->experiments_in_ = std::move(e.value());
   l->episodes_in_ = std::move(ep.value());
-  l->heartbeats_in_ = std::move(hb.value());
+  l->heartbeats_in_.emplace(std::move(hb.value()));
   l->acks_in_ = std::move(ack.value());
   l->policies_out_ = std::move(po.value());
   l->reports_out_ = std::move(br.value());
@@ -102,7 +102,7 @@ Result<std::unique_ptr<Learner>> Learner::create(const Options& o) {
   auto ws = dds::WaitSet::create(P);
   if (!ws) return ws.error_value();
   l->waitset_ = std::move(ws.value());
-  for (dds_entity_t r : {l->experiments_in_.get(), l->heartbeats_in_.get()})
+  for (dds_entity_t r : {l->experiments_in_.get(), l->heartbeats_in_->get()})
     if (Status s = l->waitset_.attach(r); !s) return s.error_value();
   if (Status s = l->waitset_.attach(l->arrivals_); !s) return s.error_value();
 

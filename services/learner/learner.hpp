@@ -56,6 +56,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -65,10 +66,12 @@
 #include "experiment_run.hpp"
 #include "inbox.hpp"
 #include "lease_scheduler.hpp"
+#include "log_repeats.hpp"
 #include "store.hpp"
 #include "submission.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
+#include "worker_beats.hpp"
 
 namespace activesense::learner {
 
@@ -166,6 +169,10 @@ class Learner {
   std::filesystem::path experiment_dir(const wire::ExperimentId& id) const;
   static Status write_text(const std::filesystem::path& p, const std::string& text);
   static void log(const std::string& m);
+  // Logs what a sender can repeat at will (a rejected or unordered sample): the 1st, 10th, 100th,
+  // ... time of each message (its numbers aside), with its count (service::LogRepeats), so a flood
+  // cannot fill stderr.
+  void log_sample(const std::string& m);
 
   // Phases after training (learner_evaluation.cpp). False when the experiment has none.
   bool start_evaluation(ExperimentRun& r);
@@ -210,7 +217,8 @@ class Learner {
   dds::GuardCondition arrivals_;  // raised when the inbox turns non-empty
   dds::Reader<activesense_msg_Experiment> experiments_in_;
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
-  dds::Reader<activesense_msg_Heartbeat> heartbeats_in_;
+  std::optional<service::WorkerBeats> heartbeats_in_;  // made with the participant
+  service::LogRepeats sample_log_;                     // log_sample's counts
   dds::Reader<activesense_msg_Ack> acks_in_;
   // One writer per live worker, in that worker's order partition (wire::worker_partition).
   std::map<std::string, dds::Writer<activesense_msg_WorkOrder>> orders_out_;
@@ -236,8 +244,7 @@ class Learner {
     double batch_main_thread_s = 0;  // the main thread's part of batch_s
   };
   StageCpu stage_cpu_;
-  std::uint64_t rejected_unknown_ = 0;       // samples of no known experiment
-  dds::WriterPartitions heartbeat_writers_;  // the senders of heartbeats (main thread)
+  std::uint64_t rejected_unknown_ = 0;  // samples of no known experiment
   // Refused heartbeat claims already logged (sender, claimed id), up to a bound.
   static constexpr std::size_t kMaxRefusedHeartbeats = 1024;
   std::set<std::string> refused_heartbeats_;

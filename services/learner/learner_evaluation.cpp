@@ -53,9 +53,10 @@ Status Learner::evaluation_arrival(ExperimentRun& r, const wire::EpisodeFacts& m
   // that worker for it: another experiment's participant cannot fill this one's tables.
   if (r.require_orders && !r.evaluation->ordered_from(m.task, m.episode_index, m.worker_id)) {
     ++r.unordered;
-    log("experiment '" + r.stored.id.str() + "': not stored (late or unordered): episode " +
-        std::to_string(m.episode_index) + " of evaluation task " + std::to_string(m.task) +
-        " from worker '" + std::string(m.worker_id) + "': no order of this learner asked for it");
+    log_sample("experiment '" + r.stored.id.str() + "': not stored (late or unordered): episode " +
+               std::to_string(m.episode_index) + " of evaluation task " + std::to_string(m.task) +
+               " from worker '" + std::string(m.worker_id) +
+               "': no order of this learner asked for it");
     return ok_status();
   }
   EvaluationEpisode e;

@@ -99,7 +99,7 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
       return ok_status();
     case ExperimentRun::Verdict::kUnordered:
       ++r.unordered;
-      log("experiment '" + r.stored.id.str() + "': not stored (late or unordered): " + why);
+      log_sample("experiment '" + r.stored.id.str() + "': not stored (late or unordered): " + why);
       return ok_status();
     case ExperimentRun::Verdict::kStore:
       break;
@@ -115,14 +115,27 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
   return ok_status();
 }
 
+void Learner::log_sample(const std::string& m) {
+  // Counted by the message without its numbers: a sender choosing a new index, version or seed
+  // for each sample makes no new message (the ids in it are the run's and the sender's).
+  std::string kind;
+  kind.reserve(m.size());
+  for (const char c : m)
+    if (c < '0' || c > '9')
+      kind += c;
+    else if (kind.empty() || kind.back() != '#')
+      kind += '#';
+  if (const auto line = sample_log_.occurred(kind)) log(service::counted_line(m, *line));
+}
+
 Status Learner::reject(ExperimentRun* run, const std::string& why) {
   if (run == nullptr) {
     ++rejected_unknown_;
-    log("rejected a sample: " + why);
+    log_sample("rejected a sample: " + why);
     return ok_status();
   }
   ++run->stored.rejected;
-  log("experiment '" + run->stored.id.str() + "': rejected a sample: " + why);
+  log_sample("experiment '" + run->stored.id.str() + "': rejected a sample: " + why);
   // The status follows with the next progress report: a flood of bad samples costs no file
   // write each. The count is written whole, so a write lost with a transaction is made good by
   // the next.

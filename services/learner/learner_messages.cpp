@@ -4,6 +4,7 @@
 // decoded by the ingest.
 #include <algorithm>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "learner.hpp"
 
@@ -161,26 +162,27 @@ void Learner::take_experiments() {
 }
 
 void Learner::take_heartbeats(Clock::time_point now) {
-  heartbeats_in_.take([&](const activesense_msg_Heartbeat& m, const dds_sample_info_t& info) {
-    auto h = wire::decode_heartbeat(m);
-    if (!h) return;
-    // Only the worker whose partition it came in is heard from: one worker cannot keep another
-    // alive (or make a phantom one) to draw orders.
-    const std::string* partition =
-        heartbeat_writers_.find(heartbeats_in_.get(), info.publication_handle);
-    const std::string sender = partition ? wire::worker_of_partition(*partition) : std::string();
-    if (h->role == wire::Role::kWorker && h->process_id == sender)
-      return scheduler_.heard_from(h->process_id, now);
-    // Logged once per (sender, claim): heartbeats repeat several times a second.
-    const std::string claim = sender + "\n" + h->process_id;
-    if (refused_heartbeats_.size() < kMaxRefusedHeartbeats &&
-        refused_heartbeats_.insert(claim).second)
-      log("refused heartbeats of '" + h->process_id + "' (role " +
-          (h->role == wire::Role::kWorker ? "worker" : "learner") + ") sent by " +
-          (sender.empty() ? std::string("a writer in no worker's partition")
-                          : "worker '" + sender + "'") +
-          " (logged once)");
-  });
+  // Each worker's beats come through a reader of its partition alone (service::WorkerBeats), so
+  // no other identity can displace them.
+  const Status opened =
+      heartbeats_in_->take([&](const activesense_msg_Heartbeat& m, const std::string& sender) {
+        auto h = wire::decode_heartbeat(m);
+        if (!h) return;
+        // Only the worker whose partition it came in is heard from: one worker cannot keep another
+        // alive (or make a phantom one) to draw orders.
+        if (h->role == wire::Role::kWorker && h->process_id == sender)
+          return scheduler_.heard_from(h->process_id, now);
+        // Logged once per (sender, claim): heartbeats repeat several times a second.
+        const std::string claim = sender + "\n" + h->process_id;
+        if (refused_heartbeats_.size() < kMaxRefusedHeartbeats &&
+            refused_heartbeats_.insert(claim).second)
+          log("refused heartbeats of '" + h->process_id + "' (role " +
+              (h->role == wire::Role::kWorker ? "worker" : "learner") + ") sent by " +
+              (sender.empty() ? std::string("a writer in no worker's partition")
+                              : "worker '" + sender + "'") +
+              " (logged once)");
+      });
+  if (!opened) log_sample(opened.error());
 }
 
 const dds::Writer<activesense_msg_WorkOrder>* Learner::order_writer(const std::string& worker) {
@@ -201,9 +203,13 @@ const dds::Writer<activesense_msg_WorkOrder>* Learner::order_writer(const std::s
 void Learner::drop_silent_order_writers(Clock::time_point now) {
   // A silent worker's order writer goes; it is made again if the worker comes back.
   for (auto it = orders_out_.begin(); it != orders_out_.end();)
-    if (!scheduler_.alive(it->first, now))
+    if (!scheduler_.alive(it->first, now)) {
+      std::ostringstream m;
+      m << "worker '" << it->first << "' fell silent (no heartbeat for "
+        << options_.worker_timeout_s << " s): no orders until it beats again";
+      log(m.str());
       it = orders_out_.erase(it);
-    else
+    } else
       ++it;
 }
 

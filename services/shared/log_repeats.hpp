@@ -41,4 +41,13 @@ class LogRepeats {
   std::uint64_t overflow_ = 0;
 };
 
+// The line of a message that LogRepeats let through: the message and how often it occurred.
+inline std::string counted_line(const std::string& message, const LogRepeats::Line& line) {
+  if (line.overflow)
+    return message + " (new message " + std::to_string(line.count) + " beyond the " +
+           std::to_string(LogRepeats::kMaxDistinct) + " distinct ones counted; others not shown)";
+  if (line.count > 1) return message + " (" + std::to_string(line.count) + " times)";
+  return message;
+}
+
 }  // namespace activesense::service

@@ -183,13 +183,7 @@ class DdsLog {
     std::lock_guard lock(mutex_);
     const auto line = repeats_.occurred(message);
     if (!line) return;
-    std::cerr << service_ << ": dds: " << message;
-    if (line->overflow)
-      std::cerr << " (new message " << line->count << " beyond the " << LogRepeats::kMaxDistinct
-                << " distinct ones counted; others not shown)";
-    else if (line->count > 1)
-      std::cerr << " (" << line->count << " times)";
-    std::cerr << '\n';
+    std::cerr << service_ << ": dds: " << counted_line(message, *line) << '\n';
   }
   std::string service_;
   std::mutex mutex_;
