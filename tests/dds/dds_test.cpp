@@ -1,7 +1,9 @@
 // common/dds on a real Cyclone DDS domain (loopback): partitions keep one worker's orders from the
 // others, a reader's on_data listener takes into application-owned samples whose buffers Cyclone
-// reuses, bad partition names are refused with a message, and an operator's Cyclone configuration
-// file (--dds-config) is applied after the generated settings.
+// reuses, bad partition names are refused with a message, only a worker's own partition names a
+// worker, a writer's partition is known once it is matched (and nothing for what names no writer),
+// and an operator's Cyclone configuration file (--dds-config) is applied after the generated
+// settings.
 #include "dds/dds.hpp"
 
 #include <gtest/gtest.h>
@@ -12,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -69,6 +72,80 @@ TEST(Dds, PartitionNamesWithWildcardsAreRefused) {
   EXPECT_NE(w.error().find("wildcard"), std::string::npos) << w.error();
   // Worker ids are made safe rather than refused.
   EXPECT_EQ(wire::worker_partition("w*1?"), "activesense.worker.w_1_");
+}
+
+// The worker a partition names: only one worker_partition makes from a valid worker id; every
+// malformed partition names no one (its samples are then nobody's, and rejected).
+TEST(Dds, OnlyAWorkersOwnPartitionNamesAWorker) {
+  EXPECT_EQ(wire::worker_of_partition("activesense.worker.w1"), "w1");
+  EXPECT_EQ(wire::worker_of_partition(wire::worker_partition("worker-0")), "worker-0");
+  EXPECT_EQ(wire::worker_of_partition("activesense.worker." + std::string(128, 'a')),
+            std::string(128, 'a'));
+  for (const std::string& bad : {
+           std::string(),
+           std::string("activesense.worker."),
+           std::string("activesense.worker"),
+           std::string("activesense.workerw1"),
+           std::string("Activesense.worker.w1"),
+           std::string("activesense.role.learner"),
+           std::string("activesense.worker.../x"),
+           std::string("activesense.worker.w1/../w2"),
+           std::string("activesense.worker.*"),
+           std::string("activesense.worker.w?"),
+           std::string("activesense.worker.w1 "),
+           std::string("activesense.worker. w1"),
+           std::string("activesense.worker.-w1"),
+           std::string("activesense.worker." + std::string(129, 'a')),
+           std::string("activesense.worker." + std::string(1 << 20, 'a')),
+           std::string("activesense.worker.w1\0w2", 25),
+           std::string("activesense.worker.\0", 20),
+           std::string("activesense.worker.w\xc3\xa9"),
+           std::string("x.activesense.worker.w1"),
+       })
+    EXPECT_EQ(wire::worker_of_partition(bad), "") << "'" << bad.substr(0, 60) << "'";
+}
+
+// dds::WriterPartitions on a real domain (64, used by no other test): a writer matched by the
+// reader is known (when matched, through the listener); a handle that names no writer, a reader
+// that is no reader, and a writer in two partitions name no partition, and nothing crashes.
+TEST(Dds, WriterPartitionsNameMatchedWritersOnly) {
+  auto p = participant(64);
+  ASSERT_TRUE(p);
+  WriterPartitions table;
+  auto reader = open_reader<activesense_msg_Heartbeat>(*p, {}, wire::kWorkerPartitions, &table);
+  ASSERT_TRUE(reader) << reader.error();
+  EXPECT_FALSE(table.find(reader->get(), 0));
+  EXPECT_FALSE(table.find(reader->get(), 0x123456789abcdefULL));
+  EXPECT_FALSE(table.find(-1, 1));
+  EXPECT_FALSE(table.find(0, 1));
+  table.learn(-1);
+  table.learn(0);
+  EXPECT_TRUE(WriterPartitions::matched(-1).empty());
+  EXPECT_TRUE(WriterPartitions::matched(reader->get()).empty());
+
+  auto w1 = open_writer<activesense_msg_Heartbeat>(*p, wire::worker_partition("w1"));
+  ASSERT_TRUE(w1);
+  // A writer in two partitions (both fit the reader's pattern) is nobody's.
+  dds_qos_t* q = dds_create_qos();
+  const char* two[] = {"activesense.worker.w2", "activesense.worker.w3"};
+  dds_qset_partition(q, 2, two);
+  const dds_entity_t pub = dds_create_publisher(p->get(), q, nullptr);
+  dds_delete_qos(q);
+  ASSERT_GT(pub, 0);
+  auto topic = p->topic(&activesense_msg_Heartbeat_desc, Topic<activesense_msg_Heartbeat>::name,
+                        Topic<activesense_msg_Heartbeat>::qos);
+  ASSERT_TRUE(topic);
+  const dds_entity_t both = dds_create_writer(pub, topic.value(), nullptr, nullptr);
+  ASSERT_GT(both, 0);
+  ASSERT_TRUE(eventually([&] { return WriterPartitions::matched(reader->get()).size() == 2; }));
+  std::map<std::string, int> partitions;
+  for (const dds_instance_handle_t h : WriterPartitions::matched(reader->get())) {
+    const auto found = table.find(-1, h);  // recorded when matched: no reader needed
+    ASSERT_TRUE(found);
+    ++partitions[*found];
+  }
+  EXPECT_EQ(partitions, (std::map<std::string, int>{{"", 1}, {"activesense.worker.w1", 1}}));
+  dds_delete(pub);
 }
 
 TEST(Dds, TheListenerTakesIntoOwnedSamplesWhoseBuffersAreReused) {
