@@ -154,6 +154,31 @@ TEST(EvaluationPhase, ChecksWhatArrives) {
   EXPECT_FALSE(ph.advance(*store).value());  // three to go
 }
 
+// An evaluation episode counts only from the worker its order went to: another worker's order,
+// an index next to it, another task's same index, and names that differ slightly are no one's.
+TEST(EvaluationPhase, AResultCountsOnlyFromTheWorkerItWasOrderedFrom) {
+  Dir d;
+  auto store = EvaluationStore::open(d.db()).value();
+  auto p = EvaluationPhase::start(id("e"), tiny(), 2, *store);
+  ASSERT_TRUE(p) << p.error();
+  EvaluationPhase& ph = *p.value();
+  const auto tasks = ph.open_tasks();
+  ASSERT_GE(tasks.size(), 2u);
+  const std::uint32_t t1 = tasks[0].task->task.task, t2 = tasks[1].task->task.task;
+  // w1 holds episode 1 of the first task, w2 episode 0 of the second.
+  ph.ordered({"w1", 1, {tasks[0].first_slot + 1}});
+  ph.ordered({"w2", 2, {tasks[1].first_slot + 0}});
+  EXPECT_TRUE(ph.ordered_from(t1, 1, "w1"));
+  EXPECT_TRUE(ph.ordered_from(t2, 0, "w2"));
+  EXPECT_FALSE(ph.ordered_from(t1, 1, "w2"));  // w1's order, reported by w2
+  EXPECT_FALSE(ph.ordered_from(t2, 0, "w1"));  // w2's order, reported by w1
+  EXPECT_FALSE(ph.ordered_from(t1, 0, "w1"));  // the index beside its own
+  EXPECT_FALSE(ph.ordered_from(t2, 1, "w1"));  // its index in another task
+  for (const char* name : {"", "w", "w1 ", "W1", "w10", "../w1"})
+    EXPECT_FALSE(ph.ordered_from(t1, 1, name)) << "'" << name << "'";
+  EXPECT_FALSE(ph.ordered_from(4000000000u, 1, "w1"));  // no such task
+}
+
 TEST(EvaluationPhase, TuningMovesOnUnderTheBestSettingAndARestartResumes) {
   Dir d;
   auto store = EvaluationStore::open(d.db()).value();

@@ -44,5 +44,12 @@ TEST(LogRepeats, BeyondTheTableNewMessagesShareOneThinnedCount) {
   EXPECT_EQ(written_counts(r, "peer 8", 9).size(), 1u);  // its 10th occurrence
 }
 
+TEST(LogRepeats, TheWrittenLineSaysTheCount) {
+  EXPECT_EQ(counted_line("m", {1, false}), "m");
+  EXPECT_EQ(counted_line("m", {10, false}), "m (10 times)");
+  EXPECT_EQ(counted_line("m", {100, true}),
+            "m (new message 100 beyond the 4096 distinct ones counted; others not shown)");
+}
+
 }  // namespace
 }  // namespace activesense::service
