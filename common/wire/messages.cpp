@@ -621,6 +621,7 @@ activesense_msg_ExperimentStatus to_message(const ExperimentStatus& s) {
   m.phase = borrow_string(phase_name(s.phase).data());  // names are NUL-terminated literals
   m.phase_episodes_done = s.phase_episodes_done;
   m.phase_episodes_total = s.phase_episodes_total;
+  m.unordered_samples = s.unordered_samples;
   return m;
 }
 
@@ -674,7 +675,8 @@ Result<ExperimentStatus> decode_status(const activesense_msg_ExperimentStatus& m
                           m.attempt,
                           *phase,
                           m.phase_episodes_done,
-                          m.phase_episodes_total};
+                          m.phase_episodes_total,
+                          m.unordered_samples};
 }
 
 std::optional<activesense_msg_ExperimentStatus> to_message(const Refusal& r) {

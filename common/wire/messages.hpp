@@ -241,6 +241,7 @@ struct ExperimentStatus {
   Phase phase = Phase::kTraining;
   std::uint64_t phase_episodes_done = 0;  // <= phase_episodes_total
   std::uint64_t phase_episodes_total = 0;
+  std::uint64_t unordered_samples = 0;  // since the learner started; apart from the rejected
 };
 activesense_msg_ExperimentStatus to_message(const ExperimentStatus& s);
 activesense_msg_ExperimentStatus to_message(const ExperimentStatus&& s) = delete;

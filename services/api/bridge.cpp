@@ -203,6 +203,7 @@ void Bridge::read_statuses() {
     u.policy_version = s.policy_version;
     u.episodes_stored = static_cast<std::int64_t>(s.episodes_stored);
     u.rejected_samples = static_cast<std::int64_t>(s.rejected_samples);
+    u.unordered_samples = static_cast<std::int64_t>(s.unordered_samples);
     u.error = s.error;
     auto r = db_->apply_status(s.experiment.str(), s.learner_id, s.attempt, u);
     if (!r) {
@@ -221,7 +222,8 @@ void Bridge::read_statuses() {
       return static_cast<std::uint64_t>(now > was ? now - was : 0);
     };
     metrics_->add_episodes(grew(u.episodes_stored, before.episodes_stored),
-                           grew(u.rejected_samples, before.rejected_samples));
+                           grew(u.rejected_samples, before.rejected_samples),
+                           grew(u.unordered_samples, before.unordered_samples));
     if (wire::is_final(s.state)) notify(s.experiment.str());
   }
 }

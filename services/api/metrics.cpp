@@ -58,10 +58,12 @@ void Metrics::record_sample(const std::string& topic, const std::string& outcome
   ++samples_[labels];
 }
 
-void Metrics::add_episodes(std::uint64_t ingested, std::uint64_t rejected) {
+void Metrics::add_episodes(std::uint64_t ingested, std::uint64_t rejected,
+                           std::uint64_t unordered) {
   std::lock_guard lock(mutex_);
   episodes_ingested_ += ingested;
   episodes_rejected_ += rejected;
+  episodes_unordered_ += unordered;
 }
 
 std::string Metrics::exposition(const std::vector<Gauge>& gauges) const {
@@ -97,6 +99,10 @@ std::string Metrics::exposition(const std::vector<Gauge>& gauges) const {
   header(os, "activesense_samples_rejected_total", "counter",
          "Samples the learners reported rejected, summed over experiments.");
   os << "activesense_samples_rejected_total " << episodes_rejected_ << '\n';
+  header(os, "activesense_samples_unordered_total", "counter",
+         "Samples the learners reported asked for by no order (not stored, not rejected), summed "
+         "over experiments.");
+  os << "activesense_samples_unordered_total " << episodes_unordered_ << '\n';
   for (const Gauge& g : gauges) {
     header(os, g.name, "gauge", g.help);
     for (const auto& [labels, v] : g.samples)

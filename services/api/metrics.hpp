@@ -28,7 +28,7 @@ class Metrics {
                       double seconds);
   // outcome: accepted | duplicate | ignored | refused
   void record_sample(const std::string& topic, const std::string& outcome);
-  void add_episodes(std::uint64_t ingested, std::uint64_t rejected);
+  void add_episodes(std::uint64_t ingested, std::uint64_t rejected, std::uint64_t unordered);
   std::string exposition(const std::vector<Gauge>& gauges) const;
 
  private:
@@ -41,7 +41,7 @@ class Metrics {
   std::map<std::string, std::uint64_t> requests_;  // label text → count
   std::map<std::string, Histogram> latency_;       // route → histogram
   std::map<std::string, std::uint64_t> samples_;
-  std::uint64_t episodes_ingested_ = 0, episodes_rejected_ = 0;
+  std::uint64_t episodes_ingested_ = 0, episodes_rejected_ = 0, episodes_unordered_ = 0;
 };
 
 // A label value escaped for the exposition format (backslash, quote, newline).

@@ -63,6 +63,10 @@ CREATE TABLE tokens (
   id TEXT PRIMARY KEY, hash BLOB NOT NULL, scope TEXT NOT NULL, created_at TEXT NOT NULL,
   expires_at_s INTEGER, revoked_at TEXT) WITHOUT ROWID;
 )",
+    // 3: samples asked for by no order, apart from the rejected (ExperimentStatus).
+    R"(
+ALTER TABLE experiments ADD COLUMN unordered_samples INTEGER NOT NULL DEFAULT 0;
+)",
 };
 constexpr int kMigrationCount = sizeof(kMigrations) / sizeof(kMigrations[0]);
 static_assert(kMigrationCount == kSchemaVersion, "one migration per schema version");
@@ -70,7 +74,8 @@ static_assert(kMigrationCount == kSchemaVersion, "one migration per schema versi
 constexpr const char* kExperimentColumns =
     "seq, id, submission_id, fingerprint, name, config_json, state, phase, batches_done, "
     "batches_total, phase_episodes_done, phase_episodes_total, policy_version, episodes_stored, "
-    "rejected_samples, attempts, max_attempts, learner_id, error, created_at, started_at, "
+    "rejected_samples, unordered_samples, attempts, max_attempts, learner_id, error, created_at, "
+    "started_at, "
     "finished_at, EXISTS (SELECT 1 FROM evaluations v WHERE v.experiment_id = experiments.id)";
 
 std::string sql_with_columns(const char* head, const char* tail) {
@@ -208,6 +213,7 @@ ExperimentRow read_experiment(Query& q) {
   r.policy_version = q.col_i64(i++);
   r.episodes_stored = q.col_i64(i++);
   r.rejected_samples = q.col_i64(i++);
+  r.unordered_samples = q.col_i64(i++);
   r.attempts = q.col_i64(i++);
   r.max_attempts = q.col_i64(i++);
   r.learner_id = q.col_text(i++);
@@ -661,7 +667,7 @@ Result<ChangeOutcome> ResultsDb::apply_status(const std::string& id, const std::
   auto q = c.query(
       "UPDATE experiments SET phase = ?, batches_done = max(batches_done, ?), "
       "phase_episodes_done = ?, phase_episodes_total = ?, policy_version = max(policy_version, "
-      "?), episodes_stored = ?, rejected_samples = ?, "
+      "?), episodes_stored = ?, rejected_samples = ?, unordered_samples = ?, "
       "state = CASE WHEN ? THEN ? ELSE state END, "
       "error = CASE WHEN ? THEN ? ELSE error END, "
       "finished_at = CASE WHEN ? THEN ? ELSE finished_at END "
@@ -674,15 +680,16 @@ Result<ChangeOutcome> ResultsDb::apply_status(const std::string& id, const std::
       .i64(5, u.policy_version)
       .i64(6, u.episodes_stored)
       .i64(7, u.rejected_samples)
-      .i64(8, final_state)
-      .text(9, std::string(wire::state_name(u.state)))
-      .i64(10, final_state)
-      .text(11, u.error)
-      .i64(12, final_state)
-      .text(13, now)
-      .text(14, id)
-      .text(15, learner_id)
-      .i64(16, attempt);
+      .i64(8, u.unordered_samples)
+      .i64(9, final_state)
+      .text(10, std::string(wire::state_name(u.state)))
+      .i64(11, final_state)
+      .text(12, u.error)
+      .i64(13, final_state)
+      .text(14, now)
+      .text(15, id)
+      .text(16, learner_id)
+      .i64(17, attempt);
   if (u.state == wire::ExperimentState::kPending) return ChangeOutcome::kWrongState;
   return guarded_change(c, q, "apply status");
 }

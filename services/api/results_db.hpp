@@ -33,7 +33,7 @@
 
 namespace activesense::api {
 
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 struct ExperimentRow {
   std::int64_t seq = 0;
@@ -47,7 +47,7 @@ struct ExperimentRow {
   std::int64_t batches_done = 0, batches_total = 0;
   std::int64_t phase_episodes_done = 0, phase_episodes_total = 0;
   std::int64_t policy_version = 0;
-  std::int64_t episodes_stored = 0, rejected_samples = 0;
+  std::int64_t episodes_stored = 0, rejected_samples = 0, unordered_samples = 0;
   std::int64_t attempts = 0, max_attempts = 3;
   std::string learner_id;
   std::string error;
@@ -101,6 +101,7 @@ struct StatusUpdate {
   std::string phase;
   std::int64_t batches_done = 0, phase_episodes_done = 0, phase_episodes_total = 0;
   std::int64_t policy_version = 0, episodes_stored = 0, rejected_samples = 0;
+  std::int64_t unordered_samples = 0;
   std::string error;
 };
 

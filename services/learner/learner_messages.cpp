@@ -41,6 +41,7 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                              static_cast<std::uint64_t>(run->trainer().episodes_per_batch());
     m.phase_episodes_done = std::min(m.episodes_stored, m.phase_episodes_total);
   }
+  m.unordered_samples = run ? run->unordered : 0;
   if (run && run->evaluation && !wire::is_final(e.state)) {  // after training: its phases
     m.phase = run->evaluation->phase();
     m.phase_episodes_done = run->evaluation->episodes_done();
@@ -60,7 +61,7 @@ void Learner::publish_status(const StoredExperiment& e, const ExperimentRun* run
                             {"phase_episodes_done", m.phase_episodes_done},
                             {"phase_episodes_total", m.phase_episodes_total},
                             {"rejected_samples", m.rejected_samples},
-                            {"unordered_samples", run ? run->unordered : 0},
+                            {"unordered_samples", m.unordered_samples},
                             {"rejected_unknown_experiment", rejected_unknown_},
                             {"refused_submissions", refused_submissions_},
                             // Since the start, this learner's (not this experiment's): the costs

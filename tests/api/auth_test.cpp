@@ -357,20 +357,22 @@ TEST(ApiLimits, HeadersOverTheLimitAre431AndTheFlagIsChecked) {
   }
 }
 
-// A database an older API (schema 1, no tokens table) left is migrated forward, keeping its data.
+// A database an older API (schema 1: no tokens table, no unordered_samples column) left is migrated
+// forward, keeping its data.
 TEST(ApiAuth, ASchemaOneDatabaseIsMigratedToHoldTokens) {
   const fs::path dir = fresh_dir("auth-migrate");
   const std::string db = (dir / "results.sqlite").string();  // ApiProcess's file
   ASSERT_FALSE(make_token(db, "write").empty());
   ASSERT_TRUE(exec_sql(db,
-                       "DROP TABLE tokens; DELETE FROM schema_version WHERE version = 2; "
+                       "DROP TABLE tokens; ALTER TABLE experiments DROP COLUMN unordered_samples; "
+                       "DELETE FROM schema_version WHERE version >= 2; "
                        "INSERT INTO experiments (id, fingerprint, name, config_json, state, "
                        "batches_total, max_attempts, created_at) VALUES ('exp-0123456789ab', 'f', "
                        "'old', '{}', 'SUCCEEDED', 1, 3, '2026-01-01T00:00:00.000Z');"));
   ASSERT_EQ(count_rows(db, "schema_version"), 1);
   const std::string token = make_token(db, "read");
   ASSERT_FALSE(token.empty());
-  EXPECT_EQ(count_rows(db, "schema_version"), 2);
+  EXPECT_EQ(count_rows(db, "schema_version"), 3);
   EXPECT_EQ(count_rows(db, "tokens"), 1);
   ApiProcess api(dir, {"--domain", "106"});
   ASSERT_TRUE(api.up());
@@ -379,6 +381,10 @@ TEST(ApiAuth, ASchemaOneDatabaseIsMigratedToHoldTokens) {
   auto r = c->Get("/api/v1/experiments/exp-0123456789ab");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200) << r->body;
+  const auto j = nlohmann::json::parse(r->body, nullptr, false);
+  ASSERT_TRUE(j.is_object()) << r->body;
+  EXPECT_EQ(j["name"], "old");
+  EXPECT_EQ(j["progress"]["unordered_samples"], 0) << r->body;
 }
 
 TEST(ApiAuth, MetricsBehindAReadTokenByFlag) {

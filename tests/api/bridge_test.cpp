@@ -116,21 +116,22 @@ class FakeLearners {
     return it->second;
   }
   void status(const std::string& id, const std::string& learner, int attempt,
-              wire::ExperimentState state, int batches_done, std::uint64_t episodes = 0) {
-    const wire::ExperimentStatus s{
-        wire::ExperimentId::parse(id).value(),
-        state,
-        batches_done,
-        2,
-        batches_done,
-        episodes,
-        0,
-        "",
-        learner,
-        attempt,
-        wire::is_final(state) ? wire::Phase::kDone : wire::Phase::kTraining,
-        0,
-        0};
+              wire::ExperimentState state, int batches_done, std::uint64_t episodes = 0,
+              std::uint64_t rejected = 0, std::uint64_t unordered = 0) {
+    wire::ExperimentStatus s{wire::ExperimentId::parse(id).value(),
+                             state,
+                             batches_done,
+                             2,
+                             batches_done,
+                             episodes,
+                             rejected,
+                             "",
+                             learner,
+                             attempt,
+                             wire::is_final(state) ? wire::Phase::kDone : wire::Phase::kTraining,
+                             0,
+                             0};
+    s.unordered_samples = unordered;
     const auto m = to_message(s);
     ASSERT_TRUE(status_.write(m));
   }
@@ -191,6 +192,17 @@ TEST(ApiBridge, ClaimsStopDeletePoliciesAndAFinishedStateThatNeverChanges) {
   EXPECT_EQ(e["learner_id"], "fake-a");
   EXPECT_EQ(e["attempts"], 1);
   EXPECT_FALSE(e["started_at"].is_null());
+  // The learner's counts of what it did not store, in the experiment and in /metrics.
+  ASSERT_TRUE(eventually([&] {
+    learners.status(id, "fake-a", 1, wire::ExperimentState::kRunning, 0, 4, 3, 5);
+    return get_json(*c, path)["progress"]["unordered_samples"] == 5;
+  })) << get_json(*c, path).dump();
+  e = get_json(*c, path);
+  EXPECT_EQ(e["progress"]["episodes_stored"], 4);
+  EXPECT_EQ(e["progress"]["rejected_samples"], 3);
+  const std::string metrics = c->Get("/metrics")->body;
+  EXPECT_NE(metrics.find("activesense_samples_rejected_total 3\n"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("activesense_samples_unordered_total 5\n"), std::string::npos) << metrics;
   ASSERT_TRUE(eventually([&] {
     auto cl = learners.claim(id);
     return cl && cl->learner_id == "fake-a" && cl->attempt == 1 &&

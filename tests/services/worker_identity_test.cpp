@@ -233,6 +233,22 @@ TEST(WorkerIdentity, UnderAFloodOfForgedBeatsARealWorkerStaysLiveAndRunsTheExper
   auto forged =
       dds::open_writer<activesense_msg_Heartbeat>(*forger, wire::worker_partition("worker-0"));
   ASSERT_TRUE(forged) << forged.error();
+  // Nor may it write in a partition pattern that every worker's reader would match (common/dds
+  // refuses wildcards in writers' partitions; here past it, through Cyclone).
+  for (const char* pattern : {"activesense.worker.*", "activesense.worker.worker-?", "*"}) {
+    dds_qos_t* q = dds_create_qos();
+    dds_qset_partition1(q, pattern);
+    const dds_entity_t pub = dds_create_publisher(forger->get(), q, nullptr);
+    dds_delete_qos(q);
+    ASSERT_GT(pub, 0);
+    auto topic =
+        forger->topic(&activesense_msg_Heartbeat_desc, dds::Topic<activesense_msg_Heartbeat>::name,
+                      dds::Topic<activesense_msg_Heartbeat>::qos);
+    ASSERT_TRUE(topic);
+    const dds_entity_t w = dds_create_writer(pub, topic.value(), nullptr, nullptr);
+    EXPECT_EQ(w, DDS_RETCODE_NOT_ALLOWED_BY_SECURITY) << pattern;
+    dds_delete(pub);
+  }
   std::atomic<bool> stop{false};
   std::atomic<std::uint64_t> sent{0};
   std::thread flood([&] {

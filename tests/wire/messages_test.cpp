@@ -546,7 +546,8 @@ TEST(WireWorkOrder, RoundTripsAndRefusesMalformedForms) {
 TEST(WireStatus, RoundTripsEveryStateAndRefusesOldOrUnknownNames) {
   for (auto s : {ExperimentState::kPending, ExperimentState::kRunning, ExperimentState::kSucceeded,
                  ExperimentState::kFailed, ExperimentState::kStopped}) {
-    const ExperimentStatus st{id("exp"), s, 2, 5, 2, 120, 3, "why"};
+    ExperimentStatus st{id("exp"), s, 2, 5, 2, 120, 3, "why"};
+    st.unordered_samples = 17;
     auto back = decode_status(to_message(st));
     ASSERT_TRUE(back) << back.error();
     EXPECT_EQ(back->state, s);
@@ -554,6 +555,7 @@ TEST(WireStatus, RoundTripsEveryStateAndRefusesOldOrUnknownNames) {
     EXPECT_EQ(back->batches_total, 5);
     EXPECT_EQ(back->episodes_stored, 120u);
     EXPECT_EQ(back->rejected_samples, 3u);
+    EXPECT_EQ(back->unordered_samples, 17u);
     EXPECT_EQ(back->error, "why");
   }
   const ExperimentStatus st{id("exp"), ExperimentState::kRunning, 1, 3, 1, 0, 0, ""};
