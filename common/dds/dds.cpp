@@ -378,12 +378,19 @@ void WriterPartitions::keep(dds_instance_handle_t publication, const std::string
   }
 }
 
+// Cyclone is never called under mutex_: the listener thread that calls learn() may hold Cyclone's
+// locks, so holding mutex_ while waiting for one of them could deadlock.
 std::optional<std::string> WriterPartitions::find(dds_entity_t reader,
                                                   dds_instance_handle_t publication) {
-  std::lock_guard lock(mutex_);
-  if (auto it = known_.find(publication); it != known_.end()) return it->second;
+  {
+    std::lock_guard lock(mutex_);
+    if (auto it = known_.find(publication); it != known_.end()) return it->second;
+  }
   auto found = discover(reader, publication);
-  if (found) keep(publication, *found);
+  if (found) {
+    std::lock_guard lock(mutex_);
+    keep(publication, *found);
+  }
   return found;
 }
 
@@ -402,11 +409,20 @@ std::vector<dds_instance_handle_t> WriterPartitions::matched(dds_entity_t reader
 }
 
 void WriterPartitions::learn(dds_entity_t reader) {
-  const auto handles = matched(reader);
+  std::vector<std::pair<dds_instance_handle_t, std::string>> found;
+  {
+    const auto handles = matched(reader);
+    std::vector<dds_instance_handle_t> unknown;
+    {
+      std::lock_guard lock(mutex_);
+      for (const dds_instance_handle_t h : handles)
+        if (known_.count(h) == 0) unknown.push_back(h);
+    }
+    for (const dds_instance_handle_t h : unknown)
+      if (auto p = discover(reader, h)) found.emplace_back(h, std::move(*p));
+  }
   std::lock_guard lock(mutex_);
-  for (const dds_instance_handle_t h : handles)
-    if (known_.count(h) == 0)
-      if (auto found = discover(reader, h)) keep(h, *found);
+  for (const auto& [h, p] : found) keep(h, p);
 }
 
 Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
