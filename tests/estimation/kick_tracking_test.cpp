@@ -22,6 +22,11 @@ struct Trial {
   bool seen_every_window = true;     // the ball detected in each 0.5 s of the 2 s after the kick
   double mean_error_cm = 0.0;        // estimate vs truth over those 2 s, in the robot's frame
   bool within_at_every_mark = true;  // ... and within two diameters at each 0.5 s mark
+  // The first mark that is not (1–4: 0.5–2 s after the kick; 0: none): how far the estimate
+  // trails the ball along its path there (negative: behind it) and how far the ball is.
+  int first_off_mark = 0;
+  double off_along_path_cm = 0.0;
+  double off_range_cm = 0.0;
   bool lost = false;                 // the episode's blind-look rule fired within 4 s of the kick
   bool speed_seen = false;           // v_b > 100 cm/s within 5 frames of the kick
   // The ball's distance from the robot when the two conditions part (the landmark look begins,
@@ -155,6 +160,15 @@ Trial run_trial(std::uint64_t seed, bool watch) {
     if (after % frames_per_decision == 0) {
       t.seen_every_window &= seen_in_window;
       t.within_at_every_mark &= err_cm <= two_diameters_cm;
+      if (err_cm > two_diameters_cm && t.first_off_mark == 0) {
+        t.first_off_mark = after / frames_per_decision;
+        const double speed = w.ball.velocity_cm_s.norm();
+        const Vec2 off = pf.estimate().ball_cm - w.ball.position_cm;
+        if (speed > 0.0)
+          t.off_along_path_cm =
+              (off.x * w.ball.velocity_cm_s.x + off.y * w.ball.velocity_cm_s.y) / speed;
+        t.off_range_cm = (w.ball.position_cm - w.robot.pose.position()).norm();
+      }
       seen_in_window = false;
     }
   }
@@ -171,6 +185,9 @@ struct Counts {
   int near = 0, speed_seen_near = 0;  // kicks from 40–95 cm
   int far = 0, speed_seen_far = 0;    // kicks from 95–150 cm
   int hit_our_robot = 0, kept_of_hit = 0, hidden_by_kicker = 0, kept_of_hidden = 0;
+  // Seen in every 0.5 s but off by more than two diameters at some mark: at which mark first,
+  // and of those, how many trail the ball by more than a diameter or have it beyond 150 cm.
+  int off_though_seen = 0, off_at_mark[5] = {}, off_trailing = 0, off_beyond_150cm = 0;
 };
 
 class KickTracking : public ::testing::Test {
@@ -196,6 +213,12 @@ class KickTracking : public ::testing::Test {
       c.seen += watched.seen_every_window;
       c.kept += kept;
       c.within_at_marks += watched.seen_every_window && watched.within_at_every_mark;
+      if (watched.seen_every_window && !watched.within_at_every_mark) {
+        ++c.off_though_seen;
+        ++c.off_at_mark[watched.first_off_mark];
+        c.off_trailing += watched.off_along_path_cm < -2.0 * WorldParams{}.ball_radius_cm;
+        c.off_beyond_150cm += watched.off_range_cm > 150.0;
+      }
       c.lost_watching += watched.lost;
       c.lost_landmark += away.lost;
       if (watched.kick_range_cm < 95.0) {
@@ -218,8 +241,11 @@ Counts KickTracking::counts_;
 // Measured at the defaults (200 trials): kept 142, seen 149. Most of the rest are kicks the
 // kicker's own body hid (48 trials, 13 of them kept: the ball rolls on behind it, unseen) or that
 // met our robot (21, 15 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 102 only, a bare majority: at 1–1.5 m one detection is off by 11–16 cm, and
-// the first frames after a kick lag (reported, not asserted).
+// as well — holds in 102 only, a bare majority (reported, not asserted). Of the 98 others, 51 are
+// not seen in every 0.5 s (the kicker's body, our body); 47 are seen but off at a mark: first at
+// 0.5 s in 20 (the estimate still trailing the kick), and with the ball beyond 150 cm in 31 — the
+// ball rolls away from the robot that does not chase it here, and at 1.5–2 m one detection is off
+// by 12–16 cm, about the tolerance itself.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
@@ -227,7 +253,12 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
             << "; within 16.8 cm at every 0.5 s mark too: " << c.within_at_marks
             << "); hidden by the kicker's body " << c.hidden_by_kicker << " (kept "
             << c.kept_of_hidden << "), met our robot " << c.hit_our_robot << " (kept "
-            << c.kept_of_hit << ")\n";
+            << c.kept_of_hit << ")\n"
+            << "seen in every 0.5 s but off by more than 16.8 cm at a mark: " << c.off_though_seen
+            << "; first off at 0.5 / 1 / 1.5 / 2 s: " << c.off_at_mark[1] << " / "
+            << c.off_at_mark[2] << " / " << c.off_at_mark[3] << " / " << c.off_at_mark[4]
+            << "; there the estimate trails the ball by more than a diameter in "
+            << c.off_trailing << ", the ball is beyond 150 cm in " << c.off_beyond_150cm << "\n";
   EXPECT_GT(c.kept, c.trials * 6 / 10) << c.kept << " of " << c.trials;
 }
 
