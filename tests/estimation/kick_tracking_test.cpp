@@ -244,8 +244,8 @@ Counts KickTracking::counts_;
 // as well — holds in 102 only, a bare majority (reported, not asserted). Of the 98 others, 51 are
 // not seen in every 0.5 s (the kicker's body, our body); 47 are seen but off at a mark: first at
 // 0.5 s in 20 (the estimate still trailing the kick), and with the ball beyond 150 cm in 31 — the
-// kicked ball outruns the walking robot, and at 1.5–2 m one detection is off by 12–16 cm, about
-// the tolerance itself.
+// kicked ball outruns the walking robot, and at 1.5–2 m a detection's noise is 12–17 cm (one sd
+// along and across), near the tolerance itself.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
