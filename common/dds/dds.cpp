@@ -449,7 +449,7 @@ Result<Endpoint> make_writer(Participant& p, const dds_topic_descriptor_t* d,
 
 Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
                              const std::string& name, QosPreset preset, ListenerContext* on_data,
-                             const std::string& partition) {
+                             const std::string& partition, std::int32_t max_instances) {
   using R = Result<Endpoint>;
   auto t = p.topic(d, name, preset);
   if (!t) return R::failure(t.error());
@@ -457,6 +457,9 @@ Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
   if (!group) return R::failure(group.error());
   const dds_entity_t parent = group.value().get() > 0 ? group.value().get() : p.get();
   dds_qos_t* q = make_qos(preset);
+  // Instances bounded; samples per instance stay as the history keeps them.
+  if (max_instances > 0)
+    dds_qset_resource_limits(q, DDS_LENGTH_UNLIMITED, max_instances, DDS_LENGTH_UNLIMITED);
   // Set at creation, so no sample arrives before the listener is in place.
   dds_listener_t* l = nullptr;
   if (on_data) {

@@ -184,10 +184,14 @@ struct ListenerContext {
 };
 // The context's on_data, if set, runs on Cyclone's receive thread whenever samples arrive
 // (DATA_AVAILABLE), with the reader's entity; its senders, if set, learn each writer's partition
-// as the writer is matched. The context must outlive the reader.
+// as the writer is matched. The context must outlive the reader. max_instances > 0 bounds the
+// instances (keys) the reader keeps: with a keyed KEEP_LAST topic each key a writer invents stays
+// in the reader's cache for as long as that writer lives, taken or not, so a reader of keys that
+// others choose needs a bound (samples of further keys are then dropped).
 Result<Endpoint> make_reader(Participant& p, const dds_topic_descriptor_t* d,
                              const std::string& name, QosPreset qos,
-                             ListenerContext* context = nullptr, const std::string& partition = "");
+                             ListenerContext* context = nullptr, const std::string& partition = "",
+                             std::int32_t max_instances = 0);
 
 std::string error_text(dds_return_t rc);
 
@@ -274,14 +278,15 @@ class Reader {
                                const std::string& name, QosPreset qos,
                                std::function<void(dds_entity_t)> on_data = {},
                                const std::string& partition = "",
-                               WriterPartitions* senders = nullptr) {
+                               WriterPartitions* senders = nullptr,
+                               std::int32_t max_instances = 0) {
     Reader r;
     if (on_data || senders) {
       r.on_data_ = std::make_unique<ListenerContext>();
       r.on_data_->on_data = std::move(on_data);
       r.on_data_->senders = senders;
     }
-    auto h = make_reader(p, d, name, qos, r.on_data_.get(), partition);
+    auto h = make_reader(p, d, name, qos, r.on_data_.get(), partition, max_instances);
     if (!h) return Result<Reader>::failure(h.error());
     r.e_ = std::move(h.value());
     return r;
@@ -417,9 +422,9 @@ struct Topic;
 template <class T>
 Result<Reader<T>> open_reader(Participant& p, std::function<void(dds_entity_t)> on_data = {},
                               const std::string& partition = "",
-                              WriterPartitions* senders = nullptr) {
+                              WriterPartitions* senders = nullptr, std::int32_t max_instances = 0) {
   return Reader<T>::create(p, Topic<T>::descriptor(), Topic<T>::name, Topic<T>::qos,
-                           std::move(on_data), partition, senders);
+                           std::move(on_data), partition, senders, max_instances);
 }
 template <class T>
 Result<Writer<T>> open_writer(Participant& p, const std::string& partition = "") {

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <utility>
 #include <nlohmann/json.hpp>
 
 #include "dds/dds.hpp"
@@ -659,6 +661,16 @@ Result<ExperimentStatus> decode_status(const activesense_msg_ExperimentStatus& m
   if (!phase)
     return invalid(std::string(kWhat) + "phase '" + std::string(phase_text.value()) +
                    "' is not one of training, tuning, evaluation, done");
+  // The API stores the counts as SQLite integers (int64): beyond, they would turn negative.
+  constexpr auto kMaxCount = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+  for (const auto& [name, value] :
+       {std::pair<const char*, std::uint64_t>{"episodes_stored", m.episodes_stored},
+        {"rejected_samples", m.rejected_samples},
+        {"unordered_samples", m.unordered_samples},
+        {"phase_episodes_total", m.phase_episodes_total}})
+    if (value > kMaxCount)
+      return invalid(std::string(kWhat) + name + " " + std::to_string(value) +
+                     " is beyond 2^63 - 1");
   if (m.phase_episodes_done > m.phase_episodes_total)
     return invalid(std::string(kWhat) + "phase_episodes_done " +
                    std::to_string(m.phase_episodes_done) + " is beyond phase_episodes_total " +

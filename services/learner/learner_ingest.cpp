@@ -116,8 +116,11 @@ Status Learner::handle_episode(const activesense_msg_EpisodeResult& msg,
 }
 
 void Learner::log_sample(const std::string& m) {
-  // Counted by the message without its numbers: a sender choosing a new index, version or seed
-  // for each sample makes no new message (the ids in it are the run's and the sender's).
+  // Counted by the message without its numbers: a sender choosing a new index, version, seed or
+  // id for each sample makes no new message. The digits of ids go too (review of #17), so lines of
+  // the same shape from workers or runs whose ids differ only in digits share one count: a flood
+  // by one worker thins another's identical refusals. Kept so, since the ids a sample names are
+  // the sender's to choose.
   std::string kind;
   kind.reserve(m.size());
   for (const char c : m)

@@ -10,13 +10,20 @@
 // beats it holds from a worker that has a reader of its own are left to that reader, so each beat
 // is handled once. Keying the instance by the writer instead is impossible (the key is sample
 // data, chosen by the writer), and liveness from the matched writer alone would lag by the
-// participant lease (seconds) and lose episodes_done. Main thread only; the partition table is
-// shared with the readers' matched listeners.
+// participant lease (seconds) and lose episodes_done. Each key a writer invents stays in a
+// reader's cache while that writer lives, taken or not (the review of #17: 200,000 invented keys
+// held 160 MB), so the readers keep a bounded number of keys: a worker's own reader a few (an
+// honest worker beats under one key, its id), the shared reader twice the workers with readers
+// of their own; samples of further keys are dropped, which costs an honest worker nothing once
+// its own reader is up. Main thread only; the partition table is shared with the readers'
+// matched listeners.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <set>
 #include <string>
 
@@ -31,6 +38,9 @@ class WorkerBeats {
   // reader alone (and can be displaced there), and overflowed() says so. In the secure mode the
   // writers are bounded by the identities; without it anyone may open partitions.
   static constexpr std::size_t kMaxWorkerReaders = 1024;
+  // Keys (process ids) each reader keeps at most.
+  static constexpr std::int32_t kOwnReaderKeys = 4;
+  static constexpr std::int32_t kSharedReaderKeys = 2 * static_cast<std::int32_t>(kMaxWorkerReaders);
   using OnBeat = std::function<void(const activesense_msg_Heartbeat&, const std::string& sender)>;
 
   static Result<WorkerBeats> open(dds::Participant& p) {
@@ -38,7 +48,7 @@ class WorkerBeats {
     b.participant_ = &p;
     b.partitions_ = std::make_unique<dds::WriterPartitions>();
     auto all = dds::open_reader<activesense_msg_Heartbeat>(p, {}, wire::kWorkerPartitions,
-                                                           b.partitions_.get());
+                                                           b.partitions_.get(), kSharedReaderKeys);
     if (!all) return Result<WorkerBeats>::failure(all.error());
     b.all_ = std::move(all.value());
     return b;
@@ -115,11 +125,17 @@ class WorkerBeats {
     for (const std::string& w : live) {
       if (own_.count(w)) continue;
       if (own_.size() >= kMaxWorkerReaders) {
+        // Said to the caller (who logs it, throttled) each time the writers change while over.
         overflowed_ = true;
+        result = error_status("worker '" + w + "' and others beyond the " +
+                              std::to_string(kMaxWorkerReaders) +
+                              " workers with a heartbeat reader of their own are read through "
+                              "the shared reader alone, where another worker's beats can displace "
+                              "theirs");
         break;
       }
       auto r = dds::open_reader<activesense_msg_Heartbeat>(
-          *participant_, {}, wire::worker_partition(w), partitions_.get());
+          *participant_, {}, wire::worker_partition(w), partitions_.get(), kOwnReaderKeys);
       if (!r) {
         result = error_status("heartbeats of worker '" + w + "': " + r.error());
         seen_total_ = 0;  // tried again at the next take

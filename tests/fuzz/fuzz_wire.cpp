@@ -160,6 +160,7 @@ void status(Filler& f) {
   m.phase = f.str();
   m.phase_episodes_done = f.num<std::uint64_t>();
   m.phase_episodes_total = f.num<std::uint64_t>();
+  m.unordered_samples = f.num<std::uint64_t>();
   (void)activesense::wire::decode_status(m);
 }
 

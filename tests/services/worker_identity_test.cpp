@@ -1,5 +1,5 @@
-// Who sent a worker's samples and beats, against Cyclone DDS on loopback (DDS domains 60-63, used
-// by no other test). A worker identity writing beats keyed with another worker's id cannot displace
+// Who sent a worker's samples and beats, against Cyclone DDS on loopback (DDS domains 60-63, 65,
+// used by no other test). A worker identity writing beats keyed with another worker's id cannot displace
 // that worker's beat (service::WorkerBeats reads each worker's partition with a reader of its own;
 // the shared reader of every partition, the design before, loses the beat); a sample taken after
 // its writer is gone still names its sender (dds::WriterPartitions records writers when they are
@@ -8,6 +8,7 @@
 // experiment; a worker that exits right after writing has every episode stored while a forged
 // one is still rejected.
 #include <cmath>
+#include <iostream>
 #include <thread>
 
 #include "episode/batch.hpp"
@@ -142,6 +143,61 @@ TEST(WorkerIdentity, ABeatKeyedWithAnotherWorkersIdCannotDisplaceThatWorkersBeat
     return beats->workers() == std::set<std::string>{"worker-0"};
   }));
   EXPECT_FALSE(beats->overflowed());
+}
+
+// The review of #17: a worker beating under ever-new ids from its own partition left one instance
+// per id in WorkerBeats' readers for as long as its writer lived (200,000 ids: +160 MB). Bounded
+// now: the shared reader keeps at most kSharedReaderKeys ids, a worker's own reader
+// kOwnReaderKeys, and an honest worker beating meanwhile is still heard, under its own name.
+TEST(WorkerIdentity, InventedHeartbeatKeysAreBoundedAndAnHonestWorkerIsStillHeard) {
+  constexpr int kDomain = 65;
+  constexpr int kKeys = 3 * service::WorkerBeats::kSharedReaderKeys;
+  auto learner = participant(options(kDomain));
+  auto w0 = participant(options(kDomain));
+  auto w1 = participant(options(kDomain));
+  ASSERT_TRUE(learner && w0 && w1);
+  auto beats = service::WorkerBeats::open(*learner);
+  ASSERT_TRUE(beats) << beats.error();
+  auto out0 = dds::open_writer<activesense_msg_Heartbeat>(*w0, wire::worker_partition("worker-0"));
+  auto out1 = dds::open_writer<activesense_msg_Heartbeat>(*w1, wire::worker_partition("worker-1"));
+  ASSERT_TRUE(out0 && out1);
+  std::vector<Beat> got;
+  const auto take = [&] {
+    return beats->take([&](const activesense_msg_Heartbeat& m, const std::string& sender) {
+      if (std::string(m.process_id).rfind("invented-", 0) != 0)
+        got.push_back({m.process_id, m.sequence_number, sender});
+    });
+  };
+  ASSERT_TRUE(eventually([&] {
+    EXPECT_TRUE(take());
+    return beats->matched_writers("worker-0") == 1 && beats->matched_writers("worker-1") == 1 &&
+           out0->matched_readers() == 2 && out1->matched_readers() == 2;
+  }));
+  std::vector<std::string> ids;
+  for (int n = 0; n < kKeys; ++n) ids.push_back("invented-" + std::to_string(n));
+  for (int n = 0; n < kKeys; ++n) {
+    ASSERT_TRUE(out0->write(beat(ids[n], static_cast<std::uint64_t>(n))));
+    if (n % 100 == 99) {
+      EXPECT_TRUE(take());  // the learner keeps up, as it does
+    }
+  }
+  ASSERT_TRUE(out1->write(beat("worker-1", 7)));
+  ASSERT_TRUE(eventually([&] {
+    EXPECT_TRUE(take());
+    return has(got, {"worker-1", 7, "worker-1"});
+  }));
+  // What the readers still hold of the invented ids, every sample taken (a lookup finds a key
+  // that any reader of this participant holds: all of them without the bounds).
+  int held = 0;
+  for (const std::string& id : ids) {
+    const auto key = beat(id, 0);
+    held += dds_lookup_instance(beats->get(), &key) != DDS_HANDLE_NIL;
+  }
+  std::cout << kKeys << " invented ids: the readers hold " << held << "\n";
+  EXPECT_GT(held, 0);  // the lookup does find what a reader holds
+  EXPECT_LE(held, service::WorkerBeats::kSharedReaderKeys + service::WorkerBeats::kOwnReaderKeys);
+  // worker-1 is heard once per beat, under its own name only.
+  for (const Beat& b : got) EXPECT_EQ(b.sender, b.process_id);
 }
 
 TEST(WorkerIdentity, ASampleTakenAfterItsWriterIsGoneStillNamesItsSender) {

@@ -623,12 +623,31 @@ TEST(WireStatus, CarriesTheLearnerAttemptAndPhase) {
          m.phase_episodes_total = 4;
        },
        "phase_episodes_done 5 is beyond phase_episodes_total 4"},
+      // The API keeps the counts as int64 (review of #17: 2^64 - 1 was stored as -1).
+      {"unordered beyond int64", [](auto& m) { m.unordered_samples = ~0ULL; },
+       "unordered_samples 18446744073709551615 is beyond 2^63 - 1"},
+      {"rejected beyond int64", [](auto& m) { m.rejected_samples = 1ULL << 63; },
+       "rejected_samples 9223372036854775808 is beyond 2^63 - 1"},
+      {"stored beyond int64", [](auto& m) { m.episodes_stored = ~0ULL; },
+       "episodes_stored 18446744073709551615 is beyond 2^63 - 1"},
+      {"total beyond int64",
+       [](auto& m) {
+         m.phase_episodes_total = ~0ULL;
+         m.phase_episodes_done = 1;
+       },
+       "phase_episodes_total 18446744073709551615 is beyond 2^63 - 1"},
   };
   for (const auto& c : cases) {
     auto m = to_message(st);
     c.spoil(m);
     expect_refused(decode_status, m, c.named, c.what);
   }
+  // The largest count the API can keep passes.
+  auto m = to_message(st);
+  m.unordered_samples = m.rejected_samples = m.episodes_stored = (1ULL << 63) - 1;
+  auto back = decode_status(m);
+  ASSERT_TRUE(back) << back.error();
+  EXPECT_EQ(back->unordered_samples, (1ULL << 63) - 1);
 }
 
 TEST(WireStatus, ARefusalAnswersUnderTheIdAsSentAndIsNoValidStatus) {
