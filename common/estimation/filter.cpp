@@ -20,104 +20,229 @@ void small_sincos(double a, double& c, double& s) {
   s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 / 5040.0)));
 }
 
-// The ball's covariance prediction and innovation below are written out element by element on
-// the column-major storage of the Eigen types: Eigen's generic fixed-size products cost several
-// times the arithmetic they do here (F is the identity plus dt in two places, H picks two rows).
-// Each element is computed with exactly the operations, in exactly the order, of the Eigen
-// expressions they replace (`F * P * F.transpose() + Q`, `S.determinant()`, `v.dot(Sinv * v)`), so
-// results stay bit for bit what they were (bench_episode's fingerprint).
-inline double at(const Eigen::Matrix4d& P, int i, int j) { return P.data()[i + 4 * j]; }
+// The ball's per-particle algebra, written out element by element over the particles' arrays
+// (BallModeArrays) and run on two particles at a time: each lane does exactly the operations, in
+// exactly the order, of the Eigen expressions they replaced (`F * P * F.transpose() + Q`, the
+// Kalman gain `P Hᵀ S⁻¹` with Eigen's 2x2 inverse, `S.determinant()`, `v.dot(Sinv * v)`, the
+// moment match), so results stay bit for bit what they were (bench_episode's fingerprint). The
+// project builds without -march: no multiply-add is fused, in the scalar code or here. Branches
+// of the scalar code are selects here: both sides are computed (a side not taken may divide by
+// zero; its lanes are discarded).
 
-using Innovation = BallInnovation;
-
-// Two doubles in one vector register (SSE2 on x86-64, NEON on Arm; GCC and Clang): the restart
-// below works on half a column at a time. Each lane does the scalar operations in the scalar order.
+// Two doubles in one vector register (SSE2 on x86-64, NEON on Arm; GCC and Clang). A kernel is
+// a template over its lane type: Pair for two particles, double for the odd one at the end.
 typedef double Pair __attribute__((vector_size(16)));
 
-inline Pair load_pair(const double* p) {
-  Pair v;
+template <class V>
+inline V load(const double* p) {
+  V v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-inline void store_pair(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
-
-// `z` is the detection in field coordinates from particle (px, py); (c, s) its direction. The
-// measurement covariance is built at the mode's predicted bearing (the measured one when the
-// prediction sits on the particle).
-[[gnu::always_inline]] inline Innovation innovate(const Eigen::Vector4d& m,
-                                                  const Eigen::Matrix4d& P, double zx, double zy,
-                                                  double px, double py, double c, double s,
-                                                  double range_var, double across_var) {
-  const double dx = m(0) - px, dy = m(1) - py;
-  const double pn = std::sqrt(dx * dx + dy * dy);
-  const double pc = pn > 1e-9 ? dx / pn : c, ps = pn > 1e-9 ? dy / pn : s;
-  const double r00 = pc * pc * range_var + ps * ps * across_var;
-  const double r11 = ps * ps * range_var + pc * pc * across_var;
-  const double r01 = pc * ps * (range_var - across_var);
-  Innovation in;
-  in.s00 = at(P, 0, 0) + r00;
-  in.s10 = at(P, 1, 0) + r01;
-  in.s01 = at(P, 0, 1) + r01;
-  in.s11 = at(P, 1, 1) + r11;
-  in.v0 = zx - m(0);
-  in.v1 = zy - m(1);
-  const double det = in.s00 * in.s11 - in.s10 * in.s01;
-  const double i00 = in.s11 / det, i01 = -in.s01 / det, i10 = -in.s10 / det, i11 = in.s00 / det;
-  const double w0 = i00 * in.v0 + i01 * in.v1, w1 = i10 * in.v0 + i11 * in.v1;
-  in.d2 = in.v0 * w0 + in.v1 * w1;
-  in.lik = std::exp(-0.5 * in.d2) / std::sqrt(det);
-  return in;
+template <class V>
+inline void store(double* p, V v) {
+  std::memcpy(p, &v, sizeof v);
+}
+template <class V>
+inline V splat(double x) {
+  return V{} + x;
+}
+inline double lane_sqrt(double x) { return std::sqrt(x); }
+inline Pair lane_sqrt(Pair x) {
+#if defined(__SSE2__)
+  return __builtin_ia32_sqrtpd(x);  // correctly rounded, as std::sqrt
+#else
+  return Pair{std::sqrt(x[0]), std::sqrt(x[1])};
+#endif
 }
 
-// The Kalman correction with gain K = P Hᵀ S⁻¹ (S⁻¹ in closed form). Left to Eigen: its packet
-// code for these shapes beat every hand-written variant tried (in instructions, callgrind).
-// The symmetrisation is written out over the upper triangle: `P = 0.5 * (P + P.transpose())`
-// is evaluated by Eigen in place, column by column, so an element above the diagonal averaged
-// with its mirror already averaged (0.75 P_ij + 0.25 P_ji) and P stayed asymmetric. Here both
-// halves get the one rounded average, so P leaves exactly symmetric (the diagonal is unchanged:
-// 0.5 (x + x) is x).
-// innovate and this are forced inline into ball_update: their calls' argument passing was ~7 %
-// of their cost (callgrind).
-[[gnu::always_inline]] inline void kalman_correct(Eigen::Vector4d& m, Eigen::Matrix4d& P,
-                                                  const Innovation& in) {
-  Eigen::Matrix2d S;
-  S << in.s00, in.s01, in.s10, in.s11;
-  const Eigen::Matrix<double, 4, 2> PHt = P.leftCols<2>();
-  const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();  // 2x2 closed form
-  m += K * Eigen::Vector2d(in.v0, in.v1);
-  P -= K * PHt.transpose();
-  for (int j = 1; j < 4; ++j) {
-    for (int i = 0; i < j; ++i) {
-      const double mean = 0.5 * (P(i, j) + P(j, i));
-      P(i, j) = mean;
-      P(j, i) = mean;
-    }
-  }
+// Calls body.template operator()<V>(i) over all particles: Pair lanes, then a double for an
+// odd count.
+template <class Body>
+[[gnu::always_inline]] inline void over_particles(int n, Body&& body) {
+  int i = 0;
+  for (; i + 1 < n; i += 2) body.template operator()<Pair>(i);
+  if (i < n) body.template operator()<double>(i);
 }
 
-// P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and the
-// white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
+// The ball's rolling prediction over dt: friction on the mean (a ball at rest stays), wall
+// bounces, and P = F P Fᵀ + Q for the constant-velocity F (identity, dt at (0, 2) and (1, 3)) and
+// the white-acceleration Q with q4 = q dt⁴/4 on the positions, q3 = q dt³/2 across, q2 = q dt² on
 // the velocities. Products by F's ones and zeros are exact, so only the dt terms round; Q's zeros
-// are added too (that turns a −0 into +0, as Eigen's sum did). On pairs of rows (top: x, y;
-// bottom: vx, vy) held in registers: Q built in a stack array, then read back as pairs, stalled
-// on store forwarding for most of this function's time (perf annotate).
-void predict_covariance(Eigen::Matrix4d& P, double dt, double q4, double q3, double q2) {
-  double* p = P.data();
-  Pair top[4], bottom[4];  // F P's columns
-  for (int j = 0; j < 4; ++j) {
-    bottom[j] = load_pair(p + 4 * j + 2);
-    top[j] = load_pair(p + 4 * j) + dt * bottom[j];
-  }
-  const Pair q4_0 = {q4, 0.0}, q3_0 = {q3, 0.0}, q2_0 = {q2, 0.0};
-  const Pair z_q4 = {0.0, q4}, z_q3 = {0.0, q3}, z_q2 = {0.0, q2};
-  store_pair(p + 0, (top[0] + dt * top[2]) + q4_0);
-  store_pair(p + 2, (bottom[0] + dt * bottom[2]) + q3_0);
-  store_pair(p + 4, (top[1] + dt * top[3]) + z_q4);
-  store_pair(p + 6, (bottom[1] + dt * bottom[3]) + z_q3);
-  store_pair(p + 8, top[2] + q3_0);
-  store_pair(p + 10, bottom[2] + q2_0);
-  store_pair(p + 12, top[3] + z_q3);
-  store_pair(p + 14, bottom[3] + z_q2);
+// are added too (that turns a −0 into +0, as Eigen's sum did).
+struct RollingPrediction {
+  double dt = 0.0, slow_down_cm_s = 0.0, q4 = 0.0, q3 = 0.0, q2 = 0.0;
+  double hx = 0.0, hy = 0.0, restitution = 0.0;
+};
+
+void predict_mode(BallModeArrays& b, const RollingPrediction& k) {
+  double* const m0 = b.mean(0);
+  double* const m1 = b.mean(1);
+  double* const m2 = b.mean(2);
+  double* const m3 = b.mean(3);
+  double* const p = b.cov(0);
+  const std::size_t n = b.size();
+  // Copies in registers: through the reference each store to the arrays could change them.
+  const double dt = k.dt, slow_down_cm_s = k.slow_down_cm_s, q4 = k.q4, q3 = k.q3, q2 = k.q2;
+  const double half_x = k.hx, half_y = k.hy, restitution = k.restitution;
+  over_particles(b.size(), [=]<class V>(int i) {
+    const V x = load<V>(m0 + i), y = load<V>(m1 + i), vx = load<V>(m2 + i), vy = load<V>(m3 + i);
+    // sqrt of the sum of squares, not hypot: a ball's speed in cm/s cannot overflow the squares.
+    const V speed = lane_sqrt(vx * vx + vy * vy);
+    const V slower = speed - slow_down_cm_s;
+    const V zero = splat<V>(0.0);
+    const V new_speed = zero < slower ? slower : zero;  // std::max(0.0, slower)
+    const V mean_factor = 0.5 * (speed + new_speed) / speed;
+    const V ratio = new_speed / speed;
+    const auto moving = speed > zero;
+    V nx = moving ? x + vx * dt * mean_factor : x;
+    V ny = moving ? y + vy * dt * mean_factor : y;
+    V nvx = moving ? vx * ratio : vx;
+    V nvy = moving ? vy * ratio : vy;
+    const V hx = splat<V>(half_x), hy = splat<V>(half_y);
+    const auto out_x = (nx > hx) | (nx < -hx);  // std::abs(nx) > hx, NaN not out
+    const auto out_y = (ny > hy) | (ny < -hy);
+    nvx = out_x ? -nvx * restitution : nvx;
+    nx = out_x ? (nx < zero ? -hx : hx) : nx;
+    nvy = out_y ? -nvy * restitution : nvy;
+    ny = out_y ? (ny < zero ? -hy : hy) : ny;
+    store(m0 + i, nx);
+    store(m1 + i, ny);
+    store(m2 + i, nvx);
+    store(m3 + i, nvy);
+    // F P's rows 0 and 1 (rows 2 and 3 are P's), column by column; then F P Fᵀ + Q.
+    V t0[4], t1[4], b2[4], b3[4];
+    for (int j = 0; j < 4; ++j) {
+      b2[j] = load<V>(p + (2 + 4 * j) * n + i);
+      b3[j] = load<V>(p + (3 + 4 * j) * n + i);
+      t0[j] = load<V>(p + (0 + 4 * j) * n + i) + dt * b2[j];
+      t1[j] = load<V>(p + (1 + 4 * j) * n + i) + dt * b3[j];
+    }
+    const auto put = [=](int e, V v) { store(p + e * n + i, v); };
+    put(0, (t0[0] + dt * t0[2]) + q4);
+    put(1, (t1[0] + dt * t1[2]) + 0.0);
+    put(2, (b2[0] + dt * b2[2]) + q3);
+    put(3, (b3[0] + dt * b3[2]) + 0.0);
+    put(4, (t0[1] + dt * t0[3]) + 0.0);
+    put(5, (t1[1] + dt * t1[3]) + q4);
+    put(6, (b2[1] + dt * b2[3]) + 0.0);
+    put(7, (b3[1] + dt * b3[3]) + q3);
+    put(8, t0[2] + q3);
+    put(9, t1[2] + 0.0);
+    put(10, b2[2] + q2);
+    put(11, b3[2] + 0.0);
+    put(12, t0[3] + 0.0);
+    put(13, t1[3] + q3);
+    put(14, b2[3] + 0.0);
+    put(15, b3[3] + q2);
+  });
+}
+
+// One mode's ball detection innovations over particles (BallInnovations, same layout): z - H m,
+// S = H P Hᵀ + R, det S and the squared Mahalanobis distance. The detection is at range_cm and
+// bearing (cb, sb) from each particle; the measurement covariance is built at the mode's
+// predicted bearing (the measured one when the prediction sits on the particle).
+struct Detected {
+  double range_cm = 0.0, cb = 0.0, sb = 0.0, range_var = 0.0, across_var = 0.0;
+};
+
+void innovate_mode(const BallModeArrays& b, const double* px, const double* py,
+                   const double* cos_th, const double* sin_th, const Detected& z,
+                   BallInnovations& out) {
+  const double* const m0 = b.mean(0);
+  const double* const m1 = b.mean(1);
+  const double* const p = b.cov(0);
+  const std::size_t n = b.size();
+  const double rv = z.range_var, av = z.across_var;
+  const double range_cm = z.range_cm, cb = z.cb, sb = z.sb;  // in registers, as in predict_mode
+  double* const v0s = out.v0.data();
+  double* const v1s = out.v1.data();
+  double* const s00s = out.s00.data();
+  double* const s01s = out.s01.data();
+  double* const s10s = out.s10.data();
+  double* const s11s = out.s11.data();
+  double* const dets = out.det.data();
+  double* const d2s = out.d2.data();
+  over_particles(b.size(), [=]<class V>(int i) {
+    const V ct = load<V>(cos_th + i), st = load<V>(sin_th + i);
+    const V c = ct * cb - st * sb, s = st * cb + ct * sb;
+    const V x = load<V>(px + i), y = load<V>(py + i);
+    const V zx = x + range_cm * c, zy = y + range_cm * s;
+    const V mx = load<V>(m0 + i), my = load<V>(m1 + i);
+    const V dx = mx - x, dy = my - y;
+    const V pn = lane_sqrt(dx * dx + dy * dy);
+    const auto apart = pn > splat<V>(1e-9);
+    const V pc = apart ? dx / pn : c, ps = apart ? dy / pn : s;
+    const V r00 = pc * pc * rv + ps * ps * av;
+    const V r11 = ps * ps * rv + pc * pc * av;
+    const V r01 = pc * ps * (rv - av);
+    const V s00 = load<V>(p + 0 * n + i) + r00;
+    const V s10 = load<V>(p + 1 * n + i) + r01;
+    const V s01 = load<V>(p + 4 * n + i) + r01;
+    const V s11 = load<V>(p + 5 * n + i) + r11;
+    const V v0 = zx - mx, v1 = zy - my;
+    const V det = s00 * s11 - s10 * s01;
+    const V i00 = s11 / det, i01 = -s01 / det, i10 = -s10 / det, i11 = s00 / det;
+    const V w0 = i00 * v0 + i01 * v1, w1 = i10 * v0 + i11 * v1;
+    store(v0s + i, v0);
+    store(v1s + i, v1);
+    store(s00s + i, s00);
+    store(s01s + i, s01);
+    store(s10s + i, s10);
+    store(s11s + i, s11);
+    store(dets + i, det);
+    store(d2s + i, v0 * w0 + v1 * w1);
+  });
+}
+
+// The Gaussian density of each innovation up to the 2π shared by all modes and particles (exp
+// stays the scalar libm call: a vector exp would round differently).
+void likelihoods(BallInnovations& in, int n) {
+  for (int i = 0; i < n; ++i) in.lik[i] = std::exp(-0.5 * in.d2[i]) / std::sqrt(in.det[i]);
+}
+
+// The Kalman correction with gain K = P Hᵀ S⁻¹, in Eigen's operation order (S⁻¹ by its 2x2
+// closed form with 1 / det, K and the updates as sums of products over the inner index).
+// The symmetrisation averages each element above the diagonal with its mirror and gives both
+// the one rounded average, so P leaves exactly symmetric (the diagonal is unchanged:
+// 0.5 (x + x) is x).
+void correct_mode(BallModeArrays& b, const BallInnovations& in) {
+  double* const m = b.mean(0);
+  double* const p = b.cov(0);
+  const std::size_t n = b.size();
+  const double* const s00s = in.s00.data();
+  const double* const s01s = in.s01.data();
+  const double* const s10s = in.s10.data();
+  const double* const s11s = in.s11.data();
+  const double* const v0s = in.v0.data();
+  const double* const v1s = in.v1.data();
+  over_particles(b.size(), [=]<class V>(int i) {
+    const V s00 = load<V>(s00s + i), s01 = load<V>(s01s + i);
+    const V s10 = load<V>(s10s + i), s11 = load<V>(s11s + i);
+    const V invdet = 1.0 / (s00 * s11 - s10 * s01);
+    const V si00 = s11 * invdet, si10 = -s10 * invdet, si01 = -s01 * invdet, si11 = s00 * invdet;
+    V ph0[4], ph1[4], k0[4], k1[4];  // P Hᵀ = P's first two columns, and K
+    for (int r = 0; r < 4; ++r) {
+      ph0[r] = load<V>(p + (r + 0) * n + i);
+      ph1[r] = load<V>(p + (r + 4) * n + i);
+      k0[r] = ph0[r] * si00 + ph1[r] * si10;
+      k1[r] = ph0[r] * si01 + ph1[r] * si11;
+    }
+    const V v0 = load<V>(v0s + i), v1 = load<V>(v1s + i);
+    for (int r = 0; r < 4; ++r) store(m + r * n + i, load<V>(m + r * n + i) + (k0[r] * v0 + k1[r] * v1));
+    V q[16];
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r)
+        q[r + 4 * c] = load<V>(p + (r + 4 * c) * n + i) - (k0[r] * ph0[c] + k1[r] * ph1[c]);
+    for (int c = 1; c < 4; ++c) {
+      for (int r = 0; r < c; ++r) {
+        const V mean = 0.5 * (q[r + 4 * c] + q[c + 4 * r]);
+        q[r + 4 * c] = mean;
+        q[c + 4 * r] = mean;
+      }
+    }
+    for (int e = 0; e < 16; ++e) store(p + e * n + i, q[e]);
+  });
 }
 
 // Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
@@ -128,49 +253,58 @@ void add_moment(Eigen::Matrix4d& acc, double w, const Eigen::Vector4d& m, const 
   acc += w * (P + d * d.transpose());
 }
 
-// One particle's IMM restart of both modes, in place: the rolling mode from a_r of itself and
-// 1 - a_r of the kicked one, the kicked mode from a_k of the rolling one and 1 - a_k of itself on
-// top of a_k times the kick's impulse; a mode is restarted only if it has a share to restart.
-// Each element is computed with the operations, in their order, of the Eigen moment match it
-// replaced (m = a m1 + (1 - a) m2, P = (base + a (P1 + d1 d1ᵀ)) + (1 - a) (P2 + d2 d2ᵀ), base
-// the zero matrix for the rolling mode), so results are bit for bit what they were; doing both
-// restarts in one pass over the inputs spares the copies of the modes and of the restarts.
-template <bool kRolling, bool kKicked>
-void restart_modes(double a_r, double a_k, const double* impulse, Eigen::Vector4d& m1,
-                   Eigen::Matrix4d& P1, Eigen::Vector4d& m2, Eigen::Matrix4d& P2) {
-  const double b_r = 1.0 - a_r, b_k = 1.0 - a_k;
-  double d1r[4], d2r[4], d1k[4], d2k[4];
-  Pair mr[2], mk[2], v1r[2], v2r[2], v1k[2], v2k[2];
-  for (int h = 0; h < 2; ++h) {
-    const Pair x1 = load_pair(m1.data() + 2 * h), x2 = load_pair(m2.data() + 2 * h);
-    mr[h] = a_r * x1 + b_r * x2;
-    mk[h] = a_k * x1 + b_k * x2;
-    v1r[h] = x1 - mr[h];
-    v2r[h] = x2 - mr[h];
-    v1k[h] = x1 - mk[h];
-    v2k[h] = x2 - mk[h];
-    store_pair(d1r + 2 * h, v1r[h]);
-    store_pair(d2r + 2 * h, v2r[h]);
-    store_pair(d1k + 2 * h, v1k[h]);
-    store_pair(d2k + 2 * h, v2k[h]);
-  }
-  double* p1 = P1.data();
-  double* p2 = P2.data();
-  for (int j = 0; j < 4; ++j) {
-    for (int h = 0; h < 2; ++h) {
-      const int e = 2 * h + 4 * j;
-      const Pair q1 = load_pair(p1 + e), q2 = load_pair(p2 + e);
-      const Pair r = (0.0 + a_r * (q1 + v1r[h] * d1r[j])) + b_r * (q2 + v2r[h] * d2r[j]);
-      const Pair k = (a_k * load_pair(impulse + e) + a_k * (q1 + v1k[h] * d1k[j])) +
-                     b_k * (q2 + v2k[h] * d2k[j]);
-      if (kRolling) store_pair(p1 + e, r);
-      if (kKicked) store_pair(p2 + e, k);
+// The IMM restart of both modes over particles, in place: the rolling mode from a_r of itself
+// and 1 - a_r of the kicked one, the kicked mode from a_k of the rolling one and 1 - a_k of
+// itself on top of a_k times the kick's impulse; a mode is restarted only if it has a share to
+// restart. Each element is computed with the operations, in their order, of the Eigen moment
+// match it replaced (m = a m1 + (1 - a) m2, P = (base + a (P1 + d1 d1ᵀ)) + (1 - a) (P2 + d2 d2ᵀ),
+// base the zero matrix for the rolling mode), so results are bit for bit what they were.
+void mix_modes(BallModeArrays& rolling, BallModeArrays& kicked, double* kick_prob, double p_kick,
+               double p_exit, const double* impulse) {
+  double* const m1 = rolling.mean(0);
+  double* const m2 = kicked.mean(0);
+  double* const p1 = rolling.cov(0);
+  double* const p2 = kicked.cov(0);
+  const std::size_t n = rolling.size();
+  double kick_impulse[16];  // a copy in registers, as in predict_mode
+  std::memcpy(kick_impulse, impulse, sizeof kick_impulse);
+  over_particles(rolling.size(), [=]<class V>(int i) {
+    const V zero = splat<V>(0.0), tiny = splat<V>(1e-300);
+    const V mu_k = load<V>(kick_prob + i), mu_r = 1.0 - mu_k;
+    const V to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
+    const V to_k = 1.0 - to_r;
+    const auto to_rolling = to_r > tiny;
+    const auto to_kicked = to_k > tiny;
+    // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
+    const V a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : zero;
+    const V a_k = to_kicked ? mu_r * p_kick / to_k : zero;
+    const V b_r = 1.0 - a_r, b_k = 1.0 - a_k;
+    V x1[4], x2[4], d1r[4], d2r[4], d1k[4], d2k[4];
+    for (int r = 0; r < 4; ++r) {
+      x1[r] = load<V>(m1 + r * n + i);
+      x2[r] = load<V>(m2 + r * n + i);
+      const V mr = a_r * x1[r] + b_r * x2[r];
+      const V mk = a_k * x1[r] + b_k * x2[r];
+      d1r[r] = x1[r] - mr;
+      d2r[r] = x2[r] - mr;
+      d1k[r] = x1[r] - mk;
+      d2k[r] = x2[r] - mk;
+      store(m1 + r * n + i, to_rolling ? mr : x1[r]);
+      store(m2 + r * n + i, to_kicked ? mk : x2[r]);
     }
-  }
-  for (int h = 0; h < 2; ++h) {
-    if (kRolling) store_pair(m1.data() + 2 * h, mr[h]);
-    if (kKicked) store_pair(m2.data() + 2 * h, mk[h]);
-  }
+    for (int c = 0; c < 4; ++c) {
+      for (int r = 0; r < 4; ++r) {
+        const std::size_t e = r + 4 * c;
+        const V q1 = load<V>(p1 + e * n + i), q2 = load<V>(p2 + e * n + i);
+        const V roll = (0.0 + a_r * (q1 + d1r[r] * d1r[c])) + b_r * (q2 + d2r[r] * d2r[c]);
+        const V kick = (a_k * kick_impulse[e] + a_k * (q1 + d1k[r] * d1k[c])) +
+                       b_k * (q2 + d2k[r] * d2k[c]);
+        store(p1 + e * n + i, to_rolling ? roll : q1);
+        store(p2 + e * n + i, to_kicked ? kick : q2);
+      }
+    }
+    store(kick_prob + i, to_k);
+  });
 }
 
 }  // namespace
@@ -192,8 +326,7 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
   cos_th_.assign(n, 1.0);
   sin_th_.assign(n, 0.0);
   w_.assign(n, 1.0 / n);
-  ball_mean_.assign(n, Eigen::Vector4d::Zero());
-  ball_cov_.assign(n, Eigen::Matrix4d::Identity() * 1e4);
+  ball_.assign(n, Eigen::Vector4d::Zero(), Eigen::Matrix4d::Identity() * 1e4);
   for (int i = 0; i < n; ++i) {
     x_[i] = c.x_cm + params_.initial_belief_sd_cm * rng.normal();
     y_[i] = c.y_cm + params_.initial_belief_sd_cm * rng.normal();
@@ -211,10 +344,12 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
         params_.ball_unknown_position_sd_cm * params_.ball_unknown_position_sd_cm;
     const double vel_var =
         params_.ball_unknown_velocity_sd_cm_s * params_.ball_unknown_velocity_sd_cm_s;
-    for (int i = 0; i < n; ++i) ball_cov_[i].diagonal() << pos_var, pos_var, vel_var, vel_var;
+    for (int i = 0; i < n; ++i) {
+      ball_.cov(0)[i] = ball_.cov(5)[i] = pos_var;
+      ball_.cov(10)[i] = ball_.cov(15)[i] = vel_var;
+    }
     if (kicking()) {
-      kick_mean_ = ball_mean_;
-      kick_cov_ = ball_cov_;
+      kick_ = ball_;
       kick_prob_.assign(n, 0.0);
     }
   }
@@ -229,20 +364,19 @@ void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share) {
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
   for (int i = 0; i < particle_count(); ++i) {
     const double c = std::cos(th_[i] + d.bearing_rad), s = std::sin(th_[i] + d.bearing_rad);
-    ball_mean_[i] << x_[i] + d.range_cm * c, y_[i] + d.range_cm * s, 0.0, 0.0;
     Eigen::Matrix2d rot;
     rot << c, -s, s, c;
     const Eigen::Matrix2d local = Eigen::Vector2d(range_var, across_sd * across_sd).asDiagonal();
-    ball_cov_[i].setZero();
-    ball_cov_[i].topLeftCorner<2, 2>() = rot * local * rot.transpose();
-    ball_cov_[i](2, 2) = ball_cov_[i](3, 3) = vel_var;
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+    P.topLeftCorner<2, 2>() = rot * local * rot.transpose();
+    P(2, 2) = P(3, 3) = vel_var;
+    ball_.set(i, {x_[i] + d.range_cm * c, y_[i] + d.range_cm * s, 0.0, 0.0}, P);
   }
   if (kicking()) {
     // The kicked mode starts at the detection with the kick's velocity prior.
     const double kick_var = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
-    kick_mean_ = ball_mean_;
-    kick_cov_ = ball_cov_;
-    for (auto& P : kick_cov_) P(2, 2) = P(3, 3) = kick_var;
+    kick_ = ball_;
+    for (int i = 0; i < particle_count(); ++i) kick_.cov(10)[i] = kick_.cov(15)[i] = kick_var;
     kick_prob_.assign(particle_count(), kicked_share);
   }
   ball_rejections_ = 0;
@@ -296,10 +430,10 @@ void BallPoseFilter::apply_motion(Rng& rng) {
   const double dt = pending_dt_s_;
   if (ball_held_) {
     for (int i = 0; i < particle_count(); ++i) {
-      ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
-          y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
+      ball_.set_mean(i, {x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
+                         y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0});
     }
-    if (kicking()) kick_mean_ = ball_mean_;
+    if (kicking()) kick_.copy_means_from(ball_);
   } else {
     const double q = params_.ball_accel_sd_cm_s2 * params_.ball_accel_sd_cm_s2;
     const double q4 = q * dt * dt * dt * dt / 4.0;
@@ -347,41 +481,33 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       P = J * P * J.transpose();
     };
     // Both modes roll alike; they differ in how they were entered (mix_modes).
-    const double slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
-    const auto predict = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
-      // sqrt of the sum of squares, not hypot: a ball's speed in cm/s cannot overflow the
-      // squares, and hypot's care for that was this loop's most expensive call.
-      const double speed = std::sqrt(m(2) * m(2) + m(3) * m(3));
-      if (speed > 0.0) {
-        const double new_speed = std::max(0.0, speed - slow_down_cm_s);
-        const double mean_factor = 0.5 * (speed + new_speed) / speed;
-        m(0) += m(2) * dt * mean_factor;
-        m(1) += m(3) * dt * mean_factor;
-        m(2) *= new_speed / speed;
-        m(3) *= new_speed / speed;
-      }
-      if (std::abs(m(0)) > hx) {
-        m(0) = std::copysign(hx, m(0));
-        m(2) = -m(2) * world_.wall_restitution;
-      }
-      if (std::abs(m(1)) > hy) {
-        m(1) = std::copysign(hy, m(1));
-        m(3) = -m(3) * world_.wall_restitution;
-      }
-      predict_covariance(P, dt, q4, q3, q2);
-      if (kicking() && !(m(2) * m(2) + m(3) * m(3) <= fastest_push2)) bounce_off_body(i, m, P);
-    };
+    RollingPrediction rolling;
+    rolling.dt = dt;
+    rolling.slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
+    rolling.q4 = q4;
+    rolling.q3 = q3;
+    rolling.q2 = q2;
+    rolling.hx = hx;
+    rolling.hy = hy;
+    rolling.restitution = world_.wall_restitution;
+    predict_mode(ball_, rolling);
     if (kicking()) {
-      // Particle by particle, both modes' prediction and then their restart: the same operations
-      // as one pass of each over all particles, while the particle's matrices are in cache.
-      const ModeMixing mixing = mode_mixing(dt);
-      for (int i = 0; i < particle_count(); ++i) {
-        predict(i, ball_mean_[i], ball_cov_[i]);
-        predict(i, kick_mean_[i], kick_cov_[i]);
-        mix_modes(i, mixing);
+      // Each particle's modes: prediction, the bounce off its body, then their restart; passes
+      // over all particles in turn do the same operations per particle as one pass of all.
+      predict_mode(kick_, rolling);
+      for (BallModeArrays* mode : {&ball_, &kick_}) {
+        const double* vx = mode->mean(2);
+        const double* vy = mode->mean(3);
+        for (int i = 0; i < particle_count(); ++i) {
+          if (vx[i] * vx[i] + vy[i] * vy[i] <= fastest_push2) continue;
+          Eigen::Vector4d m = mode->mean_of(i);
+          Eigen::Matrix4d P = mode->cov_of(i);
+          bounce_off_body(i, m, P);
+          mode->set(i, m, P);
+        }
       }
-    } else {
-      for (int i = 0; i < particle_count(); ++i) predict(i, ball_mean_[i], ball_cov_[i]);
+      const ModeMixing mixing = mode_mixing(dt);
+      mix_modes(ball_, kick_, kick_prob_.data(), mixing.p_kick, mixing.p_exit, mixing.impulse);
     }
   }
   pending_ = {};
@@ -401,29 +527,6 @@ BallPoseFilter::ModeMixing BallPoseFilter::mode_mixing(double dt_s) const {
   m.impulse[8] = m.impulse[2] = m.impulse[13] = m.impulse[7] = kv * dt_s / 2.0;
   m.impulse[10] = m.impulse[15] = kv;
   return m;
-}
-
-void BallPoseFilter::mix_modes(int i, const ModeMixing& mixing) {
-  const double p_kick = mixing.p_kick, p_exit = mixing.p_exit;
-  const double mu_k = kick_prob_[i], mu_r = 1.0 - mu_k;
-  const double to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
-  const double to_k = 1.0 - to_r;
-  const bool to_rolling = to_r > 1e-300, to_kicked = to_k > 1e-300;
-  // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
-  const double a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : 0.0;
-  const double a_k = to_kicked ? mu_r * p_kick / to_k : 0.0;
-  const double* impulse = mixing.impulse;
-  if (to_rolling && to_kicked) {
-    restart_modes<true, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                              kick_cov_[i]);
-  } else if (to_rolling) {
-    restart_modes<true, false>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                               kick_cov_[i]);
-  } else if (to_kicked) {
-    restart_modes<false, true>(a_r, a_k, impulse, ball_mean_[i], ball_cov_[i], kick_mean_[i],
-                               kick_cov_[i]);
-  }
-  kick_prob_[i] = to_k;
 }
 
 void BallPoseFilter::flush(Rng& rng) {
@@ -462,33 +565,31 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
 void BallPoseFilter::ball_update(const Detection& d) {
   const int n = particle_count();
   const bool with_kicked_mode = kicking();
-  const double range_var =
-      world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
+  Detected z;
+  z.range_cm = d.range_cm;
+  z.range_var = world_.ball_range_variance_cm2 + world_.ball_range_variance_per_cm * d.range_cm;
   const double across_sd = d.range_cm * world_.ball_bearing_sd_rad;
-  const double across_var = across_sd * across_sd;
-  if (static_cast<int>(scratch_innov_.size()) < (with_kicked_mode ? 2 : 1) * n)
-    scratch_innov_.resize((with_kicked_mode ? 2 : 1) * n);
-  Innovation* innov = scratch_innov_.data();
-  Innovation* kick_innov = innov + n;
+  z.across_var = across_sd * across_sd;
+  z.cb = std::cos(d.bearing_rad);
+  z.sb = std::sin(d.bearing_rad);
+  innov_.resize(n);
+  innovate_mode(ball_, x_.data(), y_.data(), cos_th_.data(), sin_th_.data(), z, innov_);
+  if (with_kicked_mode) {
+    kick_innov_.resize(n);
+    innovate_mode(kick_, x_.data(), y_.data(), cos_th_.data(), sin_th_.data(), z, kick_innov_);
+  }
   // The gate reads normalised weights: a landmark update earlier in this frame leaves them
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
-  const double cb = std::cos(d.bearing_rad), sb = std::sin(d.bearing_rad);
   for (int i = 0; i < n; ++i) {
-    const double c = cos_th_[i] * cb - sin_th_[i] * sb, s = sin_th_[i] * cb + cos_th_[i] * sb;
-    const double zx = x_[i] + d.range_cm * c, zy = y_[i] + d.range_cm * s;
-    innov[i] =
-        innovate(ball_mean_[i], ball_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
-    double d2 = innov[i].d2;
+    double d2 = innov_.d2[i];
     if (with_kicked_mode) {
-      kick_innov[i] =
-          innovate(kick_mean_[i], kick_cov_[i], zx, zy, x_[i], y_[i], c, s, range_var, across_var);
       // A detection either mode explains is not an outlier, but only a mode the particle believes
       // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
       // expected, or every detection went against it) and would widen the gate for every outlier.
       const double kicked_share = kick_prob_[i];
-      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov[i].d2);
-      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov[i].d2;
+      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov_.d2[i]);
+      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov_.d2[i];
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
@@ -501,15 +602,17 @@ void BallPoseFilter::ball_update(const Detection& d) {
     return;
   }
   ball_rejections_ = 0;
+  likelihoods(innov_, n);
+  correct_mode(ball_, innov_);
+  if (!with_kicked_mode) {
+    for (int i = 0; i < n; ++i) w_[i] *= innov_.lik[i] + 1e-300;
+    return;
+  }
+  likelihoods(kick_innov_, n);
+  correct_mode(kick_, kick_innov_);
   for (int i = 0; i < n; ++i) {
-    kalman_correct(ball_mean_[i], ball_cov_[i], innov[i]);
-    if (!with_kicked_mode) {
-      w_[i] *= innov[i].lik + 1e-300;
-      continue;
-    }
-    kalman_correct(kick_mean_[i], kick_cov_[i], kick_innov[i]);
-    const double pr = (1.0 - kick_prob_[i]) * innov[i].lik;
-    const double pk = kick_prob_[i] * kick_innov[i].lik;
+    const double pr = (1.0 - kick_prob_[i]) * innov_.lik[i];
+    const double pk = kick_prob_[i] * kick_innov_.lik[i];
     const double total = pr + pk;
     if (total > 0.0) kick_prob_[i] = pk / total;
     w_[i] *= total + 1e-300;
@@ -574,11 +677,9 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
   gather(th_, scratch_w_);
   gather(cos_th_, scratch_w_);
   gather(sin_th_, scratch_w_);
-  gather(ball_mean_, scratch_mean_);
-  gather(ball_cov_, scratch_cov_);
+  ball_.gather(scratch_idx_, scratch_modes_);
   if (kicking()) {
-    gather(kick_mean_, scratch_mean_);
-    gather(kick_cov_, scratch_cov_);
+    kick_.gather(scratch_idx_, scratch_modes_);
     gather(kick_prob_, scratch_w_);
   }
   std::fill(w_.begin(), w_.end(), step);
@@ -606,11 +707,11 @@ void BallPoseFilter::refresh_mean() {
     // The estimate follows each particle's more probable mode: a resting ball's estimate is not
     // stirred by the small kicked share every detection keeps (it did stir the approach: legs
     // touched the ball twice as often), and a believed kick shows its full speed at once.
-    const Eigen::Vector4d& b = kicking() && kick_prob_[i] > 0.5 ? kick_mean_[i] : ball_mean_[i];
-    bx += w * b(0);
-    by += w * b(1);
-    bvx += w * b(2);
-    bvy += w * b(3);
+    const BallModeArrays& b = kicking() && kick_prob_[i] > 0.5 ? kick_ : ball_;
+    bx += w * b.mean(0)[i];
+    by += w * b.mean(1)[i];
+    bvx += w * b.mean(2)[i];
+    bvy += w * b.mean(3)[i];
   }
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
   mean_ball_ = {bx, by};
@@ -622,13 +723,13 @@ void BallPoseFilter::on_grabbed(Rng& rng) {
   ball_held_ = true;
   const double held_var = params_.ball_held_sd_cm * params_.ball_held_sd_cm;
   for (int i = 0; i < particle_count(); ++i) {
-    ball_mean_[i] << x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
-        y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0;
-    ball_cov_[i] = Eigen::Vector4d::Constant(held_var).asDiagonal();
+    ball_.set(i,
+              {x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
+               y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0},
+              Eigen::Vector4d::Constant(held_var).asDiagonal());
   }
   if (kicking()) {
-    kick_mean_ = ball_mean_;
-    kick_cov_ = ball_cov_;
+    kick_ = ball_;
     kick_prob_.assign(particle_count(), 0.0);
   }
   refresh_mean();
@@ -644,27 +745,25 @@ void BallPoseFilter::on_released() { ball_held_ = false; }
 
 void BallPoseFilter::on_grab_missed() {
   const double v = params_.ball_grab_missed_sd_cm * params_.ball_grab_missed_sd_cm;
-  for (auto& cov : ball_cov_) {
-    cov(0, 0) += v;
-    cov(1, 1) += v;
-  }
-  for (auto& cov : kick_cov_) {
-    cov(0, 0) += v;
-    cov(1, 1) += v;
+  for (BallModeArrays* mode : {&ball_, &kick_}) {
+    for (int i = 0; i < mode->size(); ++i) {
+      mode->cov(0)[i] += v;
+      mode->cov(5)[i] += v;
+    }
   }
 }
 
 Eigen::Vector4d BallPoseFilter::ball_mean(int i) const {
-  if (!kicking()) return ball_mean_[i];
-  return (1.0 - kick_prob_[i]) * ball_mean_[i] + kick_prob_[i] * kick_mean_[i];
+  if (!kicking()) return ball_.mean_of(i);
+  return (1.0 - kick_prob_[i]) * ball_.mean_of(i) + kick_prob_[i] * kick_.mean_of(i);
 }
 
 Eigen::Matrix4d BallPoseFilter::ball_cov(int i) const {
-  if (!kicking()) return ball_cov_[i];
+  if (!kicking()) return ball_.cov_of(i);
   const Eigen::Vector4d mu = ball_mean(i);
   Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-  add_moment(P, 1.0 - kick_prob_[i], ball_mean_[i], ball_cov_[i], mu);
-  add_moment(P, kick_prob_[i], kick_mean_[i], kick_cov_[i], mu);
+  add_moment(P, 1.0 - kick_prob_[i], ball_.mean_of(i), ball_.cov_of(i), mu);
+  add_moment(P, kick_prob_[i], kick_.mean_of(i), kick_.cov_of(i), mu);
   return P;
 }
 
@@ -725,19 +824,19 @@ Entropies BallPoseFilter::entropies(Rng& rng) {
   Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
   if (kicking()) {
     for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean(i).head<2>();
-    const auto add = [&](double w, const Eigen::Vector4d& m, const Eigen::Matrix4d& P) {
-      const Eigen::Vector2d d = m.head<2>() - mu;
-      cov += w * (P.topLeftCorner<2, 2>() + d * d.transpose());
+    const auto add = [&](double w, const BallModeArrays& mode, int i) {
+      const Eigen::Vector2d d = Eigen::Vector2d(mode.mean(0)[i], mode.mean(1)[i]) - mu;
+      cov += w * (mode.position_cov_of(i) + d * d.transpose());
     };
     for (int i = 0; i < n; ++i) {
-      add(w_[i] * (1.0 - kick_prob_[i]), ball_mean_[i], ball_cov_[i]);
-      add(w_[i] * kick_prob_[i], kick_mean_[i], kick_cov_[i]);
+      add(w_[i] * (1.0 - kick_prob_[i]), ball_, i);
+      add(w_[i] * kick_prob_[i], kick_, i);
     }
   } else {
-    for (int i = 0; i < n; ++i) mu += w_[i] * ball_mean_[i].head<2>();
+    for (int i = 0; i < n; ++i) mu += w_[i] * Eigen::Vector2d(ball_.mean(0)[i], ball_.mean(1)[i]);
     for (int i = 0; i < n; ++i) {
-      const Eigen::Vector2d d = ball_mean_[i].head<2>() - mu;
-      cov += w_[i] * (ball_cov_[i].topLeftCorner<2, 2>() + d * d.transpose());
+      const Eigen::Vector2d d = Eigen::Vector2d(ball_.mean(0)[i], ball_.mean(1)[i]) - mu;
+      cov += w_[i] * (ball_.position_cov_of(i) + d * d.transpose());
     }
   }
   h.ball = std::log(kTwoPi * std::exp(1.0)) + 0.5 * std::log(std::max(cov.determinant(), 1e-12));

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "estimation/ball_modes.hpp"
 #include "estimation/filter_params.hpp"
 #include "geometry/geometry.hpp"
 #include "random/rng.hpp"
@@ -39,13 +40,17 @@ struct Estimate {
   bool ball_held = false;
 };
 
-// One mode's ball detection innovation for one particle: the filter's scratch between its gate
-// and its correction.
-struct BallInnovation {
-  double v0 = 0.0, v1 = 0.0;                          // z - H m
-  double s00 = 0.0, s01 = 0.0, s10 = 0.0, s11 = 0.0;  // S = H P Hᵀ + R
-  double d2 = 0.0;   // squared Mahalanobis distance
-  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
+// One mode's ball detection innovations over particles: the filter's scratch between its gate
+// and its correction, one array per quantity (particle i at [i]).
+struct BallInnovations {
+  std::vector<double> v0, v1;              // z - H m
+  std::vector<double> s00, s01, s10, s11;  // S = H P Hᵀ + R
+  std::vector<double> det;                 // det S
+  std::vector<double> d2;                  // squared Mahalanobis distance
+  std::vector<double> lik;  // Gaussian density up to the 2π shared by all modes and particles
+  void resize(int n) {
+    for (auto* v : {&v0, &v1, &s00, &s01, &s10, &s11, &det, &d2, &lik}) v->resize(n);
+  }
 };
 
 class BallPoseFilter {
@@ -92,13 +97,12 @@ class BallPoseFilter {
   void refresh_mean();
   void set_heading(int i, double theta_rad);
   // The IMM step's transition probabilities and the kick's impulse (column-major) over dt_s, and
-  // particle i's restart of both modes with them.
+  // every particle's restart of both modes with them (mix_modes in filter.cpp).
   struct ModeMixing {
     double p_kick = 0.0, p_exit = 0.0;
     double impulse[16] = {};
   };
   ModeMixing mode_mixing(double dt_s) const;
-  void mix_modes(int i, const ModeMixing& mixing);
   bool kicking() const { return kicking_; }
 
   const WorldParams& world_;
@@ -110,11 +114,9 @@ class BallPoseFilter {
   double our_fastest_push_cm_s_ = 0.0;
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
-  std::vector<Eigen::Vector4d> ball_mean_;
-  std::vector<Eigen::Matrix4d> ball_cov_;
+  BallModeArrays ball_;  // the rolling mode's Kalman filter per particle
   // The kicked mode per particle (only with a kick rate): its Kalman filter and probability.
-  std::vector<Eigen::Vector4d> kick_mean_;
-  std::vector<Eigen::Matrix4d> kick_cov_;
+  BallModeArrays kick_;
   std::vector<double> kick_prob_;
   // Deferred motion since the last flush.
   Pose pending_;
@@ -128,11 +130,10 @@ class BallPoseFilter {
   Vec2 mean_ball_, mean_ball_velocity_;
   // Scratch buffers reused across resamplings and entropy computations.
   std::vector<double> scratch_w_;
-  std::vector<Eigen::Vector4d> scratch_mean_;
-  std::vector<Eigen::Matrix4d> scratch_cov_;
+  std::vector<double> scratch_modes_;
   std::vector<std::uint64_t> scratch_keys_;
   std::vector<int> scratch_idx_;
-  std::vector<BallInnovation> scratch_innov_;  // the rolling mode's, then the kicked mode's
+  BallInnovations innov_, kick_innov_;  // the rolling mode's and the kicked mode's
 };
 
 }  // namespace activesense
