@@ -27,8 +27,23 @@ target_link_libraries(as_params PUBLIC as_base)
 add_library(as_sim sim/world.cpp)
 target_link_libraries(as_sim PUBLIC as_params)
 
-add_library(as_estimation estimation/filter.cpp estimation/opponent_view.cpp)
+add_library(as_estimation estimation/filter.cpp estimation/ball_lanes.cpp
+                          estimation/opponent_view.cpp)
 target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
+# The ball filter's kernels four particles at a time on x86-64 (AVX; chosen at run time where the
+# CPU has it): only that file is compiled with -mavx, which enables no FMA, and no multiply-add is
+# contracted anywhere in the filter, so both widths give the scalar code's bits (ball_lanes.hpp).
+# No PCH there: its flags differ, and it must share no inline code with the rest.
+set_source_files_properties(estimation/filter.cpp estimation/ball_lanes.cpp
+                            PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+option(ACTIVESENSE_AVX_LANES "x86-64: the ball filter's AVX kernels (chosen at run time)" ON)
+if(ACTIVESENSE_AVX_LANES AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(as_estimation PRIVATE estimation/ball_lanes_avx.cpp)
+  set_source_files_properties(estimation/ball_lanes_avx.cpp PROPERTIES
+                              COMPILE_OPTIONS "-mavx;-mno-fma;-ffp-contract=off"
+                              SKIP_PRECOMPILE_HEADERS ON)
+  target_compile_definitions(as_estimation PRIVATE ACTIVESENSE_AVX_LANES=1)
+endif()
 
 add_library(as_control control/controllers.cpp)
 target_link_libraries(as_control PUBLIC as_estimation as_policy)

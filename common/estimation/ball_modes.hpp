@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <vector>
 
+#include "estimation/ball_lanes.hpp"
+
 namespace activesense {
 
 class BallModeArrays {
@@ -20,6 +22,7 @@ class BallModeArrays {
     for (int i = 0; i < n; ++i) set(i, m, P);
   }
   int size() const { return n_; }
+  lanes::ModeLanes lanes() { return {data_.data(), n_}; }
 
   double* mean(int k) { return data_.data() + static_cast<std::size_t>(k) * n_; }
   const double* mean(int k) const { return data_.data() + static_cast<std::size_t>(k) * n_; }

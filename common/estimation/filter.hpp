@@ -51,6 +51,10 @@ struct BallInnovations {
   void resize(int n) {
     for (auto* v : {&v0, &v1, &s00, &s01, &s10, &s11, &det, &d2, &lik}) v->resize(n);
   }
+  lanes::InnovationLanes lanes() {
+    return {v0.data(), v1.data(), s00.data(), s01.data(), s10.data(), s11.data(), det.data(),
+            d2.data()};
+  }
 };
 
 class BallPoseFilter {
@@ -76,6 +80,11 @@ class BallPoseFilter {
 
   Estimate estimate() const;
   Entropies entropies(Rng& rng);
+
+  // Whether the ball's algebra runs four particles at a time (AVX: by default where the build has
+  // it and the CPU too) or two (SSE2); both give the same bits, which a test checks with this.
+  void set_avx_lanes(bool wanted);
+  bool avx_lanes() const { return avx_lanes_; }
 
   int particle_count() const { return static_cast<int>(x_.size()); }
   // Per-particle access for tests and traces (after flush).
@@ -109,6 +118,7 @@ class BallPoseFilter {
   FilterParams params_;
   FieldGeometry field_;
   bool kicking_ = false;
+  bool avx_lanes_ = false;
   bool kick_possible_ = true;
   // Faster than our robot can move a ball: the opponent's kick (the world's rule).
   double our_fastest_push_cm_s_ = 0.0;

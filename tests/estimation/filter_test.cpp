@@ -1,6 +1,7 @@
 // The estimator: pose error bounded with marker views and growing without; entropies fall after
 // looking at the matching objects and rise when looking away; the ball Kalman filter is consistent
-// and leaves every particle's ball covariance exactly symmetric after a correction.
+// and leaves every particle's ball covariance exactly symmetric after a correction; the ball's
+// algebra four particles at a time (AVX) gives the bits of two at a time (SSE2).
 #include "estimation/filter.hpp"
 
 #include <gtest/gtest.h>
@@ -192,6 +193,52 @@ TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
     }
   }
   EXPECT_GT(corrected_frames, 30);
+}
+
+TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
+  // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. Both
+  // modes run (an opponent may kick), so the prediction, both innovations, both corrections and
+  // the mode mixing are compared, particle by particle, after every frame.
+  WorldParams world;
+  FilterParams params;
+  params.particle_count = 203;
+  const FieldGeometry field = make_field_geometry(world);
+  BallPoseFilter wide(world, params, field, true), narrow(world, params, field, true);
+  narrow.set_avx_lanes(false);
+  ASSERT_FALSE(narrow.avx_lanes());
+  if (!wide.avx_lanes()) GTEST_SKIP() << "no AVX lanes here (build or CPU): nothing to compare";
+  World w;
+  w.robot.pose = {-100, -40, 0.3};
+  w.ball.position_cm = {60, 30};
+  Rng world_rng(5), wide_rng(6), narrow_rng(6);
+  wide.reset(w.robot.pose, nullptr, wide_rng);
+  narrow.reset(w.robot.pose, nullptr, narrow_rng);
+  int ball_frames = 0;
+  for (int frame = 0; frame < 150; ++frame) {
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, wide.estimate(), field, world);
+    Commands c;
+    c.walk_velocity = {15, 0, 0.25};
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    const FrameResult r = step(w, world, field, c, world_rng);
+    wide.update(r.observation, wide_rng);
+    narrow.update(r.observation, narrow_rng);
+    wide.flush(wide_rng);
+    narrow.flush(narrow_rng);
+    for (int k = 0; k < r.observation.detection_count; ++k)
+      ball_frames += r.observation.detections[k].object == ObjectId::kBall;
+    for (int i = 0; i < params.particle_count; ++i) {
+      const Pose a = wide.particle_pose(i), b = narrow.particle_pose(i);
+      ASSERT_TRUE(a.x_cm == b.x_cm && a.y_cm == b.y_cm && a.theta_rad == b.theta_rad)
+          << "frame " << frame << ", particle " << i;
+      ASSERT_EQ(wide.particle_weight(i), narrow.particle_weight(i)) << "frame " << frame;
+      ASSERT_EQ(wide.kicked_probability(i), narrow.kicked_probability(i)) << "frame " << frame;
+      ASSERT_TRUE(wide.ball_mean(i) == narrow.ball_mean(i)) << "frame " << frame << ", " << i;
+      ASSERT_TRUE(wide.ball_cov(i) == narrow.ball_cov(i)) << "frame " << frame << ", " << i;
+    }
+  }
+  EXPECT_GT(ball_frames, 30);
 }
 
 }  // namespace

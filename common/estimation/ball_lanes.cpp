@@ -1,0 +1,16 @@
+// ball_lanes.hpp's kernels two particles at a time: the portable path.
+#include "estimation/ball_lanes_kernels.hpp"
+
+namespace activesense::lanes::sse2 {
+
+void predict_mode(ModeLanes mode, const RollingPrediction& k) { predict_over<Pair>(mode, k); }
+void innovate_mode(ModeLanes mode, PoseLanes pose, const Detected& z, InnovationLanes out) {
+  innovate_over<Pair>(mode, pose, z, out);
+}
+void correct_mode(ModeLanes mode, InnovationLanes in) { correct_over<Pair>(mode, in); }
+void mix_modes(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
+               const double* impulse) {
+  mix_over<Pair>(rolling, kicked, kick_prob, p_kick, p_exit, impulse);
+}
+
+}  // namespace activesense::lanes::sse2
