@@ -471,6 +471,9 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
 void BallPoseFilter::refresh_mean() {
   double mx = 0, my = 0, mc = 0, ms = 0;
   double bx = 0, by = 0, bvx = 0, bvy = 0;
+  const std::size_t n = particle_count();
+  const double* const rolling = ball_.mean(0);
+  const double* const kicked = kicking() ? kick_.mean(0) : rolling;
   for (int i = 0; i < particle_count(); ++i) {
     const double w = w_[i];
     mx += w * x_[i];
@@ -480,11 +483,11 @@ void BallPoseFilter::refresh_mean() {
     // The estimate follows each particle's more probable mode: a resting ball's estimate is not
     // stirred by the small kicked share every detection keeps (it did stir the approach: legs
     // touched the ball twice as often), and a believed kick shows its full speed at once.
-    const BallModeArrays& b = kicking() && kick_prob_[i] > 0.5 ? kick_ : ball_;
-    bx += w * b.mean(0)[i];
-    by += w * b.mean(1)[i];
-    bvx += w * b.mean(2)[i];
-    bvy += w * b.mean(3)[i];
+    const double* const b = (kicking() && kick_prob_[i] > 0.5 ? kicked : rolling) + i;
+    bx += w * b[0];
+    by += w * b[n];
+    bvx += w * b[2 * n];
+    bvy += w * b[3 * n];
   }
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
   mean_ball_ = {bx, by};
