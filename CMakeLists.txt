@@ -16,6 +16,8 @@ option(ACTIVESENSE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSa
 option(ACTIVESENSE_TSAN "Build with ThreadSanitizer (the services and their tests)" OFF)
 option(ACTIVESENSE_BUILD_TESTS "Build the unit and integration tests" ON)
 option(ACTIVESENSE_BUILD_BENCH "Build the benchmarks" ON)
+# x86-64: the ball filter's kernels four particles at a time too (common/estimation/ball_lanes.hpp).
+option(ACTIVESENSE_AVX_LANES "x86-64: the ball filter's AVX kernels too (chosen at run time)" ON)
 # libFuzzer targets under tests/fuzz (scripts/fuzz builds them in build/fuzz): clang only.
 option(ACTIVESENSE_FUZZ "Build the libFuzzer targets (clang; ASan + UBSan)" OFF)
 

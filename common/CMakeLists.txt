@@ -36,7 +36,6 @@ target_link_libraries(as_estimation PUBLIC as_sim Eigen3::Eigen)
 # No PCH there: its flags differ, and it must share no inline code with the rest.
 set_source_files_properties(estimation/filter.cpp estimation/ball_lanes.cpp
                             PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-option(ACTIVESENSE_AVX_LANES "x86-64: the ball filter's AVX kernels (chosen at run time)" ON)
 if(ACTIVESENSE_AVX_LANES AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   target_sources(as_estimation PRIVATE estimation/ball_lanes_avx.cpp)
   set_source_files_properties(estimation/ball_lanes_avx.cpp PROPERTIES

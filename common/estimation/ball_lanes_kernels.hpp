@@ -223,7 +223,8 @@ void correct_over(ModeLanes b, InnovationLanes in) {
       k1[r] = ph0[r] * si01 + ph1[r] * si11;
     }
     const V v0 = load<V>(v0s + i), v1 = load<V>(v1s + i);
-    for (int r = 0; r < 4; ++r) store(m + r * n + i, load<V>(m + r * n + i) + (k0[r] * v0 + k1[r] * v1));
+    for (int r = 0; r < 4; ++r)
+      store(m + r * n + i, load<V>(m + r * n + i) + (k0[r] * v0 + k1[r] * v1));
     V q[16];
     for (int c = 0; c < 4; ++c)
       for (int r = 0; r < 4; ++r)
@@ -246,8 +247,8 @@ void correct_over(ModeLanes b, InnovationLanes in) {
 // match it replaced (m = a m1 + (1 - a) m2, P = (base + a (P1 + d1 d1ᵀ)) + (1 - a) (P2 + d2 d2ᵀ),
 // base the zero matrix for the rolling mode), so results are bit for bit what they were.
 template <class Wide>
-void mix_over(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick,
-               double p_exit, const double* impulse) {
+void mix_over(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
+              const double* impulse) {
   double* const m1 = mean_of(rolling, 0);
   double* const m2 = mean_of(kicked, 0);
   double* const p1 = cov_of(rolling, 0);
@@ -284,8 +285,8 @@ void mix_over(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_k
         const std::size_t e = r + 4 * c;
         const V q1 = load<V>(p1 + e * n + i), q2 = load<V>(p2 + e * n + i);
         const V roll = (0.0 + a_r * (q1 + d1r[r] * d1r[c])) + b_r * (q2 + d2r[r] * d2r[c]);
-        const V kick = (a_k * kick_impulse[e] + a_k * (q1 + d1k[r] * d1k[c])) +
-                       b_k * (q2 + d2k[r] * d2k[c]);
+        const V kick =
+            (a_k * kick_impulse[e] + a_k * (q1 + d1k[r] * d1k[c])) + b_k * (q2 + d2k[r] * d2k[c]);
         store(p1 + e * n + i, to_rolling ? roll : q1);
         store(p2 + e * n + i, to_kicked ? kick : q2);
       }

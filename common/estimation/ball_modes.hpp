@@ -1,7 +1,7 @@
 // One ball mode's Kalman filters over all particles, as a structure of arrays: component k of
 // particle i's mean at mean(k)[i], element (r, c) of its covariance at cov(r + 4 c)[i] (Eigen's
-// column-major order). The filter's per-particle algebra then runs as loops over particles that
-// the compiler turns into vector code, each particle's arithmetic unchanged (filter.cpp).
+// column-major order), so that the filter's per-particle algebra runs over several particles per
+// vector instruction, each particle's arithmetic unchanged (ball_lanes.hpp).
 #pragma once
 
 #include <Eigen/Dense>
@@ -29,9 +29,7 @@ class BallModeArrays {
   double* cov(int e) { return mean(4 + e); }
   const double* cov(int e) const { return mean(4 + e); }
 
-  Eigen::Vector4d mean_of(int i) const {
-    return {mean(0)[i], mean(1)[i], mean(2)[i], mean(3)[i]};
-  }
+  Eigen::Vector4d mean_of(int i) const { return {mean(0)[i], mean(1)[i], mean(2)[i], mean(3)[i]}; }
   Eigen::Matrix4d cov_of(int i) const {
     Eigen::Matrix4d P;
     for (int e = 0; e < 16; ++e) P.data()[e] = cov(e)[i];

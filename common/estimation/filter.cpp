@@ -279,7 +279,8 @@ void BallPoseFilter::apply_motion(Rng& rng) {
         }
       }
       const ModeMixing mixing = mode_mixing(dt);
-      mix_modes(avx_lanes_, ball_, kick_, kick_prob_.data(), mixing.p_kick, mixing.p_exit, mixing.impulse);
+      mix_modes(avx_lanes_, ball_, kick_, kick_prob_.data(), mixing.p_kick, mixing.p_exit,
+                mixing.impulse);
     }
   }
   pending_ = {};

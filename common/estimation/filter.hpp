@@ -52,8 +52,8 @@ struct BallInnovations {
     for (auto* v : {&v0, &v1, &s00, &s01, &s10, &s11, &det, &d2, &lik}) v->resize(n);
   }
   lanes::InnovationLanes lanes() {
-    return {v0.data(), v1.data(), s00.data(), s01.data(), s10.data(), s11.data(), det.data(),
-            d2.data()};
+    return {v0.data(),  v1.data(),  s00.data(), s01.data(),
+            s10.data(), s11.data(), det.data(), d2.data()};
   }
 };
 
@@ -124,7 +124,7 @@ class BallPoseFilter {
   double our_fastest_push_cm_s_ = 0.0;
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
-  BallModeArrays ball_;  // the rolling mode's Kalman filter per particle
+  BallModeArrays ball_;                  // the rolling mode's Kalman filter per particle
   // The kicked mode per particle (only with a kick rate): its Kalman filter and probability.
   BallModeArrays kick_;
   std::vector<double> kick_prob_;

@@ -166,7 +166,6 @@ TEST(BallKalmanFilter, NormalisedEstimationErrorWithinChiSquareBounds) {
   EXPECT_LT(mean, 670.6 / runs);
 }
 
-
 TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
   // An in-place `0.5 * (P + Pᵀ)` reads elements it has already overwritten and leaves P off its
   // transpose in the last bits; the correction must give both halves the same value.
