@@ -23,7 +23,10 @@ void small_sincos(double a, double& c, double& s) {
 // The Gaussian density of each innovation up to the 2π shared by all modes and particles (exp
 // stays the scalar libm call: a vector exp would round differently).
 void likelihoods(BallInnovations& in, int n) {
-  for (int i = 0; i < n; ++i) in.lik[i] = std::exp(-0.5 * in.d2[i]) / std::sqrt(in.det[i]);
+  const double* const d2 = in.d2();
+  const double* const det = in.det();
+  double* const lik = in.lik();
+  for (int i = 0; i < n; ++i) lik[i] = std::exp(-0.5 * d2[i]) / std::sqrt(det[i]);
 }
 
 // The ball's kernels at the width the filter runs them (ball_lanes.hpp).
@@ -356,14 +359,14 @@ void BallPoseFilter::ball_update(const Detection& d) {
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
   for (int i = 0; i < n; ++i) {
-    double d2 = innov_.d2[i];
+    double d2 = innov_.d2()[i];
     if (with_kicked_mode) {
       // A detection either mode explains is not an outlier, but only a mode the particle believes
       // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
       // expected, or every detection went against it) and would widen the gate for every outlier.
       const double kicked_share = kick_prob_[i];
-      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov_.d2[i]);
-      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov_.d2[i];
+      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov_.d2()[i]);
+      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov_.d2()[i];
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
@@ -379,14 +382,14 @@ void BallPoseFilter::ball_update(const Detection& d) {
   likelihoods(innov_, n);
   correct_mode(avx_lanes_, ball_, innov_);
   if (!with_kicked_mode) {
-    for (int i = 0; i < n; ++i) w_[i] *= innov_.lik[i] + 1e-300;
+    for (int i = 0; i < n; ++i) w_[i] *= innov_.lik()[i] + 1e-300;
     return;
   }
   likelihoods(kick_innov_, n);
   correct_mode(avx_lanes_, kick_, kick_innov_);
   for (int i = 0; i < n; ++i) {
-    const double pr = (1.0 - kick_prob_[i]) * innov_.lik[i];
-    const double pk = kick_prob_[i] * kick_innov_.lik[i];
+    const double pr = (1.0 - kick_prob_[i]) * innov_.lik()[i];
+    const double pk = kick_prob_[i] * kick_innov_.lik()[i];
     const double total = pr + pk;
     if (total > 0.0) kick_prob_[i] = pk / total;
     w_[i] *= total + 1e-300;

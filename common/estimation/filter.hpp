@@ -41,20 +41,28 @@ struct Estimate {
 };
 
 // One mode's ball detection innovations over particles: the filter's scratch between its gate
-// and its correction, one array per quantity (particle i at [i]).
-struct BallInnovations {
-  std::vector<double> v0, v1;              // z - H m
-  std::vector<double> s00, s01, s10, s11;  // S = H P Hᵀ + R
-  std::vector<double> det;                 // det S
-  std::vector<double> d2;                  // squared Mahalanobis distance
-  std::vector<double> lik;  // Gaussian density up to the 2π shared by all modes and particles
+// and its correction, one array per quantity (particle i at [i]), all in one allocation.
+class BallInnovations {
+ public:
   void resize(int n) {
-    for (auto* v : {&v0, &v1, &s00, &s01, &s10, &s11, &det, &d2, &lik}) v->resize(n);
+    n_ = n;
+    storage_.resize(9 * static_cast<std::size_t>(n));
   }
-  lanes::InnovationLanes lanes() {
-    return {v0.data(),  v1.data(),  s00.data(), s01.data(),
-            s10.data(), s11.data(), det.data(), d2.data()};
-  }
+  double* v0() { return array(0); }  // z - H m
+  double* v1() { return array(1); }
+  double* s00() { return array(2); }  // S = H P Hᵀ + R
+  double* s01() { return array(3); }
+  double* s10() { return array(4); }
+  double* s11() { return array(5); }
+  double* det() { return array(6); }  // det S
+  double* d2() { return array(7); }   // squared Mahalanobis distance
+  double* lik() { return array(8); }  // Gaussian density up to the 2π shared by all
+  lanes::InnovationLanes lanes() { return {v0(), v1(), s00(), s01(), s10(), s11(), det(), d2()}; }
+
+ private:
+  double* array(int q) { return storage_.data() + static_cast<std::size_t>(q) * n_; }
+  int n_ = 0;
+  std::vector<double> storage_;
 };
 
 class BallPoseFilter {
