@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "estimation/ball_modes.hpp"
 #include "estimation/filter_params.hpp"
 #include "geometry/geometry.hpp"
 #include "random/rng.hpp"
@@ -39,13 +40,29 @@ struct Estimate {
   bool ball_held = false;
 };
 
-// One mode's ball detection innovation for one particle: the filter's scratch between its gate
-// and its correction.
-struct BallInnovation {
-  double v0 = 0.0, v1 = 0.0;                          // z - H m
-  double s00 = 0.0, s01 = 0.0, s10 = 0.0, s11 = 0.0;  // S = H P Hᵀ + R
-  double d2 = 0.0;   // squared Mahalanobis distance
-  double lik = 0.0;  // Gaussian density up to the 2π shared by all modes and particles
+// One mode's ball detection innovations over particles: the filter's scratch between its gate
+// and its correction, one array per quantity (particle i at [i]), all in one allocation.
+class BallInnovations {
+ public:
+  void resize(int n) {
+    n_ = n;
+    storage_.resize(9 * static_cast<std::size_t>(n));
+  }
+  double* v0() { return array(0); }  // z - H m
+  double* v1() { return array(1); }
+  double* s00() { return array(2); }  // S = H P Hᵀ + R
+  double* s01() { return array(3); }
+  double* s10() { return array(4); }
+  double* s11() { return array(5); }
+  double* det() { return array(6); }  // det S
+  double* d2() { return array(7); }   // squared Mahalanobis distance
+  double* lik() { return array(8); }  // Gaussian density up to the 2π shared by all
+  lanes::InnovationLanes lanes() { return {v0(), v1(), s00(), s01(), s10(), s11(), det(), d2()}; }
+
+ private:
+  double* array(int q) { return storage_.data() + static_cast<std::size_t>(q) * n_; }
+  int n_ = 0;
+  std::vector<double> storage_;
 };
 
 class BallPoseFilter {
@@ -72,6 +89,11 @@ class BallPoseFilter {
   Estimate estimate() const;
   Entropies entropies(Rng& rng);
 
+  // Whether the ball's algebra runs four particles at a time (AVX: by default where the build has
+  // it and the CPU too) or two (SSE2); both give the same bits, which a test checks with this.
+  void set_avx_lanes(bool wanted);
+  bool avx_lanes() const { return avx_lanes_; }
+
   int particle_count() const { return static_cast<int>(x_.size()); }
   // Per-particle access for tests and traces (after flush).
   void flush(Rng& rng);
@@ -92,29 +114,27 @@ class BallPoseFilter {
   void refresh_mean();
   void set_heading(int i, double theta_rad);
   // The IMM step's transition probabilities and the kick's impulse (column-major) over dt_s, and
-  // particle i's restart of both modes with them.
+  // every particle's restart of both modes with them (mix_modes in filter.cpp).
   struct ModeMixing {
     double p_kick = 0.0, p_exit = 0.0;
     double impulse[16] = {};
   };
   ModeMixing mode_mixing(double dt_s) const;
-  void mix_modes(int i, const ModeMixing& mixing);
   bool kicking() const { return kicking_; }
 
   const WorldParams& world_;
   FilterParams params_;
   FieldGeometry field_;
   bool kicking_ = false;
+  bool avx_lanes_ = false;
   bool kick_possible_ = true;
   // Faster than our robot can move a ball: the opponent's kick (the world's rule).
   double our_fastest_push_cm_s_ = 0.0;
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
-  std::vector<Eigen::Vector4d> ball_mean_;
-  std::vector<Eigen::Matrix4d> ball_cov_;
+  BallModeArrays ball_;                  // the rolling mode's Kalman filter per particle
   // The kicked mode per particle (only with a kick rate): its Kalman filter and probability.
-  std::vector<Eigen::Vector4d> kick_mean_;
-  std::vector<Eigen::Matrix4d> kick_cov_;
+  BallModeArrays kick_;
   std::vector<double> kick_prob_;
   // Deferred motion since the last flush.
   Pose pending_;
@@ -128,11 +148,10 @@ class BallPoseFilter {
   Vec2 mean_ball_, mean_ball_velocity_;
   // Scratch buffers reused across resamplings and entropy computations.
   std::vector<double> scratch_w_;
-  std::vector<Eigen::Vector4d> scratch_mean_;
-  std::vector<Eigen::Matrix4d> scratch_cov_;
+  std::vector<double> scratch_modes_;
   std::vector<std::uint64_t> scratch_keys_;
   std::vector<int> scratch_idx_;
-  std::vector<BallInnovation> scratch_innov_;  // the rolling mode's, then the kicked mode's
+  BallInnovations innov_, kick_innov_;  // the rolling mode's and the kicked mode's
 };
 
 }  // namespace activesense
