@@ -14,9 +14,7 @@
 #include "service_harness.hpp"
 #include "support/eventually.hpp"
 
-// After Eigen (through the harness): one of the headers httplib includes defines a name Eigen's
-// products use.
-#include <httplib.h>
+#include "api_metrics.hpp"  // after the harness (Eigen before httplib)
 
 namespace activesense::service_test {
 namespace {
@@ -53,17 +51,6 @@ void forge_episode(const std::string& worker, wire::EpisodeMessage& m) {
   e.rewards = {-0.05, -5.05};
   e.outcome = Outcome::kLostBall;
   encode_episode({"sec", 0, worker, 0}, e, m);
-}
-
-// The API's /metrics (open without a token).
-std::string api_metrics(const Fixture& f) {
-  std::ifstream in(f.path("api.port"));
-  int port = 0;
-  if (!(in >> port) || port <= 0) return {};
-  httplib::Client c("127.0.0.1", port);
-  c.set_connection_timeout(5, 0);
-  const auto r = c.Get("/metrics");
-  return r && r->status == 200 ? r->body : std::string();
 }
 
 TEST(SecureMode, OutsidersAndOtherWorkersChangeNothingAndASecureClusterRunsTheExperiment) {

@@ -16,9 +16,7 @@
 #include "support/eventually.hpp"
 #include "worker_beats.hpp"
 
-// After Eigen (through the harness): one of the headers httplib includes defines a name Eigen's
-// products use.
-#include <httplib.h>
+#include "api_metrics.hpp"  // after the harness (Eigen before httplib)
 
 namespace activesense::service_test {
 namespace {
@@ -255,17 +253,6 @@ TEST(WorkerIdentity, ASampleTakenAfterItsWriterIsGoneStillNamesItsSender) {
       256);
   EXPECT_EQ(taken, kEpisodes);
   EXPECT_EQ(unknown, kEpisodes);
-}
-
-// The API's /metrics (open without a token); empty when it cannot be read.
-std::string api_metrics(const Fixture& f) {
-  std::ifstream in(f.path("api.port"));
-  int port = 0;
-  if (!(in >> port) || port <= 0) return {};
-  httplib::Client c("127.0.0.1", port);
-  c.set_connection_timeout(5, 0);
-  const auto r = c.Get("/metrics");
-  return r && r->status == 200 ? r->body : std::string();
 }
 
 TEST(WorkerIdentity, UnderAFloodOfForgedBeatsARealWorkerStaysLiveAndRunsTheExperiment) {
