@@ -257,6 +257,18 @@ TEST(WorkerIdentity, ASampleTakenAfterItsWriterIsGoneStillNamesItsSender) {
 
 TEST(WorkerIdentity, UnderAFloodOfForgedBeatsARealWorkerStaysLiveAndRunsTheExperiment) {
   constexpr int kDomain = 62;
+  // Unpaced (some 16,000 forged beats a second) in the release build, where the learner keeps up
+  // and the old shared-reader design failed 2–3 runs in 5. Under ASan or TSan, decrypting that
+  // many starved the learner's receive thread on two loaded cores (worker-1 unheard for 1.5 s in
+  // a CI-like run, with the fix in place): there about 2,000 a second and a beat every 0.5 s, a
+  // check of staying live, not of the mechanism, which ABeatKeyedWithAnotherWorkersId* shows in
+  // every build.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  constexpr bool kSanitized = true;
+#else
+  constexpr bool kSanitized = false;
+#endif
+  constexpr std::uint64_t kFloodPause = kSanitized ? 2 : 1000;  // writes between 1 ms pauses
   Fixture f("flood", kDomain);
   ASSERT_TRUE(make_certs(f, "certs", {"--workers", "2"})) << f.log("make-certs.log");
   const std::string config = f.write("flood.json", R"({"evaluation": {"enabled": false},
@@ -297,14 +309,16 @@ TEST(WorkerIdentity, UnderAFloodOfForgedBeatsARealWorkerStaysLiveAndRunsTheExper
   std::thread flood([&] {
     for (std::uint64_t n = 0; !stop.load(); ++n) {
       if (forged->write(beat("worker-1", n))) sent.fetch_add(1);
-      if (n % 1000 == 999) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      if (n % kFloodPause == kFloodPause - 1)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
   });
   // A learner that drops a worker 1.5 s after its last beat, a worker beating every second: one
-  // displaced beat would make it fall silent.
+  // displaced beat would make it fall silent (every 0.5 s under the sanitizers: three in a row).
   auto learner = f.learner(config, "state", {"--dds-security-dir", f.path("certs/learner")});
   Process worker(ACTIVESENSE_WORKER,
-                 {"--domain", f.domain, "--id", "worker-1", "--heartbeat-interval-s", "1",
+                 {"--domain", f.domain, "--id", "worker-1", "--heartbeat-interval-s",
+                  kSanitized ? "0.5" : "1",
                   "--dds-security-dir", f.path("certs/workers/worker-1")},
                  f.path("worker-1.log"));
   ASSERT_TRUE(eventually([&] {
