@@ -92,7 +92,9 @@ class WorkerBeats {
           kMax);
       if (n < kMax) break;
     }
-    for (auto& [id, reader] : own_)
+    // Not a structured binding: clang 14 (the fuzz build) cannot capture one in the lambda.
+    for (auto& entry : own_) {
+      auto& reader = entry.second;
       for (int round = 0; round < kRounds; ++round) {
         const int n = reader.take(
             [&](const activesense_msg_Heartbeat& m, const dds_sample_info_t& info) {
@@ -101,6 +103,7 @@ class WorkerBeats {
             kMax);
         if (n < kMax) break;
       }
+    }
     return opened;
   }
 
