@@ -189,7 +189,18 @@ TEST(EvaluationPhase, OneAndTwoWorkersGiveTheInProcessResults) {
         EXPECT_EQ(p.total, 12u);
       }
     }
-    EXPECT_EQ(phases, (std::vector<std::string>{"training", "tuning", "evaluation", "done"}));
+    // In order, each once, ending done. The status topic keeps the latest status only, so a phase
+    // as short as this tuning (6 episodes, quick with the filter over particles) can be replaced
+    // before the reader takes it: seen in order, not necessarily each (the stored rows below show
+    // that the tuning ran).
+    const std::vector<std::string> order = {"training", "tuning", "evaluation", "done"};
+    std::size_t at = 0;
+    for (const std::string& p : phases) {
+      while (at < order.size() && order[at] != p) ++at;
+      EXPECT_LT(at, order.size()) << "phase '" << p << "' out of order";
+    }
+    ASSERT_FALSE(phases.empty());
+    EXPECT_EQ(phases.back(), "done");
     const std::string policy = f.path(state + "/experiments/ev/policy.json");
     if (workers == 1) expected = in_process(f, config, policy);
     const auto results = read_json(f.path(state + "/experiments/ev/evaluation.json"));
