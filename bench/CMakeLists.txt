@@ -19,3 +19,6 @@ target_link_libraries(bench_api_peer_server PRIVATE as_base PkgConfig::HTTPLIB T
 add_test(NAME BenchEpisode.ArgumentsAndFingerprint
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_episode_test.sh $<TARGET_FILE:bench_episode>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# What a read-modify-write of LSTDQ's sums costs by its width (issue #18's floor).
+add_executable(bench_row_adds row_adds_bench.cpp)
+set_source_files_properties(row_adds_bench.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
