@@ -4,8 +4,6 @@
 // #18 asked whether vectors could take LSTDQ below the scattered adds' floor: only if a vector's
 // store costs less than its width in scalar stores. Samples are synthetic (fixed seed): rows and
 // columns 12 of 36 in one of nine blocks, like tests/data/lstdq-synthetic.
-#include <immintrin.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -91,6 +89,7 @@ void sum_scattered_four_rows(double* P, const Samples& s) {
   }
 }
 
+#if defined(__x86_64__)
 // The dense run: columns from the vector holding the first entry to the last entry's, zeros
 // between; W doubles per read-modify-write. The target attribute lets one binary hold all widths.
 template <int W>
@@ -117,6 +116,8 @@ __attribute__((target("avx512f"))) void sum_dense(double* P, const Samples& s) {
     }
   }
 }
+
+#endif
 
 // Best CPU time of `repeats` sums into a zeroed matrix; the matrix of the last is left in `sums`.
 double cpu_ms(void (*sum)(double*, const Samples&), const Samples& s, int repeats,
@@ -168,7 +169,11 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+#if defined(__x86_64__)
   const bool avx512 = __builtin_cpu_supports("avx512f");
+#else
+  const bool avx512 = false;
+#endif
   for (const bool grouped : {false, true}) {
     const Samples s = make_samples(n, grouped, 324200);
     const double adds = static_cast<double>(n) * kNonzeros * kNonzeros;
@@ -186,6 +191,7 @@ int main(int argc, char** argv) {
       std::printf("  (no AVX-512F here: the dense widths are not run)\n");
       continue;
     }
+#if defined(__x86_64__)
     const std::pair<int, void (*)(double*, const Samples&)> widths[] = {
         {2, sum_dense<2>}, {4, sum_dense<4>}, {8, sum_dense<8>}};
     for (const auto& [w, sum] : widths) {
@@ -195,6 +201,7 @@ int main(int argc, char** argv) {
       std::printf("  dense runs %d at a time %.2f ms (%.2f x the scattered; matrix bits %s)\n", w,
                   ms, ms / scalar, same ? "equal" : "DIFFER");
     }
+#endif
   }
   return 0;
 }
