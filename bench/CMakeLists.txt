@@ -5,6 +5,9 @@ target_link_libraries(bench_episode PRIVATE as_config as_episode)
 add_executable(bench_lstdq lstdq_bench.cpp)
 target_link_libraries(bench_lstdq PRIVATE as_test_support)
 target_compile_definitions(bench_lstdq PRIVATE ACTIVESENSE_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/data")
+# What a read-modify-write of LSTDQ's sums costs by its width (issue #18's floor).
+add_executable(bench_row_adds row_adds_bench.cpp)
+set_source_files_properties(row_adds_bench.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 add_executable(bench_ingest ingest_bench.cpp)
 target_link_libraries(bench_ingest PRIVATE as_episode_wire)
 add_executable(bench_learner_batch learner_batch_bench.cpp)
@@ -19,6 +22,6 @@ target_link_libraries(bench_api_peer_server PRIVATE as_base PkgConfig::HTTPLIB T
 add_test(NAME BenchEpisode.ArgumentsAndFingerprint
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_episode_test.sh $<TARGET_FILE:bench_episode>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-# What a read-modify-write of LSTDQ's sums costs by its width (issue #18's floor).
-add_executable(bench_row_adds row_adds_bench.cpp)
-set_source_files_properties(row_adds_bench.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+add_test(NAME BenchRowAdds.ArgumentsAndBits
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_row_adds_test.sh $<TARGET_FILE:bench_row_adds>
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
