@@ -223,6 +223,10 @@ void BallPoseFilter::apply_motion(Rng& rng) {
     const double front = world_.grab_window_ahead_cm;
     const double side = world_.body_width_cm / 2.0 + world_.ball_radius_cm;
     const double fastest_push2 = our_fastest_push_cm_s_ * our_fastest_push_cm_s_;
+    // The body's walking velocity in its own frame, from the odometry over the prediction (one
+    // frame while a ball may be fast, see update): the legs report the commanded motion, which is
+    // the velocity the world's body has.
+    const double body_vx = pending_.x_cm / dt, body_vy = pending_.y_cm / dt;
     // Called for a ball faster than our fastest push only (a NaN speed included, as before).
     const auto bounce_off_body = [&](int i, Eigen::Vector4d& m, Eigen::Matrix4d& P) {
       const double c = cos_th_[i], s = sin_th_[i];
@@ -244,15 +248,21 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       m(0) = x_[i] + c * rx - s * ry;
       m(1) = y_[i] + s * rx + c * ry;
       const double fx = c * nx - s * ny, fy = s * nx + c * ny;  // the face's normal, field frame
-      const double vn = m(2) * fx + m(3) * fy;
+      // The bounce is relative to the walking body, as in the world: a body walking into the ball
+      // sends it off faster than a wall would, one walking away slower.
+      const double ux = c * body_vx - s * body_vy, uy = s * body_vx + c * body_vy;
+      const double rvx = m(2) - ux, rvy = m(3) - uy;
+      const double vn = rvx * fx + rvy * fy;
       if (vn >= 0.0) return;  // already leaving the body
-      // v' = e (I − 2 n nᵀ) v: the same linear map carries the velocity's covariance.
+      // v' = u + e (I − 2 n nᵀ)(v − u), u the body's velocity (known from the odometry): the same
+      // linear map e (I − 2 n nᵀ) carries the velocity's covariance.
       const double e = world_.wall_restitution;
       Eigen::Matrix4d J = Eigen::Matrix4d::Identity();
       J(2, 2) = e * (1.0 - 2.0 * fx * fx);
       J(2, 3) = J(3, 2) = -2.0 * e * fx * fy;
       J(3, 3) = e * (1.0 - 2.0 * fy * fy);
-      m.tail<2>() = J.block<2, 2>(2, 2) * m.tail<2>();
+      m(2) = ux + (J(2, 2) * rvx + J(2, 3) * rvy);
+      m(3) = uy + (J(3, 2) * rvx + J(3, 3) * rvy);
       P = J * P * J.transpose();
     };
     // Both modes roll alike; they differ in how they were entered (mix_modes).
@@ -319,8 +329,10 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
   for (int k = 0; k < obs.detection_count; ++k)
     useful |= obs.detections[k].object != ObjectId::kOpponent;
   // A kicked ball rolling fast is predicted frame by frame, so that it meets our body (where each
-  // particle's pose puts it) in the frame it does: a deferred prediction would carry the mean
-  // estimate through the robot while the ball, close in front, goes unseen.
+  // particle's pose puts it) in the frame it does: a deferred prediction would carry the ball
+  // through the robot while it, close in front, goes unseen. Any mode the filter believes in
+  // counts, not only the one the estimate follows: a kick just seen is still the less probable
+  // mode for a few frames, and its ball would otherwise pass through the body meanwhile.
   if (kicking() && !ball_held_ &&
       mean_ball_velocity_.squared_norm() > our_fastest_push_cm_s_ * our_fastest_push_cm_s_)
     useful = true;
@@ -474,10 +486,15 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
 
 void BallPoseFilter::refresh_mean() {
   double mx = 0, my = 0, mc = 0, ms = 0;
-  double bx = 0, by = 0, bvx = 0, bvy = 0;
+  double bx = 0, by = 0, bvx = 0, bvy = 0, fast = 0;
   const std::size_t n = particle_count();
   const double* const rolling = ball_.mean(0);
   const double* const kicked = kicking() ? kick_.mean(0) : rolling;
+  const double fastest_push2 = our_fastest_push_cm_s_ * our_fastest_push_cm_s_;
+  const auto is_fast = [&](const double* mode, int i) {
+    const double vx = mode[2 * n + i], vy = mode[3 * n + i];
+    return vx * vx + vy * vy > fastest_push2 ? 1.0 : 0.0;
+  };
   for (int i = 0; i < particle_count(); ++i) {
     const double w = w_[i];
     mx += w * x_[i];
@@ -492,7 +509,11 @@ void BallPoseFilter::refresh_mean() {
     by += w * b[n];
     bvx += w * b[2 * n];
     bvy += w * b[3 * n];
+    if (kicking())
+      fast +=
+          w * ((1.0 - kick_prob_[i]) * is_fast(rolling, i) + kick_prob_[i] * is_fast(kicked, i));
   }
+  fast_ball_share_ = fast;
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
   mean_ball_ = {bx, by};
   mean_ball_velocity_ = {bvx, bvy};

@@ -146,6 +146,8 @@ class BallPoseFilter {
   // Mean at the last flush; estimate() composes the pending motion onto it.
   Pose mean_pose_;
   Vec2 mean_ball_, mean_ball_velocity_;
+  // The probability, over particles and modes, that the ball rolls faster than our fastest push.
+  double fast_ball_share_ = 0.0;
   // Scratch buffers reused across resamplings and entropy computations.
   std::vector<double> scratch_w_;
   std::vector<double> scratch_modes_;

@@ -194,6 +194,64 @@ TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
   EXPECT_GT(corrected_frames, 30);
 }
 
+// A kicked ball rolling into our walking robot, watched until just before the contact and then
+// predicted blind: the filter's bounce must match the world's, which reflects the velocity relative
+// to the body (the body walking at 25 cm/s into a ball slowed to 78 cm/s: it leaves at 25 + 0.5 ·
+// 103 ≈ 76 cm/s, 73.5 three frames later). Reflecting the absolute velocity, as a wall would, gave
+// the filter 38.6 cm/s there.
+TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
+  WorldParams world;
+  // The pose known and the ball's detections nearly exact, so that the filter's velocity before
+  // the contact is the truth's and the bounce alone can part them.
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  world.ball_range_variance_cm2 = 1.0;
+  world.ball_range_variance_per_cm = 0.0;
+  world.ball_bearing_sd_rad = 0.005;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  World w;
+  w.robot.pose = {-100, 0, 0};
+  w.robot.velocity = {world.max_forward_cm_s, 0, 0};
+  w.ball.position_cm = {60, 0};
+  Rng world_rng(31), filter_rng(32);
+  BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
+  const Detection first{ObjectId::kBall, 160.0, 0.0};
+  pf.reset(w.robot.pose, &first, filter_rng);
+  const int kick_frame = 15;
+  int hit_frame = -1;
+  for (int f = 0; f < 90 && (hit_frame < 0 || f <= hit_frame + 3); ++f) {
+    if (f == kick_frame) {
+      w.ball.velocity_cm_s = {-100.0, 0.0};
+      w.ball.kicked_by_opponent = true;
+    }
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+    Commands c;
+    c.walk_velocity = {world.max_forward_cm_s, 0, 0};
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    FrameResult r = step(w, world, field, c, world_rng);
+    // Blind from 30 cm before the body's front: the bounce is the filter's prediction alone.
+    const double ahead_cm = to_robot_frame(w.robot.pose, w.ball.position_cm).x;
+    if (ahead_cm < world.grab_window_ahead_cm + 30.0) r.observation.detection_count = 0;
+    if (r.opponent_ball_hit_robot && hit_frame < 0) hit_frame = f;
+    pf.update(r.observation, filter_rng);
+  }
+  ASSERT_GE(hit_frame, 0) << "the kicked ball never met the body";
+  pf.flush(filter_rng);
+  const Vec2 truth = w.ball.velocity_cm_s, estimated = pf.estimate().ball_velocity_cm_s;
+  // The world's bounce: relative to the body.
+  EXPECT_GT(truth.x, 65.0) << "the world's ball left at " << truth.x << " cm/s";
+  EXPECT_LT((estimated - truth).norm(), 10.0)
+      << "after the bounce the filter has the ball at (" << estimated.x << ", " << estimated.y
+      << ") cm/s, the world at (" << truth.x << ", " << truth.y << ")";
+}
+
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
   // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. Both
   // modes run (an opponent may kick), so the prediction, both innovations, both corrections and
