@@ -333,9 +333,7 @@ void BallPoseFilter::update(const FrameObservation& obs, Rng& rng) {
   // through the robot while it, close in front, goes unseen. Any mode the filter believes in
   // counts, not only the one the estimate follows: a kick just seen is still the less probable
   // mode for a few frames, and its ball would otherwise pass through the body meanwhile.
-  if (kicking() && !ball_held_ &&
-      mean_ball_velocity_.squared_norm() > our_fastest_push_cm_s_ * our_fastest_push_cm_s_)
-    useful = true;
+  if (kicking() && !ball_held_ && fast_ball_share_ >= kGateMinModeShare) useful = true;
   if (!useful) return;
   apply_motion(rng);
   for (int k = 0; k < obs.detection_count; ++k) {

@@ -103,6 +103,10 @@ class BallPoseFilter {
   Eigen::Vector4d ball_mean(int i) const;
   Eigen::Matrix4d ball_cov(int i) const;
   double kicked_probability(int i) const { return kicking() ? kick_prob_[i] : 0.0; }
+  // The kicked mode's own mean (with the kicked mode; the rolling mode's without).
+  Eigen::Vector4d kicked_mode_mean(int i) const {
+    return kicking() ? kick_.mean_of(i) : ball_.mean_of(i);
+  }
 
  private:
   void apply_motion(Rng& rng);

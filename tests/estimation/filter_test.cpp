@@ -252,6 +252,66 @@ TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
       << ") cm/s, the world at (" << truth.x << ", " << truth.y << ")";
 }
 
+// A kick seen for a frame or two is still the less probable mode when the ball goes unseen; rolling
+// at the robot, the kicked mode's ball must meet the body (and bounce off its front) in the frame
+// it does. Reading only the more probable mode's (resting) velocity, the filter deferred the
+// prediction and carried the kicked mode's ball through the body in one step.
+TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
+  WorldParams world;
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  World w;
+  w.robot.pose = {-100, 0, 0};
+  w.ball.position_cm = {-40, 0};
+  Rng world_rng(41), filter_rng(42);
+  BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
+  const Detection first{ObjectId::kBall, 60.0, 0.0};
+  pf.reset(w.robot.pose, &first, filter_rng);
+  const int kick_frame = 15;
+  double share_when_blind = -1.0, kicked_speed_when_blind = 0.0;
+  for (int f = 0; f < kick_frame + 30; ++f) {
+    if (f == kick_frame) {
+      w.ball.velocity_cm_s = {-world.opponent_kick_speed_cm_s, 0.0};
+      w.ball.kicked_by_opponent = true;
+    }
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+    Commands c;
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    FrameResult r = step(w, world, field, c, world_rng);
+    // Blind from the frame the kick, seen for three frames, has a share above 0.15 but not yet the
+    // larger one (0.19, its ball at 131 cm/s at this seed), to the end.
+    const bool blind =
+        share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
+    if (blind) {
+      r.observation.detection_count = 0;
+      if (share_when_blind < 0.0) {
+        share_when_blind = pf.kicked_probability(0);
+        kicked_speed_when_blind = pf.kicked_mode_mean(0).tail<2>().norm();
+      }
+    }
+    pf.update(r.observation, filter_rng);
+  }
+  pf.flush(filter_rng);
+  std::cout << "blind from a kicked share of " << share_when_blind << " (its ball at "
+            << kicked_speed_when_blind << " cm/s); then kicked mode at "
+            << pf.kicked_mode_mean(0).transpose() << ", the world's ball at "
+            << w.ball.position_cm.x << ", " << w.ball.velocity_cm_s.x << "\n";
+  ASSERT_GT(share_when_blind, 0.0);
+  ASSERT_LT(share_when_blind, 0.5) << "the kick was the more probable mode already";
+  const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
+  const double front_cm = w.robot.pose.x_cm + world.grab_window_ahead_cm;
+  EXPECT_GT(kicked(0), front_cm) << "the kicked mode's ball went through the body";
+  EXPECT_GT(kicked(2), 0.0) << "the kicked mode's ball did not bounce off the body";
+}
+
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
   // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. Both
   // modes run (an opponent may kick), so the prediction, both innovations, both corrections and
