@@ -503,18 +503,24 @@ void BallPoseFilter::refresh_mean() {
     // stirred by the small kicked share every detection keeps (it did stir the approach: legs
     // touched the ball twice as often), and a believed kick shows its full speed at once.
     const double* const b = (kicking() && kick_prob_[i] > 0.5 ? kicked : rolling) + i;
-    bx += w * b[0];
-    by += w * b[n];
-    bvx += w * b[2 * n];
-    bvy += w * b[3 * n];
+    // Averaged in each particle's own frame: the controllers, the head and the features read the
+    // ball relative to the robot, and field-frame means over particles whose headings spread by σ
+    // shorten it by about exp(−σ²/2) (6 % at the initial 20°: 9 cm at 1.5 m, and as much of a
+    // kicked ball's speed).
+    const double c = cos_th_[i], s = sin_th_[i];
+    const double dx = b[0] - x_[i], dy = b[n] - y_[i];
+    bx += w * (c * dx + s * dy);
+    by += w * (c * dy - s * dx);
+    bvx += w * (c * b[2 * n] + s * b[3 * n]);
+    bvy += w * (c * b[3 * n] - s * b[2 * n]);
     if (kicking())
       fast +=
           w * ((1.0 - kick_prob_[i]) * is_fast(rolling, i) + kick_prob_[i] * is_fast(kicked, i));
   }
   fast_ball_share_ = fast;
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
-  mean_ball_ = {bx, by};
-  mean_ball_velocity_ = {bvx, bvy};
+  mean_ball_ = to_field_frame(mean_pose_, {bx, by});
+  mean_ball_velocity_ = rotate({bvx, bvy}, mean_pose_.theta_rad);
 }
 
 void BallPoseFilter::on_grabbed(Rng& rng) {

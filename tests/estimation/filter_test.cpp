@@ -10,6 +10,7 @@
 #include <functional>
 #include <iomanip>
 #include <iostream>
+#include <sstream>
 
 #include "control/controllers.hpp"
 
@@ -300,16 +301,39 @@ TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
     pf.update(r.observation, filter_rng);
   }
   pf.flush(filter_rng);
-  std::cout << "blind from a kicked share of " << share_when_blind << " (its ball at "
-            << kicked_speed_when_blind << " cm/s); then kicked mode at "
-            << pf.kicked_mode_mean(0).transpose() << ", the world's ball at "
-            << w.ball.position_cm.x << ", " << w.ball.velocity_cm_s.x << "\n";
+  std::ostringstream said;  // at the stream's default precision (an earlier test set 17 digits)
+  said << "blind from a kicked share of " << share_when_blind << " (its ball at "
+       << kicked_speed_when_blind << " cm/s); then kicked mode at "
+       << pf.kicked_mode_mean(0).transpose() << ", the world's ball at " << w.ball.position_cm.x
+       << ", " << w.ball.velocity_cm_s.x << "\n";
+  std::cout << said.str();
   ASSERT_GT(share_when_blind, 0.0);
   ASSERT_LT(share_when_blind, 0.5) << "the kick was the more probable mode already";
   const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
   const double front_cm = w.robot.pose.x_cm + world.grab_window_ahead_cm;
   EXPECT_GT(kicked(0), front_cm) << "the kicked mode's ball went through the body";
   EXPECT_GT(kicked(2), 0.0) << "the kicked mode's ball did not bounce off the body";
+}
+
+// With the pose unsure (the initial belief's 20° of heading), every particle holds the ball where
+// the detection puts it from that particle, so the ball relative to the robot is known even though
+// its field position is not: the estimate must hand on the detection, not a field-frame mean of
+// the particles' balls, which lies closer to the mean pose by about exp(−σ²/2) of the range (at
+// 150 cm, 141 cm: the head aimed short and a kicked ball's speed read 6 % low).
+TEST(BallKalmanFilter, TheBallRelativeToTheRobotIsNotShortenedByAnUnsureHeading) {
+  const WorldParams world;
+  FilterParams fp;
+  fp.initial_belief_sd_rad = 0.34906585;  // 20°, the default, named for the test's reader
+  const FieldGeometry field = make_field_geometry(world);
+  for (const bool opponent : {false, true}) {
+    BallPoseFilter pf(world, fp, field, opponent);
+    Rng rng(51);
+    const Detection seen{ObjectId::kBall, 150.0, 0.3};
+    pf.reset({-50, 20, 0.5}, &seen, rng);
+    const Vec2 rel = pf.estimate().ball_relative_cm;
+    EXPECT_NEAR(rel.norm(), 150.0, 0.5) << (opponent ? "with" : "without") << " the opponent";
+    EXPECT_NEAR(rel.angle(), 0.3, 0.005) << (opponent ? "with" : "without") << " the opponent";
+  }
 }
 
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {

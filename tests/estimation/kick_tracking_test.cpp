@@ -27,8 +27,8 @@ struct Trial {
   int first_off_mark = 0;
   double off_along_path_cm = 0.0;
   double off_range_cm = 0.0;
-  bool lost = false;                 // the episode's blind-look rule fired within 4 s of the kick
-  bool speed_seen = false;           // v_b > 100 cm/s within 5 frames of the kick
+  bool lost = false;        // the episode's blind-look rule fired within 4 s of the kick
+  bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
   // The ball's distance from the robot when the two conditions part (the landmark look begins,
   // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
   double kick_range_cm = 0.0;
@@ -238,14 +238,14 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 142, seen 149. Most of the rest are kicks the
-// kicker's own body hid (48 trials, 13 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (21, 15 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 102 only, a bare majority (reported, not asserted). Of the 98 others, 51 are
-// not seen in every 0.5 s (the kicker's body, our body); 47 are seen but off at a mark: first at
-// 0.5 s in 20 (the estimate still trailing the kick), and with the ball beyond 150 cm in 31 — the
-// kicked ball outruns the walking robot, and at 1.5–2 m a detection's noise is 12–17 cm (one sd
-// along and across), near the tolerance itself.
+// Measured at the defaults (200 trials): kept 143, seen 149. Most of the rest are kicks the
+// kicker's own body hid (48 trials, 14 of them kept: the ball rolls on behind it, unseen) or that
+// met our robot (23, 17 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 117, asserted a majority (102 before the estimate averaged the ball in each
+// particle's frame, see docs/filter-lows-2026-12-24.md; a binomial sd is 7 trials). Of the 83
+// others, 51 are not seen in every 0.5 s (the kicker's body, our body); 32 are seen but off at a
+// mark: first at 0.5 s in 13 (the estimate still trailing the kick), and with the ball beyond 150
+// cm in 26 — the kicked ball outruns the walking robot.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
@@ -257,12 +257,14 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
             << "seen in every 0.5 s but off by more than 16.8 cm at a mark: " << c.off_though_seen
             << "; first off at 0.5 / 1 / 1.5 / 2 s: " << c.off_at_mark[1] << " / "
             << c.off_at_mark[2] << " / " << c.off_at_mark[3] << " / " << c.off_at_mark[4]
-            << "; there the estimate trails the ball by more than a diameter in "
-            << c.off_trailing << ", the ball is beyond 150 cm in " << c.off_beyond_150cm << "\n";
+            << "; there the estimate trails the ball by more than a diameter in " << c.off_trailing
+            << ", the ball is beyond 150 cm in " << c.off_beyond_150cm << "\n";
   EXPECT_GT(c.kept, c.trials * 6 / 10) << c.kept << " of " << c.trials;
+  EXPECT_GT(2 * c.within_at_marks, c.trials)
+      << "within 16.8 cm at every 0.5 s mark in " << c.within_at_marks << " of " << c.trials;
 }
 
-// Measured: lost 22 watching vs 63 looking at the target goal, of 200 (2.86 times), both judged on
+// Measured: lost 21 watching vs 59 looking at the target goal, of 200 (2.81 times), both judged on
 // the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
   const Counts& c = counts_;
@@ -273,8 +275,8 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 47 of 88 kicks from 40–95 cm (a majority with little to spare); 36 of 112 from
-// 95–150 cm, not a majority (83 of 200 in all): far off, four detections 12–13 cm apart in noise
+// Measured: 51 of 88 kicks from 40–95 cm (a majority with little to spare); 36 of 112 from
+// 95–150 cm, not a majority (87 of 200 in all): far off, four detections 12–13 cm apart in noise
 // (range and bearing at 1.5 m) cannot show 6 cm per frame of motion within five frames. Asserted
 // where it holds, the far half reported.
 TEST_F(KickTracking, TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cm) {
