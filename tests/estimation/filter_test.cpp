@@ -10,6 +10,7 @@
 #include <functional>
 #include <iomanip>
 #include <iostream>
+#include <sstream>
 
 #include "control/controllers.hpp"
 
@@ -192,6 +193,147 @@ TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
     }
   }
   EXPECT_GT(corrected_frames, 30);
+}
+
+// A kicked ball rolling into our walking robot, watched until just before the contact and then
+// predicted blind: the filter's bounce must match the world's, which reflects the velocity relative
+// to the body (the body walking at 25 cm/s into a ball slowed to 78 cm/s: it leaves at 25 + 0.5 ·
+// 103 ≈ 76 cm/s, 73.5 three frames later). Reflecting the absolute velocity, as a wall would, gave
+// the filter 38.6 cm/s there.
+TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
+  WorldParams world;
+  // The pose known and the ball's detections nearly exact, so that the filter's velocity before
+  // the contact is the truth's and the bounce alone can part them.
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  world.ball_range_variance_cm2 = 1.0;
+  world.ball_range_variance_per_cm = 0.0;
+  world.ball_bearing_sd_rad = 0.005;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  World w;
+  w.robot.pose = {-100, 0, 0};
+  w.robot.velocity = {world.max_forward_cm_s, 0, 0};
+  w.ball.position_cm = {60, 0};
+  Rng world_rng(31), filter_rng(32);
+  BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
+  const Detection first{ObjectId::kBall, 160.0, 0.0};
+  pf.reset(w.robot.pose, &first, filter_rng);
+  const int kick_frame = 15;
+  int hit_frame = -1;
+  for (int f = 0; f < 90 && (hit_frame < 0 || f <= hit_frame + 3); ++f) {
+    if (f == kick_frame) {
+      w.ball.velocity_cm_s = {-100.0, 0.0};
+      w.ball.kicked_by_opponent = true;
+    }
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+    Commands c;
+    c.walk_velocity = {world.max_forward_cm_s, 0, 0};
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    FrameResult r = step(w, world, field, c, world_rng);
+    // Blind from 30 cm before the body's front: the bounce is the filter's prediction alone.
+    const double ahead_cm = to_robot_frame(w.robot.pose, w.ball.position_cm).x;
+    if (ahead_cm < world.grab_window_ahead_cm + 30.0) r.observation.detection_count = 0;
+    if (r.opponent_ball_hit_robot && hit_frame < 0) hit_frame = f;
+    pf.update(r.observation, filter_rng);
+  }
+  ASSERT_GE(hit_frame, 0) << "the kicked ball never met the body";
+  pf.flush(filter_rng);
+  const Vec2 truth = w.ball.velocity_cm_s, estimated = pf.estimate().ball_velocity_cm_s;
+  // The world's bounce: relative to the body.
+  EXPECT_GT(truth.x, 65.0) << "the world's ball left at " << truth.x << " cm/s";
+  EXPECT_LT((estimated - truth).norm(), 10.0)
+      << "after the bounce the filter has the ball at (" << estimated.x << ", " << estimated.y
+      << ") cm/s, the world at (" << truth.x << ", " << truth.y << ")";
+}
+
+// A kick seen for a frame or two is still the less probable mode when the ball goes unseen; rolling
+// at the robot, the kicked mode's ball must meet the body (and bounce off its front) in the frame
+// it does. Reading only the more probable mode's (resting) velocity, the filter deferred the
+// prediction and carried the kicked mode's ball through the body in one step.
+TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
+  WorldParams world;
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  World w;
+  w.robot.pose = {-100, 0, 0};
+  w.ball.position_cm = {-40, 0};
+  Rng world_rng(41), filter_rng(42);
+  BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
+  const Detection first{ObjectId::kBall, 60.0, 0.0};
+  pf.reset(w.robot.pose, &first, filter_rng);
+  const int kick_frame = 15;
+  double share_when_blind = -1.0, kicked_speed_when_blind = 0.0;
+  for (int f = 0; f < kick_frame + 30; ++f) {
+    if (f == kick_frame) {
+      w.ball.velocity_cm_s = {-world.opponent_kick_speed_cm_s, 0.0};
+      w.ball.kicked_by_opponent = true;
+    }
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+    Commands c;
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    FrameResult r = step(w, world, field, c, world_rng);
+    // Blind from the frame the kick, seen for three frames, has a share above 0.15 but not yet the
+    // larger one (0.19, its ball at 131 cm/s at this seed), to the end.
+    const bool blind =
+        share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
+    if (blind) {
+      r.observation.detection_count = 0;
+      if (share_when_blind < 0.0) {
+        share_when_blind = pf.kicked_probability(0);
+        kicked_speed_when_blind = pf.kicked_mode_mean(0).tail<2>().norm();
+      }
+    }
+    pf.update(r.observation, filter_rng);
+  }
+  pf.flush(filter_rng);
+  std::ostringstream said;  // at the stream's default precision (an earlier test set 17 digits)
+  said << "blind from a kicked share of " << share_when_blind << " (its ball at "
+       << kicked_speed_when_blind << " cm/s); then kicked mode at "
+       << pf.kicked_mode_mean(0).transpose() << ", the world's ball at " << w.ball.position_cm.x
+       << ", " << w.ball.velocity_cm_s.x << "\n";
+  std::cout << said.str();
+  ASSERT_GT(share_when_blind, 0.0);
+  ASSERT_LT(share_when_blind, 0.5) << "the kick was the more probable mode already";
+  const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
+  const double front_cm = w.robot.pose.x_cm + world.grab_window_ahead_cm;
+  EXPECT_GT(kicked(0), front_cm) << "the kicked mode's ball went through the body";
+  EXPECT_GT(kicked(2), 0.0) << "the kicked mode's ball did not bounce off the body";
+}
+
+// With the pose unsure (the initial belief's 20° of heading), every particle holds the ball where
+// the detection puts it from that particle, so the ball relative to the robot is known even though
+// its field position is not: the estimate must hand on the detection, not a field-frame mean of
+// the particles' balls, which lies closer to the mean pose by about exp(−σ²/2) of the range (at
+// 150 cm, 141 cm: the head aimed short and a kicked ball's speed read 6 % low).
+TEST(BallKalmanFilter, TheBallRelativeToTheRobotIsNotShortenedByAnUnsureHeading) {
+  const WorldParams world;
+  FilterParams fp;
+  fp.initial_belief_sd_rad = 0.34906585;  // 20°, the default, named for the test's reader
+  const FieldGeometry field = make_field_geometry(world);
+  for (const bool opponent : {false, true}) {
+    BallPoseFilter pf(world, fp, field, opponent);
+    Rng rng(51);
+    const Detection seen{ObjectId::kBall, 150.0, 0.3};
+    pf.reset({-50, 20, 0.5}, &seen, rng);
+    const Vec2 rel = pf.estimate().ball_relative_cm;
+    EXPECT_NEAR(rel.norm(), 150.0, 0.5) << (opponent ? "with" : "without") << " the opponent";
+    EXPECT_NEAR(rel.angle(), 0.3, 0.005) << (opponent ? "with" : "without") << " the opponent";
+  }
 }
 
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
