@@ -195,6 +195,19 @@ TEST(BallKalmanFilter, CovarianceIsExactlySymmetricAfterEveryCorrection) {
   EXPECT_GT(corrected_frames, 30);
 }
 
+// One particle at a known pose with exact odometry and no false positives: what the ball's modes
+// do, apart from the pose's uncertainty.
+FilterParams with_the_pose_known(WorldParams& world) {
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  return fp;
+}
+
 // A kicked ball rolling into our walking robot, watched until just before the contact and then
 // predicted blind: the filter's bounce must match the world's, which reflects the velocity relative
 // to the body (the body walking at 25 cm/s into a ball slowed to 78 cm/s: it leaves at 25 + 0.5 ·
@@ -204,16 +217,10 @@ TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
   WorldParams world;
   // The pose known and the ball's detections nearly exact, so that the filter's velocity before
   // the contact is the truth's and the bounce alone can part them.
-  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
-  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
-  world.false_positive_probability = 0.0;
   world.ball_range_variance_cm2 = 1.0;
   world.ball_range_variance_per_cm = 0.0;
   world.ball_bearing_sd_rad = 0.005;
-  FilterParams fp;
-  fp.particle_count = 1;
-  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
-  fp.random_particle_fraction = 0.0;
+  const FilterParams fp = with_the_pose_known(world);
   const FieldGeometry field = make_field_geometry(world);
   World w;
   w.robot.pose = {-100, 0, 0};
@@ -259,13 +266,7 @@ TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
 // prediction and carried the kicked mode's ball through the body in one step.
 TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
   WorldParams world;
-  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
-  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
-  world.false_positive_probability = 0.0;
-  FilterParams fp;
-  fp.particle_count = 1;
-  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
-  fp.random_particle_fraction = 0.0;
+  const FilterParams fp = with_the_pose_known(world);
   const FieldGeometry field = make_field_geometry(world);
   World w;
   w.robot.pose = {-100, 0, 0};
