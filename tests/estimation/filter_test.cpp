@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <iomanip>
 #include <iostream>
@@ -313,6 +314,85 @@ TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
   const double front_cm = w.robot.pose.x_cm + world.grab_window_ahead_cm;
   EXPECT_GT(kicked(0), front_cm) << "the kicked mode's ball went through the body";
   EXPECT_GT(kicked(2), 0.0) << "the kicked mode's ball did not bounce off the body";
+}
+
+// The same over 200 seeds, so that no one seed carries the claim: of the trials where the kick is
+// still the less probable mode when the ball goes unseen and the kicked mode's ball then heads at
+// the middle of the body's front, every one must stay in front of that face. Measured at 7121706:
+// 50 of 50 stay in front, 42 of them moving away; with the trigger reading only the more probable
+// mode's velocity (11e7090 reverted), 12 of 49 stay in front (3 moving away) and 37 end inside or
+// behind the body. The single-seed test above holds at its seed only: on 24 of 31 other seeds
+// its kicked mode is the more probable one already, heads beside the body, or slows in the mode
+// mixing before it arrives, so its assertions there test the seed, not the trigger.
+TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeMeetsTheBodyAtEverySeed) {
+  WorldParams world;
+  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
+  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
+  world.false_positive_probability = 0.0;
+  FilterParams fp;
+  fp.particle_count = 1;
+  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
+  fp.random_particle_fraction = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  const Pose robot{-100, 0, 0};
+  const double front_cm = robot.x_cm + world.grab_window_ahead_cm;
+  const double side_cm = world.body_width_cm / 2.0 + world.ball_radius_cm;
+  int aimed = 0, stayed_in_front = 0, moving_away = 0;
+  for (std::uint64_t seed = 1000; seed < 1400; seed += 2) {
+    World w;
+    w.robot.pose = robot;
+    w.ball.position_cm = {-40, 0};
+    Rng world_rng(seed), filter_rng(seed + 1);
+    BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
+    const Detection first{ObjectId::kBall, 60.0, 0.0};
+    pf.reset(w.robot.pose, &first, filter_rng);
+    const int kick_frame = 15;
+    double share_when_blind = -1.0;
+    Eigen::Vector4d kicked_when_blind = Eigen::Vector4d::Zero();
+    for (int f = 0; f < kick_frame + 30; ++f) {
+      if (f == kick_frame) {
+        w.ball.velocity_cm_s = {-world.opponent_kick_speed_cm_s, 0.0};
+        w.ball.kicked_by_opponent = true;
+      }
+      const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+      Commands c;
+      c.target_pan_rad = h.pan_rad;
+      c.tilt_rad = h.tilt_rad;
+      c.head_tracks_ball = h.tracks_ball;
+      FrameResult r = step(w, world, field, c, world_rng);
+      const bool blind =
+          share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
+      if (blind) {
+        r.observation.detection_count = 0;
+        if (share_when_blind < 0.0) {
+          // The last frame had a detection, so the modes are predicted up to it.
+          share_when_blind = pf.kicked_probability(0);
+          kicked_when_blind = pf.kicked_mode_mean(0);
+        }
+      }
+      pf.update(r.observation, filter_rng);
+    }
+    pf.flush(filter_rng);
+    if (!(share_when_blind > 0.0 && share_when_blind < 0.5)) continue;
+    const double vx = kicked_when_blind(2), vy = kicked_when_blind(3);
+    if (!(vx < -world.max_forward_cm_s * 2.0)) continue;  // not clearly rolling at the body
+    const double y_at_front = kicked_when_blind(1) + vy * (front_cm - kicked_when_blind(0)) / vx;
+    if (std::abs(y_at_front) > side_cm / 2.0) continue;  // heading beside the body's middle
+    ++aimed;
+    const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
+    if (kicked(0) > front_cm) {
+      ++stayed_in_front;
+    } else {
+      ADD_FAILURE() << "seed " << seed << ": the kicked mode's ball went through the body, at ("
+                    << kicked(0) << ", " << kicked(1) << ") moving " << kicked(2);
+    }
+    moving_away += kicked(0) > front_cm && kicked(2) > 0.0;
+  }
+  std::cout << "kick not yet the more probable mode, aimed at the body: " << aimed << " trials, "
+            << stayed_in_front << " stayed in front, " << moving_away << " moving away\n";
+  EXPECT_GE(aimed, 30) << "too few trials test the trigger";
+  EXPECT_GT(2 * moving_away, aimed) << "the kicked mode's ball bounced off the body in only "
+                                    << moving_away << " of " << aimed;
 }
 
 // With the pose unsure (the initial belief's 20° of heading), every particle holds the ball where
