@@ -391,8 +391,8 @@ TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeMeetsTheBodyAtEverySeed) {
   std::cout << "kick not yet the more probable mode, aimed at the body: " << aimed << " trials, "
             << stayed_in_front << " stayed in front, " << moving_away << " moving away\n";
   EXPECT_GE(aimed, 30) << "too few trials test the trigger";
-  EXPECT_GT(2 * moving_away, aimed) << "the kicked mode's ball bounced off the body in only "
-                                    << moving_away << " of " << aimed;
+  EXPECT_GT(2 * moving_away, aimed)
+      << "the kicked mode's ball bounced off the body in only " << moving_away << " of " << aimed;
 }
 
 // With the pose unsure (the initial belief's 20° of heading), every particle holds the ball where
