@@ -1,7 +1,10 @@
 // The paper's trade-off exists in the simulator, on 500 episodes with the same seeds for every
 // policy: always-ball loses the ball least; never looking at the ball loses it in most episodes;
 // pointing with a reasonable threshold scores more goals than always-ball. Each claim must hold by
-// about three standard errors, so that a pass is not luck and a reseeded run cannot flip it. Every
+// about three standard errors, so that a pass is not luck. It does not make every claim proof
+// against reseeding: "pointing loses more balls than always-ball" held by 3.2 / 2.7 / 5.4 / 3.4
+// standard errors on episode seeds 2024 / 3031 / 4047 / 5059 (a reviewer's run at 7121706; at
+// c7ec061 4.2 / 2.1 / 3.2 / 3.0), so at 500 episodes that one is marginal on some seeds. Every
 // policy plays the same episode seeds, so a comparison's standard error is that of the per-episode
 // paired differences (common random numbers make it far smaller than two independent samples').
 #include <gtest/gtest.h>
