@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -29,6 +30,33 @@
 #include "wire/topics.hpp"
 
 using namespace activesense;
+
+namespace {
+
+// The CDR size of an episode as Cyclone sends it (XCDR1, each primitive aligned to its size;
+// without the 4-byte encapsulation header), for ddsperf's `size`, which counts its own sample
+// the same way (seq, key, and the length and bytes of its octet sequence).
+std::size_t cdr_bytes(const activesense_msg_EpisodeResult& m) {
+  std::size_t at = 0;
+  const auto align = [&](std::size_t a) { at = (at + a - 1) / a * a; };
+  const auto string = [&](const char* s) { align(4), at += 4 + std::strlen(s) + 1; };
+  const auto prim = [&](std::size_t size) { align(size), at += size; };
+  const auto seq = [&](std::size_t length, std::size_t size) {
+    prim(4);
+    if (length > 0) align(size), at += length * size;
+  };
+  string(m.experiment_id);
+  prim(8);  // episode_index
+  string(m.worker_id);
+  prim(8), prim(8), prim(1);  // policy_version, seed, outcome
+  prim(8), prim(8), prim(8);  // miss_distance_cm, total_return, duration_s
+  prim(4);                    // state_width
+  seq(m.states._length, 8), seq(m.actions._length, 1), seq(m.rewards._length, 8);
+  prim(4);  // task
+  return at;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 6 || argc > 9) {
@@ -69,13 +97,13 @@ int main(int argc, char** argv) {
   for (std::size_t i = 0; i < pool.size(); ++i)
     encode_episode({id, i, "bench", 0}, pool[i], messages[i]);
   long transitions = 0;
-  std::size_t payload = 0;  // the flat arrays; the strings and scalars add about 100 bytes
+  std::size_t payload = 0;  // CDR bytes
   for (int i = 0; i < n; ++i) {
     const auto& m = messages[i % messages.size()];
     transitions += static_cast<long>(m.actions.size());
-    payload += m.states.size() * 8 + m.rewards.size() * 8 + m.actions.size() + 100;
+    payload += cdr_bytes(m.msg);
   }
-  const std::size_t bytes = payload / static_cast<std::size_t>(n);
+  const std::size_t bytes = (payload + static_cast<std::size_t>(n) / 2) / static_cast<std::size_t>(n);
   // The secure mode's cost (scripts/bench_secure): the worker identity "bench"'s directory.
   if (const char* dir = std::getenv("BENCH_DDS_SECURITY_DIR"); dir && *dir)
     o.security = {dir, "worker", "", "bench"};
@@ -131,7 +159,7 @@ int main(int argc, char** argv) {
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
-      "ingest: %d episodes, %ld transitions (%.1f per message, %zu bytes per message on average) "
+      "ingest: %d episodes, %ld transitions (%.1f per message, %zu CDR bytes per message on average) "
       "in %.3f s "
       "(publishing %.3f s, %.3f s of it waiting for acknowledgements, %.3f s CPU): %.0f "
       "transitions/s, %.0f episodes/s\n",

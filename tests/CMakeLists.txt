@@ -138,6 +138,8 @@ activesense_test(test_hostile_messages SOURCES dds/hostile_messages_test.cpp LIB
 add_dependencies(test_hostile_messages activesense-learner)
 activesense_test(test_store SOURCES services/store_test.cpp LIBS as_learner as_episode_wire
                  LABELS services)
+activesense_test(test_inbox SOURCES services/inbox_test.cpp LIBS as_learner as_episode_wire
+                 LABELS services)
 activesense_test(test_distributed SOURCES services/distributed_test.cpp LIBS as_episode_wire
                  SQLite::SQLite3 LABELS services)
 add_dependencies(test_distributed activesense activesense-learner activesense-worker)

@@ -39,13 +39,18 @@ class Inbox {
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
   // kWakeBatch are waiting.
   static constexpr auto kDrainEvery = std::chrono::milliseconds(4);
-  static constexpr std::size_t kWakeBatch = 64;
+  static constexpr std::size_t kWakeBatch = 1024;
   // The most samples that exist at once (arrived, being stored, or spare): a fixed pool, never
   // freed while the learner runs. Freeing the surplus after a burst and making new ones for the
   // next (malloc on the receive thread, free on the main thread; 10,700 made per 200,000
   // episodes) showed as heap growth and page faults on the receive thread; the fixed pool took
   // ~10 % off its CPU per episode and ~15 % off the main thread's.
   static constexpr std::size_t kEpisodes = 4096;
+  // Each sample is made with room for an episode of this many transitions (17 kB; a default
+  // episode has at most 41), so Cyclone does not regrow a reused sample's arrays whenever an
+  // episode longer than its last arrives: episodes of varying length made the receive thread's
+  // allocator a sixth of its CPU (ddsperf's messages, all of one size, never regrow).
+  static constexpr std::size_t kReservedTransitions = 100;
 
   // `wake` is raised when the main thread should look; it must outlive the inbox's use, and be
   // set before the reader whose listener calls take() exists.
@@ -86,6 +91,7 @@ class Inbox {
   // The sender of a sample by its writer (under mutex_): per sample one look-up in a table of the
   // writers seen and a short string copy; per writer one discovery read.
   const std::string& sender_of(dds_entity_t reader, dds_instance_handle_t writer);
+  static void reserve_arrays(activesense_msg_EpisodeResult& m);
   dds::WriterPartitions writers_;
   std::map<dds_instance_handle_t, std::string> senders_;
   std::string unknown_;  // the empty sender of a writer not (or no longer) matched

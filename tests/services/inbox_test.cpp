@@ -1,0 +1,141 @@
+// The learner's inbox against Cyclone DDS on loopback (DDS domain 66, used by no other test): its
+// samples are made with room for kReservedTransitions and reused, so episodes shorter and longer
+// than that room, in any order, must each come out whole (Cyclone regrows a reused sample's arrays
+// only when they are Cyclone's to regrow: a reserved array it may not regrow would be cut short),
+// checked, and named by their sender, through the main thread's path (collect taking from the
+// reader) as through the receive thread's (the listener's take).
+#include "inbox.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <vector>
+
+#include "episode/episode_wire.hpp"
+#include "support/eventually.hpp"
+#include "wire/topics.hpp"
+
+namespace activesense::learner {
+namespace {
+
+constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5)};
+constexpr int kDomain = 66;
+
+// Transitions of episode i: around and well beyond the reserved room, long after short.
+std::size_t transitions_of(std::uint64_t i) {
+  constexpr std::size_t kLengths[] = {1, Inbox::kReservedTransitions + 150, 3,
+                                      Inbox::kReservedTransitions,
+                                      Inbox::kReservedTransitions + 1, 40};
+  return kLengths[i % std::size(kLengths)];
+}
+
+EpisodeResult episode(std::uint64_t i) {
+  EpisodeResult r;
+  const std::size_t t = transitions_of(i);
+  r.states.resize(t + 1);
+  for (std::size_t k = 0; k <= t; ++k) r.states[k].ball_distance_cm = static_cast<double>(i * 1000 + k);
+  r.actions.assign(t, SensingAction::kLookAtBall);
+  r.rewards.assign(t, -1.0 - static_cast<double>(i));
+  return r;
+}
+
+// Every arrival holds the episode of its index, whole: its lengths and every state value sent.
+void expect_whole(const Inbox::Arrival& a, std::vector<int>& seen) {
+  ASSERT_TRUE(a.decoded.has_value());
+  ASSERT_TRUE(*a.decoded) << a.decoded->error();
+  const wire::EpisodeView& v = a.decoded->value();
+  const std::uint64_t i = v.facts.episode_index;
+  ASSERT_LT(i, seen.size());
+  ++seen[i];
+  EXPECT_EQ(a.sender, "w1");
+  wire::EpisodeMessage sent;
+  encode_episode({"inbox", i, "w1", 0}, episode(i), sent);
+  ASSERT_EQ(v.actions.size(), transitions_of(i)) << "episode " << i;
+  ASSERT_EQ(v.states.size(), sent.states.size()) << "episode " << i;
+  EXPECT_EQ(std::memcmp(v.states.data(), sent.states.data(), sent.states.size() * sizeof(double)),
+            0)
+      << "episode " << i;
+  ASSERT_EQ(v.rewards.size(), sent.rewards.size());
+  EXPECT_EQ(v.rewards.back(), sent.rewards.back());
+}
+
+struct Pair {
+  std::unique_ptr<dds::Participant> in, out;
+  Pair() {
+    dds::DomainOptions o;
+    o.domain_id = kDomain;
+    auto a = dds::Participant::create(o), b = dds::Participant::create(o);
+    EXPECT_TRUE(a && b);
+    if (a && b) in = std::move(a.value()), out = std::move(b.value());
+  }
+};
+
+void write_episodes(Pair& p, std::uint64_t n, std::size_t readers) {
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
+  ASSERT_TRUE(w) << w.error();
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == static_cast<int>(readers); }));
+  wire::EpisodeMessage m;
+  for (std::uint64_t i = 0; i < n; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_TRUE(w->write(m.msg));
+  }
+  ASSERT_TRUE(w->wait_for_acks(20.0));
+}
+
+TEST(Inbox, EpisodesShorterAndLongerThanTheReservedRoomComeOutWholeThroughReusedSamples) {
+  Pair p;
+  ASSERT_TRUE(p.in && p.out);
+  Inbox inbox;
+  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
+                                                                &inbox.senders());
+  ASSERT_TRUE(reader) << reader.error();
+  // More than the pool holds, so samples are reused many times over with other lengths.
+  constexpr std::uint64_t kEpisodes = Inbox::kEpisodes * 2 + 7;
+  write_episodes(p, kEpisodes, 1);
+  std::vector<int> seen(kEpisodes, 0);
+  std::uint64_t got = 0;
+  // The main thread's path: nothing woke it, so after a quiet look it takes from the reader.
+  ASSERT_TRUE(eventually([&] {
+    for (const auto& a : inbox.collect(reader->get(), true)) {
+      expect_whole(*a, seen);
+      ++got;
+    }
+    inbox.recycle();
+    return got >= kEpisodes;
+  }));
+  EXPECT_EQ(got, kEpisodes);
+  for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
+}
+
+TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
+  Pair p;
+  ASSERT_TRUE(p.in && p.out);
+  Inbox inbox;
+  auto wake = dds::GuardCondition::create(*p.in);
+  ASSERT_TRUE(wake) << wake.error();
+  inbox.set_wake(&wake.value());
+  auto ws = dds::WaitSet::create(*p.in);
+  ASSERT_TRUE(ws && ws->attach(wake.value()));
+  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(
+      *p.in, [&](dds_entity_t r) { inbox.take(r); }, wire::kWorkerPartitions, &inbox.senders());
+  ASSERT_TRUE(reader) << reader.error();
+  constexpr std::uint64_t kEpisodes = 600;
+  write_episodes(p, kEpisodes, 1);
+  // The first arrival after a quiet spell raised the wake-up.
+  EXPECT_TRUE(ws->wait(10.0));
+  std::vector<int> seen(kEpisodes, 0);
+  std::uint64_t got = 0;
+  ASSERT_TRUE(eventually([&] {
+    for (const auto& a : inbox.collect(reader->get(), false)) {
+      expect_whole(*a, seen);
+      ++got;
+    }
+    inbox.recycle();
+    return got >= kEpisodes;
+  }));
+  EXPECT_EQ(got, kEpisodes);
+  for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
+}
+
+}  // namespace
+}  // namespace activesense::learner
