@@ -20,28 +20,6 @@ const std::string& Inbox::sender_of(dds_entity_t reader, dds_instance_handle_t w
   return senders_.emplace(writer, std::move(sender)).first->second;
 }
 
-namespace {
-
-// Room for `length` elements in an empty sample's sequence, as Cyclone would have made it (its
-// allocator, and _release so that it regrows or frees the buffer itself). Not zeroed (dds_alloc
-// would): Cyclone fills what it uses.
-template <class Seq>
-void reserve(Seq& s, std::size_t length) {
-  s._buffer = static_cast<decltype(s._buffer)>(dds_realloc(nullptr, sizeof(*s._buffer) * length));
-  if (s._buffer == nullptr) return;  // Cyclone allocates on the first take instead
-  s._maximum = static_cast<std::uint32_t>(length);
-  s._length = 0;
-  s._release = true;
-}
-
-}  // namespace
-
-void Inbox::reserve_arrays(activesense_msg_EpisodeResult& m) {
-  reserve(m.states, (kReservedTransitions + 1) * wire::kStateWidth);
-  reserve(m.actions, kReservedTransitions);
-  reserve(m.rewards, kReservedTransitions);
-}
-
 void Inbox::take(dds_entity_t reader) {
   constexpr int kChunk = 64;
   std::lock_guard lock(mutex_);
@@ -54,10 +32,8 @@ void Inbox::take(dds_entity_t reader) {
       break;
     }
     const int want = static_cast<int>(std::min<std::size_t>(kChunk, room));
-    for (; spare_.size() < static_cast<std::size_t>(want); ++made_) {
+    for (; spare_.size() < static_cast<std::size_t>(want); ++made_)
       spare_.push_back(std::make_unique<Arrival>(&activesense_msg_EpisodeResult_desc));
-      reserve_arrays(spare_.back()->sample.value);
-    }
     // The last `want` spares, newest first, receive the samples.
     activesense_msg_EpisodeResult* into[kChunk];
     dds_sample_info_t info[kChunk];

@@ -37,7 +37,9 @@ class Inbox {
     std::string sender;
   };
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
-  // kWakeBatch are waiting.
+  // kWakeBatch are waiting. Each wake-up costs both threads (the raise takes Cyclone's locks and
+  // wakes a futex; the main loop polls its other readers and reads its CPU clocks): at 64 the main
+  // thread woke some 1,500 times a second under a stream, at 1,024 the 4 ms drain sets the pace.
   static constexpr auto kDrainEvery = std::chrono::milliseconds(4);
   static constexpr std::size_t kWakeBatch = 1024;
   // The most samples that exist at once (arrived, being stored, or spare): a fixed pool, never
@@ -46,11 +48,6 @@ class Inbox {
   // episodes) showed as heap growth and page faults on the receive thread; the fixed pool took
   // ~10 % off its CPU per episode and ~15 % off the main thread's.
   static constexpr std::size_t kEpisodes = 4096;
-  // Each sample is made with room for an episode of this many transitions (17 kB; a default
-  // episode has at most 41), so Cyclone does not regrow a reused sample's arrays whenever an
-  // episode longer than its last arrives: episodes of varying length made the receive thread's
-  // allocator a sixth of its CPU (ddsperf's messages, all of one size, never regrow).
-  static constexpr std::size_t kReservedTransitions = 100;
 
   // `wake` is raised when the main thread should look; it must outlive the inbox's use, and be
   // set before the reader whose listener calls take() exists.
@@ -91,7 +88,6 @@ class Inbox {
   // The sender of a sample by its writer (under mutex_): per sample one look-up in a table of the
   // writers seen and a short string copy; per writer one discovery read.
   const std::string& sender_of(dds_entity_t reader, dds_instance_handle_t writer);
-  static void reserve_arrays(activesense_msg_EpisodeResult& m);
   dds::WriterPartitions writers_;
   std::map<dds_instance_handle_t, std::string> senders_;
   std::string unknown_;  // the empty sender of a writer not (or no longer) matched

@@ -1,9 +1,9 @@
 // The learner's inbox against Cyclone DDS on loopback (DDS domain 66, used by no other test): its
-// samples are made with room for kReservedTransitions and reused, so episodes shorter and longer
-// than that room, in any order, must each come out whole (Cyclone regrows a reused sample's arrays
-// only when they are Cyclone's to regrow: a reserved array it may not regrow would be cut short),
-// checked, and named by their sender, through the main thread's path (collect taking from the
-// reader) as through the receive thread's (the listener's take).
+// samples are a pool reused for every episode, so episodes of any length in any order (long after
+// short, short after long: Cyclone regrows a reused sample's arrays, and must never cut them
+// short) must each come out whole, checked, and named by their sender, through the main thread's
+// path (collect taking from the reader) as through the receive thread's (the listener's take,
+// which wakes the main thread).
 #include "inbox.hpp"
 
 #include <gtest/gtest.h>
@@ -21,11 +21,10 @@ namespace {
 constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5)};
 constexpr int kDomain = 66;
 
-// Transitions of episode i: around and well beyond the reserved room, long after short.
+// Transitions of episode i: long after short and short after long, up to six times the longest
+// default episode.
 std::size_t transitions_of(std::uint64_t i) {
-  constexpr std::size_t kLengths[] = {1, Inbox::kReservedTransitions + 150, 3,
-                                      Inbox::kReservedTransitions,
-                                      Inbox::kReservedTransitions + 1, 40};
+  constexpr std::size_t kLengths[] = {1, 250, 3, 100, 101, 40};
   return kLengths[i % std::size(kLengths)];
 }
 
@@ -82,7 +81,7 @@ void write_episodes(Pair& p, std::uint64_t n, std::size_t readers) {
   ASSERT_TRUE(w->wait_for_acks(20.0));
 }
 
-TEST(Inbox, EpisodesShorterAndLongerThanTheReservedRoomComeOutWholeThroughReusedSamples) {
+TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   Pair p;
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
