@@ -37,11 +37,9 @@ class Inbox {
     std::string sender;
   };
   // While episodes stream in, the main thread takes them every kDrainEvery, or at once when
-  // kWakeBatch are waiting. Each wake-up costs both threads (the raise takes Cyclone's locks and
-  // wakes a futex; the main loop polls its other readers and reads its CPU clocks): at 64 the main
-  // thread woke some 1,500 times a second under a stream, at 1,024 the 4 ms drain sets the pace.
+  // kWakeBatch are waiting.
   static constexpr auto kDrainEvery = std::chrono::milliseconds(4);
-  static constexpr std::size_t kWakeBatch = 1024;
+  static constexpr std::size_t kWakeBatch = 64;
   // The most samples that exist at once (arrived, being stored, or spare): a fixed pool, never
   // freed while the learner runs. Freeing the surplus after a burst and making new ones for the
   // next (malloc on the receive thread, free on the main thread; 10,700 made per 200,000
