@@ -355,6 +355,11 @@ class OwnedSample {
   OwnedSample(const OwnedSample&) = delete;
   OwnedSample& operator=(const OwnedSample&) = delete;
   ~OwnedSample() { dds_sample_free(&value, descriptor_, DDS_FREE_CONTENTS); }
+  // Frees what the sample holds (its sequences' and strings' buffers) and zeroes it.
+  void clear() {
+    dds_sample_free(&value, descriptor_, DDS_FREE_CONTENTS);
+    value = T{};
+  }
   T value{};
 
  private:

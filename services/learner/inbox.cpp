@@ -83,15 +83,32 @@ const std::vector<std::unique_ptr<Inbox::Arrival>>& Inbox::collect(dds_entity_t 
   return handling_;
 }
 
+namespace {
+
+std::size_t array_bytes(const activesense_msg_EpisodeResult& m) {
+  return std::size_t{m.states._maximum} * sizeof(double) + m.actions._maximum +
+         std::size_t{m.rewards._maximum} * sizeof(double);
+}
+
+}  // namespace
+
 void Inbox::recycle() {
+  for (auto& e : handling_) {
+    e->decoded.reset();  // its views end with the sample's reuse
+    if (array_bytes(e->sample.value) > kKeptArrayBytes) e->sample.clear();
+  }
   {
     std::lock_guard lock(mutex_);
-    for (auto& e : handling_) {
-      e->decoded.reset();  // its views end with the sample's reuse
-      spare_.push_back(std::move(e));
-    }
+    for (auto& e : handling_) spare_.push_back(std::move(e));
   }
   handling_.clear();
+}
+
+std::size_t Inbox::spare_array_bytes() {
+  std::lock_guard lock(mutex_);
+  std::size_t bytes = 0;
+  for (const auto& e : spare_) bytes += array_bytes(e->sample.value);
+  return bytes;
 }
 
 }  // namespace activesense::learner

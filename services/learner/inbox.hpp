@@ -46,6 +46,11 @@ class Inbox {
   // episodes) showed as heap growth and page faults on the receive thread; the fixed pool took
   // ~10 % off its CPU per episode and ~15 % off the main thread's.
   static constexpr std::size_t kEpisodes = 4096;
+  // A recycled sample keeps its arrays only up to this size (a default 90 s episode, 180
+  // decisions, takes about 30 kB): Cyclone grows a reused sample's arrays for a long episode and
+  // never shrinks them, so without the bound a sender of episodes at the wire's transition limit
+  // could leave every pooled sample holding ~160 MB.
+  static constexpr std::size_t kKeptArrayBytes = 64 * 1024;
 
   // `wake` is raised when the main thread should look; it must outlive the inbox's use, and be
   // set before the reader whose listener calls take() exists.
@@ -59,8 +64,11 @@ class Inbox {
   // after a quiet spell anything the listener missed, first). Its samples stay valid until
   // recycle(); the store reads their arrays in place until then.
   const std::vector<std::unique_ptr<Arrival>>& collect(dds_entity_t reader, bool timed_out);
-  // Hands the main thread's share back as spares, whose buffers Cyclone reuses.
+  // Hands the main thread's share back as spares, whose buffers Cyclone reuses (those within
+  // kKeptArrayBytes).
   void recycle();
+  // The bytes the spares' arrays hold (their capacity, not their length).
+  std::size_t spare_array_bytes();
 
   // The table of the episode reader's writers: the reader is made with it (open_reader's
   // `senders`), so each writer's partition is recorded when it is matched and a sample of a

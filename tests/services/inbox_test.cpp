@@ -136,5 +136,63 @@ TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
   for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
 }
 
+// A sender of very long episodes cannot leave the pool's samples holding their arrays: a recycled
+// sample whose arrays outgrew Inbox::kKeptArrayBytes gives them back, and is then reused for an
+// ordinary episode, whole. (Without the bound the spares held 25 MB: the three long episodes'
+// arrays, 8.5 MB each.)
+TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
+  Pair p;
+  ASSERT_TRUE(p.in && p.out);
+  Inbox inbox;
+  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
+                                                                &inbox.senders());
+  ASSERT_TRUE(reader) << reader.error();
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
+  ASSERT_TRUE(w) << w.error();
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  constexpr std::size_t kLong = 50'000;  // 8.5 MB of arrays; the wire allows 2^20 transitions
+  wire::EpisodeMessage m;
+  EpisodeResult long_episode = episode(0);
+  long_episode.states.resize(kLong + 1);
+  long_episode.actions.assign(kLong, SensingAction::kLookAtBall);
+  long_episode.rewards.assign(kLong, -1.0);
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, long_episode, m);
+    ASSERT_TRUE(w->write(m.msg));
+  }
+  ASSERT_TRUE(w->wait_for_acks(20.0));
+  std::size_t long_ones = 0;
+  ASSERT_TRUE(eventually([&] {
+    for (const auto& a : inbox.collect(reader->get(), true)) {
+      EXPECT_TRUE(a->decoded.has_value() && *a->decoded);
+      if (a->decoded.has_value() && *a->decoded) {
+        EXPECT_EQ(a->decoded->value().actions.size(), kLong);
+      }
+      ++long_ones;
+    }
+    inbox.recycle();
+    return long_ones >= 3;
+  }));
+  EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
+      << "the spares still hold the long episodes' arrays";
+  // The pool goes on: ordinary episodes after the long ones come out whole.
+  for (std::uint64_t i = 0; i < 12; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_TRUE(w->write(m.msg));
+  }
+  ASSERT_TRUE(w->wait_for_acks(20.0));
+  std::vector<int> seen(12, 0);
+  std::uint64_t got = 0;
+  ASSERT_TRUE(eventually([&] {
+    for (const auto& a : inbox.collect(reader->get(), true)) {
+      expect_whole(*a, seen);
+      ++got;
+    }
+    inbox.recycle();
+    return got >= 12;
+  }));
+  for (int n : seen) EXPECT_EQ(n, 1);
+}
+
 }  // namespace
 }  // namespace activesense::learner
