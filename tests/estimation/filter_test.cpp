@@ -261,23 +261,29 @@ TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
       << ") cm/s, the world at (" << truth.x << ", " << truth.y << ")";
 }
 
-// A kick seen for a frame or two is still the less probable mode when the ball goes unseen; rolling
-// at the robot, the kicked mode's ball must meet the body (and bounce off its front) in the frame
-// it does. Reading only the more probable mode's (resting) velocity, the filter deferred the
-// prediction and carried the kicked mode's ball through the body in one step.
-TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
+// A ball 60 cm ahead of the standing robot, watched, kicked at it by the opponent at frame 15;
+// from the first frame after two more in which the kicked mode's share passes 0.15 the ball goes
+// unseen, and the filter predicts alone for the rest of 45 frames.
+struct KickAtTheBody {
+  double share_when_blind = -1.0;        // the kicked mode's share when the ball went unseen
+  Eigen::Vector4d kicked_when_blind{};   // its mean then (x, y, vx, vy)
+  Eigen::Vector4d kicked_at_end{};       // and after the blind frames
+  Vec2 world_ball_cm{}, world_ball_velocity_cm_s{};
+};
+
+KickAtTheBody kick_at_the_body(std::uint64_t world_seed, std::uint64_t filter_seed) {
   WorldParams world;
   const FilterParams fp = with_the_pose_known(world);
   const FieldGeometry field = make_field_geometry(world);
   World w;
   w.robot.pose = {-100, 0, 0};
   w.ball.position_cm = {-40, 0};
-  Rng world_rng(41), filter_rng(42);
+  Rng world_rng(world_seed), filter_rng(filter_seed);
   BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
   const Detection first{ObjectId::kBall, 60.0, 0.0};
   pf.reset(w.robot.pose, &first, filter_rng);
   const int kick_frame = 15;
-  double share_when_blind = -1.0, kicked_speed_when_blind = 0.0;
+  KickAtTheBody k;
   for (int f = 0; f < kick_frame + 30; ++f) {
     if (f == kick_frame) {
       w.ball.velocity_cm_s = {-world.opponent_kick_speed_cm_s, 0.0};
@@ -289,32 +295,44 @@ TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
     c.tilt_rad = h.tilt_rad;
     c.head_tracks_ball = h.tracks_ball;
     FrameResult r = step(w, world, field, c, world_rng);
-    // Blind from the frame the kick, seen for three frames, has a share above 0.15 but not yet the
-    // larger one (0.19, its ball at 131 cm/s at this seed), to the end.
     const bool blind =
-        share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
+        k.share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
     if (blind) {
       r.observation.detection_count = 0;
-      if (share_when_blind < 0.0) {
-        share_when_blind = pf.kicked_probability(0);
-        kicked_speed_when_blind = pf.kicked_mode_mean(0).tail<2>().norm();
+      if (k.share_when_blind < 0.0) {
+        // The last frame had a detection, so the modes are predicted up to it.
+        k.share_when_blind = pf.kicked_probability(0);
+        k.kicked_when_blind = pf.kicked_mode_mean(0);
       }
     }
     pf.update(r.observation, filter_rng);
   }
   pf.flush(filter_rng);
+  k.kicked_at_end = pf.kicked_mode_mean(0);
+  k.world_ball_cm = w.ball.position_cm;
+  k.world_ball_velocity_cm_s = w.ball.velocity_cm_s;
+  return k;
+}
+
+// A kick seen for a frame or two is still the less probable mode when the ball goes unseen; rolling
+// at the robot, the kicked mode's ball must meet the body (and bounce off its front) in the frame
+// it does. Reading only the more probable mode's (resting) velocity, the filter deferred the
+// prediction and carried the kicked mode's ball through the body in one step. One seed, traced
+// (the sweep below carries the claim).
+TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
+  const KickAtTheBody k = kick_at_the_body(41, 42);
   std::ostringstream said;  // at the stream's default precision (an earlier test set 17 digits)
-  said << "blind from a kicked share of " << share_when_blind << " (its ball at "
-       << kicked_speed_when_blind << " cm/s); then kicked mode at "
-       << pf.kicked_mode_mean(0).transpose() << ", the world's ball at " << w.ball.position_cm.x
-       << ", " << w.ball.velocity_cm_s.x << "\n";
+  said << "blind from a kicked share of " << k.share_when_blind << " (its ball at "
+       << k.kicked_when_blind.tail<2>().norm() << " cm/s); then kicked mode at "
+       << k.kicked_at_end.transpose() << ", the world's ball at " << k.world_ball_cm.x << ", "
+       << k.world_ball_velocity_cm_s.x << "\n";
   std::cout << said.str();
-  ASSERT_GT(share_when_blind, 0.0);
-  ASSERT_LT(share_when_blind, 0.5) << "the kick was the more probable mode already";
-  const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
-  const double front_cm = w.robot.pose.x_cm + world.grab_window_ahead_cm;
-  EXPECT_GT(kicked(0), front_cm) << "the kicked mode's ball went through the body";
-  EXPECT_GT(kicked(2), 0.0) << "the kicked mode's ball did not bounce off the body";
+  ASSERT_GT(k.share_when_blind, 0.0);
+  ASSERT_LT(k.share_when_blind, 0.5) << "the kick was the more probable mode already";
+  const WorldParams world;
+  const double front_cm = -100.0 + world.grab_window_ahead_cm;
+  EXPECT_GT(k.kicked_at_end(0), front_cm) << "the kicked mode's ball went through the body";
+  EXPECT_GT(k.kicked_at_end(2), 0.0) << "the kicked mode's ball did not bounce off the body";
 }
 
 // The same over 200 seeds, so that no one seed carries the claim: of the trials where the kick is
@@ -326,61 +344,20 @@ TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeStillMeetsTheBody) {
 // its kicked mode is the more probable one already, heads beside the body, or slows in the mode
 // mixing before it arrives, so its assertions there test the seed, not the trigger.
 TEST(BallKalmanFilter, AKickNotYetTheMoreProbableModeMeetsTheBodyAtEverySeed) {
-  WorldParams world;
-  world.odometry_along_sd_cm_per_m = world.odometry_across_sd_cm_per_m = 0.0;
-  world.odometry_heading_sd_rad_per_m = world.odometry_turn_sd_per_rad = 0.0;
-  world.false_positive_probability = 0.0;
-  FilterParams fp;
-  fp.particle_count = 1;
-  fp.initial_belief_sd_cm = fp.initial_belief_sd_rad = 0.0;
-  fp.random_particle_fraction = 0.0;
-  const FieldGeometry field = make_field_geometry(world);
-  const Pose robot{-100, 0, 0};
-  const double front_cm = robot.x_cm + world.grab_window_ahead_cm;
+  const WorldParams world;
+  const double front_cm = -100.0 + world.grab_window_ahead_cm;
   const double side_cm = world.body_width_cm / 2.0 + world.ball_radius_cm;
   int aimed = 0, stayed_in_front = 0, moving_away = 0;
   for (std::uint64_t seed = 1000; seed < 1400; seed += 2) {
-    World w;
-    w.robot.pose = robot;
-    w.ball.position_cm = {-40, 0};
-    Rng world_rng(seed), filter_rng(seed + 1);
-    BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
-    const Detection first{ObjectId::kBall, 60.0, 0.0};
-    pf.reset(w.robot.pose, &first, filter_rng);
-    const int kick_frame = 15;
-    double share_when_blind = -1.0;
-    Eigen::Vector4d kicked_when_blind = Eigen::Vector4d::Zero();
-    for (int f = 0; f < kick_frame + 30; ++f) {
-      if (f == kick_frame) {
-        w.ball.velocity_cm_s = {-world.opponent_kick_speed_cm_s, 0.0};
-        w.ball.kicked_by_opponent = true;
-      }
-      const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
-      Commands c;
-      c.target_pan_rad = h.pan_rad;
-      c.tilt_rad = h.tilt_rad;
-      c.head_tracks_ball = h.tracks_ball;
-      FrameResult r = step(w, world, field, c, world_rng);
-      const bool blind =
-          share_when_blind >= 0.0 || (f > kick_frame + 2 && pf.kicked_probability(0) > 0.15);
-      if (blind) {
-        r.observation.detection_count = 0;
-        if (share_when_blind < 0.0) {
-          // The last frame had a detection, so the modes are predicted up to it.
-          share_when_blind = pf.kicked_probability(0);
-          kicked_when_blind = pf.kicked_mode_mean(0);
-        }
-      }
-      pf.update(r.observation, filter_rng);
-    }
-    pf.flush(filter_rng);
-    if (!(share_when_blind > 0.0 && share_when_blind < 0.5)) continue;
-    const double vx = kicked_when_blind(2), vy = kicked_when_blind(3);
+    const KickAtTheBody k = kick_at_the_body(seed, seed + 1);
+    if (!(k.share_when_blind > 0.0 && k.share_when_blind < 0.5)) continue;
+    const double vx = k.kicked_when_blind(2), vy = k.kicked_when_blind(3);
     if (!(vx < -world.max_forward_cm_s * 2.0)) continue;  // not clearly rolling at the body
-    const double y_at_front = kicked_when_blind(1) + vy * (front_cm - kicked_when_blind(0)) / vx;
+    const double y_at_front =
+        k.kicked_when_blind(1) + vy * (front_cm - k.kicked_when_blind(0)) / vx;
     if (std::abs(y_at_front) > side_cm / 2.0) continue;  // heading beside the body's middle
     ++aimed;
-    const Eigen::Vector4d kicked = pf.kicked_mode_mean(0);
+    const Eigen::Vector4d& kicked = k.kicked_at_end;
     if (kicked(0) > front_cm) {
       ++stayed_in_front;
     } else {

@@ -81,6 +81,24 @@ void write_episodes(Pair& p, std::uint64_t n, std::size_t readers) {
   ASSERT_TRUE(w->wait_for_acks(20.0));
 }
 
+// Collects through the main thread's path until `n` episodes came out, each given to `check`,
+// recycling after every look; true when they all came.
+template <class Check>
+bool collect_all(Inbox& inbox, dds_entity_t reader, bool timed_out, std::uint64_t n,
+                 Check&& check) {
+  std::uint64_t got = 0;
+  const bool all = eventually([&] {
+    for (const auto& a : inbox.collect(reader, timed_out)) {
+      check(*a);
+      ++got;
+    }
+    inbox.recycle();
+    return got >= n;
+  });
+  EXPECT_EQ(got, n);
+  return all;
+}
+
 TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   Pair p;
   ASSERT_TRUE(p.in && p.out);
@@ -92,17 +110,9 @@ TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   constexpr std::uint64_t kEpisodes = Inbox::kEpisodes * 2 + 7;
   write_episodes(p, kEpisodes, 1);
   std::vector<int> seen(kEpisodes, 0);
-  std::uint64_t got = 0;
   // The main thread's path: nothing woke it, so after a quiet look it takes from the reader.
-  ASSERT_TRUE(eventually([&] {
-    for (const auto& a : inbox.collect(reader->get(), true)) {
-      expect_whole(*a, seen);
-      ++got;
-    }
-    inbox.recycle();
-    return got >= kEpisodes;
-  }));
-  EXPECT_EQ(got, kEpisodes);
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes,
+                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
 }
 
@@ -123,16 +133,8 @@ TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
   // The first arrival after a quiet spell raised the wake-up.
   EXPECT_TRUE(ws->wait(10.0));
   std::vector<int> seen(kEpisodes, 0);
-  std::uint64_t got = 0;
-  ASSERT_TRUE(eventually([&] {
-    for (const auto& a : inbox.collect(reader->get(), false)) {
-      expect_whole(*a, seen);
-      ++got;
-    }
-    inbox.recycle();
-    return got >= kEpisodes;
-  }));
-  EXPECT_EQ(got, kEpisodes);
+  ASSERT_TRUE(collect_all(inbox, reader->get(), false, kEpisodes,
+                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
 }
 
@@ -161,17 +163,9 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
     ASSERT_TRUE(w->write(m.msg));
   }
   ASSERT_TRUE(w->wait_for_acks(20.0));
-  std::size_t long_ones = 0;
-  ASSERT_TRUE(eventually([&] {
-    for (const auto& a : inbox.collect(reader->get(), true)) {
-      EXPECT_TRUE(a->decoded.has_value() && *a->decoded);
-      if (a->decoded.has_value() && *a->decoded) {
-        EXPECT_EQ(a->decoded->value().actions.size(), kLong);
-      }
-      ++long_ones;
-    }
-    inbox.recycle();
-    return long_ones >= 3;
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
+    ASSERT_TRUE(a.decoded.has_value() && *a.decoded);
+    EXPECT_EQ(a.decoded->value().actions.size(), kLong);
   }));
   EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
       << "the spares still hold the long episodes' arrays";
@@ -182,15 +176,8 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   }
   ASSERT_TRUE(w->wait_for_acks(20.0));
   std::vector<int> seen(12, 0);
-  std::uint64_t got = 0;
-  ASSERT_TRUE(eventually([&] {
-    for (const auto& a : inbox.collect(reader->get(), true)) {
-      expect_whole(*a, seen);
-      ++got;
-    }
-    inbox.recycle();
-    return got >= 12;
-  }));
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12,
+                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (int n : seen) EXPECT_EQ(n, 1);
 }
 
