@@ -1,4 +1,4 @@
-// The learner's inbox against Cyclone DDS on loopback (DDS domain 66, used by no other test): its
+// The learner's inbox against Cyclone DDS on loopback (DDS domains 66-68, used by no other test): its
 // samples are a pool reused for every episode, so episodes of any length in any order (long after
 // short, short after long: Cyclone regrows a reused sample's arrays, and must never cut them
 // short) must each come out whole, checked, and named by their sender, through the main thread's
@@ -19,7 +19,9 @@ namespace activesense::learner {
 namespace {
 
 constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5)};
-constexpr int kDomain = 66;
+// One DDS domain per test: ctest runs them side by side, and a test's reader would take another's
+// episodes.
+constexpr int kDomainReused = 66, kDomainListener = 67, kDomainLong = 68;
 
 // Transitions of episode i: long after short and short after long, up to six times the longest
 // default episode.
@@ -60,9 +62,9 @@ void expect_whole(const Inbox::Arrival& a, std::vector<int>& seen) {
 
 struct Pair {
   std::unique_ptr<dds::Participant> in, out;
-  Pair() {
+  explicit Pair(int domain) {
     dds::DomainOptions o;
-    o.domain_id = kDomain;
+    o.domain_id = domain;
     auto a = dds::Participant::create(o), b = dds::Participant::create(o);
     EXPECT_TRUE(a && b);
     if (a && b) in = std::move(a.value()), out = std::move(b.value());
@@ -100,7 +102,7 @@ bool collect_all(Inbox& inbox, dds_entity_t reader, bool timed_out, std::uint64_
 }
 
 TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
-  Pair p;
+  Pair p(kDomainReused);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
   auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
@@ -117,7 +119,7 @@ TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
 }
 
 TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
-  Pair p;
+  Pair p(kDomainListener);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
   auto wake = dds::GuardCondition::create(*p.in);
@@ -143,7 +145,7 @@ TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
 // ordinary episode, whole. (Without the bound the spares held 25 MB: the three long episodes'
 // arrays, 8.5 MB each.)
 TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
-  Pair p;
+  Pair p(kDomainLong);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
   auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
