@@ -2,6 +2,7 @@
 #include "inbox.hpp"
 
 #include <algorithm>
+#include <cstring>
 #include <utility>
 
 namespace activesense::learner {
@@ -90,12 +91,24 @@ std::size_t array_bytes(const activesense_msg_EpisodeResult& m) {
          std::size_t{m.rewards._maximum} * sizeof(double);
 }
 
+// Cyclone grows a reused sample's strings for a longer one too, and never shrinks them; an id
+// longer than the wire allows is refused by decode_episode only after it was received. Bounded
+// by the text up to its first NUL (a string sent with one inside it is not seen whole here).
+std::size_t string_bytes(const activesense_msg_EpisodeResult& m) {
+  const auto text = [](const char* s) {
+    return s == nullptr ? 0 : ::strnlen(s, Inbox::kKeptArrayBytes + 1);
+  };
+  return text(m.experiment_id) + text(m.worker_id);
+}
+
 }  // namespace
 
 void Inbox::recycle() {
   for (auto& e : handling_) {
     e->decoded.reset();  // its views end with the sample's reuse
-    if (array_bytes(e->sample.value) > kKeptArrayBytes) e->sample.clear();
+    if (array_bytes(e->sample.value) > kKeptArrayBytes ||
+        string_bytes(e->sample.value) > kKeptArrayBytes)
+      e->sample.clear();
   }
   {
     std::lock_guard lock(mutex_);

@@ -49,7 +49,8 @@ class Inbox {
   // A recycled sample keeps its arrays only up to this size (a default 90 s episode, 180
   // decisions, takes about 30 kB): Cyclone grows a reused sample's arrays for a long episode and
   // never shrinks them, so without the bound a sender of episodes at the wire's transition limit
-  // could leave every pooled sample holding ~160 MB.
+  // could leave every pooled sample holding ~160 MB. Its two strings likewise (an id longer than
+  // the wire allows is refused only after Cyclone grew the sample's string for it).
   static constexpr std::size_t kKeptArrayBytes = 64 * 1024;
 
   // `wake` is raised when the main thread should look; it must outlive the inbox's use, and be

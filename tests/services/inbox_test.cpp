@@ -1,12 +1,13 @@
-// The learner's inbox against Cyclone DDS on loopback (DDS domains 66-68, used by no other test): its
-// samples are a pool reused for every episode, so episodes of any length in any order (long after
-// short, short after long: Cyclone regrows a reused sample's arrays, and must never cut them
+// The learner's inbox against Cyclone DDS on loopback (DDS domains 66-69, used by no other test):
+// its samples are a pool reused for every episode, so episodes of any length in any order (long
+// after short, short after long: Cyclone regrows a reused sample's arrays, and must never cut them
 // short) must each come out whole, checked, and named by their sender, through the main thread's
 // path (collect taking from the reader) as through the receive thread's (the listener's take,
 // which wakes the main thread).
 #include "inbox.hpp"
 
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <cstring>
 #include <vector>
@@ -21,7 +22,7 @@ namespace {
 constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5)};
 // One DDS domain per test: ctest runs them side by side, and a test's reader would take another's
 // episodes.
-constexpr int kDomainReused = 66, kDomainListener = 67, kDomainLong = 68;
+constexpr int kDomainReused = 66, kDomainListener = 67, kDomainLong = 68, kDomainLongId = 69;
 
 // Transitions of episode i: long after short and short after long, up to six times the longest
 // default episode.
@@ -34,7 +35,8 @@ EpisodeResult episode(std::uint64_t i) {
   EpisodeResult r;
   const std::size_t t = transitions_of(i);
   r.states.resize(t + 1);
-  for (std::size_t k = 0; k <= t; ++k) r.states[k].ball_distance_cm = static_cast<double>(i * 1000 + k);
+  for (std::size_t k = 0; k <= t; ++k)
+    r.states[k].ball_distance_cm = static_cast<double>(i * 1000 + k);
   r.actions.assign(t, SensingAction::kLookAtBall);
   r.rewards.assign(t, -1.0 - static_cast<double>(i));
   return r;
@@ -181,6 +183,46 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12,
                           [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (int n : seen) EXPECT_EQ(n, 1);
+}
+
+// The same through the strings (review of 522fbc4): Cyclone reuses a sample's strings as it does
+// its arrays, growing them for a longer one; decode_episode refuses an id over 64 bytes only after
+// it was received. Three episodes with an 8 MB experiment_id, then ordinary ones into the same
+// samples. (Without the strings' bound their ids' buffers were 8 MB each.)
+TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
+  Pair p(kDomainLongId);
+  ASSERT_TRUE(p.in && p.out);
+  Inbox inbox;
+  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
+                                                                &inbox.senders());
+  ASSERT_TRUE(reader) << reader.error();
+  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
+  ASSERT_TRUE(w) << w.error();
+  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  std::string long_id(8u << 20, 'x');
+  wire::EpisodeMessage m;
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    char* saved = m.msg.experiment_id;
+    m.msg.experiment_id = long_id.data();
+    ASSERT_TRUE(w->write(m.msg));
+    m.msg.experiment_id = saved;
+  }
+  ASSERT_TRUE(w->wait_for_acks(20.0));
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
+    ASSERT_TRUE(a.decoded.has_value());
+    EXPECT_FALSE(*a.decoded) << "an 8 MB id was accepted";
+  }));
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_TRUE(w->write(m.msg));
+  }
+  ASSERT_TRUE(w->wait_for_acks(20.0));
+  std::size_t largest = 0;  // the largest id buffer an ordinary episode landed in
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
+    largest = std::max(largest, malloc_usable_size(a.sample.value.experiment_id));
+  }));
+  EXPECT_LE(largest, Inbox::kKeptArrayBytes) << "the pool kept the long ids' buffers";
 }
 
 }  // namespace
