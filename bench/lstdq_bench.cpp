@@ -94,6 +94,55 @@ template <bool kOrdered, bool kPrefetch>
   }
 }
 
+// The same adds in sample order, four rows at a time as lspi.cpp's add_products does them (each ψ
+// entry read once for four rows; every entry still gets its products in the same order, so the
+// matrix's bits are the one-row loop's).
+[[gnu::noinline]] void scatter_adds_four_rows(const FloorSamples& f, int k, std::vector<double>& M) {
+  std::fill(M.begin(), M.end(), 0.0);
+  const std::size_t n = f.offset.size() - 1;
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::int64_t e0 = f.offset[s], e1 = f.offset[s + 1];
+    const std::int64_t n0 = f.next_offset[s], n1 = f.next_offset[s + 1];
+    std::int64_t e = e0;
+    for (; e + 4 <= e1; e += 4) {
+      double* r[4];
+      double u[4];
+      for (int j = 0; j < 4; ++j) {
+        r[j] = M.data() + static_cast<std::size_t>(f.index[e + j]) * k;
+        u[j] = f.value[e + j];
+      }
+      // The triangle's corner: row e + j starts at entry e + j.
+      for (int j = 0; j < 3; ++j) {
+        const int c = f.index[e + j];
+        const double x = f.value[e + j];
+        for (int row = 0; row <= j; ++row) r[row][c] += u[row] * x;
+      }
+      for (std::int64_t q = e + 3; q < e1; ++q) {
+        const int c = f.index[q];
+        const double x = f.value[q];
+        r[0][c] += u[0] * x;
+        r[1][c] += u[1] * x;
+        r[2][c] += u[2] * x;
+        r[3][c] += u[3] * x;
+      }
+      for (std::int64_t q = n0; q < n1; ++q) {
+        const int c = f.next_index[q];
+        const double x = f.next_value[q];
+        r[0][c] -= u[0] * x;
+        r[1][c] -= u[1] * x;
+        r[2][c] -= u[2] * x;
+        r[3][c] -= u[3] * x;
+      }
+    }
+    for (; e < e1; ++e) {
+      const double u = f.value[e];
+      double* row = M.data() + static_cast<std::size_t>(f.index[e]) * k;
+      for (std::int64_t q = e; q < e1; ++q) row[f.index[q]] += u * f.value[q];
+      for (std::int64_t q = n0; q < n1; ++q) row[f.next_index[q]] -= u * f.next_value[q];
+    }
+  }
+}
+
 // The orders the floor is measured in. By action block: a run of samples adds into one 36-row
 // slab of the matrix (93 kB) only; by block pair (a, π(s′)): into one 36 × 36 block of ΦᵀΦ and one
 // of ΦᵀΦ′ (10 kB each, L1-resident). Either through an order array over the arrays in sample
@@ -102,7 +151,7 @@ template <bool kOrdered, bool kPrefetch>
 // By block pair the floor's matrix has other bits: it holds ΦᵀΦ and ΦᵀΦ′ in one, and a diagonal
 // block takes ΦᵀΦ's terms from samples of every pair (the solver keeps ΦᵀΦ′ apart, where the
 // pair order would keep the bits).
-enum class FloorOrder { kSample, kBlockInPlace, kBlockCopied, kPairCopied };
+enum class FloorOrder { kSample, kSampleFourRows, kBlockInPlace, kBlockCopied, kPairCopied };
 
 // The floor of one solve's accumulation on one thread: the products of every sample's pairs of
 // nonzeros added into a k × k matrix, with nothing else (no next-state look-up, no greedy action,
@@ -146,7 +195,7 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
   }
   // A stable order by action block or by block pair.
   std::vector<std::int32_t> order;
-  if (how != FloorOrder::kSample) {
+  if (how != FloorOrder::kSample && how != FloorOrder::kSampleFourRows) {
     order.resize(n);
     for (std::size_t s = 0; s < n; ++s) order[s] = static_cast<std::int32_t>(s);
     const bool by_pair = how == FloorOrder::kPairCopied;
@@ -179,6 +228,8 @@ double scatter_floor(const lspi::Problem& p, const Eigen::VectorXd& w, int repea
       [&] {
         if (how == FloorOrder::kBlockInPlace)
           scatter_adds<true, true>(f, k, order, M);
+        else if (how == FloorOrder::kSampleFourRows)
+          scatter_adds_four_rows(f, k, M);
         else
           scatter_adds<false, false>(f, k, order, M);
         bits = fingerprint(M.data(), M.size());
@@ -220,6 +271,7 @@ int main(int argc, char** argv) {
   }
   const std::pair<FloorOrder, const char*> floors[] = {
       {FloorOrder::kSample, "in sample order"},
+      {FloorOrder::kSampleFourRows, "in sample order, four rows at a time (lspi.cpp's loop)"},
       {FloorOrder::kBlockInPlace, "by action block, read in place"},
       {FloorOrder::kBlockCopied, "by action block, copied into that order"},
       {FloorOrder::kPairCopied, "by block pair (a, pi(s')), copied into that order"}};
@@ -232,6 +284,28 @@ int main(int argc, char** argv) {
         "floor %s: the scattered adds alone, 200000 samples, 1 thread: %.4f s, CPU %.4f s "
         "(matrix %016llx)\n",
         name, floor_s, floor_cpu_s, static_cast<unsigned long long>(bits));
+  }
+  {
+    // The rest of the floor: the solve's LU of A with its condition estimate and the solution
+    // (what lspi.cpp does after the sums), on this problem's A.
+    lspi::Options o;
+    auto s = lspi::lstdq(data->problem, data->policy_weights, o);
+    if (!s) {
+      std::fprintf(stderr, "bench_lstdq: %s\n", s.error().c_str());
+      return 1;
+    }
+    double lu_cpu_s = 0, check = 0;
+    const double lu_s = best_of(
+        repeats,
+        [&] {
+          const Eigen::PartialPivLU<Eigen::MatrixXd> lu(s->A);
+          check = lu.rcond() + lu.solve(s->b).norm();
+        },
+        &lu_cpu_s);
+    std::printf(
+        "floor, the LU: PartialPivLU of the %d x %d A, rcond and solve, 1 thread: %.4f s, CPU "
+        "%.4f s (check %.6g)\n",
+        static_cast<int>(s->A.rows()), static_cast<int>(s->A.cols()), lu_s, lu_cpu_s, check);
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (int threads : {1, cores}) {

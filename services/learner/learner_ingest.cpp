@@ -11,7 +11,8 @@ namespace activesense::learner {
 void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
   const auto& arrived = inbox_.collect(episodes_in_.get(), timed_out);
   // Nothing to store and nothing pending (each drain writes its payload): no clock reads either.
-  // Thread CPU-clock reads are system calls here; a profile put them at ~9 % of the main thread.
+  // Thread CPU-clock reads are system calls here (two per drain, and most drains of a quiet
+  // learner find nothing).
   if (arrived.empty()) return inbox_.recycle();
   const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
   for (std::size_t i = 0; i < arrived.size(); ++i) {
