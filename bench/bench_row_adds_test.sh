@@ -16,7 +16,7 @@ expect_refused --samples 0
 expect_refused --samples -5
 expect_refused --samples 1e3
 expect_refused --samples 99999999999999999999
-expect_refused --samples 10000001
+expect_refused --samples 2000001
 expect_refused --repeats 1001
 expect_refused --repeats nan
 expect_refused --samples ../../etc/passwd

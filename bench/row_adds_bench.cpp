@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
     if (a == "--samples" || a == "--repeats") {
       char* end = nullptr;
       const long v = std::strtol(argv[++i], &end, 10);
-      const long hi = a == "--samples" ? 10'000'000 : 1000;
+      const long hi = a == "--samples" ? 2'000'000 : 1000;  // 2 M samples: ~400 MB
       if (end == argv[i] || *end != '\0' || v < 1 || v > hi) {
         std::fprintf(stderr, "bench_row_adds: %s wants 1 to %ld, not '%s'\n", a.c_str(), hi,
                      argv[i]);
