@@ -191,15 +191,20 @@ int main(int argc, char** argv) {
   // --repeats N: best of N (default 5) for the 200,000-sample figures; --solve-only: skip the
   // 1,000,000-sample LSPI iteration (for many quick interleaved rounds on a noisy machine).
   int repeats = 5;
-  bool solve_only = false;
+  bool solve_only = false, floors_too = true;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help") {
-      std::printf("usage: bench_lstdq [DATA_DIR] [--repeats N] [--solve-only]\n");
+      std::printf(
+          "usage: bench_lstdq [DATA_DIR] [--repeats N] [--solve-only] [--no-floor]\n"
+          "  the solve with the vector kernels (where the CPU has them) and with the scalar\n"
+          "  loop alone, each with its weights' fingerprint; --no-floor skips the floor lines\n");
       return 0;
     }
     if (a == "--solve-only") {
       solve_only = true;
+    } else if (a == "--no-floor") {
+      floors_too = false;
     } else if (a == "--repeats" && i + 1 < argc) {
       repeats = std::atoi(argv[++i]);
       if (repeats < 1 || repeats > 1000) {
@@ -224,6 +229,7 @@ int main(int argc, char** argv) {
       {FloorOrder::kBlockCopied, "by action block, copied into that order"},
       {FloorOrder::kPairCopied, "by block pair (a, pi(s')), copied into that order"}};
   for (const auto& [how, name] : floors) {
+    if (!floors_too) break;
     std::uint64_t bits = 0;
     double floor_cpu_s = 0;
     const double floor_s =
@@ -234,9 +240,11 @@ int main(int argc, char** argv) {
         name, floor_s, floor_cpu_s, static_cast<unsigned long long>(bits));
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  for (const bool vector_rows : {true, false})
   for (int threads : {1, cores}) {
     lspi::Options o;
     o.threads = threads;
+    o.vector_rows = vector_rows;
     double rel = 0;
     std::uint64_t bits = 0;
     std::string failed;
@@ -258,9 +266,10 @@ int main(int argc, char** argv) {
       return 1;
     }
     std::printf(
-        "lstdq 200000 samples, %d thread(s): %.4f s, CPU %.4f s (relative error %.1e, weights "
-        "%016llx)\n",
-        threads, t, cpu_s, rel, static_cast<unsigned long long>(bits));
+        "lstdq 200000 samples, %s, %d thread(s): %.4f s, CPU %.4f s (relative error %.1e, "
+        "weights %016llx)\n",
+        vector_rows ? "vector rows" : "scalar rows", threads, t, cpu_s, rel,
+        static_cast<unsigned long long>(bits));
     if (threads == cores) break;
   }
   if (solve_only) return 0;

@@ -55,6 +55,19 @@ target_link_libraries(as_config PUBLIC as_params as_policy nlohmann_json::nlohma
 
 add_library(as_lspi lspi/lspi.cpp)
 target_link_libraries(as_lspi PUBLIC as_base Eigen3::Eigen Threads::Threads)
+# LSTDQ's sums a vector at a time (lspi/dense_rows.hpp; chosen at run time where the CPU has AVX2
+# or AVX-512F): only those files are compiled for the wider instruction sets, with no multiply-add
+# contracted, so every width gives the sparse loop's bits. The same option as the filter's lanes.
+if(ACTIVESENSE_AVX_LANES AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(as_lspi PRIVATE lspi/dense_rows_avx2.cpp lspi/dense_rows_avx512.cpp)
+  set_source_files_properties(lspi/dense_rows_avx2.cpp PROPERTIES
+                              COMPILE_OPTIONS "-mavx2;-mno-fma;-ffp-contract=off"
+                              SKIP_PRECOMPILE_HEADERS ON)
+  set_source_files_properties(lspi/dense_rows_avx512.cpp PROPERTIES
+                              COMPILE_OPTIONS "-mavx512f;-mprefer-vector-width=512;-ffp-contract=off"
+                              SKIP_PRECOMPILE_HEADERS ON)
+  target_compile_definitions(as_lspi PRIVATE ACTIVESENSE_LSPI_VECTOR_ROWS=1)
+endif()
 
 # The learning protocol (samples from episodes, batches, LSPI) and the sample files LSPI reads:
 # shared by the CLI and the learner.

@@ -3,9 +3,14 @@
 
 #include <algorithm>
 #include <climits>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <string>
 #include <thread>
+
+#include "lspi/dense_rows.hpp"
 
 namespace activesense::lspi {
 namespace {
@@ -41,7 +46,7 @@ struct Row {
 // every entry of P still receives its products in the same order (rows differ, and each row's
 // products come in q order), so the bits are those of the row-by-row loop.
 template <bool kUpperOnly>
-inline void add_products(double* P, int k, const int* phi_index, const double* phi_value, int count,
+inline void add_products(double* P, std::size_t k, const int* phi_index, const double* phi_value, int count,
                          const Row& v, bool distinct_rows) {
   int e = 0;
   if (distinct_rows)
@@ -81,18 +86,119 @@ inline void add_products(double* P, int k, const int* phi_index, const double* p
   }
 }
 
+// The widest vector kernel this CPU runs (dense_rows.hpp), or none.
+struct DenseKernel {
+  dense::AddRows add_rows = nullptr;
+  int width = 0;
+};
+
+DenseKernel dense_kernel(bool wanted) {
+  if (std::getenv("LSPI_OFF") != nullptr) wanted = false;
+#if ACTIVESENSE_LSPI_VECTOR_ROWS
+  if (wanted && std::getenv("LSPI_W4") == nullptr && __builtin_cpu_supports("avx512f"))
+    return {dense::avx512::add_rows, dense::avx512::kWidth};
+  if (wanted && __builtin_cpu_supports("avx2")) return {dense::avx2::add_rows, dense::avx2::kWidth};
+#else
+  (void)wanted;
+#endif
+  return {};
+}
+
+// Lays ψ out densely over whole vectors of the kernel's width when that pays: ψ strictly
+// ascending (no column twice, which the dense sum would merge), every value of ψ and of φ
+// finite (u·0 of an infinite u would be NaN where the sparse loop adds nothing), and its run of
+// columns at most one vector per entry of ψ (then the kernel's vector adds are no more than the
+// sparse loop's scalar ones). The run is moved left where it would pass the row's end.
+bool lay_out_dense(const Row& v, const double* phi_value, int count, int k, int width_of_vector,
+                   double* buffer, dense::DenseRow& out) {
+  if (v.count == 0) return false;
+  for (int q = 1; q < v.count; ++q)
+    if (v.index[q] <= v.index[q - 1]) return false;
+  const int lo = v.index[0] / width_of_vector * width_of_vector;
+  const int span = v.index[v.count - 1] - lo + 1;
+  const int width = (span + width_of_vector - 1) / width_of_vector * width_of_vector;
+  if (lo + width > k || width > width_of_vector * v.count) return false;
+  bool finite = true;
+  for (int q = 0; q < v.count; ++q) finite &= std::isfinite(v.value[q]);
+  for (int e = 0; e < count; ++e) finite &= std::isfinite(phi_value[e]);
+  if (!finite) return false;
+  std::fill_n(buffer, width, 0.0);
+  for (int q = 0; q < v.count; ++q) buffer[v.index[q] - lo] = v.value[q];
+  out = {buffer, lo, width};
+  return true;
+}
+
+// A partition of the features into runs, blocks, such that every φ (or every ψ) of the samples
+// lies within one: built from each vector's lowest and highest index, adjacent blocks merged
+// while narrower than k / kMaxBlocks (so there are at most kMaxBlocks).
+constexpr int kMaxBlocks = 16;
+struct Blocks {
+  std::vector<std::uint8_t> of;  // feature -> block
+  int count = 0;
+};
+
+// reach[i]: the highest index of the vectors whose lowest is i (-1 where none starts).
+Blocks blocks_of(const std::vector<int>& reach) {
+  const int k = static_cast<int>(reach.size());
+  const int narrowest = (k + kMaxBlocks - 1) / kMaxBlocks;
+  Blocks b;
+  b.of.resize(reach.size());
+  int end = -1, start = 0;
+  for (int i = 0; i < k; ++i) {
+    // A new run may start here only where no vector crosses, and is started when the current
+    // block is wide enough.
+    if (i > end && i - start >= narrowest) {
+      ++b.count;
+      start = i;
+    }
+    end = std::max(end, reach[static_cast<std::size_t>(i)]);
+    b.of[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(b.count);
+  }
+  b.count += 1;
+  return b;
+}
+
+// Lowers reach[lo] to cover a vector's span (its indices, any order).
+void reach_over(const int* index, int count, std::vector<int>& reach) {
+  if (count == 0) return;
+  int lo = index[0], hi = index[0];
+  for (int q = 1; q < count; ++q) {
+    lo = std::min(lo, index[q]);
+    hi = std::max(hi, index[q]);
+  }
+  int& r = reach[static_cast<std::size_t>(lo)];
+  r = std::max(r, hi);
+}
+
 // Sums φ(s)ψᵀ over the samples into M (row-major k × k), where ψ is what row_vector(s, idx, val)
 // returns (writing into idx/val if it needs room), chunk by chunk as above. With kUpperOnly, ψ
 // must be φ itself with strictly ascending indices, and only M's upper triangle is summed (the
 // caller mirrors it): ΦᵀΦ is symmetric, so half its products are repeats. distinct_rows: every
-// φ lists each feature once (see add_products).
+// φ lists each feature once (see add_products). kernel: where a sample's ψ is narrow, it is
+// added a vector at a time instead (same bits; lay_out_dense).
+//
+// grouped (row blocks of φ, and column blocks of ψ unless kUpperOnly; nullptr: sample order):
+// an entry (i, j) takes terms only from samples whose φ lies in i's block and ψ in j's, so the
+// samples are summed grouped by that pair, each group in sample order (a queue per pair, summed
+// when full): every entry gets its terms in sample order, the same bits, while the pair's rows of
+// the matrix stay in the L1 cache. Needs row_vector's rows to outlive the run they were made in.
 template <bool kUpperOnly = false, class RowVector>
-void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool distinct_rows,
+void accumulate_outer(const Problem& p, int widest_phi, int max_nonzeros, int threads,
+                      bool distinct_rows, DenseKernel kernel, const Blocks* row_blocks, const Blocks* column_blocks,
                       std::vector<std::vector<double>>& partial, std::vector<double>& M,
                       RowVector row_vector) {
+  const auto t0 = std::chrono::steady_clock::now();
+  struct Done { std::chrono::steady_clock::time_point t0; ~Done() { if (std::getenv("LSPI_DEBUG")) std::fprintf(stderr, "acc %d %.2f ms\n", (int)kUpperOnly, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()); } } done{t0};
   const int k = p.feature_count;
   const std::size_t n = p.size();
   const std::size_t kk = static_cast<std::size_t>(k) * k;
+  // Each chunk's matrix rows start on a cache line (64-byte aligned, the row length padded to
+  // whole lines): a vector kernel's adds then never straddle two lines.
+  const std::size_t stride = (static_cast<std::size_t>(k) + 7) / 8 * 8;
+  const auto rows_of = [](std::vector<double>& P) {
+    const auto at = reinterpret_cast<std::uintptr_t>(P.data());
+    return P.data() + ((64 - at % 64) % 64) / sizeof(double);
+  };
   partial.resize(kSampleChunks);
   const int used = std::min(threads, kSampleChunks);
   parallel(used, [&](int t) {
@@ -103,9 +209,60 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool dist
     std::vector<int> idx(kRun * width);
     std::vector<double> val(kRun * width);
     std::vector<Row> rows(kRun);
+    std::vector<double> dense_psi(kernel.add_rows != nullptr ? static_cast<std::size_t>(k) : 0);
+    double* P = nullptr;
+    const auto add_sample = [&](const int* phi_index, const double* phi_value, int count,
+                                const Row& v) {
+      dense::DenseRow psi{};
+      if (kernel.add_rows != nullptr &&
+          lay_out_dense(v, phi_value, count, static_cast<int>(stride), kernel.width,
+                        dense_psi.data(), psi))
+        kernel.add_rows(P, static_cast<int>(stride), phi_index, phi_value, count, psi, kUpperOnly);
+      else
+        add_products<kUpperOnly>(P, stride, phi_index, phi_value, count, v, distinct_rows);
+    };
+    // The groups' queues, kQueue samples each: a copy of the sample's φ (read again from the
+    // caller's arrays when the queue is summed, it would have left the caches) and its row.
+    constexpr std::size_t kQueue = 16;
+    const std::size_t columns =
+        column_blocks != nullptr ? static_cast<std::size_t>(column_blocks->count) : 1;
+    const std::size_t groups =
+        row_blocks != nullptr ? static_cast<std::size_t>(row_blocks->count) * columns : 0;
+    const std::size_t phi_width = static_cast<std::size_t>(widest_phi);
+    std::vector<int> queued_index(groups * kQueue * phi_width);
+    std::vector<double> queued_value(queued_index.size());
+    std::vector<int> queued_count(groups * kQueue);
+    std::vector<Row> queued_row(groups * kQueue);
+    std::vector<std::uint32_t> queued(groups, 0);
+    // A queue's dense rows are all laid out before any is summed: a vector load of a row just
+    // written entry by entry would wait for those stores to reach the cache.
+    const std::size_t dense_width = stride;
+    std::vector<double> queue_dense(kernel.add_rows != nullptr ? kQueue * dense_width : 0);
+    std::vector<dense::DenseRow> queue_psi(kQueue);
+    std::vector<std::uint8_t> queue_is_dense(kQueue);
+    const auto flush = [&](std::size_t g) {
+      const std::size_t base = g * kQueue;
+      for (std::size_t q = 0; q < queued[g]; ++q)
+        queue_is_dense[q] =
+            kernel.add_rows != nullptr &&
+            lay_out_dense(queued_row[base + q], queued_value.data() + (base + q) * phi_width,
+                          queued_count[base + q], static_cast<int>(stride), kernel.width,
+                          queue_dense.data() + q * dense_width, queue_psi[q]);
+      for (std::size_t q = 0; q < queued[g]; ++q) {
+        const int* phi_index = queued_index.data() + (base + q) * phi_width;
+        const double* phi_value = queued_value.data() + (base + q) * phi_width;
+        if (queue_is_dense[q])
+          kernel.add_rows(P, static_cast<int>(stride), phi_index, phi_value, queued_count[base + q],
+                          queue_psi[q], kUpperOnly);
+        else
+          add_products<kUpperOnly>(P, stride, phi_index, phi_value, queued_count[base + q],
+                                   queued_row[base + q], distinct_rows);
+      }
+      queued[g] = 0;
+    };
     for (int c = t; c < kSampleChunks; c += used) {
-      std::vector<double>& P = c == 0 ? M : partial[c];
-      P.assign(kk, 0.0);
+      partial[c].assign(k * stride + 8, 0.0);
+      P = rows_of(partial[c]);
       const std::size_t s0 = n * c / kSampleChunks, s1 = n * (c + 1) / kSampleChunks;
       for (std::size_t r0 = s0; r0 < s1; r0 += kRun) {
         const std::size_t r1 = std::min(s1, r0 + kRun);
@@ -113,17 +270,36 @@ void accumulate_outer(const Problem& p, int max_nonzeros, int threads, bool dist
           rows[s - r0] =
               row_vector(s, idx.data() + (s - r0) * width, val.data() + (s - r0) * width);
         for (std::size_t s = r0; s < r1; ++s) {
+          const Row& v = rows[s - r0];
           const std::int64_t e0 = p.phi_offset[s];
-          add_products<kUpperOnly>(P.data(), k, p.phi_index.data() + e0, p.phi_value.data() + e0,
-                                   static_cast<int>(p.phi_offset[s + 1] - e0), rows[s - r0],
-                                   distinct_rows);
+          const int count = static_cast<int>(p.phi_offset[s + 1] - e0);
+          if (v.count == 0 || count == 0) continue;
+          const int* phi_index = p.phi_index.data() + e0;
+          const double* phi_value = p.phi_value.data() + e0;
+          if (groups == 0) {
+            add_sample(phi_index, phi_value, count, v);
+            continue;
+          }
+          std::size_t g = row_blocks->of[static_cast<std::size_t>(phi_index[0])];
+          if (column_blocks != nullptr)
+            g = g * columns + column_blocks->of[static_cast<std::size_t>(v.index[0])];
+          const std::size_t q = g * kQueue + queued[g];
+          std::copy_n(phi_index, count, queued_index.data() + q * phi_width);
+          std::copy_n(phi_value, count, queued_value.data() + q * phi_width);
+          queued_count[q] = count;
+          queued_row[q] = v;
+          if (++queued[g] == kQueue) flush(g);
         }
       }
+      for (std::size_t g = 0; g < groups; ++g) flush(g);
     }
   });
-  for (int c = 1; c < kSampleChunks; ++c) {
-    const double* P = partial[c].data();
-    for (std::size_t e = 0; e < kk; ++e) M[e] += P[e];
+  M.resize(kk);
+  for (int c = 0; c < kSampleChunks; ++c) {
+    const double* P = rows_of(partial[c]);
+    for (std::size_t i = 0; i < static_cast<std::size_t>(k); ++i)
+      for (std::size_t j = 0; j < static_cast<std::size_t>(k); ++j)
+        M[i * k + j] = c == 0 ? P[i * stride + j] : M[i * k + j] + P[i * stride + j];
   }
 }
 
@@ -290,6 +466,8 @@ Status validate(const Problem& p, Scan& scan) {
 // The policy-independent part: C = ΦᵀΦ, b = Φᵀr and the distinct next states.
 struct Fixed {
   std::vector<double> C;
+  Blocks row_blocks;  // of the φ
+  int widest = 1;      // the most nonzeros of one φ
   bool ascending = true;  // every φ lists its features in strictly ascending order
   Eigen::VectorXd b;
   NextStates next;
@@ -304,7 +482,8 @@ struct Workspace {
   std::vector<std::vector<double>> partial;
 };
 
-Fixed fixed_part(const Problem& p, const Scan& scan, int threads, Workspace& ws) {
+Fixed fixed_part(const Problem& p, const Scan& scan, int threads, DenseKernel kernel,
+                 Workspace& ws) {
   Fixed f;
   const int widest = scan.widest;
   const bool ascending = scan.ascending;
@@ -314,17 +493,28 @@ Fixed fixed_part(const Problem& p, const Scan& scan, int threads, Workspace& ws)
                static_cast<int>(p.phi_offset[s + 1] - e0)};
   };
   const int k = p.feature_count;
+  {
+    std::vector<int> reach(static_cast<std::size_t>(k), -1);
+    for (std::size_t s = 0; s < p.size(); ++s)
+      reach_over(p.phi_index.data() + p.phi_offset[s],
+                 static_cast<int>(p.phi_offset[s + 1] - p.phi_offset[s]), reach);
+    f.row_blocks = blocks_of(reach);
+    if (std::getenv("LSPI_DEBUG")) std::fprintf(stderr, "row blocks %d\n", f.row_blocks.count);
+  }
   if (ascending) {
     // Every pair of distinct features of a sample lands above the diagonal exactly once, so the
     // mirrored sums are bit for bit what the full sum would give.
-    accumulate_outer<true>(p, widest, threads, true, ws.partial, f.C, own_row);
+    accumulate_outer<true>(p, widest, widest, threads, true, kernel, &f.row_blocks, nullptr, ws.partial,
+                           f.C, own_row);
     for (int i = 0; i < k; ++i)
       for (int j = 0; j < i; ++j)
         f.C[static_cast<std::size_t>(i) * k + j] = f.C[static_cast<std::size_t>(j) * k + i];
   } else {
-    accumulate_outer(p, widest, threads, false, ws.partial, f.C, own_row);
+    accumulate_outer(p, widest, widest, threads, false, kernel, nullptr, nullptr, ws.partial, f.C,
+                     own_row);
   }
   f.ascending = ascending;
+  f.widest = widest;
   f.b = Eigen::VectorXd::Zero(k);
   for (std::size_t s = 0; s < p.size(); ++s)
     for (std::int64_t e = p.phi_offset[s]; e < p.phi_offset[s + 1]; ++e)
@@ -339,8 +529,13 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
   std::vector<double>& D = ws.D;
   greedy_actions(p, fixed.next, w, o.threads, ws.distinct_best, ws.best_action, ws.next_rows);
   const NextRows& kept = ws.next_rows;
-  if (kept.kept)
-    accumulate_outer(p, 1, o.threads, fixed.ascending, ws.partial, D,
+  if (kept.kept) {
+    std::vector<int> reach(static_cast<std::size_t>(k), -1);
+    for (std::size_t j = 0; j < kept.count.size(); ++j)
+      reach_over(kept.index.data() + j * kept.width, kept.count[j], reach);
+    const Blocks column_blocks = blocks_of(reach);
+    accumulate_outer(p, fixed.widest, 1, o.threads, fixed.ascending, dense_kernel(o.vector_rows),
+                     o.vector_rows ? &fixed.row_blocks : nullptr, &column_blocks, ws.partial, D,
                      [&](std::size_t s, int*, double*) {
                        const std::int32_t j = fixed.next.slot[s];
                        if (j < 0) return Row{nullptr, nullptr, 0};
@@ -348,14 +543,16 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
                        return Row{kept.index.data() + at, kept.value.data() + at,
                                   kept.count[static_cast<std::size_t>(j)]};
                      });
-  else
-    accumulate_outer(p, p.max_next_nonzeros, o.threads, fixed.ascending, ws.partial, D,
+  } else {
+    accumulate_outer(p, fixed.widest, p.max_next_nonzeros, o.threads, fixed.ascending,
+                     dense_kernel(o.vector_rows), nullptr, nullptr, ws.partial, D,
                      [&](std::size_t s, int* idx, double* val) {
                        const std::uint16_t a = ws.best_action[s];
                        const int c =
                            a == kAbsorbing ? 0 : p.next_features(p.next_state[s], a, idx, val);
                        return Row{idx, val, c};
                      });
+  }
   Solution s;
   s.A.resize(k, k);
   for (int i = 0; i < k; ++i)
@@ -409,8 +606,12 @@ Result<Solution> lstdq(const Problem& p, const Eigen::VectorXd& w, const Options
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, scan, opt.threads, ws);
+  const auto ta = std::chrono::steady_clock::now();
+  const Fixed fixed = fixed_part(p, scan, opt.threads, dense_kernel(opt.vector_rows), ws);
+  const auto tb = std::chrono::steady_clock::now();
   auto s = evaluate(p, fixed, w, opt, prior, ws);
+  const auto tc = std::chrono::steady_clock::now();
+  if (std::getenv("LSPI_DEBUG")) std::fprintf(stderr, "threads %d fixed %.2f evaluate %.2f\n", opt.threads, std::chrono::duration<double, std::milli>(tb-ta).count(), std::chrono::duration<double, std::milli>(tc-tb).count());
   if (s) s->iterations = 1;
   return s;
 }
@@ -424,7 +625,7 @@ Result<Solution> lspi(const Problem& p, const Eigen::VectorXd& initial, const Op
   Options opt = o;
   opt.threads = std::max(1, o.threads);
   Workspace ws;
-  const Fixed fixed = fixed_part(p, scan, opt.threads, ws);
+  const Fixed fixed = fixed_part(p, scan, opt.threads, dense_kernel(opt.vector_rows), ws);
   Eigen::VectorXd w = initial;
   Solution last;
   std::vector<double> changes;

@@ -48,6 +48,9 @@ struct Options {
   int max_iterations = 20;
   double ridge = 0.0;
   int threads = 1;
+  // Sums a sample's products a vector at a time where its row vector spans few columns and the
+  // CPU has AVX2 or AVX-512 (the same bits as without; off for comparisons and benchmarks).
+  bool vector_rows = true;
 };
 
 struct Prior {
