@@ -73,16 +73,37 @@ struct Pair {
   }
 };
 
-void write_episodes(Pair& p, std::uint64_t n, std::size_t readers) {
+// The main thread's reader of the inbox (no listener).
+auto open_inbox_reader(Pair& p, Inbox& inbox) {
+  return dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
+                                                         &inbox.senders());
+}
+
+// Worker w1's episode writer, once it is matched by `readers` readers (expects the match).
+auto open_matched_writer(Pair& p, std::size_t readers) {
   auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
-  ASSERT_TRUE(w) << w.error();
-  ASSERT_TRUE(eventually([&] { return w->matched_readers() == static_cast<int>(readers); }));
+  EXPECT_TRUE(w) << w.error();
+  if (w) {
+    EXPECT_TRUE(eventually([&] { return w->matched_readers() == static_cast<int>(readers); }));
+  }
+  return w;
+}
+
+// Episodes 0..n-1 (episode(i)), written and acknowledged.
+template <class Writer>
+void write_ordinary(Writer& w, std::uint64_t n) {
   wire::EpisodeMessage m;
   for (std::uint64_t i = 0; i < n; ++i) {
     encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w->write(m.msg));
+    ASSERT_TRUE(w.write(m.msg));
   }
-  ASSERT_TRUE(w->wait_for_acks(20.0));
+  ASSERT_TRUE(w.wait_for_acks(20.0));
+}
+
+void write_episodes(Pair& p, std::uint64_t n, std::size_t readers) {
+  auto w = open_matched_writer(p, readers);
+  ASSERT_TRUE(w);
+  write_ordinary(*w, n);
 }
 
 // Collects through the main thread's path until `n` episodes came out, each given to `check`,
@@ -107,8 +128,7 @@ TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   Pair p(kDomainReused);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
-  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
-                                                                &inbox.senders());
+  auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
   // More than the pool holds, so samples are reused many times over with other lengths.
   constexpr std::uint64_t kEpisodes = Inbox::kEpisodes * 2 + 7;
@@ -150,12 +170,10 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   Pair p(kDomainLong);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
-  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
-                                                                &inbox.senders());
+  auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
-  ASSERT_TRUE(w) << w.error();
-  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  auto w = open_matched_writer(p, 1);
+  ASSERT_TRUE(w);
   constexpr std::size_t kLong = 50'000;  // 8.5 MB of arrays; the wire allows 2^20 transitions
   wire::EpisodeMessage m;
   EpisodeResult long_episode = episode(0);
@@ -174,11 +192,7 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
       << "the spares still hold the long episodes' arrays";
   // The pool goes on: ordinary episodes after the long ones come out whole.
-  for (std::uint64_t i = 0; i < 12; ++i) {
-    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w->write(m.msg));
-  }
-  ASSERT_TRUE(w->wait_for_acks(20.0));
+  write_ordinary(*w, 12);
   std::vector<int> seen(12, 0);
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12,
                           [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
@@ -193,12 +207,10 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
   Pair p(kDomainLongId);
   ASSERT_TRUE(p.in && p.out);
   Inbox inbox;
-  auto reader = dds::open_reader<activesense_msg_EpisodeResult>(*p.in, {}, wire::kWorkerPartitions,
-                                                                &inbox.senders());
+  auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
-  auto w = dds::open_writer<activesense_msg_EpisodeResult>(*p.out, wire::worker_partition("w1"));
-  ASSERT_TRUE(w) << w.error();
-  ASSERT_TRUE(eventually([&] { return w->matched_readers() == 1; }));
+  auto w = open_matched_writer(p, 1);
+  ASSERT_TRUE(w);
   std::string long_id(8u << 20, 'x');
   wire::EpisodeMessage m;
   for (std::uint64_t i = 0; i < 3; ++i) {
@@ -213,11 +225,7 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
     ASSERT_TRUE(a.decoded.has_value());
     EXPECT_FALSE(*a.decoded) << "an 8 MB id was accepted";
   }));
-  for (std::uint64_t i = 0; i < 3; ++i) {
-    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w->write(m.msg));
-  }
-  ASSERT_TRUE(w->wait_for_acks(20.0));
+  write_ordinary(*w, 3);
   std::size_t largest = 0;  // the largest id buffer an ordinary episode landed in
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     largest = std::max(largest, malloc_usable_size(a.sample.value.experiment_id));
