@@ -345,8 +345,19 @@ Result<Solution> evaluate(const Problem& p, const Fixed& fixed, const Eigen::Vec
                        const std::int32_t j = fixed.next.slot[s];
                        if (j < 0) return Row{nullptr, nullptr, 0};
                        const std::size_t at = static_cast<std::size_t>(j) * kept.width;
-                       return Row{kept.index.data() + at, kept.value.data() + at,
-                                  kept.count[static_cast<std::size_t>(j)]};
+                       const int count = kept.count[static_cast<std::size_t>(j)];
+                       // Rows are read out of order from a table larger than L2 (1.4 MB for the
+                       // synthetic set's 10,000 next states): fetched as the run's rows are made,
+                       // they arrive while the run's earlier samples are summed (5 % of the solve,
+                       // docs/speed-2026-12-24-lstdq.md).
+                       if (count > 0) {
+                         __builtin_prefetch(kept.index.data() + at);
+                         __builtin_prefetch(kept.index.data() + at + count - 1);
+                         __builtin_prefetch(kept.value.data() + at);
+                         __builtin_prefetch(kept.value.data() + at + count / 2);
+                         __builtin_prefetch(kept.value.data() + at + count - 1);
+                       }
+                       return Row{kept.index.data() + at, kept.value.data() + at, count};
                      });
   else
     accumulate_outer(p, p.max_next_nonzeros, o.threads, fixed.ascending, ws.partial, D,
