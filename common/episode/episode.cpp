@@ -211,6 +211,7 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"true_ball", vec_json(world.ball.position_cm)},
                                    {"true_ball_velocity", vec_json(world.ball.velocity_cm_s)},
                                    {"est_ball", vec_json(e.ball_cm)},
+                                   {"est_ball_velocity", vec_json(e.ball_velocity_cm_s)},
                                    {"pan_rad", world.robot.pan_rad},
                                    {"blurred", fr.observation.blurred},
                                    {"detections", dets},
