@@ -36,8 +36,10 @@ struct FilterParams {
   double ball_kick_velocity_sd_cm_s = 150.0;
   double ball_kicked_mode_exit_rate_per_s = 0.2;
   // The opponent kicks only at the ball: kicks are expected only while it may be this close to it
-  // (centres; it kicks at 12 + 6 + 4.2 cm, plus the detections' noise). See set_kick_possible.
-  double ball_kick_possible_within_cm = 40.0;
+  // (centres: the world's opponent kicks once its nose, 14 cm ahead of its centre, is within 6 cm
+  // of the ball's, plus the 0.7 cm it walks in a frame). The detections' noise is in the bound it
+  // is compared with (estimation/opponent_view), not here. See set_kick_possible.
+  double ball_kick_possible_within_cm = 21.0;
 };
 
 template <class P, class F>

@@ -17,6 +17,7 @@ struct OpponentView {
   double distance_cm = 0.0;       // o_d, capped
   double free_distance_cm = 0.0;  // o_u, capped
   // Lower bound on the opponent's distance from the ball (uncapped); 0 = it may be at the ball.
+  // From a frame that sees both: the measured distance less 3.09 sds of its measurement noise.
   double at_least_cm = 0.0;
   // Consecutive frames of looking at the ball with the ball seen and no opponent detected: the
   // bound rises on that evidence only from the second such frame, since the opponent in view is

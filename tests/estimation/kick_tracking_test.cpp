@@ -7,8 +7,10 @@
 // trials: both conditions run on the same seeded starts and kicks.
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <iostream>
+#include <vector>
 
 #include "control/controllers.hpp"
 #include "episode/episode_params.hpp"
@@ -29,12 +31,94 @@ struct Trial {
   double off_range_cm = 0.0;
   bool lost = false;        // the episode's blind-look rule fired within 4 s of the kick
   bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
+  // The same for an ideal observer of the same detections (IdealKickObserver): kick time known.
+  bool ideal_speed_seen = false;
+  int detections_in_five_frames = 0;  // of the ball, in the 5 frames from the kick
   // The ball's distance from the robot when the two conditions part (the landmark look begins,
   // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
   double kick_range_cm = 0.0;
   bool hit_our_robot = false;     // the kicked ball met our body within the 2 s
   bool hidden_by_kicker = false;  // the kicker's body hid it in a look within the 2 s
 };
+
+// An ideal observer of a watched kick, the bound on what any filter can read from the trial's
+// own detections: it knows the robot's true pose, that the ball lay still until the kick and when
+// the kick came (frame 0, the filter does not), and weighs two hypotheses on the detections in
+// the field frame with the world's noise model — at rest where the detections of the second
+// before put it, or kicked then with the filter's kick velocity prior (σ 150 cm/s per axis) and
+// prior odds of one frame's kick (1 − e^(−1/30) against the rest, the filter's rate). It "sees"
+// the kick at a frame where the kick is the more probable hypothesis and its velocity's posterior
+// mean exceeds 100 cm/s: the test's reading of v_b, which follows the more probable mode.
+class IdealKickObserver {
+ public:
+  // A detection at rest, before the kick.
+  void at_rest(Vec2 z_cm, const Eigen::Matrix2d& R) {
+    const Eigen::Matrix2d info = R.inverse();
+    rest_info_ += info;
+    rest_info_z_ += info * Eigen::Vector2d(z_cm.x, z_cm.y);
+  }
+  // A detection `frame` frames after the kick (1: the kick's own frame); returns whether the
+  // kick is seen with the detections so far.
+  bool after_kick(int frame, Vec2 z_cm, const Eigen::Matrix2d& R, double dt_s) {
+    after_.push_back({frame * dt_s, Eigen::Vector2d(z_cm.x, z_cm.y), R});
+    if (rest_info_.determinant() <= 0.0) return false;  // never seen at rest
+    const double rest = log_evidence(0.0);
+    const double kicked = log_evidence(kKickVelocitySdCmS * kKickVelocitySdCmS);  // sets velocity_
+    const double odds = (1.0 - std::exp(-dt_s * kKickRatePerS)) * std::exp(kicked - rest);
+    return odds > 1.0 && velocity_.norm() > 100.0;
+  }
+
+ private:
+  static constexpr double kKickVelocitySdCmS = 150.0;  // FilterParams' defaults
+  static constexpr double kKickRatePerS = 1.0;
+  struct After {
+    double t_s;
+    Eigen::Vector2d z;
+    Eigen::Matrix2d R;
+  };
+  // The log marginal likelihood of the detections after the kick (up to a constant shared by both
+  // hypotheses) for z = p0 + v t + noise, p0 from the detections at rest, v ~ N(0, var I).
+  double log_evidence(double velocity_var) {
+    const int m = static_cast<int>(after_.size());
+    const Eigen::Matrix2d P0 = rest_info_.inverse();
+    Eigen::Matrix4d S0 = Eigen::Matrix4d::Zero();
+    S0.topLeftCorner<2, 2>() = P0;
+    S0(2, 2) = S0(3, 3) = velocity_var;
+    Eigen::Vector4d mu = Eigen::Vector4d::Zero();
+    mu.head<2>() = P0 * rest_info_z_;
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(2 * m, 4);
+    Eigen::VectorXd e(2 * m);
+    Eigen::MatrixXd S = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    for (int j = 0; j < m; ++j) {
+      H.block<2, 2>(2 * j, 0).setIdentity();
+      H.block<2, 2>(2 * j, 2) = Eigen::Matrix2d::Identity() * after_[j].t_s;
+      S.block<2, 2>(2 * j, 2 * j) = after_[j].R;
+    }
+    for (int j = 0; j < m; ++j) e.segment<2>(2 * j) = after_[j].z - mu.head<2>();
+    S += H * S0 * H.transpose();
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
+    const Eigen::VectorXd solved = ldlt.solve(e);
+    velocity_ = (S0 * H.transpose() * solved).tail<2>();
+    return -0.5 * e.dot(solved) - 0.5 * ldlt.vectorD().array().log().sum();
+  }
+
+  Eigen::Matrix2d rest_info_ = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rest_info_z_ = Eigen::Vector2d::Zero();
+  std::vector<After> after_;
+  Eigen::Vector2d velocity_ = Eigen::Vector2d::Zero();
+};
+
+// A ball detection in the field frame by the robot's true pose, with its noise covariance there.
+Vec2 detection_in_field(const Pose& robot, const Detection& d, const WorldParams& wp,
+                        Eigen::Matrix2d& R) {
+  const double a = robot.theta_rad + d.bearing_rad;
+  Eigen::Matrix2d rot;
+  rot << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
+  const double range_var = wp.ball_range_variance_cm2 + wp.ball_range_variance_per_cm * d.range_cm;
+  const double across_sd = d.range_cm * wp.ball_bearing_sd_rad;
+  R = rot * Eigen::Vector2d(range_var, across_sd * across_sd).asDiagonal() * rot.transpose();
+  return to_field_frame(robot, unit(d.bearing_rad) * d.range_cm);
+}
 
 // One trial: the robot starts in its own half facing the target goal with the ball 40–150 cm ahead
 // and walks to it as in an episode (it never grabs); after 1 s of watching, the opponent, standing
@@ -88,6 +172,7 @@ Trial run_trial(std::uint64_t seed, bool watch) {
   OpponentView view = initial_opponent_view(cap_cm);
 
   Trial t;
+  IdealKickObserver ideal;
   double error_sum_cm = 0.0;
   int blind_run = 0;
   bool seen_in_window = false, seen_in_decision = false, hidden_in_decision = false;
@@ -140,14 +225,26 @@ Trial run_trial(std::uint64_t seed, bool watch) {
     update_opponent_view(view, r.observation, action == SensingAction::kLookAtBall,
                          pf.estimate().ball_relative_cm, wp, cap_cm);
     bool seen = false;
-    for (int k = 0; k < r.observation.detection_count; ++k)
-      seen |= r.observation.detections[k].object == ObjectId::kBall &&
-              !r.observation.detections[k].false_positive;
+    const Detection* true_ball = nullptr;
+    for (int k = 0; k < r.observation.detection_count; ++k) {
+      const Detection& d = r.observation.detections[k];
+      if (d.object == ObjectId::kBall && !d.false_positive) true_ball = &d;
+    }
+    seen = true_ball != nullptr;
     seen_in_decision |= seen;
     hidden_in_decision |= r.observation.ball_hidden_by_opponent;
-    if (f < kick_frame) continue;
+    Eigen::Matrix2d R;
+    if (f < kick_frame) {
+      if (true_ball) ideal.at_rest(detection_in_field(w.robot.pose, *true_ball, wp, R), R);
+      continue;
+    }
     const int after = f - kick_frame + 1;  // frames since the kick, this one included
     if (after <= 5 && pf.estimate().ball_velocity_cm_s.norm() > 100.0) t.speed_seen = true;
+    if (after <= 5 && true_ball) ++t.detections_in_five_frames;
+    if (after <= 5 && true_ball &&
+        ideal.after_kick(after, detection_in_field(w.robot.pose, *true_ball, wp, R), R,
+                         wp.frame_dt_s()))
+      t.ideal_speed_seen = true;
     seen_in_window |= seen;
     if (after > two_seconds) continue;
     t.hit_our_robot |= r.opponent_ball_hit_robot;
@@ -182,8 +279,10 @@ struct Counts {
   int seen = 0;             // watching: seen in every 0.5 s
   int within_at_marks = 0;  // watching: within two diameters at every 0.5 s mark (stricter)
   int lost_watching = 0, lost_landmark = 0;
-  int near = 0, speed_seen_near = 0;  // kicks from 40–95 cm
-  int far = 0, speed_seen_far = 0;    // kicks from 95–150 cm
+  int near = 0, speed_seen_near = 0;            // kicks from 40–95 cm
+  int far = 0, speed_seen_far = 0;              // kicks from 95–150 cm
+  int ideal_seen_near = 0, ideal_seen_far = 0;  // by the ideal observer
+  int far_detections = 0;  // of the ball in the 5 frames from the kick, over the far trials
   int hit_our_robot = 0, kept_of_hit = 0, hidden_by_kicker = 0, kept_of_hidden = 0;
   // Seen in every 0.5 s but off by more than two diameters at some mark: at which mark first,
   // and of those, how many trail the ball by more than a diameter or have it beyond 150 cm.
@@ -224,9 +323,12 @@ class KickTracking : public ::testing::Test {
       if (watched.kick_range_cm < 95.0) {
         ++c.near;
         c.speed_seen_near += watched.speed_seen;
+        c.ideal_seen_near += watched.ideal_speed_seen;
       } else {
         ++c.far;
         c.speed_seen_far += watched.speed_seen;
+        c.ideal_seen_far += watched.ideal_speed_seen;
+        c.far_detections += watched.detections_in_five_frames;
       }
       c.hit_our_robot += watched.hit_our_robot;
       c.kept_of_hit += watched.hit_our_robot && kept;
@@ -238,14 +340,15 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 143, seen 149. Most of the rest are kicks the
-// kicker's own body hid (48 trials, 14 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (23, 17 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 117, asserted a majority (102 before the estimate averaged the ball in each
-// particle's frame, see docs/filter-lows-2026-12-24.md; a binomial sd is 7 trials). Of the 83
-// others, 51 are not seen in every 0.5 s (the kicker's body, our body); 32 are seen but off at a
-// mark: first at 0.5 s in 13 (the estimate still trailing the kick), and with the ball beyond 150
-// cm in 26 — the kicked ball outruns the walking robot.
+// Measured at the defaults (200 trials): kept 146, seen 151. Most of the rest are kicks the
+// kicker's own body hid (48 trials, 15 of them kept: the ball rolls on behind it, unseen) or that
+// met our robot (23, 16 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 114, asserted a majority (102 before the estimate averaged the ball in each
+// particle's frame, see docs/filter-lows-2026-12-24.md, and 117 before the kick bound allowed for
+// the detections' noise, docs/kick-far-2026-12-24.md; a binomial sd is 7 trials). Of the 86
+// others, 49 are not seen in every 0.5 s (the kicker's body, our body); 37 are seen but off at a
+// mark: first at 0.5 s in 16 (the estimate still trailing the kick), and with the ball beyond 150
+// cm in 27 — the kicked ball outruns the walking robot.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
@@ -264,7 +367,7 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
       << "within 16.8 cm at every 0.5 s mark in " << c.within_at_marks << " of " << c.trials;
 }
 
-// Measured: lost 21 watching vs 59 looking at the target goal, of 200 (2.81 times), both judged on
+// Measured: lost 19 watching vs 61 looking at the target goal, of 200 (3.2 times), both judged on
 // the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
   const Counts& c = counts_;
@@ -275,16 +378,31 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 51 of 88 kicks from 40–95 cm (a majority with little to spare); 36 of 112 from
-// 95–150 cm, not a majority (87 of 200 in all): far off, four detections 12–13 cm apart in noise
-// (range and bearing at 1.5 m) cannot show 6 cm per frame of motion within five frames. Asserted
-// where it holds, the far half reported.
-TEST_F(KickTracking, TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cm) {
+// Measured: 55 of 88 kicks from 40–95 cm, 43 of 112 from 95–150 cm (51 and 36 until the kick
+// bound allowed for the detections' noise, docs/kick-far-2026-12-24.md). Far off a majority is out
+// of reach of any filter of these detections: an ideal observer of the same detections that knows
+// when the kick came and that the ball lay still before (IdealKickObserver) sees 62 of 88 and 50
+// of 112 — at 1.2 m a detection is off by 11 cm (sd) along and across, a third of the frames
+// after a kick bring none (359 of 560 far frames detected), and five frames of a 180 cm/s kick
+// (6 cm a frame) seldom outweigh the prior odds of a kick in one frame (3 %). Asserted: a majority
+// near, and in both ranges at least four fifths of what the ideal observer sees (until the bound
+// was fixed the far count was 0.72 of it: the measured opponent, 25 cm sd in range, was read as
+// over 40 cm from the ball it stood at in 27 % of the frames before the kick, which shut off the
+// kicked mode at the kick in 25 of the 112 far trials).
+TEST_F(KickTracking,
+       TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cmAndNearTheIdeal) {
   const Counts& c = counts_;
   std::cout << "v_b > 100 cm/s within 5 frames of a watched kick: " << c.speed_seen_near << " of "
             << c.near << " from 40-95 cm, " << c.speed_seen_far << " of " << c.far
-            << " from 95-150 cm\n";
+            << " from 95-150 cm; by an ideal observer of the same detections (kick time known): "
+            << c.ideal_seen_near << " and " << c.ideal_seen_far
+            << "; the far trials' ball detected in " << c.far_detections << " of their "
+            << 5 * c.far << " first five frames\n";
   EXPECT_GT(2 * c.speed_seen_near, c.near) << c.speed_seen_near << " of " << c.near;
+  EXPECT_GE(5 * c.speed_seen_near, 4 * c.ideal_seen_near)
+      << c.speed_seen_near << " vs the ideal's " << c.ideal_seen_near;
+  EXPECT_GE(5 * c.speed_seen_far, 4 * c.ideal_seen_far)
+      << c.speed_seen_far << " vs the ideal's " << c.ideal_seen_far;
 }
 
 }  // namespace

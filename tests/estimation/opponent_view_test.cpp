@@ -34,8 +34,65 @@ TEST(OpponentView, BothSeenSetsTheDistanceFromTheBallNearestTheEstimate) {
                                       {ObjectId::kBall, 350.0, 0.1, true}});
   update_opponent_view(v, obs, true, {98.0, 1.0}, wp, kCap);
   EXPECT_NEAR(v.distance_cm, 20.0, 1e-9);
-  EXPECT_NEAR(v.at_least_cm, 20.0, 1e-9);
+  EXPECT_EQ(v.at_least_cm, 0.0);  // 20 cm measured is within the noise of 0
   EXPECT_TRUE(kick_possible(v, FilterParams{}));
+}
+
+// An opponent standing at the ball 120 cm away (centres 17 cm apart, as it stands to kick) but
+// measured 50 cm from it: its range alone has an sd of 25 cm, so the measured distance exceeded
+// the kick's reach in about half of such frames, and the bound — set to the measured distance
+// until 24 December — shut the kicked mode off at the kick (docs/kick-far-2026-12-24.md).
+TEST(OpponentView, AnOpponentMeasuredWithinItsNoiseOfTheBallMayStillKick) {
+  const WorldParams wp;
+  const FilterParams fp;
+  OpponentView v = initial_opponent_view(kCap);
+  const FrameObservation obs =
+      frame({{ObjectId::kBall, 120.0, 0.0, false}, {ObjectId::kOpponent, 170.0, 0.0, false}});
+  update_opponent_view(v, obs, true, {120.0, 0.0}, wp, kCap);
+  EXPECT_NEAR(v.distance_cm, 50.0, 1e-9);  // o_d stays the measured distance
+  // Along the line of sight: sd sqrt(25² + 25 + 0.8 · 120) = 27.3 cm; 50 - 3.09 sd < 0.
+  EXPECT_EQ(v.at_least_cm, 0.0);
+  EXPECT_TRUE(kick_possible(v, fp));
+}
+
+// ... while one measured far beyond its noise is ruled out: 150 cm behind the ball along the line
+// of sight (sd 27.9 cm) leaves a bound of 150 - 3.09 · 27.9 = 63.7 cm; 150 cm beside it, where
+// the opponent's range noise counts in part, somewhat more.
+TEST(OpponentView, AnOpponentMeasuredFarBeyondItsNoiseRulesAKickOut) {
+  const WorldParams wp;
+  const FilterParams fp;
+  OpponentView behind = initial_opponent_view(kCap);
+  update_opponent_view(
+      behind,
+      frame({{ObjectId::kBall, 120.0, 0.0, false}, {ObjectId::kOpponent, 270.0, 0.0, false}}), true,
+      {120.0, 0.0}, wp, kCap);
+  const double along_sd = std::sqrt(25.0 * 25.0 + 25.0 + 0.8 * 120.0);
+  EXPECT_NEAR(behind.at_least_cm, 150.0 - 3.09 * along_sd, 1e-9);
+  EXPECT_FALSE(kick_possible(behind, fp));
+  OpponentView beside = initial_opponent_view(kCap);
+  const double bearing = std::atan2(150.0, 120.0);
+  update_opponent_view(beside,
+                       frame({{ObjectId::kBall, 120.0, 0.0, false},
+                              {ObjectId::kOpponent, std::hypot(120.0, 150.0), bearing, false}}),
+                       true, {120.0, 0.0}, wp, kCap);
+  EXPECT_NEAR(beside.distance_cm, 150.0, 1e-9);
+  EXPECT_GT(beside.at_least_cm, 150.0 - 3.09 * along_sd);
+  EXPECT_LT(beside.at_least_cm, 150.0);
+  EXPECT_FALSE(kick_possible(beside, fp));
+}
+
+// Bad input: a NaN or infinite opponent range leaves a finite bound (an infinite one, as until 24
+// December, shrinks at the walking speed for ever and never lets a kick in again; a NaN one
+// compares false with everything).
+TEST(OpponentView, ANonFiniteDetectionLeavesAFiniteBound) {
+  const WorldParams wp;
+  for (const double bad : {std::nan(""), HUGE_VAL}) {
+    OpponentView v = initial_opponent_view(kCap);
+    update_opponent_view(
+        v, frame({{ObjectId::kBall, 120.0, 0.0, false}, {ObjectId::kOpponent, bad, 0.0, false}}),
+        true, {120.0, 0.0}, wp, kCap);
+    EXPECT_TRUE(std::isfinite(v.at_least_cm)) << bad;
+  }
 }
 
 TEST(OpponentView, OneFrameWithoutTheOpponentDoesNotRuleOutAKick) {
