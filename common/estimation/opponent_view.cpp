@@ -65,7 +65,7 @@ void update_opponent_view(OpponentView& view, const FrameObservation& obs, bool 
     view.distance_cm = std::min(cap_cm, d);
     // A lower bound, not the measured distance: the world measures the opponent with a marker's
     // noise (25 cm sd in range), and an opponent standing at the ball read over 40 cm from it in
-    // 27 % of the premise test's frames before the kick, which shut the kicked mode off at the
+    // 26 % of the premise test's frames before the kick, which shut the kicked mode off at the
     // kick itself in a fifth of the far trials (docs/kick-far-2026-12-24.md).
     double sd = 0.0;
     if (d > 0.0) {

@@ -33,7 +33,11 @@ struct Trial {
   bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
   // The same for an ideal observer of the same detections (IdealKickObserver): kick time known.
   bool ideal_speed_seen = false;
-  int detections_in_five_frames = 0;  // of the ball, in the 5 frames from the kick
+  int detections_in_five_frames = 0;    // of the ball, in the 5 frames from the kick
+  bool kick_ruled_out_at_kick = false;  // the kick bound kept the kicked mode out at the kick
+  // Frames before the kick that saw the ball and the kicker, and of them those that measured the
+  // two over 40 cm apart (they stand 17 cm apart; the old bound's threshold, see the v_b test).
+  int both_seen_before = 0, read_over_40cm_before = 0;
   // The ball's distance from the robot when the two conditions part (the landmark look begins,
   // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
   double kick_range_cm = 0.0;
@@ -221,6 +225,7 @@ Trial run_trial(std::uint64_t seed, bool watch) {
     c.request = MotionRequest::kNone;
     const FrameResult r = step(w, wp, field, c, world_rng);
     pf.set_kick_possible(kick_possible(view, fp));
+    if (f == kick_frame) t.kick_ruled_out_at_kick = !kick_possible(view, fp);
     pf.update(r.observation, filter_rng);
     update_opponent_view(view, r.observation, action == SensingAction::kLookAtBall,
                          pf.estimate().ball_relative_cm, wp, cap_cm);
@@ -234,6 +239,16 @@ Trial run_trial(std::uint64_t seed, bool watch) {
     seen_in_decision |= seen;
     hidden_in_decision |= r.observation.ball_hidden_by_opponent;
     Eigen::Matrix2d R;
+    if (f < kick_frame && true_ball) {
+      for (int k = 0; k < r.observation.detection_count; ++k) {
+        const Detection& d = r.observation.detections[k];
+        if (d.object != ObjectId::kOpponent) continue;
+        ++t.both_seen_before;
+        t.read_over_40cm_before +=
+            (unit(d.bearing_rad) * d.range_cm - unit(true_ball->bearing_rad) * true_ball->range_cm)
+                .norm() > 40.0;
+      }
+    }
     if (f < kick_frame) {
       if (true_ball) ideal.at_rest(detection_in_field(w.robot.pose, *true_ball, wp, R), R);
       continue;
@@ -282,7 +297,9 @@ struct Counts {
   int near = 0, speed_seen_near = 0;            // kicks from 40–95 cm
   int far = 0, speed_seen_far = 0;              // kicks from 95–150 cm
   int ideal_seen_near = 0, ideal_seen_far = 0;  // by the ideal observer
-  int far_detections = 0;  // of the ball in the 5 frames from the kick, over the far trials
+  int far_detections = 0;         // of the ball in the 5 frames from the kick, over the far trials
+  int far_ruled_out_at_kick = 0;  // far trials whose kick bound kept the kicked mode out then
+  int both_seen_before = 0, read_over_40cm_before = 0;  // over all watched trials
   int hit_our_robot = 0, kept_of_hit = 0, hidden_by_kicker = 0, kept_of_hidden = 0;
   // Seen in every 0.5 s but off by more than two diameters at some mark: at which mark first,
   // and of those, how many trail the ball by more than a diameter or have it beyond 150 cm.
@@ -329,7 +346,10 @@ class KickTracking : public ::testing::Test {
         c.speed_seen_far += watched.speed_seen;
         c.ideal_seen_far += watched.ideal_speed_seen;
         c.far_detections += watched.detections_in_five_frames;
+        c.far_ruled_out_at_kick += watched.kick_ruled_out_at_kick;
       }
+      c.both_seen_before += watched.both_seen_before;
+      c.read_over_40cm_before += watched.read_over_40cm_before;
       c.hit_our_robot += watched.hit_our_robot;
       c.kept_of_hit += watched.hit_our_robot && kept;
       c.hidden_by_kicker += watched.hidden_by_kicker;
@@ -380,14 +400,15 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
 
 // Measured: 55 of 88 kicks from 40–95 cm, 43 of 112 from 95–150 cm (51 and 36 until the kick
 // bound allowed for the detections' noise, docs/kick-far-2026-12-24.md). Far off a majority is out
-// of reach of any filter of these detections: an ideal observer of the same detections that knows
-// when the kick came and that the ball lay still before (IdealKickObserver) sees 62 of 88 and 50
-// of 112 — at 1.2 m a detection is off by 11 cm (sd) along and across, a third of the frames
-// after a kick bring none (359 of 560 far frames detected), and five frames of a 180 cm/s kick
-// (6 cm a frame) seldom outweigh the prior odds of a kick in one frame (3 %). Asserted: a majority
-// near, and in both ranges at least four fifths of what the ideal observer sees (until the bound
-// was fixed the far count was 0.72 of it: the measured opponent, 25 cm sd in range, was read as
-// over 40 cm from the ball it stood at in 27 % of the frames before the kick, which shut off the
+// of reach of any filter of these detections with this kick prior (1 /s, σ 150 cm/s; a higher
+// rate sees more and stirs a resting ball more, docs/simulator.md): an ideal observer of the same
+// detections that knows when the kick came and that the ball lay still before (IdealKickObserver)
+// sees 62 of 88 and 50 of 112 — at 1.2 m a detection is off by 11 cm (sd) along and across, a third
+// of the frames after a kick bring none (359 of 560 far frames detected), and five frames of a 180
+// cm/s kick (6 cm a frame) seldom outweigh the prior odds of a kick in one frame (3 %). Asserted: a
+// majority near, and in both ranges at least four fifths of what the ideal observer sees (until the
+// bound was fixed the far count was 0.72 of it: the measured opponent, 25 cm sd in range, was read
+// as over 40 cm from the ball it stood at in 26 % of the frames before the kick, which shut off the
 // kicked mode at the kick in 25 of the 112 far trials).
 TEST_F(KickTracking,
        TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cmAndNearTheIdeal) {
@@ -397,7 +418,11 @@ TEST_F(KickTracking,
             << " from 95-150 cm; by an ideal observer of the same detections (kick time known): "
             << c.ideal_seen_near << " and " << c.ideal_seen_far
             << "; the far trials' ball detected in " << c.far_detections << " of their "
-            << 5 * c.far << " first five frames\n";
+            << 5 * c.far << " first five frames\n"
+            << "kicks ruled out by the kick bound at the kick: " << c.far_ruled_out_at_kick
+            << " of the far trials; before the kick, the ball and the kicker (17 cm apart) read "
+               "over 40 cm apart in "
+            << c.read_over_40cm_before << " of " << c.both_seen_before << " frames that saw both\n";
   EXPECT_GT(2 * c.speed_seen_near, c.near) << c.speed_seen_near << " of " << c.near;
   EXPECT_GE(5 * c.speed_seen_near, 4 * c.ideal_seen_near)
       << c.speed_seen_near << " vs the ideal's " << c.ideal_seen_near;
