@@ -25,3 +25,10 @@ add_test(NAME BenchEpisode.ArgumentsAndFingerprint
 add_test(NAME BenchRowAdds.ArgumentsAndBits
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_row_adds_test.sh $<TARGET_FILE:bench_row_adds>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# Frame by frame around a watched far kick, filter vs an ideal observer (docs/kick-far-2026-12-24.md).
+add_executable(kick_trace kick_trace.cpp)
+target_link_libraries(kick_trace PRIVATE as_control as_episode)
+add_test(NAME KickTrace.Help COMMAND kick_trace --help)
+set_tests_properties(KickTrace.Help PROPERTIES PASS_REGULAR_EXPRESSION "usage: kick_trace")
+add_test(NAME KickTrace.RefusesArguments COMMAND kick_trace --bogus)
+set_tests_properties(KickTrace.RefusesArguments PROPERTIES WILL_FAIL TRUE)
