@@ -229,13 +229,12 @@ Trial run_trial(std::uint64_t seed, bool watch) {
     pf.update(r.observation, filter_rng);
     update_opponent_view(view, r.observation, action == SensingAction::kLookAtBall,
                          pf.estimate().ball_relative_cm, wp, cap_cm);
-    bool seen = false;
-    const Detection* true_ball = nullptr;
+    const Detection* true_ball = nullptr;  // the world detects the real ball at most once a frame
     for (int k = 0; k < r.observation.detection_count; ++k) {
       const Detection& d = r.observation.detections[k];
       if (d.object == ObjectId::kBall && !d.false_positive) true_ball = &d;
     }
-    seen = true_ball != nullptr;
+    const bool seen = true_ball != nullptr;
     seen_in_decision |= seen;
     hidden_in_decision |= r.observation.ball_hidden_by_opponent;
     Eigen::Matrix2d R;
