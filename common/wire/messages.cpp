@@ -44,14 +44,19 @@ Result<std::string_view> process_id_field(const char* s, std::string_view field)
 // Branch-free on the exponent bits, so the compiler vectorises it: every episode is checked on
 // the ingest path. The index of the first bad value is looked for only once one is known.
 bool all_finite(const double* v, std::size_t n) {
+  // A value is infinite or NaN when its exponent bits are all ones, i.e. when adding one unit of
+  // the exponent to them carries into the sign bit. Adds, ands and ors only: the compiler makes
+  // SSE2 vectors of it (a 64-bit compare per value needs SSE4.1 and stayed scalar, 0.3 us of the
+  // learner's receive thread per episode).
   constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL;
-  std::uint64_t bad = 0;
+  constexpr std::uint64_t kExponentUnit = 0x0010000000000000ULL;
+  std::uint64_t carries = 0;
   for (std::size_t i = 0; i < n; ++i) {
     std::uint64_t bits;
     std::memcpy(&bits, v + i, sizeof bits);
-    bad |= static_cast<std::uint64_t>((bits & kExponent) == kExponent);
+    carries |= (bits & kExponent) + kExponentUnit;
   }
-  return bad == 0;
+  return (carries >> 63) == 0;
 }
 std::size_t first_non_finite(const double* v, std::size_t n) {
   std::size_t i = 0;

@@ -203,6 +203,14 @@ TEST(WireEpisode, EachCheckRejectsAnEpisodeThatBreaksOnlyIt) {
       {"action index", [](auto& m) { m.actions[5] = kSensingActionCount; },
        "actions[5] = 9 is not a sensing action"},
       {"rewards NaN", [](auto& m) { m.rewards[6] = kNaN; }, "rewards[6] is not finite"},
+      // The finiteness test reads the exponent bits: a NaN with its sign bit set, the infinities
+      // of either sign, and the last value of each array (after any block the compiler made).
+      {"states negative NaN", [](auto& m) { m.states[5] = -kNaN; },
+       "goal_bearing_entropy of state 0 is not finite"},
+      {"states -inf, last value", [](auto& m) { m.states.back() = -kInf; },
+       "ball_held of state 9 is not finite"},
+      {"rewards inf, last value", [](auto& m) { m.rewards.back() = kInf; },
+       "rewards[8] is not finite"},
   };
   for (const auto& s : spoils) {
     EpisodeMessage m;
@@ -216,6 +224,24 @@ TEST(WireEpisode, EachCheckRejectsAnEpisodeThatBreaksOnlyIt) {
         << s.check << ": '" << v.error() << "' does not name '" << s.named << "'";
     EXPECT_EQ(v.error().rfind("EpisodeResult: ", 0), 0u) << v.error();
   }
+}
+
+TEST(WireEpisode, TheLargestAndSmallestFiniteValuesPass) {
+  // The boundary of the finiteness test: DBL_MAX of either sign, the smallest subnormal, -0.
+  EpisodeMessage m;
+  encode_episode(valid_episode(), m);
+  constexpr double kMax = std::numeric_limits<double>::max();
+  constexpr double kTiny = std::numeric_limits<double>::denorm_min();
+  const double extremes[] = {kMax, -kMax, kTiny, -kTiny, -0.0};
+  for (std::size_t i = 0; i < m.states.size(); ++i) {
+    const std::size_t field = i % kStateWidth;
+    if (field == 0) m.states[i] = i % 2 ? kMax : -0.0;  // ball_distance_cm: >= 0 only
+    else if (field != 19) m.states[i] = extremes[i % 5];  // ball_held stays 0 or 1
+  }
+  for (std::size_t i = 0; i < m.rewards.size(); ++i) m.rewards[i] = extremes[i % 5];
+  auto v = decode_episode(m.msg);
+  ASSERT_TRUE(v) << v.error();
+  EXPECT_EQ(v->states.data(), m.states.data());
 }
 
 // ---- Policies
