@@ -56,11 +56,11 @@ Status ExperimentRun::reload_batch(Store& store) {
   auto held = store.stored_indices(stored.id, first,
                                    static_cast<std::uint64_t>(trainer_->episodes_per_batch()));
   if (!held) return held.error_value();
-  stored_in_batch_.clear();
+  clear_stored();
   versions_in_batch_.clear();
   stored_below_ = first;
   for (const auto& e : held.value()) {
-    stored_in_batch_.insert(e.index);
+    mark_stored(e.index);
     ++versions_in_batch_[e.policy_version];
   }
   uncommitted = false;
@@ -116,10 +116,30 @@ std::uint64_t ExperimentRun::batch_end() const {
          static_cast<std::uint64_t>(trainer_->episodes_per_batch());
 }
 
+void ExperimentRun::clear_stored() {
+  stored_first_ = trainer_->first_episode_of(trainer_->next_batch());
+  stored_span_ = static_cast<std::uint64_t>(trainer_->episodes_per_batch());
+  stored_bits_.assign((stored_span_ + 63) / 64, 0);
+  stored_count_ = 0;
+}
+
+void ExperimentRun::mark_stored(std::uint64_t index) {
+  // The accounting follows the trainer: a batch begun since the last clear starts empty.
+  if (stored_bits_.empty() || stored_first_ != trainer_->first_episode_of(trainer_->next_batch()))
+    clear_stored();
+  const std::uint64_t bit = index - stored_first_;
+  // Only indices of the current batch are counted (check() stores no other).
+  if (index < stored_first_ || bit >= stored_span_) return;
+  std::uint64_t& word = stored_bits_[bit / 64];
+  const std::uint64_t mask = std::uint64_t{1} << (bit % 64);
+  if ((word & mask) == 0) ++stored_count_;
+  word |= mask;
+}
+
 std::uint64_t ExperimentRun::scan_from() {
   stored_below_ = std::max(stored_below_, trainer_->first_episode_of(trainer_->next_batch()));
   const std::uint64_t end = batch_end();
-  while (stored_below_ < end && stored_in_batch_.count(stored_below_)) ++stored_below_;
+  while (stored_below_ < end && is_stored(stored_below_)) ++stored_below_;
   return stored_below_;
 }
 
@@ -168,7 +188,7 @@ Result<std::optional<BatchOutcome>> ExperimentRun::complete_batch(Store& store) 
     }
   }
   live_arrivals_ = 0;
-  stored_in_batch_.clear();
+  clear_stored();
   versions_in_batch_.clear();
   ordered_in_batch_.clear();
   const BatchReport& r = out.report;

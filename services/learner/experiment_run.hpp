@@ -16,6 +16,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "evaluation_phase.hpp"
 #include "lease_scheduler.hpp"
@@ -62,14 +63,14 @@ class ExperimentRun {
   void ordered(const LeaseScheduler::Order& o);
   // The episode was added to the store's open transaction.
   void counted(const wire::EpisodeFacts& m, TimePoint now) {
-    stored_in_batch_.insert(m.episode_index);
+    mark_stored(m.episode_index);
     ++versions_in_batch_[m.policy_version];
     if (live_arrivals_++ == 0) first_arrival_ = now;
     last_arrival_ = now;
     uncommitted = true;
   }
   bool batch_complete() const {
-    return static_cast<int>(stored_in_batch_.size()) >= trainer_->episodes_per_batch();
+    return static_cast<int>(stored_count_) >= trainer_->episodes_per_batch();
   }
   // Learns from the complete batch as the store holds it and starts the next. Nothing when the
   // store holds less than the accounting said (the accounting is reloaded). An error of kind
@@ -79,14 +80,18 @@ class ExperimentRun {
   // The open indices [from, end) of the current batch worth a scan (all below `from` stored).
   std::uint64_t scan_from();
   std::uint64_t batch_end() const;
-  bool is_stored(std::uint64_t index) const { return stored_in_batch_.count(index) > 0; }
+  bool is_stored(std::uint64_t index) const {
+    const std::uint64_t bit = index - stored_first_;  // wraps for an index below the batch
+    return index >= stored_first_ && bit < stored_span_ &&
+           (stored_bits_[bit / 64] >> (bit % 64) & 1) != 0;
+  }
 
   const ExperimentConfig& config() const { return config_; }
   const Trainer& trainer() const { return *trainer_; }
   std::uint64_t episodes_stored() const {
-    return trainer_->samples().episodes() + stored_in_batch_.size();
+    return trainer_->samples().episodes() + stored_count_;
   }
-  std::size_t stored_in_batch() const { return stored_in_batch_.size(); }
+  std::size_t stored_in_batch() const { return stored_count_; }
   bool running() const { return stored.state == wire::ExperimentState::kRunning; }
 
   StoredExperiment stored;  // id, configuration, state, error, rejected count as stored
@@ -112,7 +117,16 @@ class ExperimentRun {
   explicit ExperimentRun(StoredExperiment s) : stored(std::move(s)) {}
   ExperimentConfig config_;
   std::unique_ptr<Trainer> trainer_;
-  std::set<std::uint64_t> stored_in_batch_;  // indices of the current batch stored
+  // The indices of the current batch stored: one bit each from stored_first_ (the batch's first
+  // index when it was last cleared). A std::set cost the ingest a node allocation and a walk down
+  // ~18 levels of a 200,000-node tree per episode; the bits are episodes_per_batch / 8 bytes,
+  // far below the batch's samples that the configuration's memory budget bounds.
+  std::vector<std::uint64_t> stored_bits_;
+  std::uint64_t stored_first_ = 0;
+  std::uint64_t stored_span_ = 0;  // episodes_per_batch
+  std::size_t stored_count_ = 0;
+  void clear_stored();  // an empty current batch
+  void mark_stored(std::uint64_t index);
   // Every index of the current batch below this one is stored: hand-out scans start here, so a
   // wake-up costs the indices in flight, not the batch size.
   std::uint64_t stored_below_ = 0;

@@ -194,12 +194,39 @@ TEST(ExperimentRun, EpisodesOfARolledBackTransactionAreOpenAgainAfterReload) {
   ASSERT_TRUE(b.deliver(2, "b"));
   ASSERT_TRUE(b.deliver(3, "b"));
   ASSERT_TRUE(b.run->batch_complete());
+  // The accounting holds the batch's indices [0, 4) only: its edges, and nothing beyond them.
+  EXPECT_TRUE(b.run->is_stored(0));
+  EXPECT_TRUE(b.run->is_stored(3));
+  EXPECT_FALSE(b.run->is_stored(4));
+  EXPECT_FALSE(b.run->is_stored(~std::uint64_t{0}));
   auto outcome = b.run->complete_batch(*b.store);
   ASSERT_TRUE(outcome) << outcome.error();
   ASSERT_TRUE(outcome->has_value());
   EXPECT_EQ((*outcome)->report.batch, 0);
   EXPECT_EQ(b.run->trainer().next_batch(), 1);
   EXPECT_EQ(b.run->stored_in_batch(), 0u);
+  for (std::uint64_t i = 0; i < 8; ++i) EXPECT_FALSE(b.run->is_stored(i)) << i;
+  EXPECT_EQ(b.run->scan_from(), 4u);  // the next batch starts empty
+}
+
+TEST(ExperimentRun, OnlyIndicesOfTheCurrentBatchAreCounted) {
+  // check() stores nothing else; counted() given one anyway changes no count.
+  Bench b;
+  ASSERT_TRUE(b.deliver(2, "a"));
+  wire::EpisodeFacts outside{"run", 4, "a", 0};
+  b.run->counted(outside, std::chrono::steady_clock::now());
+  outside.episode_index = ~std::uint64_t{0};
+  b.run->counted(outside, std::chrono::steady_clock::now());
+  EXPECT_EQ(b.run->stored_in_batch(), 1u);
+  EXPECT_FALSE(b.run->is_stored(4));
+  EXPECT_FALSE(b.run->batch_complete());
+  // A copy of a counted index counts once.
+  b.run->counted({"run", 2, "b", 0}, std::chrono::steady_clock::now());
+  EXPECT_EQ(b.run->stored_in_batch(), 1u);
+  EXPECT_EQ(b.run->scan_from(), 0u);
+  ASSERT_TRUE(b.deliver(0, "a"));
+  ASSERT_TRUE(b.deliver(1, "a"));
+  EXPECT_EQ(b.run->scan_from(), 3u);
 }
 
 TEST(ExperimentRun, ABatchTheStoreHoldsOnlyPartlyIsNotLearnedFrom) {
