@@ -88,9 +88,7 @@ class ExperimentRun {
 
   const ExperimentConfig& config() const { return config_; }
   const Trainer& trainer() const { return *trainer_; }
-  std::uint64_t episodes_stored() const {
-    return trainer_->samples().episodes() + stored_count_;
-  }
+  std::uint64_t episodes_stored() const { return trainer_->samples().episodes() + stored_count_; }
   std::size_t stored_in_batch() const { return stored_count_; }
   bool running() const { return stored.state == wire::ExperimentState::kRunning; }
 

@@ -235,8 +235,10 @@ TEST(WireEpisode, TheLargestAndSmallestFiniteValuesPass) {
   const double extremes[] = {kMax, -kMax, kTiny, -kTiny, -0.0};
   for (std::size_t i = 0; i < m.states.size(); ++i) {
     const std::size_t field = i % kStateWidth;
-    if (field == 0) m.states[i] = i % 2 ? kMax : -0.0;  // ball_distance_cm: >= 0 only
-    else if (field != 19) m.states[i] = extremes[i % 5];  // ball_held stays 0 or 1
+    if (field == 0)
+      m.states[i] = i % 2 ? kMax : -0.0;  // ball_distance_cm: >= 0 only
+    else if (field != 19)
+      m.states[i] = extremes[i % 5];  // ball_held stays 0 or 1
   }
   for (std::size_t i = 0; i < m.rewards.size(); ++i) m.rewards[i] = extremes[i % 5];
   auto v = decode_episode(m.msg);
