@@ -542,6 +542,99 @@ Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m) {
   return v;
 }
 
+namespace {
+
+// A forward reader of XCDR1 in native byte order: alignment relative to the data's start, at most
+// 8; every read bounds-checked, values copied out with memcpy (no misaligned loads).
+class CdrReader {
+ public:
+  explicit CdrReader(std::span<const unsigned char> d) : d_(d) {}
+  bool ok() const { return ok_; }
+  bool at_end() const {
+    // XCDR1 pads the serialised data to a multiple of 4 bytes.
+    return ok_ && d_.size() - at_ < 4 &&
+           std::all_of(d_.begin() + at_, d_.end(), [](auto b) { return b == 0; });
+  }
+  template <typename T>
+  T scalar() {
+    T v{};
+    if (align(sizeof(T)) && room(sizeof(T))) {
+      std::memcpy(&v, d_.data() + at_, sizeof(T));
+      at_ += sizeof(T);
+    }
+    return v;
+  }
+  // A string's bytes up to and including its NUL, or nullptr.
+  char* string() {
+    const auto n = scalar<std::uint32_t>();
+    if (!ok_ || n == 0 || !room(n) || d_[at_ + n - 1] != 0) return fail<char>();
+    // The C type's strings are not const; decode_episode only reads them.
+    char* s = const_cast<char*>(reinterpret_cast<const char*>(d_.data() + at_));
+    at_ += n;
+    return s;
+  }
+  // A sequence's elements (count of them), or nullptr when there are none or on failure.
+  template <typename T>
+  T* sequence(std::uint32_t& count) {
+    count = scalar<std::uint32_t>();
+    if (!ok_ || count == 0) return nullptr;
+    if (!align(sizeof(T)) || !room(std::size_t{count} * sizeof(T))) return fail<T>();
+    const unsigned char* p = d_.data() + at_;
+    if (reinterpret_cast<std::uintptr_t>(p) % alignof(T) != 0) return fail<T>();
+    at_ += std::size_t{count} * sizeof(T);
+    // The bytes were written into malloc'd memory by memcpy, which creates the T objects there
+    // (C++20 implicit object creation); aligned as checked.
+    return const_cast<T*>(reinterpret_cast<const T*>(p));
+  }
+
+ private:
+  template <typename T>
+  T* fail() {
+    ok_ = false;
+    return nullptr;
+  }
+  bool align(std::size_t a) {
+    const std::size_t pad = (a - at_ % a) % a;
+    if (!room(pad)) return false;
+    at_ += pad;
+    return true;
+  }
+  bool room(std::size_t n) {
+    if (ok_ && n <= d_.size() - at_) return true;
+    ok_ = false;
+    return false;
+  }
+  std::span<const unsigned char> d_;
+  std::size_t at_ = 0;
+  bool ok_ = true;
+};
+
+}  // namespace
+
+bool view_episode_cdr(std::span<const unsigned char> cdr, activesense_msg_EpisodeResult& out) {
+  CdrReader r(cdr);
+  out = {};
+  // The IDL's field order (proto/activesense.idl).
+  out.experiment_id = r.string();
+  out.episode_index = r.scalar<std::uint64_t>();
+  out.worker_id = r.string();
+  out.policy_version = r.scalar<std::int64_t>();
+  out.seed = r.scalar<std::uint64_t>();
+  out.outcome = r.scalar<std::uint8_t>();
+  out.miss_distance_cm = r.scalar<double>();
+  out.total_return = r.scalar<double>();
+  out.duration_s = r.scalar<double>();
+  out.state_width = r.scalar<std::uint32_t>();
+  out.states._buffer = r.sequence<double>(out.states._length);
+  out.actions._buffer = r.sequence<std::uint8_t>(out.actions._length);
+  out.rewards._buffer = r.sequence<double>(out.rewards._length);
+  out.task = r.scalar<std::uint32_t>();
+  out.states._maximum = out.states._length;
+  out.actions._maximum = out.actions._length;
+  out.rewards._maximum = out.rewards._length;
+  return r.at_end();
+}
+
 EpisodeView view_of(const EpisodeMessage& m) {
   const auto& g = m.msg;
   return {{m.experiment_id, g.episode_index, m.worker_id, g.policy_version, g.seed, g.outcome,

@@ -170,6 +170,14 @@ struct EpisodeView {
 };
 // Checks a received episode; on success the view points into m.
 Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m);
+// Reads an EpisodeResult in the form Cyclone keeps a received sample in (XCDR1, native byte
+// order: `cdr` is what follows the 4-byte encapsulation header) into `out`, whose strings and
+// sequences then point into `cdr` (valid while it is; decode_episode checks it as any sample).
+// False, with `out` unspecified, when the bytes are not such a message as a whole: a length past
+// the end, a string without its terminating NUL, bytes left over, or states and rewards not at
+// 8-byte aligned addresses (a misaligned double* would be undefined behaviour); the caller then
+// has Cyclone deserialise the sample instead. Nothing is copied and nothing allocated.
+bool view_episode_cdr(std::span<const unsigned char> cdr, activesense_msg_EpisodeResult& out);
 
 // An episode ready to write: owns the copies of the ids and the flat arrays the message points
 // into. Reused, it allocates only when an episode is longer than any before.

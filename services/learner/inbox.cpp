@@ -1,6 +1,8 @@
 // The learner's inbox; see inbox.hpp.
 #include "inbox.hpp"
 
+#include <dds/ddsi/ddsi_sertype.h>
+
 #include <algorithm>
 #include <cstring>
 #include <utility>
@@ -36,20 +38,29 @@ void Inbox::take(dds_entity_t reader) {
     for (; spare_.size() < static_cast<std::size_t>(want); ++made_)
       spare_.push_back(std::make_unique<Arrival>(&activesense_msg_EpisodeResult_desc));
     // The last `want` spares, newest first, receive the samples.
-    activesense_msg_EpisodeResult* into[kChunk];
+    ddsi_serdata* got[kChunk];
     dds_sample_info_t info[kChunk];
-    for (int i = 0; i < want; ++i) into[i] = &spare_[spare_.size() - 1 - i]->sample.value;
-    const int n = dds::Reader<activesense_msg_EpisodeResult>::take_into(reader, into, info, want);
+    const int n = dds::Reader<activesense_msg_EpisodeResult>::take_cdr(reader, got, info, want);
     if (n <= 0) break;
     // Filled spares with valid data go to the inbox in arrival order; the rest stay spare.
     const auto filled = spare_.end() - n;
-    for (int i = 0; i < n; ++i)
-      if (info[i].valid_data) {
-        std::unique_ptr<Arrival>& a = spare_.end()[-1 - i];
-        a->decoded.emplace(wire::decode_episode(a->sample.value));
-        a->sender = sender_of(reader, info[i].publication_handle);
-        arrived_.push_back(std::move(a));
+    for (int i = 0; i < n; ++i) {
+      std::unique_ptr<Arrival>& a = spare_.end()[-1 - i];
+      a->cdr.adopt(got[i]);
+      if (!info[i].valid_data) {
+        a->cdr.reset();
+        continue;
       }
+      if (type_ == nullptr) type_ = ddsi_sertype_ref(got[i]->type);
+      if (!wire::view_episode_cdr(a->cdr.native_xcdr1(), a->message)) {
+        ++deserialised_;
+        a->message =
+            a->cdr.to_sample(&a->sample.value) ? a->sample.value : activesense_msg_EpisodeResult{};
+      }
+      a->decoded.emplace(wire::decode_episode(a->message));
+      a->sender = sender_of(reader, info[i].publication_handle);
+      arrived_.push_back(std::move(a));
+    }
     spare_.erase(std::remove(filled, spare_.end(), nullptr), spare_.end());
     if (n < want) break;
   }
@@ -103,9 +114,21 @@ std::size_t string_bytes(const activesense_msg_EpisodeResult& m) {
 
 }  // namespace
 
+Inbox::~Inbox() {
+  // Every sample goes before the type its serdata was made for.
+  const auto release = [](std::vector<std::unique_ptr<Arrival>>& v) {
+    for (auto& e : v) e->cdr.reset();
+  };
+  release(arrived_);
+  release(handling_);
+  release(spare_);
+  if (type_ != nullptr) ddsi_sertype_unref(type_);
+}
+
 void Inbox::recycle() {
   for (auto& e : handling_) {
-    e->decoded.reset();  // its views end with the sample's reuse
+    e->decoded.reset();  // its views end with the sample's release
+    e->cdr.reset();
     if (array_bytes(e->sample.value) > kKeptArrayBytes ||
         string_bytes(e->sample.value) > kKeptArrayBytes)
       e->sample.clear();

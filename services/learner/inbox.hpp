@@ -28,10 +28,18 @@ class Inbox {
   // A received sample and its check (wire::decode_episode), made on the thread that took it:
   // the receive thread has just copied the sample and reads it from its own cache, and the
   // main thread (the one that stores, and the ingest's bottleneck) is spared the pass.
+  //
+  // The sample is taken as Cyclone holds it (dds_takecdr) and read in place
+  // (wire::view_episode_cdr): Cyclone's copy into a sample of ours and its allocations for it
+  // (dds_take was 16 % of the learner's CPU profile) are spared; the store writes the arrays
+  // from Cyclone's buffer. What the view cannot read (another byte order or encoding) Cyclone
+  // deserialises into `sample` as before.
   struct Arrival {
     explicit Arrival(const dds_topic_descriptor_t* d) : sample(d) {}
-    dds::OwnedSample<activesense_msg_EpisodeResult> sample;
-    std::optional<Result<wire::EpisodeView>> decoded;  // views into sample.value
+    dds::ReceivedCdr cdr;                     // the sample as received, until recycle()
+    activesense_msg_EpisodeResult message{};  // views into cdr, or sample.value's
+    dds::OwnedSample<activesense_msg_EpisodeResult> sample;  // only when Cyclone deserialised it
+    std::optional<Result<wire::EpisodeView>> decoded;        // views into message
     // The worker whose partition the sample came in (wire::worker_partition; in the secure mode
     // the identity that sent it); empty when it came from no worker's partition.
     std::string sender;
@@ -68,8 +76,22 @@ class Inbox {
   // Hands the main thread's share back as spares, whose buffers Cyclone reuses (those within
   // kKeptArrayBytes).
   void recycle();
-  // The bytes the spares' arrays hold (their capacity, not their length).
+  // The bytes the spares' arrays hold (their capacity, not their length). A spare holds no
+  // serialised sample: recycle() releases it on the main thread (released by the receive thread
+  // when it reused the spare, the receive thread, the pipeline's serial stage, paid 0.2 us more
+  // per episode than the main thread saved: 6 rounds).
   std::size_t spare_array_bytes();
+  // Samples Cyclone deserialised because wire::view_episode_cdr could not read them in place.
+  std::size_t deserialised() {
+    std::lock_guard lock(mutex_);
+    return deserialised_;
+  }
+
+  Inbox() = default;
+  Inbox(const Inbox&) = delete;
+  Inbox& operator=(const Inbox&) = delete;
+  // Releases the samples it holds; the participant must still exist (the reader may be gone).
+  ~Inbox();
 
   // The table of the episode reader's writers: the reader is made with it (open_reader's
   // `senders`), so each writer's partition is recorded when it is matched and a sample of a
@@ -91,6 +113,9 @@ class Inbox {
   bool backlog_ = false;  // the reader still holds samples the inbox had no room for
   bool quiet_ = true;     // the main thread's last look found nothing: wake it on an arrival
   bool woken_ = false;    // raised since the main thread's last look
+  std::size_t deserialised_ = 0;
+  // The episode type, referenced from the first sample on: held samples outlive the reader.
+  ddsi_sertype* type_ = nullptr;
   std::vector<std::unique_ptr<Arrival>> handling_;  // the main thread's share
   // The sender of a sample by its writer (under mutex_): per sample one look-up in a table of the
   // writers seen and a short string copy; per writer one discovery read.

@@ -24,7 +24,7 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
     }
     if (stored)
       stored =
-          handle_episode(arrived[i]->sample.value, *arrived[i]->decoded, arrived[i]->sender, now);
+          handle_episode(arrived[i]->message, *arrived[i]->decoded, arrived[i]->sender, now);
     if (!stored) {
       // The rest of this drain is dropped with the transaction: their leases end, so they are
       // re-issued, and their runs count the failure.

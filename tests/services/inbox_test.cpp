@@ -1,5 +1,7 @@
-// The learner's inbox against Cyclone DDS on loopback (DDS domains 66-69, used by no other test):
-// its samples are a pool reused for every episode, so episodes of any length in any order (long
+// The learner's inbox against Cyclone DDS on loopback (DDS domains 58, 66-69, used by no other
+// test): each sample is read in place from the serialised form Cyclone keeps it in, and what
+// cannot be read so (another encoding) is deserialised by Cyclone into a pooled sample. The
+// samples are a pool reused for every episode, so episodes of any length in any order (long
 // after short, short after long: Cyclone regrows a reused sample's arrays, and must never cut them
 // short) must each come out whole, checked, and named by their sender, through the main thread's
 // path (collect taking from the reader) as through the receive thread's (the listener's take,
@@ -23,6 +25,7 @@ constexpr testing_support::Eventually eventually{30, std::chrono::milliseconds(5
 // One DDS domain per test: ctest runs them side by side, and a test's reader would take another's
 // episodes.
 constexpr int kDomainReused = 66, kDomainListener = 67, kDomainLong = 68, kDomainLongId = 69;
+constexpr int kDomainXcdr2 = 58;
 
 // Transitions of episode i: long after short and short after long, up to six times the longest
 // default episode.
@@ -42,9 +45,29 @@ EpisodeResult episode(std::uint64_t i) {
   return r;
 }
 
+// An arrival read in place from Cyclone's serialised sample (wire::view_episode_cdr): its
+// message's strings and arrays point into the sample's bytes, and nothing was deserialised.
+void expect_in_place(const Inbox::Arrival& a) {
+  const auto bytes = a.cdr.bytes();
+  ASSERT_FALSE(bytes.empty());
+  const auto inside = [&](const void* p) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    return c >= bytes.data() && c < bytes.data() + bytes.size();
+  };
+  EXPECT_TRUE(inside(a.message.experiment_id));
+  EXPECT_TRUE(inside(a.message.worker_id));
+  if (a.message.actions._length > 0) {
+    EXPECT_TRUE(inside(a.message.states._buffer));
+    EXPECT_TRUE(inside(a.message.actions._buffer));
+    EXPECT_TRUE(inside(a.message.rewards._buffer));
+  }
+  EXPECT_EQ(a.sample.value.states._buffer, nullptr) << "deserialised";
+}
+
 // Every arrival holds the episode of its index, whole: its lengths and every state value sent.
 void expect_whole(const Inbox::Arrival& a, std::vector<int>& seen) {
   ASSERT_TRUE(a.decoded.has_value());
+  expect_in_place(a);
   ASSERT_TRUE(*a.decoded) << a.decoded->error();
   const wire::EpisodeView& v = a.decoded->value();
   const std::uint64_t i = v.facts.episode_index;
@@ -138,6 +161,7 @@ TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes,
                           [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
+  EXPECT_EQ(inbox.deserialised(), 0u);
 }
 
 TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
@@ -160,6 +184,7 @@ TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
   ASSERT_TRUE(collect_all(inbox, reader->get(), false, kEpisodes,
                           [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
   for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
+  EXPECT_EQ(inbox.deserialised(), 0u);
 }
 
 // A sender of very long episodes cannot leave the pool's samples holding their arrays: a recycled
@@ -188,6 +213,7 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value() && *a.decoded);
     EXPECT_EQ(a.decoded->value().actions.size(), kLong);
+    expect_in_place(a);
   }));
   EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
       << "the spares still hold the long episodes' arrays";
@@ -224,6 +250,7 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value());
     EXPECT_FALSE(*a.decoded) << "an 8 MB id was accepted";
+    expect_in_place(a);
   }));
   write_ordinary(*w, 3);
   std::size_t largest = 0;  // the largest id buffer an ordinary episode landed in
@@ -231,6 +258,59 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
     largest = std::max(largest, malloc_usable_size(a.sample.value.experiment_id));
   }));
   EXPECT_LE(largest, Inbox::kKeptArrayBytes) << "the pool kept the long ids' buffers";
+}
+
+// A sender whose writer encodes XCDR2 (data representation QoS): the in-place reader reads only
+// XCDR1, so Cyclone deserialises each such sample into the arrival's own sample, and it comes out
+// whole all the same.
+TEST(Inbox, ASampleInAnotherEncodingIsDeserialisedByCycloneAndComesOutWhole) {
+  Pair p(kDomainXcdr2);
+  ASSERT_TRUE(p.in && p.out);
+  Inbox inbox;
+  auto reader = open_inbox_reader(p, inbox);
+  ASSERT_TRUE(reader) << reader.error();
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+  dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+  const std::string partition = wire::worker_partition("w1");
+  dds_qset_partition1(q, partition.c_str());
+  const dds_data_representation_id_t xcdr2[] = {DDS_DATA_REPRESENTATION_XCDR2};
+  dds_qset_data_representation(q, 1, xcdr2);
+  const dds_entity_t topic =
+      dds_create_topic(p.out->get(), &activesense_msg_EpisodeResult_desc,
+                       dds::Topic<activesense_msg_EpisodeResult>::name, nullptr, nullptr);
+  const dds_entity_t publisher = dds_create_publisher(p.out->get(), q, nullptr);
+  const dds_entity_t writer = dds_create_writer(publisher, topic, q, nullptr);
+  dds_delete_qos(q);
+  ASSERT_GT(writer, 0) << dds_strretcode(writer);
+  ASSERT_TRUE(eventually([&] {
+    dds_publication_matched_status_t s{};
+    return dds_get_publication_matched_status(writer, &s) == 0 && s.current_count == 1;
+  })) << "the XCDR2 writer never matched the learner's reader";
+  constexpr std::uint64_t kEpisodes = 12;
+  wire::EpisodeMessage m;
+  for (std::uint64_t i = 0; i < kEpisodes; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_EQ(dds_write(writer, &m.msg), 0);
+  }
+  ASSERT_EQ(dds_wait_for_acks(writer, DDS_SECS(20)), 0);
+  std::vector<int> seen(kEpisodes, 0);
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes, [&](const Inbox::Arrival& a) {
+    ASSERT_TRUE(a.decoded.has_value());
+    ASSERT_TRUE(*a.decoded) << a.decoded->error();
+    const wire::EpisodeView& v = a.decoded->value();
+    ASSERT_LT(v.facts.episode_index, kEpisodes);
+    ++seen[v.facts.episode_index];
+    EXPECT_EQ(v.states.data(), a.sample.value.states._buffer) << "not Cyclone's deserialisation";
+    EXPECT_EQ(v.actions.size(), transitions_of(v.facts.episode_index));
+    EXPECT_EQ(v.states[v.states.size() - wire::kStateWidth],
+              static_cast<double>(v.facts.episode_index * 1000 + v.actions.size()));
+  }));
+  for (int n : seen) EXPECT_EQ(n, 1);
+  EXPECT_EQ(inbox.deserialised(), kEpisodes);
+  dds_delete(writer);
+  dds_delete(publisher);
+  dds_delete(topic);
 }
 
 }  // namespace

@@ -8,8 +8,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
+#include <span>
+#include <vector>
 
 #include "dds/dds.hpp"
 #include "policy/policy_file.hpp"
@@ -244,6 +247,165 @@ TEST(WireEpisode, TheLargestAndSmallestFiniteValuesPass) {
   auto v = decode_episode(m.msg);
   ASSERT_TRUE(v) << v.error();
   EXPECT_EQ(v->states.data(), m.states.data());
+}
+
+// ---- An episode read in place from its CDR (the learner's receive path)
+
+// XCDR1 in this machine's byte order, as Cyclone keeps a received sample (the data after the
+// encapsulation header): alignment relative to the start, 8 at most; a sequence of no elements
+// has no padding after its length. Checked against Cyclone's own serialisation in
+// tests/services/inbox_test.cpp (every episode there is read in place).
+class Xcdr1 {
+ public:
+  template <typename T>
+  void put(T v) {
+    pad(sizeof(T));
+    const auto* b = reinterpret_cast<const unsigned char*>(&v);
+    bytes.insert(bytes.end(), b, b + sizeof(T));
+  }
+  void string(const char* s) {
+    const auto n = static_cast<std::uint32_t>(std::strlen(s) + 1);
+    put(n);
+    bytes.insert(bytes.end(), s, s + n);
+  }
+  template <typename T, typename Seq>
+  void sequence(const Seq& q) {
+    put(q._length);
+    if (q._length == 0) return;
+    pad(sizeof(T));
+    const auto* b = reinterpret_cast<const unsigned char*>(q._buffer);
+    bytes.insert(bytes.end(), b, b + q._length * sizeof(T));
+  }
+  void pad(std::size_t a) {
+    while (bytes.size() % a != 0) bytes.push_back(0);
+  }
+  std::vector<unsigned char> bytes;
+};
+
+std::vector<unsigned char> xcdr1(const activesense_msg_EpisodeResult& m) {
+  Xcdr1 w;
+  w.string(m.experiment_id);
+  w.put(m.episode_index);
+  w.string(m.worker_id);
+  w.put(m.policy_version);
+  w.put(m.seed);
+  w.put(m.outcome);
+  w.put(m.miss_distance_cm);
+  w.put(m.total_return);
+  w.put(m.duration_s);
+  w.put(m.state_width);
+  w.sequence<double>(m.states);
+  w.sequence<std::uint8_t>(m.actions);
+  w.sequence<double>(m.rewards);
+  w.put(m.task);
+  return w.bytes;
+}
+
+// The bytes at an 8-byte aligned address, or `shift` bytes past one.
+struct Placed {
+  Placed(const std::vector<unsigned char>& b, std::size_t shift) : store(b.size() / 8 + 2) {
+    auto* at = reinterpret_cast<unsigned char*>(store.data()) + shift;
+    std::memcpy(at, b.data(), b.size());
+    bytes = {at, b.size()};
+  }
+  std::vector<double> store;
+  std::span<const unsigned char> bytes;
+};
+
+TEST(WireEpisodeCdr, ReadsInPlaceWhatDecodeEpisodeReadsFromTheSample) {
+  EpisodeMessage m;
+  encode_episode(valid_episode(), m);
+  Episode facts_only = valid_episode();
+  facts_only.task = 2;
+  facts_only.states.clear();
+  facts_only.actions.clear();
+  facts_only.rewards.clear();
+  EpisodeMessage e;
+  encode_episode(facts_only, e);
+  for (const EpisodeMessage* sent : {&m, &e}) {
+    const Placed p(xcdr1(sent->msg), 0);
+    activesense_msg_EpisodeResult view;
+    ASSERT_TRUE(view_episode_cdr(p.bytes, view));
+    const auto a = decode_episode(view);
+    const auto b = decode_episode(sent->msg);
+    ASSERT_TRUE(a && b) << (a ? b.error() : a.error());
+    EXPECT_EQ(a->facts.experiment_id, b->facts.experiment_id);
+    EXPECT_EQ(a->facts.worker_id, b->facts.worker_id);
+    EXPECT_EQ(a->facts.episode_index, b->facts.episode_index);
+    EXPECT_EQ(a->facts.policy_version, b->facts.policy_version);
+    EXPECT_EQ(a->facts.seed, b->facts.seed);
+    EXPECT_EQ(a->facts.outcome, b->facts.outcome);
+    EXPECT_EQ(a->facts.miss_distance_cm, b->facts.miss_distance_cm);
+    EXPECT_EQ(a->facts.total_return, b->facts.total_return);
+    EXPECT_EQ(a->facts.duration_s, b->facts.duration_s);
+    EXPECT_EQ(a->facts.task, b->facts.task);
+    ASSERT_EQ(a->states.size(), b->states.size());
+    ASSERT_EQ(a->actions.size(), b->actions.size());
+    ASSERT_EQ(a->rewards.size(), b->rewards.size());
+    if (!a->states.empty()) {
+      EXPECT_EQ(std::memcmp(a->states.data(), b->states.data(), b->states.size_bytes()), 0);
+      EXPECT_EQ(std::memcmp(a->actions.data(), b->actions.data(), b->actions.size_bytes()), 0);
+      EXPECT_EQ(std::memcmp(a->rewards.data(), b->rewards.data(), b->rewards.size_bytes()), 0);
+      // In place: the views point into the bytes, no copy.
+      const auto* first = p.bytes.data();
+      const auto* states = reinterpret_cast<const unsigned char*>(a->states.data());
+      EXPECT_TRUE(states > first && states < first + p.bytes.size());
+    }
+    // Up to three bytes of zero padding after the last field are XCDR1's; more is not.
+    auto padded = xcdr1(sent->msg);
+    padded.insert(padded.end(), 3, 0);
+    EXPECT_TRUE(view_episode_cdr(Placed(padded, 0).bytes, view));
+    padded.push_back(0);
+    EXPECT_FALSE(view_episode_cdr(Placed(padded, 0).bytes, view)) << "4 bytes left over";
+  }
+  // The checks stay decode_episode's: a NaN read in place is refused as from a sample.
+  m.states[3] = kNaN;
+  activesense_msg_EpisodeResult view;
+  ASSERT_TRUE(view_episode_cdr(Placed(xcdr1(m.msg), 0).bytes, view));
+  const auto refused = decode_episode(view);
+  ASSERT_FALSE(refused);
+  EXPECT_NE(refused.error().find("robot_entropy of state 0 is not finite"), std::string::npos)
+      << refused.error();
+}
+
+TEST(WireEpisodeCdr, BytesThatAreNoWholeMessageAreNotRead) {
+  EpisodeMessage m;
+  encode_episode(valid_episode(), m);
+  const std::vector<unsigned char> good = xcdr1(m.msg);
+  activesense_msg_EpisodeResult view;
+  ASSERT_TRUE(view_episode_cdr(Placed(good, 0).bytes, view));
+  // Every truncation (the data ends within a field, a length or a sequence).
+  for (std::size_t n = 0; n < good.size(); ++n) {
+    const std::vector<unsigned char> cut(good.begin(), good.begin() + n);
+    EXPECT_FALSE(view_episode_cdr(Placed(cut, 0).bytes, view)) << "cut to " << n << " bytes";
+  }
+  // The same bytes 4 bytes off an 8-byte boundary: the doubles would be misaligned.
+  EXPECT_FALSE(view_episode_cdr(Placed(good, 4).bytes, view));
+  const auto spoiled = [&](std::size_t at, std::uint32_t value) {
+    std::vector<unsigned char> b = good;
+    std::memcpy(b.data() + at, &value, sizeof value);
+    return view_episode_cdr(Placed(b, 0).bytes, view);
+  };
+  // experiment_id's length: 0 (no NUL), one byte short of its NUL, past the end, 2^32 - 1.
+  EXPECT_FALSE(spoiled(0, 0));
+  EXPECT_FALSE(spoiled(0, 5));
+  EXPECT_FALSE(spoiled(0, static_cast<std::uint32_t>(good.size())));
+  EXPECT_FALSE(spoiled(0, 0xffffffffu));
+  // The states' length (after the 8 scalars: find it by the value it holds), huge or one more.
+  const std::uint32_t states = m.msg.states._length;
+  std::size_t at = 0;
+  for (std::size_t i = 0; i + 4 <= good.size(); i += 4)
+    if (std::memcmp(good.data() + i, &states, 4) == 0) {
+      at = i;
+      break;
+    }
+  ASSERT_NE(at, 0u);
+  EXPECT_TRUE(spoiled(at, states));
+  EXPECT_FALSE(spoiled(at, 0xffffffffu));
+  EXPECT_FALSE(spoiled(at, 0x20000000u));  // 2^29 doubles: 4 GiB, past any buffer
+  EXPECT_FALSE(spoiled(at, states + 1));
+  // Nothing at all.
+  EXPECT_FALSE(view_episode_cdr({}, view));
 }
 
 // ---- Policies
