@@ -13,7 +13,9 @@
 //   an EpisodeMessage that owns the flat arrays and is reused from episode to episode.
 // - Decoding an episode (the learner's ingest hot path) returns an EpisodeView: views into the
 //   received sample, checked in place, with no allocation and no copy; the store writes the
-//   sample's arrays as they came. The owning wire::Episode is for everything off that path.
+//   sample's arrays as they came. The learner's sample is Cyclone's own serialised form
+//   (view_episode_cdr reads its XCDR1 in place, bounds-checked), so Cyclone never copies the
+//   arrays out of it either. The owning wire::Episode is for everything off that path.
 // - The conversion between the episode room's EpisodeResult and this wire form lives in
 //   common/episode/episode_wire.hpp (library as_episode_wire, which links both): the wire never
 //   sees the simulator. It static_asserts that the outcome codes agree.

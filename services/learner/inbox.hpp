@@ -1,9 +1,9 @@
 // The learner's inbox: episodes taken on Cyclone's receive thread wait here for the main thread,
 // which owns the store. The ingest hot path (scripts/bench_services `ingest` measures it): the
-// receive thread decodes and takes in one go into samples the inbox owns, checks each there, and
-// wakes the main thread once per burst rather than once per sample (the waitset path cost twice the
-// CPU per episode and contended for the reader's lock). Bounded: when full, samples stay in the
-// reader and the main thread takes them itself.
+// receive thread takes each sample as Cyclone holds it (its serialised form, read in place),
+// checks it there, and wakes the main thread once per burst rather than once per sample (the
+// waitset path cost twice the CPU per episode and contended for the reader's lock). Bounded: when
+// full, samples stay in the reader and the main thread takes them itself.
 #pragma once
 
 #include <chrono>
@@ -26,8 +26,8 @@ namespace activesense::learner {
 class Inbox {
  public:
   // A received sample and its check (wire::decode_episode), made on the thread that took it:
-  // the receive thread has just copied the sample and reads it from its own cache, and the
-  // main thread (the one that stores, and the ingest's bottleneck) is spared the pass.
+  // the receive thread has just received the sample and reads it from its own cache, and the
+  // main thread (the one that stores) is spared the pass.
   //
   // The sample is taken as Cyclone holds it (dds_takecdr) and read in place
   // (wire::view_episode_cdr): Cyclone's copy into a sample of ours and its allocations for it

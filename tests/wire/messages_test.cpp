@@ -305,7 +305,7 @@ std::vector<unsigned char> xcdr1(const activesense_msg_EpisodeResult& m) {
 struct Placed {
   Placed(const std::vector<unsigned char>& b, std::size_t shift) : store(b.size() / 8 + 2) {
     auto* at = reinterpret_cast<unsigned char*>(store.data()) + shift;
-    std::memcpy(at, b.data(), b.size());
+    if (!b.empty()) std::memcpy(at, b.data(), b.size());
     bytes = {at, b.size()};
   }
   std::vector<double> store;
@@ -361,7 +361,8 @@ TEST(WireEpisodeCdr, ReadsInPlaceWhatDecodeEpisodeReadsFromTheSample) {
   // The checks stay decode_episode's: a NaN read in place is refused as from a sample.
   m.states[3] = kNaN;
   activesense_msg_EpisodeResult view;
-  ASSERT_TRUE(view_episode_cdr(Placed(xcdr1(m.msg), 0).bytes, view));
+  const Placed nan(xcdr1(m.msg), 0);  // the view points into it
+  ASSERT_TRUE(view_episode_cdr(nan.bytes, view));
   const auto refused = decode_episode(view);
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().find("robot_entropy of state 0 is not finite"), std::string::npos)
