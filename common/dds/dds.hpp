@@ -10,11 +10,9 @@
 #pragma once
 
 #include <dds/dds.h>
-#include <dds/ddsi/ddsi_serdata.h>
 
 #include <array>
 #include <atomic>
-#include <bit>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -22,7 +20,6 @@
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <span>
 #include <string>
 #include <vector>
 
@@ -313,10 +310,6 @@ class Reader {
     return dds_take(reader, reinterpret_cast<void**>(const_cast<T**>(samples)), info,
                     static_cast<size_t>(n), static_cast<uint32_t>(n));
   }
-  // Takes up to n samples as Cyclone holds them (see ReceivedCdr), with no deserialisation.
-  static int take_cdr(dds_entity_t reader, ddsi_serdata** out, dds_sample_info_t* info, int n) {
-    return dds_takecdr(reader, out, static_cast<uint32_t>(n), info, 0);
-  }
   // Returns the number of valid samples taken (or a negative DDS error code).
   int take(const std::function<void(const T&)>& on_sample, int max = 64) const {
     return take([&](const T& sample, const dds_sample_info_t&) { on_sample(sample); }, max);
@@ -371,54 +364,6 @@ class OwnedSample {
 
  private:
   const dds_topic_descriptor_t* descriptor_;
-};
-
-// A received sample in the serialised form Cyclone keeps it in (Reader::take_cdr): a reference to
-// its serdata and a view of its bytes, released by reset(). Whoever holds one must keep the
-// sample's type alive until then (freeing a small serdata returns it to its type's pool).
-class ReceivedCdr {
- public:
-  ReceivedCdr() = default;
-  ReceivedCdr(const ReceivedCdr&) = delete;
-  ReceivedCdr& operator=(const ReceivedCdr&) = delete;
-  ~ReceivedCdr() { reset(); }
-  // Takes over the reference d (one dds_takecdr returned); nullptr holds nothing.
-  void adopt(ddsi_serdata* d) {
-    reset();
-    if (d == nullptr) return;
-    d_ = d;
-    ref_ = ddsi_serdata_to_ser_ref(d, 0, ddsi_serdata_size(d), &bytes_);
-  }
-  void reset() {
-    if (ref_ != nullptr) ddsi_serdata_to_ser_unref(ref_, &bytes_);
-    if (d_ != nullptr) ddsi_serdata_unref(d_);
-    d_ = ref_ = nullptr;
-    bytes_ = {};
-  }
-  // The data after the 4-byte encapsulation header when it is XCDR1 in this machine's byte
-  // order (Cyclone byte-swaps a received sample to the native order); empty otherwise.
-  std::span<const unsigned char> native_xcdr1() const {
-    const auto* b = static_cast<const unsigned char*>(bytes_.iov_base);
-    const std::size_t n = bytes_.iov_len;
-    // The header: encoding 0x0000 (CDR, big-endian) or 0x0001 (little-endian), two option bytes.
-    const unsigned char native = std::endian::native == std::endian::little ? 1 : 0;
-    if (b == nullptr || n < 4 || b[0] != 0 || b[1] != native) return {};
-    return {b + 4, n - 4};
-  }
-  // Deserialises into a sample of the type (Cyclone's own way, reusing its buffers).
-  bool to_sample(void* sample) const {
-    return d_ != nullptr && ddsi_serdata_to_sample(d_, sample, nullptr, nullptr);
-  }
-  const ddsi_serdata* get() const { return d_; }
-  // The serialised form, header included (empty when nothing is held).
-  std::span<const unsigned char> bytes() const {
-    return {static_cast<const unsigned char*>(bytes_.iov_base), bytes_.iov_len};
-  }
-
- private:
-  ddsi_serdata* d_ = nullptr;
-  ddsi_serdata* ref_ = nullptr;  // to_ser_ref's, for bytes_
-  ddsrt_iovec_t bytes_{};
 };
 
 // A condition raised by hand, from any thread, to wake a WaitSet (e.g. from a reader's on_data).

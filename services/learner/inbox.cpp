@@ -40,7 +40,7 @@ void Inbox::take(dds_entity_t reader) {
     // The last `want` spares, newest first, receive the samples.
     ddsi_serdata* got[kChunk];
     dds_sample_info_t info[kChunk];
-    const int n = dds::Reader<activesense_msg_EpisodeResult>::take_cdr(reader, got, info, want);
+    const int n = dds::take_cdr(reader, got, info, want);
     if (n <= 0) break;
     // Filled spares with valid data go to the inbox in arrival order; the rest stay spare.
     const auto filled = spare_.end() - n;

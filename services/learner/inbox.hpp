@@ -17,6 +17,7 @@
 
 #include "activesense.h"
 #include "dds/dds.hpp"
+#include "dds/received_cdr.hpp"
 #include "status/result.hpp"
 #include "wire/messages.hpp"
 #include "wire/topics.hpp"
