@@ -2,11 +2,14 @@
 // episodes and heartbeats, the worker's of orders and policies, the API's of statuses, reports,
 // evaluations and acks). Cyclone hands a receiver a well-formed C struct (strings NUL-terminated,
 // sequences with their lengths), so the fuzzer builds such structs with arbitrary contents: the
-// first byte picks the message, the rest fills its fields in declaration order.
+// first byte picks the message, the rest fills its fields in declaration order. The learner reads
+// episodes from their CDR in place (wire::view_episode_cdr): that reader gets raw bytes.
 #include <fuzzer/FuzzedDataProvider.h>
 
 #include <cstdint>
+#include <cstring>
 #include <deque>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -18,6 +21,7 @@ namespace {
 class Filler {
  public:
   Filler(const std::uint8_t* data, std::size_t size) : in_(data, size) {}
+  std::vector<std::uint8_t> rest() { return in_.ConsumeRemainingBytes<std::uint8_t>(); }
 
   std::uint8_t selector() { return in_.ConsumeIntegral<std::uint8_t>(); }
   char* str() {
@@ -27,9 +31,12 @@ class Filler {
   }
   template <typename T>
   T num() {
-    if constexpr (std::is_same_v<T, bool>) return in_.ConsumeBool();
-    else if constexpr (std::is_floating_point_v<T>) return in_.ConsumeFloatingPoint<T>();
-    else return in_.ConsumeIntegral<T>();
+    if constexpr (std::is_same_v<T, bool>)
+      return in_.ConsumeBool();
+    else if constexpr (std::is_floating_point_v<T>)
+      return in_.ConsumeFloatingPoint<T>();
+    else
+      return in_.ConsumeIntegral<T>();
   }
   // A sequence: a length byte-or-two, then the elements (short when the input runs out).
   template <typename Seq, typename T>
@@ -55,9 +62,12 @@ class Filler {
  private:
   template <typename T>
   std::deque<std::vector<T>>& buffers() {
-    if constexpr (std::is_same_v<T, double>) return doubles_;
-    else if constexpr (std::is_same_v<T, std::uint8_t>) return octets_;
-    else return u64s_;
+    if constexpr (std::is_same_v<T, double>)
+      return doubles_;
+    else if constexpr (std::is_same_v<T, std::uint8_t>)
+      return octets_;
+    else
+      return u64s_;
   }
   FuzzedDataProvider in_;
   std::deque<std::string> strings_;
@@ -133,6 +143,21 @@ void episode(Filler& f) {
   if (v) (void)activesense::wire::to_episode(v.value());  // what the learner does with it
 }
 
+// The learner's in-place reading of a received episode's CDR (what follows the encapsulation
+// header), then the checks: the rest of the input as the bytes, 8-byte aligned as Cyclone's are.
+// The fuzzed bytes are not first validated as Cyclone validates a received sample.
+void episode_cdr(Filler& f) {
+  const std::vector<std::uint8_t> in = f.rest();
+  std::vector<double> aligned(in.size() / sizeof(double) + 1);
+  if (!in.empty()) std::memcpy(aligned.data(), in.data(), in.size());
+  const std::span<const unsigned char> cdr(reinterpret_cast<const unsigned char*>(aligned.data()),
+                                           in.size());
+  activesense_msg_EpisodeResult m{};
+  if (!activesense::wire::view_episode_cdr(cdr, m)) return;
+  auto v = activesense::wire::decode_episode(m);
+  if (v) (void)activesense::wire::to_episode(v.value());
+}
+
 void batch_report(Filler& f) {
   activesense_msg_BatchReport m{};
   m.experiment_id = f.str();
@@ -194,16 +219,37 @@ void heartbeat(Filler& f) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Filler f(data, size);
-  switch (f.selector() % 9) {
-    case 0: experiment(f); break;
-    case 1: work_order(f); break;
-    case 2: policy(f); break;
-    case 3: episode(f); break;
-    case 4: batch_report(f); break;
-    case 5: status(f); break;
-    case 6: evaluation(f); break;
-    case 7: ack(f); break;
-    default: heartbeat(f); break;
+  switch (f.selector() % 10) {
+    case 0:
+      experiment(f);
+      break;
+    case 1:
+      work_order(f);
+      break;
+    case 2:
+      policy(f);
+      break;
+    case 3:
+      episode(f);
+      break;
+    case 4:
+      batch_report(f);
+      break;
+    case 5:
+      status(f);
+      break;
+    case 6:
+      evaluation(f);
+      break;
+    case 7:
+      ack(f);
+      break;
+    case 8:
+      episode_cdr(f);
+      break;
+    default:
+      heartbeat(f);
+      break;
   }
   return 0;
 }
