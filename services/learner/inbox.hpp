@@ -78,9 +78,9 @@ class Inbox {
   // kKeptArrayBytes).
   void recycle();
   // The bytes the spares' arrays hold (their capacity, not their length). A spare holds no
-  // serialised sample: recycle() releases it on the main thread (released by the receive thread
-  // when it reused the spare, the receive thread, the pipeline's serial stage, paid 0.2 us more
-  // per episode than the main thread saved: 6 rounds).
+  // serialised sample: recycle() releases it on the main thread. (Released on the receive thread
+  // when it reused the spare instead, it cost that thread, the pipeline's serial stage, 0.2 us
+  // more per episode than the main thread saved: 6 rounds.)
   std::size_t spare_array_bytes();
   // Samples Cyclone deserialised because wire::view_episode_cdr could not read them in place.
   std::size_t deserialised() {
