@@ -13,7 +13,9 @@
 //   an EpisodeMessage that owns the flat arrays and is reused from episode to episode.
 // - Decoding an episode (the learner's ingest hot path) returns an EpisodeView: views into the
 //   received sample, checked in place, with no allocation and no copy; the store writes the
-//   sample's arrays as they came. The owning wire::Episode is for everything off that path.
+//   sample's arrays as they came. The learner's sample is Cyclone's own serialised form
+//   (view_episode_cdr reads its XCDR1 in place, bounds-checked), so Cyclone never copies the
+//   arrays out of it either. The owning wire::Episode is for everything off that path.
 // - The conversion between the episode room's EpisodeResult and this wire form lives in
 //   common/episode/episode_wire.hpp (library as_episode_wire, which links both): the wire never
 //   sees the simulator. It static_asserts that the outcome codes agree.
@@ -170,6 +172,14 @@ struct EpisodeView {
 };
 // Checks a received episode; on success the view points into m.
 Result<EpisodeView> decode_episode(const activesense_msg_EpisodeResult& m);
+// Reads an EpisodeResult in the form Cyclone keeps a received sample in (XCDR1, native byte
+// order: `cdr` is what follows the 4-byte encapsulation header) into `out`, whose strings and
+// sequences then point into `cdr` (valid while it is; decode_episode checks it as any sample).
+// False, with `out` unspecified, when the bytes are not such a message as a whole: a length past
+// the end, a string without its terminating NUL, bytes left over, or states and rewards not at
+// 8-byte aligned addresses (a misaligned double* would be undefined behaviour); the caller then
+// has Cyclone deserialise the sample instead. Nothing is copied and nothing allocated.
+bool view_episode_cdr(std::span<const unsigned char> cdr, activesense_msg_EpisodeResult& out);
 
 // An episode ready to write: owns the copies of the ids and the flat arrays the message points
 // into. Reused, it allocates only when an episode is longer than any before.
