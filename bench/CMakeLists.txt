@@ -25,10 +25,34 @@ add_test(NAME BenchEpisode.ArgumentsAndFingerprint
 add_test(NAME BenchRowAdds.ArgumentsAndBits
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/bench_row_adds_test.sh $<TARGET_FILE:bench_row_adds>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-# Frame by frame around a watched far kick, filter vs an ideal observer (docs/kick-far-2026-12-24.md).
-add_executable(kick_trace kick_trace.cpp)
-target_link_libraries(kick_trace PRIVATE as_control as_episode)
-add_test(NAME KickTrace.Help COMMAND kick_trace --help)
-set_tests_properties(KickTrace.Help PROPERTIES PASS_REGULAR_EXPRESSION "usage: kick_trace")
-add_test(NAME KickTrace.RefusesArguments COMMAND kick_trace --bogus)
-set_tests_properties(KickTrace.RefusesArguments PROPERTIES WILL_FAIL TRUE)
+# Frame by frame around a watched far kick, filter vs the reference observer
+# (docs/kick-far-2026-12-24.md); the trial and observers are the premise test's (tests/support).
+if(TARGET as_kick_trial)
+  add_executable(kick_trace kick_trace.cpp)
+  target_link_libraries(kick_trace PRIVATE as_kick_trial)
+  add_test(NAME KickTrace.Help COMMAND kick_trace --help)
+  set_tests_properties(KickTrace.Help PROPERTIES PASS_REGULAR_EXPRESSION "usage: kick_trace")
+  # Refusals are matched by their message (a crash prints none), each a bad input tried.
+  foreach(bad "bogus;unknown argument '--bogus'" "help_then_bogus;unknown argument '--bogus'"
+          "trials_zero;--trials needs a count from 1 to 100000, got '0'"
+          "trials_text;--trials needs a count from 1 to 100000, got 'abc'"
+          "trials_huge;--trials needs a count from 1 to 100000, got '99999999999999999999'"
+          "trials_missing;--trials needs a count from 1 to 100000, got ''")
+    list(GET bad 0 name)
+    list(GET bad 1 message)
+    set(args_bogus --bogus)
+    set(args_help_then_bogus --help --bogus)
+    set(args_trials_zero --trials 0)
+    set(args_trials_text --trials abc)
+    set(args_trials_huge --trials 99999999999999999999)
+    set(args_trials_missing --trials)
+    add_test(NAME KickTrace.Refuses.${name} COMMAND kick_trace ${args_${name}})
+    string(REPLACE "-" "\\-" message_regex "${message}")
+    set_tests_properties(KickTrace.Refuses.${name} PROPERTIES PASS_REGULAR_EXPRESSION
+                         "kick_trace: ${message_regex}")
+  endforeach()
+  # A short run (the first 20 seeds: 10 far trials, under a second) prints a trace and its totals.
+  add_test(NAME KickTrace.ShortRun COMMAND kick_trace --trials 20)
+  set_tests_properties(KickTrace.ShortRun PROPERTIES PASS_REGULAR_EXPRESSION
+                       "frame 0 is the one before the kick.*far trials \\(95-150 cm when the conditions part\\) of the first 20: [1-9]")
+endif()

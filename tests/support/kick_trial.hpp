@@ -1,0 +1,125 @@
+// The premise test's kick trial, shared by tests/estimation/kick_tracking_test.cpp and
+// bench/kick_trace.cpp so both read the same trials: a robot walks to a resting ball while an
+// opponent standing at it kicks it after 1 s, the head on the ball (`watch`) or on the target goal
+// during the kick; and Bayesian reference observers of the same detections under the filter's own
+// kick prior (FilterParams' rate and velocity sd), to compare the filter's v_b with. Not
+// thread-safe per object; run_kick_trial is a pure function of its seed.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "estimation/filter.hpp"
+#include "estimation/opponent_view.hpp"
+#include "sim/world.hpp"
+
+namespace activesense {
+
+// What a reference observer makes of a kick so far: the posterior probability that the ball has
+// been kicked, the posterior mean velocity given that it has, and the test's "seen" reading of
+// both (the kick more probable than not, and that velocity over 100 cm/s: v_b's reading, which
+// follows the more probable mode).
+struct KickReading {
+  double kicked_probability = 0.0;
+  Eigen::Vector2d velocity_cm_s = Eigen::Vector2d::Zero();
+  bool seen = false;
+  // v_b's own reading instead: the posterior mean velocity over both hypotheses (the rest's is
+  // 0) over 100 cm/s — stricter, since a kick just past even odds halves the speed.
+  bool seen_by_mean_velocity = false;
+};
+
+// A Bayesian observer of ball detections in the field frame, each with its noise covariance: the
+// ball lay still (where the detections before the kick put it) and is then either still at rest
+// or kicked with the filter's velocity prior, N(0, σ² I). kUnknownTime is the fair reference of
+// what the filter's model could at best infer: a kick at any frame 1..k from the first frame
+// after the rest (prior p (1 − p)^(j−1) each, p = 1 − e^(−rate·dt), as the filter's rate), against
+// "not yet" with (1 − p)^k. kKnownTime is told the kick came at frame 1 and weighs it with the
+// prior odds of one frame's kick (p against 1 − p): neither an upper bound (a wrong prior for a
+// kick known to have come) nor the filter's problem; kept to show how much the kick time's
+// prior weighs.
+class KickObserver {
+ public:
+  enum class KickTime { kUnknown, kKnown };
+  KickObserver(const FilterParams& fp, double frame_dt_s, KickTime kick_time);
+  // A detection at rest, before the kick.
+  void at_rest(Vec2 z_cm, const Eigen::Matrix2d& R);
+  // A detection `frame` frames from the kick (1: the kick's own frame).
+  void after_kick(int frame, Vec2 z_cm, const Eigen::Matrix2d& R);
+  // The reading after `frame` frames from the kick, with the detections given so far.
+  KickReading reading(int frame) const;
+
+ private:
+  struct After {
+    int frame;
+    Eigen::Vector2d z;
+    Eigen::Matrix2d R;
+  };
+  // The log marginal likelihood of the detections after the kick, up to a constant shared by all
+  // hypotheses, for a kick at frame `kick_frame` (0: none); sets *velocity to v's posterior mean.
+  double log_evidence(int kick_frame, Eigen::Vector2d* velocity) const;
+
+  double velocity_var_cm2_s2_, frame_dt_s_, p_kick_per_frame_;
+  KickTime kick_time_;
+  Eigen::Matrix2d rest_info_ = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rest_info_z_ = Eigen::Vector2d::Zero();
+  std::vector<After> after_;
+};
+
+// A ball detection in the field frame by `robot` (the true pose, or the filter's estimate), with
+// the world's noise covariance for it there (range and bearing noise, WorldParams).
+Vec2 detection_in_field(const Pose& robot, const Detection& d, const WorldParams& wp,
+                        Eigen::Matrix2d& R);
+
+struct KickTrial {
+  bool seen_every_window = true;     // the ball detected in each 0.5 s of the 2 s after the kick
+  double mean_error_cm = 0.0;        // estimate vs truth over those 2 s, in the robot's frame
+  bool within_at_every_mark = true;  // ... and within two diameters at each 0.5 s mark
+  // The first mark that is not (1–4: 0.5–2 s after the kick; 0: none): how far the estimate
+  // trails the ball along its path there (negative: behind it) and how far the ball is.
+  int first_off_mark = 0;
+  double off_along_path_cm = 0.0;
+  double off_range_cm = 0.0;
+  bool lost = false;        // the episode's blind-look rule fired within 4 s of the kick
+  bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
+  // The same reading within 5 frames by the reference observers of the same detections: kick
+  // time unknown with the robot's true pose (the reference), the same with the filter's own pose
+  // estimate instead, and kick time known (KickObserver).
+  bool unknown_time_seen = false, unknown_time_estimated_pose_seen = false;
+  bool known_time_seen = false;
+  bool unknown_time_mean_velocity_seen = false;  // the reference read as v_b is (KickReading)
+  int detections_in_five_frames = 0;    // of the ball, in the 5 frames from the kick
+  bool kick_ruled_out_at_kick = false;  // the kick bound kept the kicked mode out at the kick
+  // Frames before the kick that saw the ball and the kicker, and of them those that measured the
+  // two over 40 cm apart (they stand 17 cm apart).
+  int both_seen_before = 0, read_over_40cm_before = 0;
+  // The ball's distance from the robot when the two conditions part (the landmark look begins,
+  // 0–0.5 s before the kick; the robot walks at most 12 cm meanwhile).
+  double kick_range_cm = 0.0;
+  bool hit_our_robot = false;     // the kicked ball met our body within the 2 s
+  bool hidden_by_kicker = false;  // the kicker's body hid it in a look within the 2 s
+};
+
+// One frame of a trial as the filter and the observers left it, for a caller's own log.
+struct KickFrame {
+  int after = 0;  // frames from the kick, this one included (≤ 0: before it)
+  const World& world;
+  const BallPoseFilter& filter;
+  const OpponentView& view_before;  // the opponent view the frame's kick bound read
+  bool kick_possible = false;
+  const Detection* ball = nullptr;  // the real ball's detection, if any
+  KickReading unknown_time, known_time;  // after the kick; default before it
+};
+
+// One trial (run for 4 s after the kick): the robot starts in its own half facing the target goal
+// with the ball 40–180 cm ahead and walks to it as in an episode (it never grabs); after 1 s of
+// watching, the opponent, standing with its nose at the ball, kicks it at the world's kick speed
+// in a uniformly random direction (one that would put the kicker's body within reach of our
+// robot's is drawn again). With `watch`, the head stays on the ball; else the decision that
+// contains the kick looks at the target goal (it began 0–0.5 s before the kick), and every later
+// one at the ball. `on_frame`, if given, sees every frame.
+KickTrial run_kick_trial(std::uint64_t seed, bool watch,
+                         const std::function<void(const KickFrame&)>& on_frame = {});
+
+}  // namespace activesense
