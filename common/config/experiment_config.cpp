@@ -243,6 +243,21 @@ Status validate_config(const ExperimentConfig& c) {
        }) {
     if (!s) return s;
   }
+  // The filter's kick bound is a number of its own (a robot's filter has no world to read), so a
+  // world whose opponent reaches farther would have its kicks ruled out unseen: refused instead.
+  const FilterParams& fp = c.episode.filter;
+  const double kick_reach_cm =
+      w.grab_window_ahead_cm + w.opponent_reach_cm + w.opponent_speed_cm_s * w.frame_dt_s();
+  if (c.episode.opponent && fp.ball_kick_rate_per_s > 0.0 &&
+      fp.ball_kick_possible_within_cm < kick_reach_cm)
+    return error_status(
+        "with the opponent, filter.ball_kick_possible_within_cm (" +
+        format_number(fp.ball_kick_possible_within_cm) +
+        ") must be at least world.grab_window_ahead_cm (" + format_number(w.grab_window_ahead_cm) +
+        ") plus world.opponent_reach_cm (" + format_number(w.opponent_reach_cm) +
+        ") plus a frame of world.opponent_speed_cm_s (" + format_number(w.opponent_speed_cm_s) +
+        "), " + format_number(kick_reach_cm) +
+        ": the filter would rule out kicks from where the opponent kicks");
   // The learner keeps every transition of the experiment.
   const double samples = static_cast<double>(c.training.episodes_per_batch) *
                          c.training.max_batches * max_transitions_per_episode(c.episode);

@@ -38,7 +38,10 @@ struct FilterParams {
   // The opponent kicks only at the ball: kicks are expected only while it may be this close to it
   // (centres: the world's opponent kicks once its nose, 14 cm ahead of its centre, is within 6 cm
   // of the ball's, plus the 0.7 cm it walks in a frame). The detections' noise is in the bound it
-  // is compared with (estimation/opponent_view), not here. See set_kick_possible.
+  // is compared with (estimation/opponent_view), not here. See set_kick_possible. Kept a number
+  // of the filter's, not derived from WorldParams: a robot's filter knows no simulator's world;
+  // validate_config (common/config) refuses an opponent world that reaches farther, and
+  // tests/estimation/opponent_view_test.cpp fails if the defaults drift apart.
   double ball_kick_possible_within_cm = 21.0;
 };
 

@@ -141,6 +141,31 @@ TEST(ConfigChecks, StartRegionsMustFitOnTheField) {
   EXPECT_TRUE(mentions(r.error(), "never kick")) << r.error();
 }
 
+// The filter's kick bound must cover the world's kick reach (14 + 6 + 20/30 = 20.7 cm by
+// default, the bound 21): widening the opponent's reach or nose, or narrowing the bound, is
+// refused with the opponent playing and accepted without it or with kicks off.
+TEST(ConfigChecks, TheKickBoundMustCoverTheOpponentsReach) {
+  EXPECT_TRUE(parse(R"({"opponent": true})"));
+  EXPECT_TRUE(parse(R"({"world": {"opponent_reach_cm": 10}})"));
+  auto r = parse(R"({"opponent": true, "world": {"opponent_reach_cm": 10}})");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error(),
+            "with the opponent, filter.ball_kick_possible_within_cm (21) must be at least "
+            "world.grab_window_ahead_cm (14) plus world.opponent_reach_cm (10) plus a frame of "
+            "world.opponent_speed_cm_s (20), 24.6666666666667: the filter would rule out kicks from "
+            "where the opponent kicks");
+  r = parse(R"({"opponent": true, "world": {"grab_window_ahead_cm": 15}})");
+  ASSERT_FALSE(r);
+  EXPECT_TRUE(mentions(r.error(), "world.grab_window_ahead_cm (15)")) << r.error();
+  r = parse(R"({"opponent": true, "filter": {"ball_kick_possible_within_cm": 20.5}})");
+  ASSERT_FALSE(r);
+  EXPECT_TRUE(mentions(r.error(), "filter.ball_kick_possible_within_cm (20.5)")) << r.error();
+  EXPECT_TRUE(parse(R"({"opponent": true, "world": {"opponent_reach_cm": 10},
+                        "filter": {"ball_kick_possible_within_cm": 25}})"));
+  EXPECT_TRUE(parse(R"({"opponent": true, "world": {"opponent_reach_cm": 10},
+                        "filter": {"ball_kick_rate_per_s": 0}})"));
+}
+
 TEST(ConfigChecks, SizesAreBoundedByTheMemoryTheyNeed) {
   const auto r = parse(R"({"training": {"episodes_per_batch": 1000000, "max_batches": 100}})");
   ASSERT_FALSE(r);

@@ -56,7 +56,7 @@ TEST(OpponentView, AnOpponentMeasuredWithinItsNoiseOfTheBallMayStillKick) {
 }
 
 // ... while one measured far beyond its noise is ruled out: 150 cm behind the ball along the line
-// of sight (sd 27.9 cm) leaves a bound of 150 - 3.09 · 27.9 = 63.7 cm; 150 cm beside it, where
+// of sight (sd 27.3 cm) leaves a bound of 150 - 3.09 · 27.3 = 65.6 cm; 150 cm beside it, where
 // the opponent's range noise counts in part, somewhat more.
 TEST(OpponentView, AnOpponentMeasuredFarBeyondItsNoiseRulesAKickOut) {
   const WorldParams wp;
@@ -91,8 +91,24 @@ TEST(OpponentView, ANonFiniteDetectionLeavesAFiniteBound) {
     update_opponent_view(
         v, frame({{ObjectId::kBall, 120.0, 0.0, false}, {ObjectId::kOpponent, bad, 0.0, false}}),
         true, {120.0, 0.0}, wp, kCap);
-    EXPECT_TRUE(std::isfinite(v.at_least_cm)) << bad;
+    // A reading that proves nothing: the bound stays at "may be at the ball", o_d at the cap.
+    EXPECT_EQ(v.at_least_cm, 0.0) << bad;
+    EXPECT_EQ(v.distance_cm, kCap) << bad;
+    EXPECT_TRUE(kick_possible(v, FilterParams{})) << bad;
   }
+}
+
+// The filter's kick bound is its own number (FilterParams: a robot's filter knows no simulated
+// world); validate_config refuses a config whose world reaches farther. This fails when the
+// defaults drift apart: the bound must cover the world's kick reach (nose ahead of the centre,
+// reach, a frame's walk: 20.7 cm) without reaching a centimetre past it.
+TEST(OpponentView, TheDefaultKickBoundIsTheWorldsKickReach) {
+  const WorldParams wp;
+  const FilterParams fp;
+  const double reach_cm =
+      wp.grab_window_ahead_cm + wp.opponent_reach_cm + wp.opponent_speed_cm_s * wp.frame_dt_s();
+  EXPECT_GE(fp.ball_kick_possible_within_cm, reach_cm);
+  EXPECT_LT(fp.ball_kick_possible_within_cm, reach_cm + 1.0);
 }
 
 TEST(OpponentView, OneFrameWithoutTheOpponentDoesNotRuleOutAKick) {
