@@ -47,6 +47,12 @@ activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_kick_trial)
+# scripts/kick_false_alarms' refusals of bad input and a two-episode run of the real CLI.
+if(TARGET activesense)
+  add_test(NAME KickFalseAlarms.RefusesBadInputAndCounts
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/estimation/kick_false_alarms_test.py
+                   ${CMAKE_SOURCE_DIR}/scripts/kick_false_alarms $<TARGET_FILE:activesense>)
+endif()
 activesense_test(test_opponent_view SOURCES estimation/opponent_view_test.cpp LIBS as_estimation)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
