@@ -1,11 +1,11 @@
 // kick_trace: frame by frame around a watched opponent kick from 95–150 cm, what the ball filter
 // makes of it next to the reference observer of the same detections — kick time unknown, the
-// filter's own kick prior, the true pose (tests/support/kick_trial.hpp; docs/kick-far-2026-12-24.md).
-// The trials are the premise test's watched ones (tests/estimation/kick_tracking_test.cpp: the
-// same code, seeds and range at the kick). Prints the first three far trials frame by frame, then
-// over the far trials of the first N (default 400): how often v_b and the observers showed the
-// kick within 5 frames, how often the kick bound had the kicked mode shut, and the median kicked
-// share at frame 5, filter vs reference.
+// filter's own kick prior, the true pose (tests/support/kick_trial.hpp;
+// docs/kick-far-2026-12-24.md). The trials are the premise test's watched ones
+// (tests/estimation/kick_tracking_test.cpp: the same code, seeds and range at the kick). Prints the
+// first three far trials frame by frame, then over the far trials of the first N (default 400): how
+// often v_b and the observers showed the kick within 5 frames, how often the kick bound had the
+// kicked mode shut, and the median kicked share at frame 5, filter vs reference.
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -34,7 +34,7 @@ struct FrameLog {
 
 struct TracedTrial {
   KickTrial trial;
-  Vec2 rest_cm;                  // the mean of the detections at rest, for the along/across view
+  Vec2 rest_cm;  // the mean of the detections at rest, for the along/across view
   int rest_detections = 0;
   double kick_direction_rad = 0.0;
   std::vector<FrameLog> frames;  // [0]: the frame before the kick; [k]: k frames from it
@@ -168,8 +168,7 @@ int main(int argc, char** argv) {
       "with the filter's pose %d, read by its mean velocity as v_b %d, told the kick's frame %d; "
       "kicks shut off by the bound at the kick frame in %d, in %d of the %d frames 1-5; median "
       "kicked share at frame 5: filter %.3f, reference %.3f\n",
-      trials, far, filter_seen, reference_seen, estimated_pose_seen, mean_velocity_seen,
-      known_seen, bound_shut_at_kick, shut_frames, 5 * far, median(filter_share5),
-      median(reference_share5));
+      trials, far, filter_seen, reference_seen, estimated_pose_seen, mean_velocity_seen, known_seen,
+      bound_shut_at_kick, shut_frames, 5 * far, median(filter_share5), median(reference_share5));
   return 0;
 }

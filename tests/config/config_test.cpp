@@ -149,11 +149,12 @@ TEST(ConfigChecks, TheKickBoundMustCoverTheOpponentsReach) {
   EXPECT_TRUE(parse(R"({"world": {"opponent_reach_cm": 10}})"));
   auto r = parse(R"({"opponent": true, "world": {"opponent_reach_cm": 10}})");
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error(),
-            "with the opponent, filter.ball_kick_possible_within_cm (21) must be at least "
-            "world.grab_window_ahead_cm (14) plus world.opponent_reach_cm (10) plus a frame of "
-            "world.opponent_speed_cm_s (20), 24.6666666666667: the filter would rule out kicks from "
-            "where the opponent kicks");
+  EXPECT_EQ(
+      r.error(),
+      "with the opponent, filter.ball_kick_possible_within_cm (21) must be at least "
+      "world.grab_window_ahead_cm (14) plus world.opponent_reach_cm (10) plus a frame of "
+      "world.opponent_speed_cm_s (20), 24.6666666666667: the filter would rule out kicks from "
+      "where the opponent kicks");
   r = parse(R"({"opponent": true, "world": {"grab_window_ahead_cm": 15}})");
   ASSERT_FALSE(r);
   EXPECT_TRUE(mentions(r.error(), "world.grab_window_ahead_cm (15)")) << r.error();

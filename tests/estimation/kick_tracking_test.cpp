@@ -20,8 +20,8 @@ struct Counts {
   int seen = 0;             // watching: seen in every 0.5 s
   int within_at_marks = 0;  // watching: within two diameters at every 0.5 s mark (stricter)
   int lost_watching = 0, lost_landmark = 0;
-  int near = 0, speed_seen_near = 0;            // kicks from 40–95 cm
-  int far = 0, speed_seen_far = 0;              // kicks from 95–150 cm
+  int near = 0, speed_seen_near = 0;  // kicks from 40–95 cm
+  int far = 0, speed_seen_far = 0;    // kicks from 95–150 cm
   // By the reference observers (KickObserver): kick time unknown with the true pose, the same
   // with the filter's pose estimate, kick time known.
   int unknown_seen_near = 0, unknown_seen_far = 0;
@@ -164,13 +164,12 @@ TEST_F(KickTracking,
                "unknown, the filter's kick prior, true pose): "
             << c.unknown_seen_near << " and " << c.unknown_seen_far
             << " (with the filter's pose estimate instead: " << c.unknown_estimated_pose_seen_near
-            << " and " << c.unknown_estimated_pose_seen_far << "; told the kick's frame: "
-            << c.known_seen_near << " and " << c.known_seen_far
+            << " and " << c.unknown_estimated_pose_seen_far
+            << "; told the kick's frame: " << c.known_seen_near << " and " << c.known_seen_far
             << "; read as v_b is, by its mean velocity over both hypotheses: "
             << c.unknown_mean_velocity_seen_near << " and " << c.unknown_mean_velocity_seen_far
-            << "); far, v_b only "
-            << c.far_filter_not_reference << ", reference only " << c.far_reference_not_filter
-            << "\n"
+            << "); far, v_b only " << c.far_filter_not_reference << ", reference only "
+            << c.far_reference_not_filter << "\n"
             << "; the far trials' ball detected in " << c.far_detections << " of their "
             << 5 * c.far << " first five frames\n"
             << "kicks ruled out by the kick bound at the kick: " << c.far_ruled_out_at_kick

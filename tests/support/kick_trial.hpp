@@ -89,7 +89,7 @@ struct KickTrial {
   bool unknown_time_seen = false, unknown_time_estimated_pose_seen = false;
   bool known_time_seen = false;
   bool unknown_time_mean_velocity_seen = false;  // the reference read as v_b is (KickReading)
-  int detections_in_five_frames = 0;    // of the ball, in the 5 frames from the kick
+  int detections_in_five_frames = 0;             // of the ball, in the 5 frames from the kick
   bool kick_ruled_out_at_kick = false;  // the kick bound kept the kicked mode out at the kick
   // Frames before the kick that saw the ball and the kicker, and of them those that measured the
   // two over 40 cm apart (they stand 17 cm apart).
@@ -108,7 +108,7 @@ struct KickFrame {
   const BallPoseFilter& filter;
   const OpponentView& view_before;  // the opponent view the frame's kick bound read
   bool kick_possible = false;
-  const Detection* ball = nullptr;  // the real ball's detection, if any
+  const Detection* ball = nullptr;       // the real ball's detection, if any
   KickReading unknown_time, known_time;  // after the kick; default before it
 };
 
