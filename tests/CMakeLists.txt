@@ -46,7 +46,13 @@ endfunction()
 activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
-activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_control as_episode)
+activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_kick_trial)
+# scripts/kick_false_alarms' refusals of bad input and a two-episode run of the real CLI.
+if(TARGET activesense)
+  add_test(NAME KickFalseAlarms.RefusesBadInputAndCounts
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/estimation/kick_false_alarms_test.py
+                   ${CMAKE_SOURCE_DIR}/scripts/kick_false_alarms $<TARGET_FILE:activesense>)
+endif()
 activesense_test(test_opponent_view SOURCES estimation/opponent_view_test.cpp LIBS as_estimation)
 activesense_test(test_control SOURCES control/controller_test.cpp LIBS as_control)
 activesense_test(test_policy SOURCES policy/policy_test.cpp LIBS as_policy)
@@ -118,6 +124,10 @@ target_link_libraries(as_test_support PUBLIC as_lspi ZLIB::ZLIB)
 if(ACTIVESENSE_PCH)
   target_precompile_headers(as_test_support REUSE_FROM as_pch)
 endif()
+# The premise test's kick trial and reference observers, shared with bench/kick_trace.
+add_library(as_kick_trial support/kick_trial.cpp)
+target_include_directories(as_kick_trial PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(as_kick_trial PUBLIC as_control as_episode)
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp LIBS as_test_support)
 activesense_test(test_training SOURCES training/training_test.cpp training/feature_samples_test.cpp
