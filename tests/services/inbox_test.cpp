@@ -112,6 +112,48 @@ auto open_matched_writer(Pair& p, std::size_t readers) {
   return w;
 }
 
+// Worker w1's episode writer in XCDR2 (data representation QoS), matched by the one reader: the
+// in-place reader reads only XCDR1, so Cyclone deserialises such samples into pooled ones (the
+// fallback path, where pooled samples grow).
+class Xcdr2Writer {
+ public:
+  explicit Xcdr2Writer(Pair& p) {
+    dds_qos_t* q = dds_create_qos();
+    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+    dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
+    const std::string partition = wire::worker_partition("w1");
+    dds_qset_partition1(q, partition.c_str());
+    const dds_data_representation_id_t xcdr2[] = {DDS_DATA_REPRESENTATION_XCDR2};
+    dds_qset_data_representation(q, 1, xcdr2);
+    topic_ = dds_create_topic(p.out->get(), &activesense_msg_EpisodeResult_desc,
+                              dds::Topic<activesense_msg_EpisodeResult>::name, nullptr, nullptr);
+    publisher_ = dds_create_publisher(p.out->get(), q, nullptr);
+    writer_ = dds_create_writer(publisher_, topic_, q, nullptr);
+    dds_delete_qos(q);
+  }
+  ~Xcdr2Writer() {
+    if (writer_ > 0) dds_delete(writer_);
+    if (publisher_ > 0) dds_delete(publisher_);
+    if (topic_ > 0) dds_delete(topic_);
+  }
+  Xcdr2Writer(const Xcdr2Writer&) = delete;
+  Xcdr2Writer& operator=(const Xcdr2Writer&) = delete;
+  // Created and matched by the learner's reader.
+  bool ready() const {
+    return writer_ > 0 && eventually([&] {
+             dds_publication_matched_status_t s{};
+             return dds_get_publication_matched_status(writer_, &s) == 0 && s.current_count == 1;
+           });
+  }
+  bool write(const activesense_msg_EpisodeResult& m) { return dds_write(writer_, &m) == 0; }
+  bool wait_for_acks(double seconds) {
+    return dds_wait_for_acks(writer_, static_cast<dds_duration_t>(seconds * 1e9)) == 0;
+  }
+
+ private:
+  dds_entity_t topic_ = 0, publisher_ = 0, writer_ = 0;
+};
+
 // Episodes 0..n-1 (episode(i)), written and acknowledged.
 template <class Writer>
 void write_ordinary(Writer& w, std::uint64_t n) {
@@ -197,8 +239,9 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   Inbox inbox;
   auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
-  auto w = open_matched_writer(p, 1);
-  ASSERT_TRUE(w);
+  // In XCDR2: read in place, nothing would grow a pooled sample (see Xcdr2Writer).
+  Xcdr2Writer w(p);
+  ASSERT_TRUE(w.ready()) << "the XCDR2 writer never matched the learner's reader";
   constexpr std::size_t kLong = 50'000;  // 8.5 MB of arrays; the wire allows 2^20 transitions
   wire::EpisodeMessage m;
   EpisodeResult long_episode = episode(0);
@@ -207,21 +250,34 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   long_episode.rewards.assign(kLong, -1.0);
   for (std::uint64_t i = 0; i < 3; ++i) {
     encode_episode({"inbox", i, "w1", 0}, long_episode, m);
-    ASSERT_TRUE(w->write(m.msg));
+    ASSERT_TRUE(w.write(m.msg));
   }
-  ASSERT_TRUE(w->wait_for_acks(20.0));
+  ASSERT_TRUE(w.wait_for_acks(20.0));
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value() && *a.decoded);
     EXPECT_EQ(a.decoded->value().actions.size(), kLong);
-    expect_in_place(a);
+    EXPECT_EQ(a.decoded->value().states.data(), a.sample.value.states._buffer)
+        << "not deserialised into the pooled sample";
   }));
+  EXPECT_EQ(inbox.deserialised(), 3u);
   EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
       << "the spares still hold the long episodes' arrays";
-  // The pool goes on: ordinary episodes after the long ones come out whole.
-  write_ordinary(*w, 12);
+  // The pool goes on: ordinary episodes after the long ones, into the same samples, come out whole.
+  for (std::uint64_t i = 0; i < 12; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_TRUE(w.write(m.msg));
+  }
+  ASSERT_TRUE(w.wait_for_acks(20.0));
   std::vector<int> seen(12, 0);
-  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12,
-                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12, [&](const Inbox::Arrival& a) {
+    ASSERT_TRUE(a.decoded.has_value() && *a.decoded) << a.decoded->error();
+    const wire::EpisodeView& v = a.decoded->value();
+    ASSERT_LT(v.facts.episode_index, 12u);
+    ++seen[v.facts.episode_index];
+    EXPECT_EQ(v.actions.size(), transitions_of(v.facts.episode_index));
+    EXPECT_EQ(v.states[v.states.size() - wire::kStateWidth],
+              static_cast<double>(v.facts.episode_index * 1000 + v.actions.size()));
+  }));
   for (int n : seen) EXPECT_EQ(n, 1);
 }
 
@@ -235,28 +291,36 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
   Inbox inbox;
   auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
-  auto w = open_matched_writer(p, 1);
-  ASSERT_TRUE(w);
+  Xcdr2Writer w(p);  // into pooled samples, as the test above
+  ASSERT_TRUE(w.ready()) << "the XCDR2 writer never matched the learner's reader";
   std::string long_id(8u << 20, 'x');
   wire::EpisodeMessage m;
   for (std::uint64_t i = 0; i < 3; ++i) {
     encode_episode({"inbox", i, "w1", 0}, episode(i), m);
     char* saved = m.msg.experiment_id;
     m.msg.experiment_id = long_id.data();
-    ASSERT_TRUE(w->write(m.msg));
+    ASSERT_TRUE(w.write(m.msg));
     m.msg.experiment_id = saved;
   }
-  ASSERT_TRUE(w->wait_for_acks(20.0));
+  ASSERT_TRUE(w.wait_for_acks(20.0));
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value());
     EXPECT_FALSE(*a.decoded) << "an 8 MB id was accepted";
-    expect_in_place(a);
+    EXPECT_GE(malloc_usable_size(a.sample.value.experiment_id), long_id.size())
+        << "not deserialised into the pooled sample";
   }));
-  write_ordinary(*w, 3);
+  EXPECT_EQ(inbox.deserialised(), 3u);
+  for (std::uint64_t i = 0; i < 3; ++i) {
+    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
+    ASSERT_TRUE(w.write(m.msg));
+  }
+  ASSERT_TRUE(w.wait_for_acks(20.0));
   std::size_t largest = 0;  // the largest id buffer an ordinary episode landed in
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
+    ASSERT_TRUE(a.decoded.has_value() && *a.decoded) << a.decoded->error();
     largest = std::max(largest, malloc_usable_size(a.sample.value.experiment_id));
   }));
+  EXPECT_EQ(inbox.deserialised(), 6u);
   EXPECT_LE(largest, Inbox::kKeptArrayBytes) << "the pool kept the long ids' buffers";
 }
 
@@ -269,31 +333,15 @@ TEST(Inbox, ASampleInAnotherEncodingIsDeserialisedByCycloneAndComesOutWhole) {
   Inbox inbox;
   auto reader = open_inbox_reader(p, inbox);
   ASSERT_TRUE(reader) << reader.error();
-  dds_qos_t* q = dds_create_qos();
-  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-  dds_qset_history(q, DDS_HISTORY_KEEP_ALL, 0);
-  const std::string partition = wire::worker_partition("w1");
-  dds_qset_partition1(q, partition.c_str());
-  const dds_data_representation_id_t xcdr2[] = {DDS_DATA_REPRESENTATION_XCDR2};
-  dds_qset_data_representation(q, 1, xcdr2);
-  const dds_entity_t topic =
-      dds_create_topic(p.out->get(), &activesense_msg_EpisodeResult_desc,
-                       dds::Topic<activesense_msg_EpisodeResult>::name, nullptr, nullptr);
-  const dds_entity_t publisher = dds_create_publisher(p.out->get(), q, nullptr);
-  const dds_entity_t writer = dds_create_writer(publisher, topic, q, nullptr);
-  dds_delete_qos(q);
-  ASSERT_GT(writer, 0) << dds_strretcode(writer);
-  ASSERT_TRUE(eventually([&] {
-    dds_publication_matched_status_t s{};
-    return dds_get_publication_matched_status(writer, &s) == 0 && s.current_count == 1;
-  })) << "the XCDR2 writer never matched the learner's reader";
+  Xcdr2Writer w(p);
+  ASSERT_TRUE(w.ready()) << "the XCDR2 writer never matched the learner's reader";
   constexpr std::uint64_t kEpisodes = 12;
   wire::EpisodeMessage m;
   for (std::uint64_t i = 0; i < kEpisodes; ++i) {
     encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_EQ(dds_write(writer, &m.msg), 0);
+    ASSERT_TRUE(w.write(m.msg));
   }
-  ASSERT_EQ(dds_wait_for_acks(writer, DDS_SECS(20)), 0);
+  ASSERT_TRUE(w.wait_for_acks(20.0));
   std::vector<int> seen(kEpisodes, 0);
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value());
@@ -308,9 +356,6 @@ TEST(Inbox, ASampleInAnotherEncodingIsDeserialisedByCycloneAndComesOutWhole) {
   }));
   for (int n : seen) EXPECT_EQ(n, 1);
   EXPECT_EQ(inbox.deserialised(), kEpisodes);
-  dds_delete(writer);
-  dds_delete(publisher);
-  dds_delete(topic);
 }
 
 }  // namespace
