@@ -219,6 +219,8 @@ class Learner {
   dds::Reader<activesense_msg_EpisodeResult> episodes_in_;
   std::optional<service::WorkerBeats> heartbeats_in_;  // made with the participant
   service::LogRepeats sample_log_;                     // log_sample's counts
+  // Episodes Cyclone deserialised (not read in place) when last logged: logged at 1, 2, 4, ...
+  std::size_t deserialised_logged_ = 0;
   dds::Reader<activesense_msg_Ack> acks_in_;
   // One writer per live worker, in that worker's order partition (wire::worker_partition).
   std::map<std::string, dds::Writer<activesense_msg_WorkOrder>> orders_out_;

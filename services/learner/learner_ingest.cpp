@@ -14,6 +14,15 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
   // Thread CPU-clock reads are system calls here (two per drain, and most drains of a quiet
   // learner find nothing).
   if (arrived.empty()) return inbox_.recycle();
+  // A writer that does not send XCDR1 in this machine's byte order (another vendor, an XCDR2 data
+  // representation) is served by Cyclone's deserialiser, correct but slower: said, at doubling
+  // counts, so that a fleet of them does not go unnoticed.
+  if (const std::size_t d = inbox_.deserialised(); d >= 2 * deserialised_logged_ && d > 0) {
+    log(std::to_string(d) +
+        " episodes so far were not XCDR1 in this machine's byte order and were deserialised by "
+        "Cyclone (correct, slower: the in-place read applies to XCDR1 writers)");
+    deserialised_logged_ = d;
+  }
   const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
   for (std::size_t i = 0; i < arrived.size(); ++i) {
     Status stored = ok_status();
