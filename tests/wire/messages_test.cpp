@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "dds/dds.hpp"
+#include <dds/ddsi/ddsi_cdrstream.h>
 #include "policy/policy_file.hpp"
 #include "random/rng.hpp"
 
@@ -253,8 +254,8 @@ TEST(WireEpisode, TheLargestAndSmallestFiniteValuesPass) {
 
 // XCDR1 in this machine's byte order, as Cyclone keeps a received sample (the data after the
 // encapsulation header): alignment relative to the start, 8 at most; a sequence of no elements
-// has no padding after its length. Checked against Cyclone's own serialisation in
-// tests/services/inbox_test.cpp (every episode there is read in place).
+// has no padding after its length. Checked against Cyclone's own serialisation below
+// (CyclonesOwnSerialisationIsReadInPlace) and in tests/services/inbox_test.cpp.
 class Xcdr1 {
  public:
   template <typename T>
@@ -367,6 +368,64 @@ TEST(WireEpisodeCdr, ReadsInPlaceWhatDecodeEpisodeReadsFromTheSample) {
   ASSERT_FALSE(refused);
   EXPECT_NE(refused.error().find("robot_entropy of state 0 is not finite"), std::string::npos)
       << refused.error();
+}
+
+// The reader against Cyclone's own serialiser (the type's ops, XCDR1, this machine's byte order,
+// as a writer sends it): for episodes whose action counts leave every padding case before the
+// rewards (0–7 bytes), and one with no transitions, Cyclone's bytes are the bytes Xcdr1 above
+// writes, and they are read in place field for field (review of the in-place reader: Xcdr1 alone
+// would check the reader against its own reading of XCDR1).
+TEST(WireEpisodeCdr, CyclonesOwnSerialisationIsReadInPlace) {
+  for (std::size_t transitions : {0, 1, 2, 3, 4, 5, 6, 7, 8, 41}) {
+    Episode ep = valid_episode();
+    ep.states.resize(transitions + 1, ep.states.front());
+    ep.actions.assign(transitions, SensingAction::kLookAtBall);
+    ep.rewards.assign(transitions, -1.25);
+    if (transitions == 0) {
+      ep.task = 2;  // an evaluation episode's facts alone
+      ep.states.clear();
+    }
+    EpisodeMessage m;
+    encode_episode(ep, m);
+    dds_ostream_t os;
+    dds_ostream_init(&os, 0, CDR_ENC_VERSION_1);
+    dds_stream_write(&os, reinterpret_cast<const char*>(&m.msg),
+                     activesense_msg_EpisodeResult_desc.m_ops);
+    const std::vector<unsigned char> cyclone(os.m_buffer, os.m_buffer + os.m_index);
+    dds_ostream_fini(&os);
+    // Cyclone pads the whole to 4 bytes in the serdata; the stream itself stops at the last field.
+    EXPECT_EQ(cyclone, xcdr1(m.msg)) << transitions << " transitions";
+    const Placed p(cyclone, 0);
+    activesense_msg_EpisodeResult view;
+    ASSERT_TRUE(view_episode_cdr(p.bytes, view)) << transitions << " transitions";
+    EXPECT_STREQ(view.experiment_id, m.msg.experiment_id);
+    EXPECT_STREQ(view.worker_id, m.msg.worker_id);
+    EXPECT_EQ(view.episode_index, m.msg.episode_index);
+    EXPECT_EQ(view.policy_version, m.msg.policy_version);
+    EXPECT_EQ(view.seed, m.msg.seed);
+    EXPECT_EQ(view.outcome, m.msg.outcome);
+    EXPECT_EQ(view.miss_distance_cm, m.msg.miss_distance_cm);
+    EXPECT_EQ(view.total_return, m.msg.total_return);
+    EXPECT_EQ(view.duration_s, m.msg.duration_s);
+    EXPECT_EQ(view.state_width, m.msg.state_width);
+    EXPECT_EQ(view.task, m.msg.task);
+    ASSERT_EQ(view.states._length, m.msg.states._length);
+    ASSERT_EQ(view.actions._length, m.msg.actions._length);
+    ASSERT_EQ(view.rewards._length, m.msg.rewards._length);
+    if (view.states._length > 0) {
+      EXPECT_EQ(std::memcmp(view.states._buffer, m.msg.states._buffer,
+                            view.states._length * sizeof(double)),
+                0);
+    }
+    if (view.actions._length > 0) {
+      EXPECT_EQ(std::memcmp(view.actions._buffer, m.msg.actions._buffer, view.actions._length), 0);
+      EXPECT_EQ(std::memcmp(view.rewards._buffer, m.msg.rewards._buffer,
+                            view.rewards._length * sizeof(double)),
+                0);
+    }
+    const auto decoded = decode_episode(view);
+    EXPECT_TRUE(decoded) << decoded.error();
+  }
 }
 
 TEST(WireEpisodeCdr, BytesThatAreNoWholeMessageAreNotRead) {
