@@ -29,6 +29,10 @@ TEST(Distributed, OneAndThreeWorkersEndWithTheWeightsOfTrain) {
     EXPECT_EQ(weights_of(f.path(state + "/experiments/dist/policy.json")), expected)
         << workers << " workers";
     expect_every_index_once(stored_episodes(f.path(state + "/samples.sqlite"), "dist"), 18);
+    // Episodes that crossed from the workers' processes were read in place from Cyclone's
+    // serialised samples: the learner says so when it had to have Cyclone deserialise any.
+    EXPECT_EQ(f.log("learner.log").find("deserialised by Cyclone"), std::string::npos)
+        << f.log("learner.log");
     // The learner's CPU by stage (scripts/bench_scale reads it): every stage ran, and the parts
     // fit inside the main thread, the main thread inside the process.
     const auto cpu = status_of(f, state, "dist")["learner_cpu_s"];
