@@ -37,7 +37,8 @@ if(TARGET as_kick_trial)
           "trials_zero;--trials needs a count from 1 to 100000, got '0'"
           "trials_text;--trials needs a count from 1 to 100000, got 'abc'"
           "trials_huge;--trials needs a count from 1 to 100000, got '99999999999999999999'"
-          "trials_missing;--trials needs a count from 1 to 100000, got ''")
+          "trials_missing;--trials needs a count from 1 to 100000, got ''"
+          "variants_with_trials;--variants reads the premise test's 200 trials; --trials does not apply")
     list(GET bad 0 name)
     list(GET bad 1 message)
     set(args_bogus --bogus)
@@ -46,6 +47,7 @@ if(TARGET as_kick_trial)
     set(args_trials_text --trials abc)
     set(args_trials_huge --trials 99999999999999999999)
     set(args_trials_missing --trials)
+    set(args_variants_with_trials --variants --trials 20)
     add_test(NAME KickTrace.Refuses.${name} COMMAND kick_trace ${args_${name}})
     string(REPLACE "-" "\\-" message_regex "${message}")
     set_tests_properties(KickTrace.Refuses.${name} PROPERTIES PASS_REGULAR_EXPRESSION
@@ -55,4 +57,8 @@ if(TARGET as_kick_trial)
   add_test(NAME KickTrace.ShortRun COMMAND kick_trace --trials 20)
   set_tests_properties(KickTrace.ShortRun PROPERTIES PASS_REGULAR_EXPRESSION
                        "frame 0 is the one before the kick.*far trials \\(95-150 cm when the conditions part\\) of the first 20: [1-9]")
+  # The variants of the reference observer (about 4 s): the table and its last line.
+  add_test(NAME KickTrace.Variants COMMAND kick_trace --variants)
+  set_tests_properties(KickTrace.Variants PROPERTIES PASS_REGULAR_EXPRESSION
+                       "reference \\(none\\) +[0-9]+ +[0-9]+.*all \\+ \\(d\\) +[0-9]+ +[0-9]+")
 endif()

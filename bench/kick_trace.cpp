@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -78,6 +79,239 @@ TracedTrial trace(std::uint64_t seed) {
 }
 
 // Parses a positive count of at most `max`; false on anything else.
+// The reference observer with one or more of the filter's approximations (ModelApproximations).
+struct Variant {
+  const char* name;
+  ModelApproximations a;
+  FilterParams fp{};
+};
+
+ModelApproximations all_approximations() {
+  ModelApproximations a;
+  a.process_noise = a.one_kicked_gaussian = a.gate = a.kicks_during_rest = a.exit_rate = true;
+  a.filter_order = a.deferred_prediction = a.kick_bound = true;
+  return a;
+}
+
+std::vector<Variant> variants() {
+  std::vector<Variant> v;
+  const auto add = [&](const char* name, auto&& set) {
+    ModelApproximations a;
+    set(a);
+    v.push_back({name, a});
+  };
+  add("reference (none)", [](ModelApproximations&) {});
+  add("(a) process noise", [](ModelApproximations& a) { a.process_noise = true; });
+  add("(a1) noise on rolling only", [](ModelApproximations& a) { a.process_noise_rolling_only = true; });
+  add("(a2) noise on kicked only", [](ModelApproximations& a) { a.process_noise_kicked_only = true; });
+  add("(a3) velocity prior only", [](ModelApproximations& a) { a.velocity_prior_only = true; });
+  add("(a4) accel noise only", [](ModelApproximations& a) { a.acceleration_noise_only = true; });
+  add("(b) one kicked Gaussian", [](ModelApproximations& a) { a.one_kicked_gaussian = true; });
+  add("(c) gate", [](ModelApproximations& a) { a.gate = true; });
+  add("(e1) kicks during the rest", [](ModelApproximations& a) { a.kicks_during_rest = true; });
+  add("(e) b + e1 + exit rate", [](ModelApproximations& a) {
+    a.one_kicked_gaussian = a.kicks_during_rest = a.exit_rate = true;
+  });
+  add("(f) filter's order", [](ModelApproximations& a) { a.filter_order = true; });
+  add("(g) deferred prediction", [](ModelApproximations& a) { a.deferred_prediction = true; });
+  add("(h) kick bound", [](ModelApproximations& a) { a.kick_bound = true; });
+  add("(a)+(b)", [](ModelApproximations& a) { a.process_noise = a.one_kicked_gaussian = true; });
+  add("(b)+(e1)", [](ModelApproximations& a) { a.one_kicked_gaussian = a.kicks_during_rest = true; });
+  add("(a)+(e1)", [](ModelApproximations& a) { a.process_noise = a.kicks_during_rest = true; });
+  add("(a3) + kick resets velocity", [](ModelApproximations& a) {
+    a.velocity_prior_only = a.kick_resets_velocity = true;
+  });
+  add("(a) + kick resets velocity", [](ModelApproximations& a) {
+    a.process_noise = a.kick_resets_velocity = true;
+  });
+  const auto with_fp = [&](const char* name, double velocity_prior_sd, double accel_sd) {
+    ModelApproximations a;
+    a.process_noise = true;
+    Variant x{name, a};
+    x.fp.ball_initial_velocity_sd_cm_s = velocity_prior_sd;
+    x.fp.ball_accel_sd_cm_s2 = accel_sd;
+    v.push_back(x);
+  };
+  with_fp("(a) velocity prior 5", 5.0, 40.0);
+  with_fp("(a) velocity prior 0", 0.0, 40.0);
+  with_fp("(a) accel sd 20", 20.0, 20.0);
+  with_fp("(a) accel sd 80", 20.0, 80.0);
+  const auto all = [](ModelApproximations& a) { a = all_approximations(); };
+  add("all", all);
+  add("all + kick resets velocity", [&](ModelApproximations& a) {
+    all(a);
+    a.kick_resets_velocity = true;
+  });
+  add("all but (a)", [&](ModelApproximations& a) { all(a); a.process_noise = false; });
+  add("all but (b, e)", [&](ModelApproximations& a) {
+    all(a);
+    a.one_kicked_gaussian = a.exit_rate = false;
+  });
+  add("all but (c)", [&](ModelApproximations& a) { all(a); a.gate = false; });
+  add("all but (e1, e)", [&](ModelApproximations& a) {
+    all(a);
+    a.kicks_during_rest = a.exit_rate = false;
+  });
+  add("all but (e)", [&](ModelApproximations& a) { all(a); a.exit_rate = false; });
+  add("all but (f)", [&](ModelApproximations& a) { all(a); a.filter_order = false; });
+  add("all but (g)", [&](ModelApproximations& a) { all(a); a.deferred_prediction = false; });
+  add("all but (h)", [&](ModelApproximations& a) { all(a); a.kick_bound = false; });
+  return v;
+}
+
+// (d) the particles' pose spread: kParticles observers, each reading the detections through its own
+// pose, which walks away from the true one by the filter's motion noise (apply_motion) frame by
+// frame, weighted by their ball evidence as particles are (no resampling, no landmarks); v_b's
+// reading: the weighted mean of each one's more probable mode's velocity over 100 cm/s.
+constexpr int kParticles = 200;  // the filter's particle_count
+
+struct PoseSpread {
+  std::vector<KickModelObserver> obs;
+  std::vector<Pose> error;  // each observer's pose error (field frame offset, heading)
+  bool seen = false;
+};
+
+void pose_spread_frame(PoseSpread& ps, const KickFrame& f, const FilterParams& fp,
+                       const WorldParams& wp, bool predicted, Rng& rng) {
+  const Pose& odo = f.observation.odometry;
+  const double dist_m = std::hypot(odo.x_cm, odo.y_cm) / 100.0;
+  const double scale = fp.motion_noise_scale;
+  const double sd_along = scale * wp.odometry_along_sd_cm_per_m * std::sqrt(dist_m);
+  const double sd_across = scale * wp.odometry_across_sd_cm_per_m * std::sqrt(dist_m);
+  const double sd_head = scale * std::hypot(wp.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
+                                            wp.odometry_turn_sd_per_rad *
+                                                std::sqrt(std::abs(odo.theta_rad)));
+  const Pose truth = f.world.robot.pose;
+  double total = 0.0, top = -std::numeric_limits<double>::infinity();
+  for (KickModelObserver& o : ps.obs) top = std::max(top, o.log_evidence());
+  Eigen::Vector2d v_b = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < ps.obs.size(); ++i) {
+    Pose& e = ps.error[i];
+    const double a = sd_along * rng.normal(), b = sd_across * rng.normal();
+    const double c = std::cos(truth.theta_rad), s = std::sin(truth.theta_rad);
+    e.x_cm += c * a - s * b;
+    e.y_cm += s * a + c * b;
+    e.theta_rad += sd_head * rng.normal();
+    const Pose pose{truth.x_cm + e.x_cm, truth.y_cm + e.y_cm, truth.theta_rad + e.theta_rad};
+    std::vector<Vec2> z;
+    std::vector<Eigen::Matrix2d> R;
+    if (f.ball) {
+      Eigen::Matrix2d Ri;
+      z.push_back(detection_in_field(pose, *f.ball, wp, Ri));
+      R.push_back(Ri);
+    }
+    ps.obs[i].frame(f.after, f.kick_possible, predicted, z, R);
+  }
+  top = -std::numeric_limits<double>::infinity();
+  for (KickModelObserver& o : ps.obs) top = std::max(top, o.log_evidence());
+  for (KickModelObserver& o : ps.obs) {
+    const double w = std::exp(o.log_evidence() - top);
+    total += w;
+    v_b += w * o.more_probable_velocity_cm_s();
+  }
+  if (f.after >= 1 && f.after <= kFramesTraced && (v_b / total).norm() > 100.0) ps.seen = true;
+}
+
+// The premise test's 200 watched trials (40-150 cm when the conditions part, seeds as the test's):
+// near and far counts of v_b, of the reference and of each variant seeing the kick within 5 frames.
+int measure_variants() {
+  const WorldParams wp;
+  const FilterParams fp;
+  const std::vector<Variant> vs = variants();
+  std::vector<int> near_seen(vs.size()), far_seen(vs.size()), rest_alarms(vs.size()),
+      disagree(vs.size());
+  std::vector<std::vector<double>> share0(vs.size()), rolling_sd0(vs.size());
+  std::vector<Variant> spread_models(4);
+  spread_models[0].name = "(d) pose spread";
+  spread_models[1].name = "(a)+(d)";
+  spread_models[1].a.process_noise = true;
+  spread_models[2].name = "all but (a), + (d)";
+  spread_models[2].a = all_approximations();
+  spread_models[2].a.process_noise = false;
+  spread_models[3].name = "all + (d)";
+  spread_models[3].a = all_approximations();
+  std::vector<int> spread_near(spread_models.size()), spread_far(spread_models.size());
+  int trials = 0, near = 0, far = 0, filter_near = 0, filter_far = 0, ref_near = 0, ref_far = 0;
+  for (int i = 0; trials < 200; ++i) {
+    const std::uint64_t seed = 77000 + 10 * static_cast<std::uint64_t>(i);
+    std::vector<KickModelObserver> obs;
+    for (const Variant& v : vs) obs.emplace_back(v.fp, wp, v.a);
+    // (d) on the reference's model, with (a), on all the approximations but (a), on all.
+    std::vector<PoseSpread> spread(spread_models.size());
+    Rng spread_rng(seed + 99);
+    for (std::size_t k = 0; k < spread.size(); ++k) {
+      for (int i = 0; i < kParticles; ++i) spread[k].obs.emplace_back(fp, wp, spread_models[k].a);
+      spread[k].error.assign(kParticles, Pose{});
+    }
+    std::vector<bool> seen(vs.size(), false), alarm(vs.size(), false);
+    std::vector<double> s0(vs.size()), sd0(vs.size());
+    const KickTrial t = run_kick_trial(seed, /*watch=*/true, [&](const KickFrame& f) {
+      if (f.after > kFramesTraced) return;
+      bool predicted = false;
+      std::vector<Vec2> real_z, all_z;
+      std::vector<Eigen::Matrix2d> real_R, all_R;
+      for (int k = 0; k < f.observation.detection_count; ++k) {
+        const Detection& d = f.observation.detections[k];
+        predicted |= d.object != ObjectId::kOpponent;
+        if (d.object != ObjectId::kBall) continue;
+        Eigen::Matrix2d R;
+        const Vec2 z = detection_in_field(f.world.robot.pose, d, wp, R);
+        all_z.push_back(z);
+        all_R.push_back(R);
+        if (&d == f.ball) {
+          real_z.push_back(z);
+          real_R.push_back(R);
+        }
+      }
+      for (PoseSpread& ps : spread) pose_spread_frame(ps, f, fp, wp, predicted, spread_rng);
+      for (std::size_t v = 0; v < vs.size(); ++v) {
+        const bool all = vs[v].a.gate;
+        obs[v].frame(f.after, f.kick_possible, predicted, all ? all_z : real_z,
+                     all ? all_R : real_R);
+        const KickReading r = obs[v].reading();
+        if (f.after >= 1) seen[v] = seen[v] || r.seen;
+        if (f.after <= 0) alarm[v] = alarm[v] || r.seen;
+        if (f.after == 0) {
+          s0[v] = r.kicked_probability;
+          sd0[v] = obs[v].rolling_velocity_sd_cm_s();
+        }
+      }
+    });
+    if (t.kick_range_cm < 40.0 || t.kick_range_cm > 150.0) continue;
+    ++trials;
+    const bool is_near = t.kick_range_cm < 95.0;
+    (is_near ? near : far) += 1;
+    (is_near ? filter_near : filter_far) += t.speed_seen;
+    (is_near ? ref_near : ref_far) += t.unknown_time_seen;
+    for (std::size_t k = 0; k < spread.size(); ++k)
+      (is_near ? spread_near : spread_far)[k] += spread[k].seen;
+    for (std::size_t v = 0; v < vs.size(); ++v) {
+      (is_near ? near_seen : far_seen)[v] += seen[v];
+      rest_alarms[v] += alarm[v];
+      disagree[v] += seen[v] != t.unknown_time_seen;
+      share0[v].push_back(s0[v]);
+      rolling_sd0[v].push_back(sd0[v]);
+    }
+  }
+  std::printf("the premise test's 200 watched trials: %d near (40-95 cm), %d far (95-150 cm)\n",
+              near, far);
+  const auto median = [](std::vector<double> x) {
+    std::sort(x.begin(), x.end());
+    return x.empty() ? 0.0 : x[x.size() / 2];
+  };
+  std::printf("%-30s %5s %5s  %s\n", "seen within 5 frames by", "near", "far",
+              "| trials read as kicked in the rest second, differing from the reference; at the "
+              "frame before the kick, median: kicked share, rolling velocity sd cm/s");
+  std::printf("%-30s %5d %5d\n", "the filter's v_b", filter_near, filter_far);
+  std::printf("%-30s %5d %5d\n", "KickObserver (kick time unknown)", ref_near, ref_far);
+  for (std::size_t v = 0; v < vs.size(); ++v)
+    std::printf("%-30s %5d %5d  | %3d %3d  %.3f %5.1f\n", vs[v].name, near_seen[v], far_seen[v],
+                rest_alarms[v], disagree[v], median(share0[v]), median(rolling_sd0[v]));
+  for (std::size_t k = 0; k < spread_models.size(); ++k)
+    std::printf("%-30s %5d %5d\n", spread_models[k].name, spread_near[k], spread_far[k]);
+  return 0;
+}
+
 bool parse_count(const char* s, long max, int& out) {
   if (!s || !*s) return false;
   char* end = nullptr;
@@ -94,11 +328,13 @@ bool parse_count(const char* s, long max, int& out) {
 int main(int argc, char** argv) {
   using namespace activesense;
   int trials = 400;
-  bool help = false;
+  bool help = false, variants_only = false, trials_given = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help") {
       help = true;
+    } else if (a == "--variants") {
+      variants_only = true;
     } else if (a == "--trials") {
       if (!parse_count(i + 1 < argc ? argv[i + 1] : nullptr, 100000, trials)) {
         std::fprintf(stderr, "kick_trace: --trials needs a count from 1 to 100000, got '%s'\n",
@@ -106,6 +342,7 @@ int main(int argc, char** argv) {
         return 2;
       }
       ++i;
+      trials_given = true;
     } else {
       std::fprintf(stderr, "kick_trace: unknown argument '%s' (see --help)\n", argv[i]);
       return 2;
@@ -113,13 +350,22 @@ int main(int argc, char** argv) {
   }
   if (help) {
     std::printf(
-        "usage: kick_trace [--trials N]\n\nFrame by frame around a watched opponent kick from "
+        "usage: kick_trace [--trials N] [--variants]\n\nFrame by frame around a watched opponent kick from "
         "95-150 cm (the premise test's trials): the ball filter's kicked share, v_b and kick "
         "bound next to the reference observer of the same detections (kick time unknown, the "
         "filter's kick prior, the true pose); then totals over the far trials of the first N "
-        "seeds (default 400, at most 100000).\n");
+        "seeds (default 400, at most 100000).\n\n--variants: instead, on the premise test's 200 "
+        "watched trials, the near and far counts of the reference observer with each of the "
+        "filter's approximations added (ModelApproximations in tests/support/kick_trial.hpp).\n");
     return 0;
   }
+  if (variants_only && trials_given) {
+    std::fprintf(stderr,
+                 "kick_trace: --variants reads the premise test's 200 trials; --trials does not "
+                 "apply\n");
+    return 2;
+  }
+  if (variants_only) return measure_variants();
   int far = 0, filter_seen = 0, reference_seen = 0, estimated_pose_seen = 0, known_seen = 0;
   int mean_velocity_seen = 0, bound_shut_at_kick = 0, shut_frames = 0;
   std::vector<double> filter_share5, reference_share5;

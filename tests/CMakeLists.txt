@@ -128,6 +128,7 @@ endif()
 add_library(as_kick_trial support/kick_trial.cpp)
 target_include_directories(as_kick_trial PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(as_kick_trial PUBLIC as_control as_episode)
+activesense_test(test_kick_trial SOURCES support/kick_trial_test.cpp LIBS as_kick_trial)
 activesense_test(test_lspi SOURCES lspi/lspi_test.cpp LIBS as_test_support)
 activesense_test(test_lstdq_synthetic SOURCES support/lstdq_synthetic_test.cpp LIBS as_test_support)
 activesense_test(test_training SOURCES training/training_test.cpp training/feature_samples_test.cpp

@@ -98,6 +98,245 @@ KickReading KickObserver::reading(int frame) const {
   return r;
 }
 
+KickModelObserver::KickModelObserver(const FilterParams& fp, const WorldParams& wp,
+                                     ModelApproximations a)
+    : fp_(fp), wp_(wp), a_(a) {}
+
+void KickModelObserver::restart_at(Vec2 z_cm, const Eigen::Matrix2d& R, double kicked_share) {
+  Component rolling{false, std::log1p(-kicked_share), {z_cm.x, z_cm.y, 0.0, 0.0},
+                    Eigen::Matrix4d::Zero()};
+  rolling.P.topLeftCorner<2, 2>() = R;
+  if (a_.process_noise || a_.process_noise_rolling_only || a_.velocity_prior_only) {
+    const double v = fp_.ball_initial_velocity_sd_cm_s;
+    rolling.P(2, 2) = rolling.P(3, 3) = v * v;
+  }
+  c_.assign(1, rolling);
+  if (kicked_share > 0.0) {
+    Component kicked = rolling;
+    kicked.kicked = true;
+    kicked.log_w = std::log(kicked_share);
+    const double kv = fp_.ball_kick_velocity_sd_cm_s * fp_.ball_kick_velocity_sd_cm_s;
+    kicked.P(2, 2) = kicked.P(3, 3) = kv;
+    c_.push_back(kicked);
+  }
+}
+
+void KickModelObserver::normalise() {
+  double top = -std::numeric_limits<double>::infinity();
+  for (const Component& c : c_) top = std::max(top, c.log_w);
+  double total = 0.0;
+  for (const Component& c : c_) total += std::exp(c.log_w - top);
+  const double log_total = top + std::log(total);
+  for (Component& c : c_) c.log_w -= log_total;
+  log_evidence_ += log_total;
+}
+
+// Rolling components are kicked with probability p over dt; with one_kicked_gaussian all kicked
+// ones (and with exit_rate all rolling ones) are then merged into one per mode by moments.
+void KickModelObserver::kick_entries(double dt_s, bool kicks) {
+  const double p = kicks ? 1.0 - std::exp(-fp_.ball_kick_rate_per_s * dt_s) : 0.0;
+  const double p_exit = a_.exit_rate ? 1.0 - std::exp(-fp_.ball_kicked_mode_exit_rate_per_s * dt_s)
+                                     : 0.0;
+  const double kv = fp_.ball_kick_velocity_sd_cm_s * fp_.ball_kick_velocity_sd_cm_s;
+  Eigen::Matrix4d impulse = Eigen::Matrix4d::Zero();
+  impulse(2, 2) = impulse(3, 3) = kv;
+  if (a_.filter_order) {  // a kick at a uniform moment within the step just predicted
+    impulse(0, 0) = impulse(1, 1) = kv * dt_s * dt_s / 3.0;
+    impulse(0, 2) = impulse(2, 0) = impulse(1, 3) = impulse(3, 1) = kv * dt_s / 2.0;
+  }
+  std::vector<Component> next;
+  for (const Component& c : c_) {
+    if (!c.kicked) {
+      if (p > 0.0) {
+        Component k{true, c.log_w + std::log(p), c.m, c.P + impulse};
+        if (a_.kick_resets_velocity) {
+          k.m.tail<2>().setZero();
+          k.P.bottomRows<2>().setZero();
+          k.P.rightCols<2>().setZero();
+          k.P.bottomRightCorner<2, 2>() = impulse.bottomRightCorner<2, 2>();
+          k.P.topRightCorner<2, 2>() = impulse.topRightCorner<2, 2>();
+          k.P.bottomLeftCorner<2, 2>() = impulse.bottomLeftCorner<2, 2>();
+        }
+        next.push_back(k);
+      }
+      next.push_back({false, c.log_w + std::log1p(-p), c.m, c.P});
+    } else {
+      if (p_exit > 0.0) next.push_back({false, c.log_w + std::log(p_exit), c.m, c.P});
+      next.push_back({true, c.log_w + std::log1p(-p_exit), c.m, c.P});
+    }
+  }
+  c_ = std::move(next);
+  if (!a_.one_kicked_gaussian) return;
+  std::vector<Component> merged;
+  for (const bool kicked : {false, true}) {
+    double top = -std::numeric_limits<double>::infinity();
+    for (const Component& c : c_)
+      if (c.kicked == kicked) top = std::max(top, c.log_w);
+    if (!std::isfinite(top)) continue;
+    double w = 0.0;
+    Eigen::Vector4d m = Eigen::Vector4d::Zero();
+    for (const Component& c : c_)
+      if (c.kicked == kicked) {
+        w += std::exp(c.log_w - top);
+        m += std::exp(c.log_w - top) * c.m;
+      }
+    m /= w;
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+    for (const Component& c : c_)
+      if (c.kicked == kicked) {
+        const Eigen::Vector4d d = c.m - m;
+        P += std::exp(c.log_w - top) / w * (c.P + d * d.transpose());
+      }
+    merged.push_back({kicked, top + std::log(w), m, P});
+  }
+  c_ = std::move(merged);
+}
+
+void KickModelObserver::step(double dt_s, bool kicks) {
+  if (!a_.filter_order) kick_entries(dt_s, kicks);
+  Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
+  F(0, 2) = F(1, 3) = dt_s;
+  Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
+  if (a_.process_noise || a_.process_noise_rolling_only || a_.process_noise_kicked_only ||
+      a_.acceleration_noise_only) {
+    const double q = fp_.ball_accel_sd_cm_s2 * fp_.ball_accel_sd_cm_s2;
+    Q(0, 0) = Q(1, 1) = q * std::pow(dt_s, 4) / 4.0;
+    Q(0, 2) = Q(2, 0) = Q(1, 3) = Q(3, 1) = q * std::pow(dt_s, 3) / 2.0;
+    Q(2, 2) = Q(3, 3) = q * dt_s * dt_s;
+  }
+  for (Component& c : c_) {
+    c.m = F * c.m;
+    const bool noisy = a_.process_noise || a_.acceleration_noise_only ||
+                       (c.kicked ? a_.process_noise_kicked_only : a_.process_noise_rolling_only);
+    c.P = F * c.P * F.transpose();
+    if (noisy) c.P += Q;
+  }
+  if (a_.filter_order) kick_entries(dt_s, kicks);
+}
+
+void KickModelObserver::update(Vec2 z_cm, const Eigen::Matrix2d& R) {
+  const Eigen::Vector2d z(z_cm.x, z_cm.y);
+  if (a_.gate) {
+    // The filter's gate: the squared distance to the rolling mode, or to the kicked one where the
+    // particle believes in it (kGateMinModeShare 1e-3), each mode moment-matched.
+    double kicked_share = 0.0;
+    double d2[2] = {std::numeric_limits<double>::infinity(),
+                    std::numeric_limits<double>::infinity()};
+    for (const bool kicked : {false, true}) {
+      double w = 0.0;
+      Eigen::Vector2d m = Eigen::Vector2d::Zero();
+      for (const Component& c : c_)
+        if (c.kicked == kicked) {
+          w += std::exp(c.log_w);
+          m += std::exp(c.log_w) * c.m.head<2>();
+        }
+      if (!(w > 0.0)) continue;
+      m /= w;
+      Eigen::Matrix2d P = Eigen::Matrix2d::Zero();
+      for (const Component& c : c_)
+        if (c.kicked == kicked) {
+          const Eigen::Vector2d d = c.m.head<2>() - m;
+          P += std::exp(c.log_w) / w * (c.P.topLeftCorner<2, 2>() + d * d.transpose());
+        }
+      const Eigen::Vector2d e = z - m;
+      d2[kicked] = e.dot((P + R).ldlt().solve(e));
+      if (kicked) kicked_share = w;
+    }
+    double distance2 = d2[0];
+    if (kicked_share >= 1e-3) distance2 = std::min(distance2, d2[1]);
+    if (1.0 - kicked_share < 1e-3) distance2 = d2[1];
+    if (!(distance2 <= fp_.ball_gate_chi2)) {
+      if (++rejections_ >= fp_.ball_reacquire_after_rejections) {
+        restart_at(z_cm, R, fp_.ball_kick_rate_per_s > 0.0 ? 0.5 : 0.0);
+        rejections_ = 0;
+      }
+      return;
+    }
+    rejections_ = 0;
+  }
+  for (Component& c : c_) {
+    const Eigen::Matrix2d S = c.P.topLeftCorner<2, 2>() + R;
+    const Eigen::LDLT<Eigen::Matrix2d> ldlt(S);
+    const Eigen::Vector2d e = z - c.m.head<2>();
+    const Eigen::Vector2d solved = ldlt.solve(e);
+    c.log_w += -0.5 * e.dot(solved) - 0.5 * ldlt.vectorD().array().log().sum();
+    const Eigen::Matrix<double, 4, 2> K =
+        c.P.leftCols<2>() * ldlt.solve(Eigen::Matrix2d::Identity());
+    c.m += K * e;
+    c.P -= K * c.P.topRows<2>();
+    c.P = 0.5 * (c.P + c.P.transpose()).eval();
+  }
+  normalise();
+}
+
+void KickModelObserver::frame(int after, bool kick_possible, bool predicted,
+                              const std::vector<Vec2>& z_cm,
+                              const std::vector<Eigen::Matrix2d>& R) {
+  if (c_.empty()) {  // starts at its first detection, as the reference's rest does
+    if (!z_cm.empty()) restart_at(z_cm[0], R[0], 0.0);
+    return;
+  }
+  pending_dt_s_ += wp_.frame_dt_s();
+  if (a_.deferred_prediction && !predicted) return;
+  const bool kicks = (after >= 1 || a_.kicks_during_rest) && (!a_.kick_bound || kick_possible);
+  step(pending_dt_s_, kicks);
+  pending_dt_s_ = 0.0;
+  for (std::size_t k = 0; k < z_cm.size(); ++k) update(z_cm[k], R[k]);
+}
+
+Eigen::Vector2d KickModelObserver::more_probable_velocity_cm_s() const {
+  double kicked = 0.0, rolling = 0.0;
+  Eigen::Vector2d v_kicked = Eigen::Vector2d::Zero(), v_rolling = Eigen::Vector2d::Zero();
+  for (const Component& c : c_) {
+    const double w = std::exp(c.log_w);
+    (c.kicked ? kicked : rolling) += w;
+    (c.kicked ? v_kicked : v_rolling) += w * c.m.tail<2>();
+  }
+  if (kicked > rolling) return v_kicked / kicked;
+  return rolling > 0.0 ? Eigen::Vector2d(v_rolling / rolling) : Eigen::Vector2d::Zero();
+}
+
+double KickModelObserver::rolling_velocity_sd_cm_s() const {
+  double w = 0.0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (const Component& c : c_)
+    if (!c.kicked) {
+      w += std::exp(c.log_w);
+      m += std::exp(c.log_w) * c.m.tail<2>();
+    }
+  if (!(w > 0.0)) return 0.0;
+  m /= w;
+  Eigen::Matrix2d P = Eigen::Matrix2d::Zero();
+  for (const Component& c : c_)
+    if (!c.kicked) {
+      const Eigen::Vector2d d = c.m.tail<2>() - m;
+      P += std::exp(c.log_w) / w * (c.P.bottomRightCorner<2, 2>() + d * d.transpose());
+    }
+  return std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(P).eigenvalues().maxCoeff());
+}
+
+KickReading KickModelObserver::reading() const {
+  KickReading r;
+  double kicked = 0.0, rolling = 0.0;
+  Eigen::Vector2d v_kicked = Eigen::Vector2d::Zero(), v_rolling = Eigen::Vector2d::Zero();
+  for (const Component& c : c_) {
+    const double w = std::exp(c.log_w);
+    (c.kicked ? kicked : rolling) += w;
+    (c.kicked ? v_kicked : v_rolling) += w * c.m.tail<2>();
+  }
+  const double total = kicked + rolling;
+  if (!(total > 0.0)) return r;
+  r.kicked_probability = kicked / total;
+  if (kicked > 0.0) r.velocity_cm_s = v_kicked / kicked;
+  if (rolling > 0.0) v_rolling /= rolling;
+  // v_b's reading: the more probable mode's velocity.
+  r.seen = r.kicked_probability > 0.5 ? r.velocity_cm_s.norm() > 100.0 : v_rolling.norm() > 100.0;
+  r.seen_by_mean_velocity =
+      (r.kicked_probability * r.velocity_cm_s + (1.0 - r.kicked_probability) * v_rolling).norm() >
+      100.0;
+  return r;
+}
+
 Vec2 detection_in_field(const Pose& robot, const Detection& d, const WorldParams& wp,
                         Eigen::Matrix2d& R) {
   const double a = robot.theta_rad + d.bearing_rad;
@@ -224,7 +463,7 @@ KickTrial run_kick_trial(std::uint64_t seed, bool watch,
     seen_in_decision |= seen;
     hidden_in_decision |= r.observation.ball_hidden_by_opponent;
     const int after = f - kick_frame + 1;  // frames since the kick, this one included
-    KickFrame frame{after, w, pf, view_before, kick_possible_now, true_ball, {}, {}};
+    KickFrame frame{after, w, pf, view_before, kick_possible_now, r.observation, true_ball, {}, {}};
     Eigen::Matrix2d R, R_estimated;
     if (true_ball) {
       const Vec2 z = detection_in_field(w.robot.pose, *true_ball, wp, R);

@@ -67,6 +67,87 @@ class KickObserver {
   std::vector<After> after_;
 };
 
+// The filter's approximations, each of which a KickModelObserver can add to the reference's model
+// (all false: the reference, KickObserver kUnknown, computed frame by frame as a Gaussian sum), to
+// measure apart what each costs (docs/kick-far-2026-12-24.md, "Session 16: the gap measured apart").
+struct ModelApproximations {
+  // (a) both modes' white-acceleration process noise (ball_accel_sd_cm_s2), and the rolling
+  // mode's velocity prior at its start (ball_initial_velocity_sd_cm_s): the reference's rest has
+  // velocity exactly 0 and its kicked ball an exactly constant velocity.
+  bool process_noise = false;
+  // (a) split (each with process_noise false): the white-acceleration noise on one mode only (with
+  // the rolling mode's velocity prior), or the rolling mode's velocity prior alone (no
+  // acceleration noise), or the acceleration noise alone (the rest's velocity starts at exactly 0).
+  bool process_noise_rolling_only = false, process_noise_kicked_only = false;
+  bool velocity_prior_only = false, acceleration_noise_only = false;
+  // (b) one Gaussian for "kicked at any earlier frame", moment-matched at every kick entry (the
+  // IMM merge), instead of one hypothesis per kick frame.
+  bool one_kicked_gaussian = false;
+  // (c) the filter's ball gate (ball_gate_chi2 on the nearer believed mode) and its re-acquisition
+  // after repeated rejections; false-positive ball detections are then given too (the reference
+  // is given the real ball's only).
+  bool gate = false;
+  // (e1) kicks expected in the rest second as well (the filter does not know the ball lay still):
+  // the kicked mode lives through the rest.
+  bool kicks_during_rest = false;
+  // (e) the kicked mode's exit rate back to rolling (ball_kicked_mode_exit_rate_per_s); only with
+  // one_kicked_gaussian (one hypothesis per exit would grow without bound).
+  bool exit_rate = false;
+  // (f) the filter's order: predict both modes, then mix, the newly kicked mode getting the
+  // impulse of a kick at a uniform moment within the step; the reference kicks at the step's start.
+  bool filter_order = false;
+  // (g) predictions deferred to frames with a ball or landmark detection, over the summed time.
+  bool deferred_prediction = false;
+  // (h) kicks only in frames the filter's kick bound allows them (set_kick_possible).
+  bool kick_bound = false;
+  // Not one of the filter's approximations but a candidate change to it: a kick replaces the
+  // ball's velocity (N(0, σ² I), uncorrelated with the position) instead of adding to the rolling
+  // mode's (the filter's kick: rolling + impulse).
+  bool kick_resets_velocity = false;
+};
+
+// A Gaussian-sum observer of the ball in the field frame (state x, y, vx, vy), frame by frame, with
+// the filter's kick prior and the approximations chosen (ModelApproximations). Without any it is
+// KickObserver(kUnknown) (one rolling hypothesis at rest and one per kick frame), which checks it.
+class KickModelObserver {
+ public:
+  KickModelObserver(const FilterParams& fp, const WorldParams& wp, ModelApproximations a);
+  // One frame: `after` frames from the kick (≤ 0 before it), whether the filter's bound allowed
+  // kicks, whether the filter predicted in this frame (a ball or landmark detection), and the ball
+  // detections given (field frame, with noise covariance).
+  void frame(int after, bool kick_possible, bool predicted, const std::vector<Vec2>& z_cm,
+             const std::vector<Eigen::Matrix2d>& R);
+  KickReading reading() const;
+  // The rolling mode's velocity sd (cm/s, the larger axis of its moment-matched covariance).
+  double rolling_velocity_sd_cm_s() const;
+  // The log marginal likelihood of the ball detections so far (from the second one), as a
+  // particle's ball weight multiplies it up.
+  double log_evidence() const { return log_evidence_; }
+  // v_b's reading of this observer alone: the more probable mode's mean velocity.
+  Eigen::Vector2d more_probable_velocity_cm_s() const;
+
+ private:
+  struct Component {
+    bool kicked;
+    double log_w;
+    Eigen::Vector4d m;
+    Eigen::Matrix4d P;
+  };
+  void step(double dt_s, bool kicks);
+  void kick_entries(double dt_s, bool kicks);
+  void update(Vec2 z_cm, const Eigen::Matrix2d& R);
+  void restart_at(Vec2 z_cm, const Eigen::Matrix2d& R, double kicked_share);
+  void normalise();
+
+  FilterParams fp_;
+  WorldParams wp_;
+  ModelApproximations a_;
+  std::vector<Component> c_;
+  double pending_dt_s_ = 0.0;
+  int rejections_ = 0;
+  double log_evidence_ = 0.0;
+};
+
 // A ball detection in the field frame by `robot` (the true pose, or the filter's estimate), with
 // the world's noise covariance for it there (range and bearing noise, WorldParams).
 Vec2 detection_in_field(const Pose& robot, const Detection& d, const WorldParams& wp,
@@ -108,6 +189,7 @@ struct KickFrame {
   const BallPoseFilter& filter;
   const OpponentView& view_before;  // the opponent view the frame's kick bound read
   bool kick_possible = false;
+  const FrameObservation& observation;  // all of the frame's detections, as the filter had them
   const Detection* ball = nullptr;       // the real ball's detection, if any
   KickReading unknown_time, known_time;  // after the kick; default before it
 };
