@@ -138,6 +138,10 @@ std::vector<Variant> variants() {
   with_fp("(a) accel sd 80", 20.0, 80.0);
   const auto all = [](ModelApproximations& a) { a = all_approximations(); };
   add("all", all);
+  add("all but (a), (e)", [&](ModelApproximations& a) {
+    all(a);
+    a.process_noise = a.exit_rate = false;
+  });
   add("all + kick resets velocity", [&](ModelApproximations& a) {
     all(a);
     a.kick_resets_velocity = true;
@@ -168,6 +172,7 @@ constexpr int kParticles = 200;  // the filter's particle_count
 struct PoseSpread {
   std::vector<KickModelObserver> obs;
   std::vector<Pose> error;  // each observer's pose error (field frame offset, heading)
+  Rng rng{0};               // the pose walks' draws: the same for every model (common numbers)
   bool seen = false;
 };
 
@@ -221,26 +226,76 @@ int measure_variants() {
   std::vector<int> near_seen(vs.size()), far_seen(vs.size()), rest_alarms(vs.size()),
       disagree(vs.size());
   std::vector<std::vector<double>> share0(vs.size()), rolling_sd0(vs.size());
-  std::vector<Variant> spread_models(4);
-  spread_models[0].name = "(d) pose spread";
-  spread_models[1].name = "(a)+(d)";
-  spread_models[1].a.process_noise = true;
-  spread_models[2].name = "all but (a), + (d)";
-  spread_models[2].a = all_approximations();
-  spread_models[2].a.process_noise = false;
-  spread_models[3].name = "all + (d)";
-  spread_models[3].a = all_approximations();
+  // (d) on the reference's model, with (a), and on all the approximations with each left out.
+  std::vector<Variant> spread_models;
+  const auto spread_model = [&](const char* name, auto&& set) {
+    Variant x{name, {}};
+    set(x.a);
+    spread_models.push_back(x);
+  };
+  spread_model("(d) pose spread", [](ModelApproximations&) {});
+  spread_model("(d) at the world's motion noise", [](ModelApproximations&) {});
+  spread_models.back().fp.motion_noise_scale = 1.0;
+  spread_model("(d) at half of it", [](ModelApproximations&) {});
+  spread_models.back().fp.motion_noise_scale = 0.5;
+  spread_model("(a)+(d)", [](ModelApproximations& a) { a.process_noise = true; });
+  spread_model("all + (d)", [](ModelApproximations& a) { a = all_approximations(); });
+  spread_model("all + (d) but (a)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.process_noise = false;
+  });
+  spread_model("all + (d) but (a) velocity prior", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.process_noise = false;
+    a.acceleration_noise_only = true;
+  });
+  spread_model("all + (d) but (a), (e)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.process_noise = a.exit_rate = false;
+  });
+  spread_model("all + (d), the world's motion noise", [](ModelApproximations& a) {
+    a = all_approximations();
+  });
+  spread_models.back().fp.motion_noise_scale = 1.0;
+  spread_model("all + (d) but (b, e)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.one_kicked_gaussian = a.exit_rate = false;
+  });
+  spread_model("all + (d) but (c)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.gate = false;
+  });
+  spread_model("all + (d) but (e1, e)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.kicks_during_rest = a.exit_rate = false;
+  });
+  spread_model("all + (d) but (e)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.exit_rate = false;
+  });
+  spread_model("all + (d) but (f)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.filter_order = false;
+  });
+  spread_model("all + (d) but (g)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.deferred_prediction = false;
+  });
+  spread_model("all + (d) but (h)", [](ModelApproximations& a) {
+    a = all_approximations();
+    a.kick_bound = false;
+  });
   std::vector<int> spread_near(spread_models.size()), spread_far(spread_models.size());
   int trials = 0, near = 0, far = 0, filter_near = 0, filter_far = 0, ref_near = 0, ref_far = 0;
   for (int i = 0; trials < 200; ++i) {
     const std::uint64_t seed = 77000 + 10 * static_cast<std::uint64_t>(i);
     std::vector<KickModelObserver> obs;
     for (const Variant& v : vs) obs.emplace_back(v.fp, wp, v.a);
-    // (d) on the reference's model, with (a), on all the approximations but (a), on all.
     std::vector<PoseSpread> spread(spread_models.size());
-    Rng spread_rng(seed + 99);
     for (std::size_t k = 0; k < spread.size(); ++k) {
-      for (int i = 0; i < kParticles; ++i) spread[k].obs.emplace_back(fp, wp, spread_models[k].a);
+      spread[k].rng = Rng(seed + 99);
+      for (int i = 0; i < kParticles; ++i)
+        spread[k].obs.emplace_back(spread_models[k].fp, wp, spread_models[k].a);
       spread[k].error.assign(kParticles, Pose{});
     }
     std::vector<bool> seen(vs.size(), false), alarm(vs.size(), false);
@@ -263,7 +318,8 @@ int measure_variants() {
           real_R.push_back(R);
         }
       }
-      for (PoseSpread& ps : spread) pose_spread_frame(ps, f, fp, wp, predicted, spread_rng);
+      for (std::size_t k = 0; k < spread.size(); ++k)
+        pose_spread_frame(spread[k], f, spread_models[k].fp, wp, predicted, spread[k].rng);
       for (std::size_t v = 0; v < vs.size(); ++v) {
         const bool all = vs[v].a.gate;
         obs[v].frame(f.after, f.kick_possible, predicted, all ? all_z : real_z,
