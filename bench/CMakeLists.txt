@@ -57,8 +57,9 @@ if(TARGET as_kick_trial)
   add_test(NAME KickTrace.ShortRun COMMAND kick_trace --trials 20)
   set_tests_properties(KickTrace.ShortRun PROPERTIES PASS_REGULAR_EXPRESSION
                        "frame 0 is the one before the kick.*far trials \\(95-150 cm when the conditions part\\) of the first 20: [1-9]")
-  # The variants of the reference observer (about 4 s): the table and its last line.
+  # The variants of the reference observer (about 11 s in the release build, so labelled slow):
+  # the table's first and last rows.
   add_test(NAME KickTrace.Variants COMMAND kick_trace --variants)
-  set_tests_properties(KickTrace.Variants PROPERTIES PASS_REGULAR_EXPRESSION
+  set_tests_properties(KickTrace.Variants PROPERTIES LABELS slow PASS_REGULAR_EXPRESSION
                        "reference \\(none\\) +[0-9]+ +[0-9]+.*all \\+ \\(d\\) +[0-9]+ +[0-9]+")
 endif()

@@ -102,8 +102,10 @@ std::vector<Variant> variants() {
   };
   add("reference (none)", [](ModelApproximations&) {});
   add("(a) process noise", [](ModelApproximations& a) { a.process_noise = true; });
-  add("(a1) noise on rolling only", [](ModelApproximations& a) { a.process_noise_rolling_only = true; });
-  add("(a2) noise on kicked only", [](ModelApproximations& a) { a.process_noise_kicked_only = true; });
+  add("(a1) noise on rolling only",
+      [](ModelApproximations& a) { a.process_noise_rolling_only = true; });
+  add("(a2) noise on kicked only",
+      [](ModelApproximations& a) { a.process_noise_kicked_only = true; });
   add("(a3) velocity prior only", [](ModelApproximations& a) { a.velocity_prior_only = true; });
   add("(a4) accel noise only", [](ModelApproximations& a) { a.acceleration_noise_only = true; });
   add("(b) one kicked Gaussian", [](ModelApproximations& a) { a.one_kicked_gaussian = true; });
@@ -116,14 +118,13 @@ std::vector<Variant> variants() {
   add("(g) deferred prediction", [](ModelApproximations& a) { a.deferred_prediction = true; });
   add("(h) kick bound", [](ModelApproximations& a) { a.kick_bound = true; });
   add("(a)+(b)", [](ModelApproximations& a) { a.process_noise = a.one_kicked_gaussian = true; });
-  add("(b)+(e1)", [](ModelApproximations& a) { a.one_kicked_gaussian = a.kicks_during_rest = true; });
+  add("(b)+(e1)",
+      [](ModelApproximations& a) { a.one_kicked_gaussian = a.kicks_during_rest = true; });
   add("(a)+(e1)", [](ModelApproximations& a) { a.process_noise = a.kicks_during_rest = true; });
-  add("(a3) + kick resets velocity", [](ModelApproximations& a) {
-    a.velocity_prior_only = a.kick_resets_velocity = true;
-  });
-  add("(a) + kick resets velocity", [](ModelApproximations& a) {
-    a.process_noise = a.kick_resets_velocity = true;
-  });
+  add("(a3) + kick resets velocity",
+      [](ModelApproximations& a) { a.velocity_prior_only = a.kick_resets_velocity = true; });
+  add("(a) + kick resets velocity",
+      [](ModelApproximations& a) { a.process_noise = a.kick_resets_velocity = true; });
   const auto with_fp = [&](const char* name, double velocity_prior_sd, double accel_sd) {
     ModelApproximations a;
     a.process_noise = true;
@@ -146,20 +147,38 @@ std::vector<Variant> variants() {
     all(a);
     a.kick_resets_velocity = true;
   });
-  add("all but (a)", [&](ModelApproximations& a) { all(a); a.process_noise = false; });
+  add("all but (a)", [&](ModelApproximations& a) {
+    all(a);
+    a.process_noise = false;
+  });
   add("all but (b, e)", [&](ModelApproximations& a) {
     all(a);
     a.one_kicked_gaussian = a.exit_rate = false;
   });
-  add("all but (c)", [&](ModelApproximations& a) { all(a); a.gate = false; });
+  add("all but (c)", [&](ModelApproximations& a) {
+    all(a);
+    a.gate = false;
+  });
   add("all but (e1, e)", [&](ModelApproximations& a) {
     all(a);
     a.kicks_during_rest = a.exit_rate = false;
   });
-  add("all but (e)", [&](ModelApproximations& a) { all(a); a.exit_rate = false; });
-  add("all but (f)", [&](ModelApproximations& a) { all(a); a.filter_order = false; });
-  add("all but (g)", [&](ModelApproximations& a) { all(a); a.deferred_prediction = false; });
-  add("all but (h)", [&](ModelApproximations& a) { all(a); a.kick_bound = false; });
+  add("all but (e)", [&](ModelApproximations& a) {
+    all(a);
+    a.exit_rate = false;
+  });
+  add("all but (f)", [&](ModelApproximations& a) {
+    all(a);
+    a.filter_order = false;
+  });
+  add("all but (g)", [&](ModelApproximations& a) {
+    all(a);
+    a.deferred_prediction = false;
+  });
+  add("all but (h)", [&](ModelApproximations& a) {
+    all(a);
+    a.kick_bound = false;
+  });
   return v;
 }
 
@@ -183,9 +202,9 @@ void pose_spread_frame(PoseSpread& ps, const KickFrame& f, const FilterParams& f
   const double scale = fp.motion_noise_scale;
   const double sd_along = scale * wp.odometry_along_sd_cm_per_m * std::sqrt(dist_m);
   const double sd_across = scale * wp.odometry_across_sd_cm_per_m * std::sqrt(dist_m);
-  const double sd_head = scale * std::hypot(wp.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
-                                            wp.odometry_turn_sd_per_rad *
-                                                std::sqrt(std::abs(odo.theta_rad)));
+  const double sd_head =
+      scale * std::hypot(wp.odometry_heading_sd_rad_per_m * std::sqrt(dist_m),
+                         wp.odometry_turn_sd_per_rad * std::sqrt(std::abs(odo.theta_rad)));
   const Pose truth = f.world.robot.pose;
   double total = 0.0, top = -std::numeric_limits<double>::infinity();
   for (KickModelObserver& o : ps.obs) top = std::max(top, o.log_evidence());
@@ -253,9 +272,8 @@ int measure_variants() {
     a = all_approximations();
     a.process_noise = a.exit_rate = false;
   });
-  spread_model("all + (d), the world's motion noise", [](ModelApproximations& a) {
-    a = all_approximations();
-  });
+  spread_model("all + (d), the world's motion noise",
+               [](ModelApproximations& a) { a = all_approximations(); });
   spread_models.back().fp.motion_noise_scale = 1.0;
   spread_model("all + (d) but (b, e)", [](ModelApproximations& a) {
     a = all_approximations();
@@ -406,7 +424,8 @@ int main(int argc, char** argv) {
   }
   if (help) {
     std::printf(
-        "usage: kick_trace [--trials N] [--variants]\n\nFrame by frame around a watched opponent kick from "
+        "usage: kick_trace [--trials N] [--variants]\n\nFrame by frame around a watched opponent "
+        "kick from "
         "95-150 cm (the premise test's trials): the ball filter's kicked share, v_b and kick "
         "bound next to the reference observer of the same detections (kick time unknown, the "
         "filter's kick prior, the true pose); then totals over the far trials of the first N "

@@ -103,8 +103,8 @@ KickModelObserver::KickModelObserver(const FilterParams& fp, const WorldParams& 
     : fp_(fp), wp_(wp), a_(a) {}
 
 void KickModelObserver::restart_at(Vec2 z_cm, const Eigen::Matrix2d& R, double kicked_share) {
-  Component rolling{false, std::log1p(-kicked_share), {z_cm.x, z_cm.y, 0.0, 0.0},
-                    Eigen::Matrix4d::Zero()};
+  Component rolling{
+      false, std::log1p(-kicked_share), {z_cm.x, z_cm.y, 0.0, 0.0}, Eigen::Matrix4d::Zero()};
   rolling.P.topLeftCorner<2, 2>() = R;
   if (a_.process_noise || a_.process_noise_rolling_only || a_.velocity_prior_only) {
     const double v = fp_.ball_initial_velocity_sd_cm_s;
@@ -135,8 +135,10 @@ void KickModelObserver::normalise() {
 // ones (and with exit_rate all rolling ones) are then merged into one per mode by moments.
 void KickModelObserver::kick_entries(double dt_s, bool kicks) {
   const double p = kicks ? 1.0 - std::exp(-fp_.ball_kick_rate_per_s * dt_s) : 0.0;
-  const double p_exit = a_.exit_rate ? 1.0 - std::exp(-fp_.ball_kicked_mode_exit_rate_per_s * dt_s)
-                                     : 0.0;
+  // The exit only with the merge: unmerged, every step would double the hypotheses.
+  const double p_exit = a_.exit_rate && a_.one_kicked_gaussian
+                            ? 1.0 - std::exp(-fp_.ball_kicked_mode_exit_rate_per_s * dt_s)
+                            : 0.0;
   const double kv = fp_.ball_kick_velocity_sd_cm_s * fp_.ball_kick_velocity_sd_cm_s;
   Eigen::Matrix4d impulse = Eigen::Matrix4d::Zero();
   impulse(2, 2) = impulse(3, 3) = kv;
@@ -281,7 +283,7 @@ void KickModelObserver::frame(int after, bool kick_possible, bool predicted,
   const bool kicks = (after >= 1 || a_.kicks_during_rest) && (!a_.kick_bound || kick_possible);
   step(pending_dt_s_, kicks);
   pending_dt_s_ = 0.0;
-  for (std::size_t k = 0; k < z_cm.size(); ++k) update(z_cm[k], R[k]);
+  for (std::size_t k = 0; k < std::min(z_cm.size(), R.size()); ++k) update(z_cm[k], R[k]);
 }
 
 Eigen::Vector2d KickModelObserver::more_probable_velocity_cm_s() const {

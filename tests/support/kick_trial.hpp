@@ -2,8 +2,10 @@
 // bench/kick_trace.cpp so both read the same trials: a robot walks to a resting ball while an
 // opponent standing at it kicks it after 1 s, the head on the ball (`watch`) or on the target goal
 // during the kick; and Bayesian reference observers of the same detections under the filter's own
-// kick prior (FilterParams' rate and velocity sd), to compare the filter's v_b with. Not
-// thread-safe per object; run_kick_trial is a pure function of its seed.
+// kick prior (FilterParams' rate and velocity sd), to compare the filter's v_b with, and the same
+// reference frame by frame with the filter's approximations added one at a time
+// (KickModelObserver, read by bench/kick_trace --variants). Not thread-safe per object;
+// run_kick_trial is a pure function of its seed.
 #pragma once
 
 #include <Eigen/Dense>
@@ -69,7 +71,8 @@ class KickObserver {
 
 // The filter's approximations, each of which a KickModelObserver can add to the reference's model
 // (all false: the reference, KickObserver kUnknown, computed frame by frame as a Gaussian sum), to
-// measure apart what each costs (docs/kick-far-2026-12-24.md, "Session 16: the gap measured apart").
+// measure apart what each costs (docs/kick-far-2026-12-24.md, "Session 16: the gap measured
+// apart").
 struct ModelApproximations {
   // (a) both modes' white-acceleration process noise (ball_accel_sd_cm_s2), and the rolling
   // mode's velocity prior at its start (ball_initial_velocity_sd_cm_s): the reference's rest has
@@ -189,7 +192,7 @@ struct KickFrame {
   const BallPoseFilter& filter;
   const OpponentView& view_before;  // the opponent view the frame's kick bound read
   bool kick_possible = false;
-  const FrameObservation& observation;  // all of the frame's detections, as the filter had them
+  const FrameObservation& observation;   // all of the frame's detections, as the filter had them
   const Detection* ball = nullptr;       // the real ball's detection, if any
   KickReading unknown_time, known_time;  // after the kick; default before it
 };

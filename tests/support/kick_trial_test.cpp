@@ -1,12 +1,13 @@
 // KickModelObserver against KickObserver: without approximations the frame-by-frame Gaussian sum
 // is the closed-form reference (what makes its variants in bench/kick_trace --variants a measure
 // of the approximations alone), and an approximation does change what it reads.
+#include "support/kick_trial.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "random/rng.hpp"
-#include "support/kick_trial.hpp"
 
 namespace activesense {
 namespace {
@@ -33,10 +34,13 @@ Readings read(std::uint64_t seed, bool kicked, ModelApproximations a) {
     std::vector<Vec2> z;
     std::vector<Eigen::Matrix2d> Rs;
     if (rng.uniform(0.0, 1.0) < 0.7) {
-      z.push_back({x_cm + std::sqrt(R(0, 0)) * rng.normal(), 30.0 + std::sqrt(R(1, 1)) * rng.normal()});
+      z.push_back(
+          {x_cm + std::sqrt(R(0, 0)) * rng.normal(), 30.0 + std::sqrt(R(1, 1)) * rng.normal()});
       Rs.push_back(R);
-      if (after <= 0) reference.at_rest(z[0], R);
-      else reference.after_kick(after, z[0], R);
+      if (after <= 0)
+        reference.at_rest(z[0], R);
+      else
+        reference.after_kick(after, z[0], R);
     }
     model.frame(after, true, !z.empty(), z, Rs);
     if (after >= 1) {
@@ -75,9 +79,9 @@ TEST(KickModelObserver, TheRollingModesVelocityStateIsAnApproximationThatReadsDi
     EXPECT_EQ(exact.rolling_velocity_sd_cm_s[0], 0.0);  // a ball at rest stays at rest
     EXPECT_GT(noisy.rolling_velocity_sd_cm_s[0], 1.0);
     for (std::size_t k = 0; k < exact.model.size(); ++k)
-      largest_difference = std::max(largest_difference,
-                                    std::abs(exact.model[k].kicked_probability -
-                                             noisy.model[k].kicked_probability));
+      largest_difference =
+          std::max(largest_difference,
+                   std::abs(exact.model[k].kicked_probability - noisy.model[k].kicked_probability));
   }
   EXPECT_GT(largest_difference, 0.01);
 }
