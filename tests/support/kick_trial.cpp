@@ -287,15 +287,8 @@ void KickModelObserver::frame(int after, bool kick_possible, bool predicted,
 }
 
 Eigen::Vector2d KickModelObserver::more_probable_velocity_cm_s() const {
-  double kicked = 0.0, rolling = 0.0;
-  Eigen::Vector2d v_kicked = Eigen::Vector2d::Zero(), v_rolling = Eigen::Vector2d::Zero();
-  for (const Component& c : c_) {
-    const double w = std::exp(c.log_w);
-    (c.kicked ? kicked : rolling) += w;
-    (c.kicked ? v_kicked : v_rolling) += w * c.m.tail<2>();
-  }
-  if (kicked > rolling) return v_kicked / kicked;
-  return rolling > 0.0 ? Eigen::Vector2d(v_rolling / rolling) : Eigen::Vector2d::Zero();
+  const KickReading r = reading();
+  return r.kicked_probability > 0.5 ? r.velocity_cm_s : r.rolling_velocity_cm_s;
 }
 
 double KickModelObserver::rolling_velocity_sd_cm_s() const {
@@ -331,6 +324,7 @@ KickReading KickModelObserver::reading() const {
   r.kicked_probability = kicked / total;
   if (kicked > 0.0) r.velocity_cm_s = v_kicked / kicked;
   if (rolling > 0.0) v_rolling /= rolling;
+  r.rolling_velocity_cm_s = v_rolling;
   // v_b's reading: the more probable mode's velocity.
   r.seen = r.kicked_probability > 0.5 ? r.velocity_cm_s.norm() > 100.0 : v_rolling.norm() > 100.0;
   r.seen_by_mean_velocity =

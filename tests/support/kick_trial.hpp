@@ -26,6 +26,8 @@ namespace activesense {
 struct KickReading {
   double kicked_probability = 0.0;
   Eigen::Vector2d velocity_cm_s = Eigen::Vector2d::Zero();
+  // The rolling (or resting) hypothesis' mean velocity, where an observer keeps one.
+  Eigen::Vector2d rolling_velocity_cm_s = Eigen::Vector2d::Zero();
   bool seen = false;
   // v_b's own reading instead: the posterior mean velocity over both hypotheses (the rest's is
   // 0) over 100 cm/s — stricter, since a kick just past even odds halves the speed.
