@@ -14,13 +14,14 @@ void Learner::store_arrivals(Clock::time_point now, bool timed_out) {
   // Thread CPU-clock reads are system calls here (two per drain, and most drains of a quiet
   // learner find nothing).
   if (arrived.empty()) return inbox_.recycle();
-  // A writer that does not send XCDR1 in this machine's byte order (another vendor, an XCDR2 data
-  // representation) is served by Cyclone's deserialiser, correct but slower: said, at doubling
-  // counts, so that a fleet of them does not go unnoticed.
+  // A sample the in-place reader cannot read (a writer that does not send XCDR1 in this machine's
+  // byte order, e.g. an XCDR2 data representation, or bytes not laid out as it expects) is served
+  // by Cyclone's deserialiser, correct but slower: said, at doubling counts, so that a fleet of
+  // such writers does not go unnoticed. tests/services/distributed_test.cpp reads this line.
   if (const std::size_t d = inbox_.deserialised(); d >= 2 * deserialised_logged_ && d > 0) {
     log(std::to_string(d) +
-        " episodes so far were not XCDR1 in this machine's byte order and were deserialised by "
-        "Cyclone (correct, slower: the in-place read applies to XCDR1 writers)");
+        " episodes so far could not be read in place (not XCDR1 in this machine's byte order, or "
+        "not laid out as the reader expects) and were deserialised by Cyclone (correct, slower)");
     deserialised_logged_ = d;
   }
   const double cpu0 = cpu_seconds(CLOCK_THREAD_CPUTIME_ID);
