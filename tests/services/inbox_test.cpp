@@ -85,6 +85,20 @@ void expect_whole(const Inbox::Arrival& a, std::vector<int>& seen) {
   EXPECT_EQ(v.rewards.back(), sent.rewards.back());
 }
 
+// The same for an arrival Cyclone deserialised into its pooled sample (not read in place): its
+// episode of its index, whole.
+void expect_whole_from_the_pool(const Inbox::Arrival& a, std::vector<int>& seen) {
+  ASSERT_TRUE(a.decoded.has_value());
+  ASSERT_TRUE(*a.decoded) << a.decoded->error();
+  const wire::EpisodeView& v = a.decoded->value();
+  ASSERT_LT(v.facts.episode_index, seen.size());
+  ++seen[v.facts.episode_index];
+  EXPECT_EQ(v.states.data(), a.sample.value.states._buffer) << "not Cyclone's deserialisation";
+  EXPECT_EQ(v.actions.size(), transitions_of(v.facts.episode_index));
+  EXPECT_EQ(v.states[v.states.size() - wire::kStateWidth],
+            static_cast<double>(v.facts.episode_index * 1000 + v.actions.size()));
+}
+
 struct Pair {
   std::unique_ptr<dds::Participant> in, out;
   explicit Pair(int domain) {
@@ -263,21 +277,10 @@ TEST(Inbox, ASampleGrownByAVeryLongEpisodeGivesItsArraysBackWhenRecycled) {
   EXPECT_LE(inbox.spare_array_bytes(), Inbox::kKeptArrayBytes)
       << "the spares still hold the long episodes' arrays";
   // The pool goes on: ordinary episodes after the long ones, into the same samples, come out whole.
-  for (std::uint64_t i = 0; i < 12; ++i) {
-    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w.write(m.msg));
-  }
-  ASSERT_TRUE(w.wait_for_acks(20.0));
+  write_ordinary(w, 12);
   std::vector<int> seen(12, 0);
-  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12, [&](const Inbox::Arrival& a) {
-    ASSERT_TRUE(a.decoded.has_value() && *a.decoded) << a.decoded->error();
-    const wire::EpisodeView& v = a.decoded->value();
-    ASSERT_LT(v.facts.episode_index, 12u);
-    ++seen[v.facts.episode_index];
-    EXPECT_EQ(v.actions.size(), transitions_of(v.facts.episode_index));
-    EXPECT_EQ(v.states[v.states.size() - wire::kStateWidth],
-              static_cast<double>(v.facts.episode_index * 1000 + v.actions.size()));
-  }));
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, 12,
+                          [&](const Inbox::Arrival& a) { expect_whole_from_the_pool(a, seen); }));
   for (int n : seen) EXPECT_EQ(n, 1);
 }
 
@@ -310,11 +313,7 @@ TEST(Inbox, ASampleGrownByAVeryLongIdGivesItBackWhenRecycled) {
         << "not deserialised into the pooled sample";
   }));
   EXPECT_EQ(inbox.deserialised(), 3u);
-  for (std::uint64_t i = 0; i < 3; ++i) {
-    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w.write(m.msg));
-  }
-  ASSERT_TRUE(w.wait_for_acks(20.0));
+  write_ordinary(w, 3);
   std::size_t largest = 0;  // the largest id buffer an ordinary episode landed in
   ASSERT_TRUE(collect_all(inbox, reader->get(), true, 3, [&](const Inbox::Arrival& a) {
     ASSERT_TRUE(a.decoded.has_value() && *a.decoded) << a.decoded->error();
@@ -336,24 +335,10 @@ TEST(Inbox, ASampleInAnotherEncodingIsDeserialisedByCycloneAndComesOutWhole) {
   Xcdr2Writer w(p);
   ASSERT_TRUE(w.ready()) << "the XCDR2 writer never matched the learner's reader";
   constexpr std::uint64_t kEpisodes = 12;
-  wire::EpisodeMessage m;
-  for (std::uint64_t i = 0; i < kEpisodes; ++i) {
-    encode_episode({"inbox", i, "w1", 0}, episode(i), m);
-    ASSERT_TRUE(w.write(m.msg));
-  }
-  ASSERT_TRUE(w.wait_for_acks(20.0));
+  write_ordinary(w, kEpisodes);
   std::vector<int> seen(kEpisodes, 0);
-  ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes, [&](const Inbox::Arrival& a) {
-    ASSERT_TRUE(a.decoded.has_value());
-    ASSERT_TRUE(*a.decoded) << a.decoded->error();
-    const wire::EpisodeView& v = a.decoded->value();
-    ASSERT_LT(v.facts.episode_index, kEpisodes);
-    ++seen[v.facts.episode_index];
-    EXPECT_EQ(v.states.data(), a.sample.value.states._buffer) << "not Cyclone's deserialisation";
-    EXPECT_EQ(v.actions.size(), transitions_of(v.facts.episode_index));
-    EXPECT_EQ(v.states[v.states.size() - wire::kStateWidth],
-              static_cast<double>(v.facts.episode_index * 1000 + v.actions.size()));
-  }));
+  ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes,
+                          [&](const Inbox::Arrival& a) { expect_whole_from_the_pool(a, seen); }));
   for (int n : seen) EXPECT_EQ(n, 1);
   EXPECT_EQ(inbox.deserialised(), kEpisodes);
 }
