@@ -203,6 +203,16 @@ bool collect_all(Inbox& inbox, dds_entity_t reader, bool timed_out, std::uint64_
   return all;
 }
 
+// Episodes 0..n-1 come out through the main thread's path, each once, whole and read in place.
+void expect_each_once_in_place(Inbox& inbox, dds_entity_t reader, bool timed_out,
+                               std::uint64_t n) {
+  std::vector<int> seen(n, 0);
+  ASSERT_TRUE(collect_all(inbox, reader, timed_out, n,
+                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
+  for (std::uint64_t i = 0; i < n; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
+  EXPECT_EQ(inbox.deserialised(), 0u);
+}
+
 TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   Pair p(kDomainReused);
   ASSERT_TRUE(p.in && p.out);
@@ -212,12 +222,8 @@ TEST(Inbox, EpisodesOfEveryLengthComeOutWholeThroughReusedSamples) {
   // More than the pool holds, so samples are reused many times over with other lengths.
   constexpr std::uint64_t kEpisodes = Inbox::kEpisodes * 2 + 7;
   write_episodes(p, kEpisodes, 1);
-  std::vector<int> seen(kEpisodes, 0);
   // The main thread's path: nothing woke it, so after a quiet look it takes from the reader.
-  ASSERT_TRUE(collect_all(inbox, reader->get(), true, kEpisodes,
-                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
-  for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
-  EXPECT_EQ(inbox.deserialised(), 0u);
+  expect_each_once_in_place(inbox, reader->get(), true, kEpisodes);
 }
 
 TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
@@ -236,11 +242,7 @@ TEST(Inbox, TheListenersTakeHandsOnEveryEpisodeWholeAndWakesTheMainThread) {
   write_episodes(p, kEpisodes, 1);
   // The first arrival after a quiet spell raised the wake-up.
   EXPECT_TRUE(ws->wait(10.0));
-  std::vector<int> seen(kEpisodes, 0);
-  ASSERT_TRUE(collect_all(inbox, reader->get(), false, kEpisodes,
-                          [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
-  for (std::uint64_t i = 0; i < kEpisodes; ++i) EXPECT_EQ(seen[i], 1) << "episode " << i;
-  EXPECT_EQ(inbox.deserialised(), 0u);
+  expect_each_once_in_place(inbox, reader->get(), false, kEpisodes);
 }
 
 // A sender of very long episodes cannot leave the pool's samples holding their arrays: a recycled
