@@ -204,8 +204,7 @@ bool collect_all(Inbox& inbox, dds_entity_t reader, bool timed_out, std::uint64_
 }
 
 // Episodes 0..n-1 come out through the main thread's path, each once, whole and read in place.
-void expect_each_once_in_place(Inbox& inbox, dds_entity_t reader, bool timed_out,
-                               std::uint64_t n) {
+void expect_each_once_in_place(Inbox& inbox, dds_entity_t reader, bool timed_out, std::uint64_t n) {
   std::vector<int> seen(n, 0);
   ASSERT_TRUE(collect_all(inbox, reader, timed_out, n,
                           [&](const Inbox::Arrival& a) { expect_whole(a, seen); }));
