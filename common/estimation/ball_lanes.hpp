@@ -29,14 +29,26 @@ struct RollingPrediction {
 struct Detected {
   double range_cm, cb, sb, range_var, across_var;
 };
+// The interacting-multiple-model step's transition probabilities over dt between the ball-motion
+// modes at rest, rolling and kicked (filter.hpp), and what entering a mode adds to the covariance:
+// a kick's impulse (column-major) to a ball kicked from rest or rolling, the velocity prior of a
+// push to a ball set rolling from rest.
+struct ModeTransitions {
+  double p_kick;  // at rest or rolling → kicked
+  double p_push;  // at rest → rolling
+  double p_stop;  // rolling → at rest
+  double p_exit;  // kicked → rolling
+  double kick_impulse[16];
+  double push_velocity_var;
+};
 
 // The kernels two particles at a time (SSE2, or NEON; the portable path)...
 namespace sse2 {
 void predict_mode(ModeLanes mode, const RollingPrediction& k);
 void innovate_mode(ModeLanes mode, PoseLanes pose, const Detected& z, InnovationLanes out);
 void correct_mode(ModeLanes mode, InnovationLanes in);
-void mix_modes(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
-               const double* impulse);
+void mix_modes(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_prob,
+               double* kick_prob, const ModeTransitions& t);
 }  // namespace sse2
 // ... and four at a time: defined only where the build compiles them (ACTIVESENSE_AVX_LANES), to be
 // called only where the CPU has AVX.
@@ -44,8 +56,8 @@ namespace avx {
 void predict_mode(ModeLanes mode, const RollingPrediction& k);
 void innovate_mode(ModeLanes mode, PoseLanes pose, const Detected& z, InnovationLanes out);
 void correct_mode(ModeLanes mode, InnovationLanes in);
-void mix_modes(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
-               const double* impulse);
+void mix_modes(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_prob,
+               double* kick_prob, const ModeTransitions& t);
 }  // namespace avx
 
 }  // namespace activesense::lanes

@@ -9,9 +9,9 @@ void innovate_mode(ModeLanes mode, PoseLanes pose, const Detected& z, Innovation
   innovate_over<Quad>(mode, pose, z, out);
 }
 void correct_mode(ModeLanes mode, InnovationLanes in) { correct_over<Quad>(mode, in); }
-void mix_modes(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
-               const double* impulse) {
-  mix_over<Quad>(rolling, kicked, kick_prob, p_kick, p_exit, impulse);
+void mix_modes(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_prob,
+               double* kick_prob, const ModeTransitions& t) {
+  mix_over<Quad>(rest, rolling, kicked, rest_prob, kick_prob, t);
 }
 
 }  // namespace activesense::lanes::avx

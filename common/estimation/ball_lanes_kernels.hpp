@@ -240,58 +240,98 @@ void correct_over(ModeLanes b, InnovationLanes in) {
   });
 }
 
-// The IMM restart of both modes over particles, in place: the rolling mode from a_r of itself
-// and 1 - a_r of the kicked one, the kicked mode from a_k of the rolling one and 1 - a_k of
-// itself on top of a_k times the kick's impulse; a mode is restarted only if it has a share to
-// restart. Each element is computed with the operations, in their order, of the Eigen moment
-// match it replaced (m = a m1 + (1 - a) m2, P = (base + a (P1 + d1 d1ᵀ)) + (1 - a) (P2 + d2 d2ᵀ),
-// base the zero matrix for the rolling mode), so results are bit for bit what they were.
+// The IMM restart of the three ball-motion modes over particles, in place (ModeTransitions):
+// each mode restarts from the moment-matched mixture of what flows into it, a mode only if it has
+// a share to restart. A ball entering "at rest" keeps its position and has velocity exactly 0
+// (the position block of the covariance only); one set rolling from rest gets the push's velocity
+// prior; one kicked from rest or rolling the kick's impulse. Each element is a sum over the source
+// modes in a fixed order (rest, rolling, kicked) of share × (P + entry + d dᵀ), so both widths
+// give the same bits.
 template <class Wide>
-void mix_over(ModeLanes rolling, ModeLanes kicked, double* kick_prob, double p_kick, double p_exit,
-              const double* impulse) {
-  double* const m1 = mean_of(rolling, 0);
-  double* const m2 = mean_of(kicked, 0);
-  double* const p1 = cov_of(rolling, 0);
-  double* const p2 = cov_of(kicked, 0);
+void mix_over(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_prob,
+              double* kick_prob, const ModeTransitions& t) {
+  double* const ms = mean_of(rest, 0);
+  double* const mr = mean_of(rolling, 0);
+  double* const mk = mean_of(kicked, 0);
+  double* const ps = cov_of(rest, 0);
+  double* const pr = cov_of(rolling, 0);
+  double* const pk = cov_of(kicked, 0);
   const std::size_t n = rolling.n;
-  double kick_impulse[16];  // a copy in registers, as in predict_mode
-  std::memcpy(kick_impulse, impulse, sizeof kick_impulse);
+  // Copies in registers, as in predict_mode.
+  double kick_impulse[16];
+  std::memcpy(kick_impulse, t.kick_impulse, sizeof kick_impulse);
+  const double p_kick = t.p_kick, p_exit = t.p_exit, push_var = t.push_velocity_var;
+  const double stay_unkicked = 1.0 - p_kick;
+  const double rest_to_rest = stay_unkicked * (1.0 - t.p_push);
+  const double rest_to_rolling = stay_unkicked * t.p_push;
+  const double rolling_to_rest = stay_unkicked * t.p_stop;
+  const double rolling_to_rolling = stay_unkicked * (1.0 - t.p_stop);
   over_particles<Wide>(rolling.n, [=]<class V>(int i) {
     const V zero = splat<V>(0.0), tiny = splat<V>(1e-300);
-    const V mu_k = load<V>(kick_prob + i), mu_r = 1.0 - mu_k;
-    const V to_r = mu_r * (1.0 - p_kick) + mu_k * p_exit;  // predicted rolling share
-    const V to_k = 1.0 - to_r;
-    const auto to_rolling = to_r > tiny;
-    const auto to_kicked = to_k > tiny;
-    // Of the rolling share, the part from rolling; of the kicked share, the part newly kicked.
-    const V a_r = to_rolling ? mu_r * (1.0 - p_kick) / to_r : zero;
-    const V a_k = to_kicked ? mu_r * p_kick / to_k : zero;
-    const V b_r = 1.0 - a_r, b_k = 1.0 - a_k;
-    V x1[4], x2[4], d1r[4], d2r[4], d1k[4], d2k[4];
+    const V mu_s = load<V>(rest_prob + i), mu_k = load<V>(kick_prob + i);
+    const V mu_r0 = (1.0 - mu_s) - mu_k;
+    const V mu_r = zero < mu_r0 ? mu_r0 : zero;  // rounding may leave it a hair below 0
+    // What flows from each mode into each, and each mode's predicted share.
+    const V f_ss = mu_s * rest_to_rest, f_sr = mu_s * rest_to_rolling, f_sk = mu_s * p_kick;
+    const V f_rs = mu_r * rolling_to_rest, f_rr = mu_r * rolling_to_rolling, f_rk = mu_r * p_kick;
+    const V f_kr = mu_k * p_exit, f_kk = mu_k * (1.0 - p_exit);
+    const V c_s = f_ss + f_rs, c_r = (f_sr + f_rr) + f_kr, c_k = (f_sk + f_rk) + f_kk;
+    const auto live_s = c_s > tiny, live_r = c_r > tiny, live_k = c_k > tiny;
+    // Of each mode's share, the part from each source (a lane without a share divides by 0;
+    // its lanes are discarded).
+    const V a_ss = f_ss / c_s, a_rs = f_rs / c_s;
+    const V a_sr = f_sr / c_r, a_rr = f_rr / c_r, a_kr = f_kr / c_r;
+    const V a_sk = f_sk / c_k, a_rk = f_rk / c_k, a_kk = f_kk / c_k;
+    V xs[4], xr[4], xk[4], ns[4], nr[4], nk[4];
     for (int r = 0; r < 4; ++r) {
-      x1[r] = load<V>(m1 + r * n + i);
-      x2[r] = load<V>(m2 + r * n + i);
-      const V mr = a_r * x1[r] + b_r * x2[r];
-      const V mk = a_k * x1[r] + b_k * x2[r];
-      d1r[r] = x1[r] - mr;
-      d2r[r] = x2[r] - mr;
-      d1k[r] = x1[r] - mk;
-      d2k[r] = x2[r] - mk;
-      store(m1 + r * n + i, to_rolling ? mr : x1[r]);
-      store(m2 + r * n + i, to_kicked ? mk : x2[r]);
+      xs[r] = load<V>(ms + r * n + i);
+      xr[r] = load<V>(mr + r * n + i);
+      xk[r] = load<V>(mk + r * n + i);
+      ns[r] = r < 2 ? a_ss * xs[r] + a_rs * xr[r] : zero;
+      nr[r] = (a_sr * xs[r] + a_rr * xr[r]) + a_kr * xk[r];
+      nk[r] = (a_sk * xs[r] + a_rk * xr[r]) + a_kk * xk[r];
+    }
+    // The deviations from each restarted mean; the rest's velocity is 0, so its deviations in
+    // velocity are the other modes' velocities, which do not enter its position block.
+    V dss[2], drs[2], dsr[4], drr[4], dkr[4], dsk[4], drk[4], dkk[4];
+    for (int r = 0; r < 4; ++r) {
+      if (r < 2) {
+        dss[r] = xs[r] - ns[r];
+        drs[r] = xr[r] - ns[r];
+      }
+      dsr[r] = xs[r] - nr[r];
+      drr[r] = xr[r] - nr[r];
+      dkr[r] = xk[r] - nr[r];
+      dsk[r] = xs[r] - nk[r];
+      drk[r] = xr[r] - nk[r];
+      dkk[r] = xk[r] - nk[r];
+    }
+    for (int r = 0; r < 4; ++r) {
+      store(ms + r * n + i, live_s ? ns[r] : xs[r]);
+      store(mr + r * n + i, live_r ? nr[r] : xr[r]);
+      store(mk + r * n + i, live_k ? nk[r] : xk[r]);
     }
     for (int c = 0; c < 4; ++c) {
       for (int r = 0; r < 4; ++r) {
         const std::size_t e = r + 4 * c;
-        const V q1 = load<V>(p1 + e * n + i), q2 = load<V>(p2 + e * n + i);
-        const V roll = (0.0 + a_r * (q1 + d1r[r] * d1r[c])) + b_r * (q2 + d2r[r] * d2r[c]);
-        const V kick =
-            (a_k * kick_impulse[e] + a_k * (q1 + d1k[r] * d1k[c])) + b_k * (q2 + d2k[r] * d2k[c]);
-        store(p1 + e * n + i, to_rolling ? roll : q1);
-        store(p2 + e * n + i, to_kicked ? kick : q2);
+        const V qs = load<V>(ps + e * n + i), qr = load<V>(pr + e * n + i);
+        const V qk = load<V>(pk + e * n + i);
+        const V s_rest =
+            (r < 2 && c < 2) ? a_ss * (qs + dss[r] * dss[c]) + a_rs * (qr + drs[r] * drs[c]) : zero;
+        const double push = (e == 10 || e == 15) ? push_var : 0.0;
+        const V s_roll = (a_sr * ((qs + push) + dsr[r] * dsr[c]) + a_rr * (qr + drr[r] * drr[c])) +
+                         a_kr * (qk + dkr[r] * dkr[c]);
+        const double kick = kick_impulse[e];
+        const V s_kick =
+            (a_sk * ((qs + kick) + dsk[r] * dsk[c]) + a_rk * ((qr + kick) + drk[r] * drk[c])) +
+            a_kk * (qk + dkk[r] * dkk[c]);
+        store(ps + e * n + i, live_s ? s_rest : qs);
+        store(pr + e * n + i, live_r ? s_roll : qr);
+        store(pk + e * n + i, live_k ? s_kick : qk);
       }
     }
-    store(kick_prob + i, to_k);
+    store(rest_prob + i, c_s);
+    store(kick_prob + i, c_k);
   });
 }
 

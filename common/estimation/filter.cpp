@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numeric>
 
 namespace activesense {
@@ -12,6 +13,13 @@ namespace {
 constexpr double kTwoPi = 2.0 * kPi;
 // The ball gate counts a mode only above this share of its particle (see ball_update).
 constexpr double kGateMinModeShare = 1e-3;
+// The at-rest mode's share of a ball the filter starts from one detection, or from none, or a
+// held one: the world's ball starts at rest, but a ball first seen may be rolling; even odds, and
+// the detections decide within a few frames. A ball re-acquired after repeated rejections is not
+// where it was: likely kicked, else as likely still rolling as at rest.
+constexpr double kUnseenRestShare = 0.5;
+constexpr double kReacquiredKickedShare = 0.5;
+constexpr double kReacquiredRestShare = 0.25;
 
 // cos and sin of a small angle by their Taylor series (exact to 1e-12 below 0.05 rad).
 void small_sincos(double a, double& c, double& s) {
@@ -52,15 +60,26 @@ void correct_mode(bool avx, BallModeArrays& mode, BallInnovations& in) {
   (void)avx;
   lanes::sse2::correct_mode(mode.lanes(), in.lanes());
 }
-void mix_modes(bool avx, BallModeArrays& rolling, BallModeArrays& kicked, double* kick_prob,
-               double p_kick, double p_exit, const double* impulse) {
+void mix_modes(bool avx, BallModeArrays& rest, BallModeArrays& rolling, BallModeArrays& kicked,
+               double* rest_prob, double* kick_prob, const lanes::ModeTransitions& t) {
 #if ACTIVESENSE_AVX_LANES
   if (avx)
-    return lanes::avx::mix_modes(rolling.lanes(), kicked.lanes(), kick_prob, p_kick, p_exit,
-                                 impulse);
+    return lanes::avx::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob,
+                                 kick_prob, t);
 #endif
   (void)avx;
-  lanes::sse2::mix_modes(rolling.lanes(), kicked.lanes(), kick_prob, p_kick, p_exit, impulse);
+  lanes::sse2::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob, kick_prob, t);
+}
+
+// A copy of `mode` as the at-rest mode holds it: the same positions, velocity exactly 0 and no
+// velocity covariance.
+void at_rest_from(const BallModeArrays& mode, BallModeArrays& rest) {
+  rest = mode;
+  for (int k : {2, 3}) std::fill(rest.mean(k), rest.mean(k) + rest.size(), 0.0);
+  for (int e = 0; e < 16; ++e) {
+    if (e % 4 < 2 && e / 4 < 2) continue;
+    std::fill(rest.cov(e), rest.cov(e) + rest.size(), 0.0);
+  }
 }
 
 // Adds w (P + (m - mu)(m - mu)ᵀ) to `acc`: one component of a moment match. Left to Eigen, whose
@@ -112,7 +131,7 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
   ball_held_ = false;
   ball_rejections_ = 0;
   if (first_ball != nullptr) {
-    reset_ball_from(*first_ball, 0.0);
+    reset_ball_from(*first_ball, 0.0, kUnseenRestShare);
   } else {
     // No detection: the ball is somewhere on the field.
     const double pos_var =
@@ -126,12 +145,14 @@ void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng)
     if (kicking()) {
       kick_ = ball_;
       kick_prob_.assign(n, 0.0);
+      at_rest_from(ball_, rest_);
+      rest_prob_.assign(n, kUnseenRestShare);
     }
   }
   refresh_mean();
 }
 
-void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share) {
+void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share, double rest_share) {
   const double vel_var =
       params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
   const double range_var =
@@ -153,6 +174,8 @@ void BallPoseFilter::reset_ball_from(const Detection& d, double kicked_share) {
     kick_ = ball_;
     for (int i = 0; i < particle_count(); ++i) kick_.cov(10)[i] = kick_.cov(15)[i] = kick_var;
     kick_prob_.assign(particle_count(), kicked_share);
+    at_rest_from(ball_, rest_);
+    rest_prob_.assign(particle_count(), rest_share);
   }
   ball_rejections_ = 0;
 }
@@ -208,7 +231,10 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       ball_.set_mean(i, {x_[i] + world_.grab_window_ahead_cm * cos_th_[i],
                          y_[i] + world_.grab_window_ahead_cm * sin_th_[i], 0.0, 0.0});
     }
-    if (kicking()) kick_.copy_means_from(ball_);
+    if (kicking()) {
+      kick_.copy_means_from(ball_);
+      rest_.copy_means_from(ball_);
+    }
   } else {
     const double q = params_.ball_accel_sd_cm_s2 * params_.ball_accel_sd_cm_s2;
     const double q4 = q * dt * dt * dt * dt / 4.0;
@@ -291,28 +317,35 @@ void BallPoseFilter::apply_motion(Rng& rng) {
           mode->set(i, m, P);
         }
       }
-      const ModeMixing mixing = mode_mixing(dt);
-      mix_modes(avx_lanes_, ball_, kick_, kick_prob_.data(), mixing.p_kick, mixing.p_exit,
-                mixing.impulse);
+      // The at-rest mode is not predicted: it stays where it is, exactly.
+      mix_modes(avx_lanes_, rest_, ball_, kick_, rest_prob_.data(), kick_prob_.data(),
+                mode_transitions(dt));
     }
   }
   pending_ = {};
   pending_dist_cm_ = pending_turn_rad_ = pending_dt_s_ = 0.0;
 }
 
-BallPoseFilter::ModeMixing BallPoseFilter::mode_mixing(double dt_s) const {
-  // The interacting-multiple-model step over dt_s: a rolling ball is kicked at the kick rate (its
-  // velocity gets the kick's prior, the position the displacement of a kick at a uniform moment
-  // within dt_s), a kicked ball is taken for a rolling one again at the exit rate; each mode then
-  // restarts from the mixture of what flows into it, moment-matched (mix_modes).
-  ModeMixing m;
-  m.p_kick = kick_possible_ ? 1.0 - std::exp(-params_.ball_kick_rate_per_s * dt_s) : 0.0;
-  m.p_exit = 1.0 - std::exp(-params_.ball_kicked_mode_exit_rate_per_s * dt_s);
+lanes::ModeTransitions BallPoseFilter::mode_transitions(double dt_s) const {
+  // The interacting-multiple-model step over dt_s: a ball at rest or rolling is kicked at the kick
+  // rate (its velocity gets the kick's prior, the position the displacement of a kick at a uniform
+  // moment within dt_s); a ball at rest is set rolling at the push rate (with the push's velocity
+  // prior), a rolling one comes to rest at the stop rate, a kicked one is taken for a rolling one
+  // again at the exit rate (never straight for one at rest: it has to slow down first); each mode
+  // then restarts from the mixture of what flows into it, moment-matched (mix_modes).
+  const auto within = [dt_s](double rate_per_s) { return 1.0 - std::exp(-rate_per_s * dt_s); };
+  lanes::ModeTransitions t{};
+  t.p_kick = kick_possible_ ? within(params_.ball_kick_rate_per_s) : 0.0;
+  t.p_push = within(params_.ball_rest_push_rate_per_s);
+  t.p_stop = within(params_.ball_rolling_stop_rate_per_s);
+  t.p_exit = within(params_.ball_kicked_mode_exit_rate_per_s);
   const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
-  m.impulse[0] = m.impulse[5] = kv * dt_s * dt_s / 3.0;
-  m.impulse[8] = m.impulse[2] = m.impulse[13] = m.impulse[7] = kv * dt_s / 2.0;
-  m.impulse[10] = m.impulse[15] = kv;
-  return m;
+  t.kick_impulse[0] = t.kick_impulse[5] = kv * dt_s * dt_s / 3.0;
+  t.kick_impulse[8] = t.kick_impulse[2] = t.kick_impulse[13] = t.kick_impulse[7] = kv * dt_s / 2.0;
+  t.kick_impulse[10] = t.kick_impulse[15] = kv;
+  t.push_velocity_var =
+      params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
+  return t;
 }
 
 void BallPoseFilter::flush(Rng& rng) {
@@ -364,6 +397,8 @@ void BallPoseFilter::ball_update(const Detection& d) {
   if (with_kicked_mode) {
     kick_innov_.resize(n);
     innovate_mode(avx_lanes_, kick_, pose, z, kick_innov_);
+    rest_innov_.resize(n);
+    innovate_mode(avx_lanes_, rest_, pose, z, rest_innov_);
   }
   // The gate reads normalised weights: a landmark update earlier in this frame leaves them
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
@@ -371,12 +406,14 @@ void BallPoseFilter::ball_update(const Detection& d) {
   for (int i = 0; i < n; ++i) {
     double d2 = innov_.d2()[i];
     if (with_kicked_mode) {
-      // A detection either mode explains is not an outlier, but only a mode the particle believes
+      // A detection any mode explains is not an outlier, but only a mode the particle believes
       // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
       // expected, or every detection went against it) and would widen the gate for every outlier.
-      const double kicked_share = kick_prob_[i];
+      // The shares sum to 1, so at least one mode counts.
+      const double kicked_share = kick_prob_[i], rest_share = rest_prob_[i];
+      if (rolling_share(i) < kGateMinModeShare) d2 = std::numeric_limits<double>::infinity();
       if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov_.d2()[i]);
-      if (1.0 - kicked_share < kGateMinModeShare) d2 = kick_innov_.d2()[i];
+      if (rest_share >= kGateMinModeShare) d2 = std::min(d2, rest_innov_.d2()[i]);
     }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
@@ -385,7 +422,7 @@ void BallPoseFilter::ball_update(const Detection& d) {
     // An outlier, or a ball no mode expected there: after repeated rejections re-acquire it,
     // likely kicked (with the kicked mode) since it is not where it was.
     if (++ball_rejections_ >= params_.ball_reacquire_after_rejections)
-      reset_ball_from(d, with_kicked_mode ? 0.5 : 0.0);
+      reset_ball_from(d, with_kicked_mode ? kReacquiredKickedShare : 0.0, kReacquiredRestShare);
     return;
   }
   ball_rejections_ = 0;
@@ -397,11 +434,18 @@ void BallPoseFilter::ball_update(const Detection& d) {
   }
   likelihoods(kick_innov_, n);
   correct_mode(avx_lanes_, kick_, kick_innov_);
+  likelihoods(rest_innov_, n);
+  // The at-rest mode's velocity has no covariance, so its gain leaves the velocity at exactly 0.
+  correct_mode(avx_lanes_, rest_, rest_innov_);
   for (int i = 0; i < n; ++i) {
-    const double pr = (1.0 - kick_prob_[i]) * innov_.lik()[i];
+    const double ps = rest_prob_[i] * rest_innov_.lik()[i];
+    const double pr = rolling_share(i) * innov_.lik()[i];
     const double pk = kick_prob_[i] * kick_innov_.lik()[i];
-    const double total = pr + pk;
-    if (total > 0.0) kick_prob_[i] = pk / total;
+    const double total = (ps + pr) + pk;
+    if (total > 0.0) {
+      kick_prob_[i] = pk / total;
+      rest_prob_[i] = ps / total;
+    }
     w_[i] *= total + 1e-300;
   }
 }
@@ -468,6 +512,8 @@ void BallPoseFilter::normalise_and_maybe_resample(Rng& rng) {
   if (kicking()) {
     kick_.gather(scratch_idx_, scratch_modes_);
     gather(kick_prob_, scratch_w_);
+    rest_.gather(scratch_idx_, scratch_modes_);
+    gather(rest_prob_, scratch_w_);
   }
   std::fill(w_.begin(), w_.end(), step);
   refresh_mean();
@@ -488,6 +534,7 @@ void BallPoseFilter::refresh_mean() {
   const std::size_t n = particle_count();
   const double* const rolling = ball_.mean(0);
   const double* const kicked = kicking() ? kick_.mean(0) : rolling;
+  const double* const at_rest = kicking() ? rest_.mean(0) : rolling;
   const double fastest_push2 = our_fastest_push_cm_s_ * our_fastest_push_cm_s_;
   const auto is_fast = [&](const double* mode, int i) {
     const double vx = mode[2 * n + i], vy = mode[3 * n + i];
@@ -499,10 +546,17 @@ void BallPoseFilter::refresh_mean() {
     my += w * y_[i];
     mc += w * cos_th_[i];
     ms += w * sin_th_[i];
-    // The estimate follows each particle's more probable mode: a resting ball's estimate is not
-    // stirred by the small kicked share every detection keeps (it did stir the approach: legs
-    // touched the ball twice as often), and a believed kick shows its full speed at once.
-    const double* const b = (kicking() && kick_prob_[i] > 0.5 ? kicked : rolling) + i;
+    // The estimate follows each particle's more probable mode, kicked against not kicked and then
+    // at rest against rolling: a resting ball's estimate is not stirred by the small kicked share
+    // every detection keeps (it did stir the approach: legs touched the ball twice as often), and
+    // a believed kick shows its full speed at once.
+    const double* b = rolling + i;
+    if (kicking()) {
+      if (kick_prob_[i] > 0.5)
+        b = kicked + i;
+      else if (rest_prob_[i] >= rolling_share(i))
+        b = at_rest + i;
+    }
     // Averaged in each particle's own frame: the controllers, the head and the features read the
     // ball relative to the robot, and field-frame means over particles whose headings spread by σ
     // shorten it by about exp(−σ²/2) (6 % at the initial 20°: 9 cm at 1.5 m, and as much of a
@@ -514,8 +568,7 @@ void BallPoseFilter::refresh_mean() {
     bvx += w * (c * b[2 * n] + s * b[3 * n]);
     bvy += w * (c * b[3 * n] - s * b[2 * n]);
     if (kicking())
-      fast +=
-          w * ((1.0 - kick_prob_[i]) * is_fast(rolling, i) + kick_prob_[i] * is_fast(kicked, i));
+      fast += w * (rolling_share(i) * is_fast(rolling, i) + kick_prob_[i] * is_fast(kicked, i));
   }
   fast_ball_share_ = fast;
   mean_pose_ = {mx, my, std::atan2(ms, mc)};
@@ -536,6 +589,8 @@ void BallPoseFilter::on_grabbed(Rng& rng) {
   if (kicking()) {
     kick_ = ball_;
     kick_prob_.assign(particle_count(), 0.0);
+    at_rest_from(ball_, rest_);
+    rest_prob_.assign(particle_count(), kUnseenRestShare);
   }
   refresh_mean();
 }
@@ -550,7 +605,7 @@ void BallPoseFilter::on_released() { ball_held_ = false; }
 
 void BallPoseFilter::on_grab_missed() {
   const double v = params_.ball_grab_missed_sd_cm * params_.ball_grab_missed_sd_cm;
-  for (BallModeArrays* mode : {&ball_, &kick_}) {
+  for (BallModeArrays* mode : {&ball_, &kick_, &rest_}) {
     for (int i = 0; i < mode->size(); ++i) {
       mode->cov(0)[i] += v;
       mode->cov(5)[i] += v;
@@ -560,14 +615,16 @@ void BallPoseFilter::on_grab_missed() {
 
 Eigen::Vector4d BallPoseFilter::ball_mean(int i) const {
   if (!kicking()) return ball_.mean_of(i);
-  return (1.0 - kick_prob_[i]) * ball_.mean_of(i) + kick_prob_[i] * kick_.mean_of(i);
+  return (rest_prob_[i] * rest_.mean_of(i) + rolling_share(i) * ball_.mean_of(i)) +
+         kick_prob_[i] * kick_.mean_of(i);
 }
 
 Eigen::Matrix4d BallPoseFilter::ball_cov(int i) const {
   if (!kicking()) return ball_.cov_of(i);
   const Eigen::Vector4d mu = ball_mean(i);
   Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-  add_moment(P, 1.0 - kick_prob_[i], ball_.mean_of(i), ball_.cov_of(i), mu);
+  add_moment(P, rest_prob_[i], rest_.mean_of(i), rest_.cov_of(i), mu);
+  add_moment(P, rolling_share(i), ball_.mean_of(i), ball_.cov_of(i), mu);
   add_moment(P, kick_prob_[i], kick_.mean_of(i), kick_.cov_of(i), mu);
   return P;
 }
@@ -634,7 +691,8 @@ Entropies BallPoseFilter::entropies(Rng& rng) {
       cov += w * (mode.position_cov_of(i) + d * d.transpose());
     };
     for (int i = 0; i < n; ++i) {
-      add(w_[i] * (1.0 - kick_prob_[i]), ball_, i);
+      add(w_[i] * rest_prob_[i], rest_, i);
+      add(w_[i] * rolling_share(i), ball_, i);
       add(w_[i] * kick_prob_[i], kick_, i);
     }
   } else {

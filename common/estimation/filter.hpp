@@ -1,18 +1,22 @@
 // The state estimator: a Rao-Blackwellised particle filter. Particles over the robot pose (kept in
 // contiguous arrays), each with a multi-model Kalman filter over the ball (x, y, vx, vy in field
-// coordinates): an interacting-multiple-model pair of the ball-motion modes "rolling" (at rest is
-// its zero-speed case: deceleration as in the world, wall bounces) and "kicked" (entered with a
-// wide velocity prior at the kick rate), with the kicked mode's probability per particle; both
-// modes compete on every ball detection, so a kick is taken up within a few frames of being seen.
-// "Grabbed" is the held state the world announces. Without an opponent only the rolling mode runs.
-// It reads only odometry and detections (never the world's truth), and hands the controllers the
-// mean estimates and the augmented state's entropies H_r, H_b, H_θg in nats.
+// coordinates). Without an opponent only the "rolling" mode runs (deceleration as in the world,
+// wall bounces; a ball at rest is its zero-speed case). With one, an interacting multiple model of
+// three ball-motion modes per particle, with their probabilities: "at rest" (velocity exactly 0,
+// no process noise: a ball lying still gets no apparent velocity from its detections' noise, which
+// hid a kick's first steps), "rolling", and "kicked" (entered from rest or rolling with a wide
+// velocity prior at the kick rate); rest is left by a push to rolling, rolling comes to rest, a
+// kicked ball is taken for a rolling one again (ModeTransitions). All modes compete on every ball
+// detection, so a kick is taken up within a few frames of being seen. "Grabbed" is the held state
+// the world announces. It reads only odometry and detections (never the world's truth), and hands
+// the controllers the mean estimates and the augmented state's entropies H_r, H_b, H_θg in nats.
 // Motion updates are deferred: odometry is accumulated and applied to the particles only when a
 // detection, a decision or an event needs them (the mean estimate composes the pending motion),
 // which keeps frames without detections cheap. Not thread-safe; one filter per episode.
 #pragma once
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -103,6 +107,7 @@ class BallPoseFilter {
   Eigen::Vector4d ball_mean(int i) const;
   Eigen::Matrix4d ball_cov(int i) const;
   double kicked_probability(int i) const { return kicking() ? kick_prob_[i] : 0.0; }
+  double at_rest_probability(int i) const { return kicking() ? rest_prob_[i] : 0.0; }
   // The kicked mode's own mean (with the kicked mode; the rolling mode's without).
   Eigen::Vector4d kicked_mode_mean(int i) const {
     return kicking() ? kick_.mean_of(i) : ball_.mean_of(i);
@@ -113,18 +118,16 @@ class BallPoseFilter {
   void ball_update(const Detection& d);
   void landmark_update(const Detection& d);
   void normalise_and_maybe_resample(Rng& rng);
-  // kicked_share: the kicked mode's probability afterwards (with the kicked mode).
-  void reset_ball_from(const Detection& d, double kicked_share);
+  // kicked_share, rest_share: the kicked and at-rest modes' probabilities afterwards (with the
+  // kicked mode).
+  void reset_ball_from(const Detection& d, double kicked_share, double rest_share);
   void refresh_mean();
   void set_heading(int i, double theta_rad);
-  // The IMM step's transition probabilities and the kick's impulse (column-major) over dt_s, and
-  // every particle's restart of both modes with them (mix_modes in filter.cpp).
-  struct ModeMixing {
-    double p_kick = 0.0, p_exit = 0.0;
-    double impulse[16] = {};
-  };
-  ModeMixing mode_mixing(double dt_s) const;
+  // The IMM step's transition probabilities over dt_s (mix_modes in filter.cpp).
+  lanes::ModeTransitions mode_transitions(double dt_s) const;
   bool kicking() const { return kicking_; }
+  // The rolling mode's share of particle i (with the kicked mode): what the other two leave.
+  double rolling_share(int i) const { return std::max(0.0, (1.0 - rest_prob_[i]) - kick_prob_[i]); }
 
   const WorldParams& world_;
   FilterParams params_;
@@ -137,9 +140,10 @@ class BallPoseFilter {
   std::vector<double> x_, y_, th_, w_;
   std::vector<double> cos_th_, sin_th_;  // cached cos/sin of th_, kept in step with it
   BallModeArrays ball_;                  // the rolling mode's Kalman filter per particle
-  // The kicked mode per particle (only with a kick rate): its Kalman filter and probability.
-  BallModeArrays kick_;
-  std::vector<double> kick_prob_;
+  // The kicked and at-rest modes per particle (only with a kick rate): their Kalman filters and
+  // probabilities (the at-rest mode's velocity and its covariance are exactly 0).
+  BallModeArrays kick_, rest_;
+  std::vector<double> kick_prob_, rest_prob_;
   // Deferred motion since the last flush.
   Pose pending_;
   double pending_dist_cm_ = 0.0;
@@ -157,7 +161,7 @@ class BallPoseFilter {
   std::vector<double> scratch_modes_;
   std::vector<std::uint64_t> scratch_keys_;
   std::vector<int> scratch_idx_;
-  BallInnovations innov_, kick_innov_;  // the rolling mode's and the kicked mode's
+  BallInnovations innov_, kick_innov_, rest_innov_;  // the rolling, kicked and at-rest modes'.
 };
 
 }  // namespace activesense

@@ -35,6 +35,11 @@ struct FilterParams {
   double ball_kick_rate_per_s = 1.0;
   double ball_kick_velocity_sd_cm_s = 150.0;
   double ball_kicked_mode_exit_rate_per_s = 0.2;
+  // The at-rest mode, run with the kicked one: how often a ball lying still is taken to be set
+  // rolling (by our robot's push; it gets ball_initial_velocity_sd_cm_s as its velocity prior),
+  // and how often a rolling ball to have come to rest.
+  double ball_rest_push_rate_per_s = 0.5;
+  double ball_rolling_stop_rate_per_s = 0.5;
   // The opponent kicks only at the ball: kicks are expected only while it may be this close to it
   // (centres: the world's opponent kicks once its nose, 14 cm ahead of its centre, is within 6 cm
   // of the ball's, plus the 0.7 cm it walks in a frame). The detections' noise is in the bound it
@@ -72,6 +77,10 @@ void for_each_filter_param(P& p, F&& f) {
   // never left would absorb every particle's ball (use ball_kick_rate_per_s 0 to turn it off).
   f("ball_kick_velocity_sd_cm_s", p.ball_kick_velocity_sd_cm_s, 1.0, 10000.0);
   f("ball_kicked_mode_exit_rate_per_s", p.ball_kicked_mode_exit_rate_per_s, 0.001, 1000.0);
+  // A push rate of 0 would make the at-rest mode a trap (a rolling ball stopping there could only
+  // leave it by a kick); a stop rate of 0 leaves it to the balls first seen at rest.
+  f("ball_rest_push_rate_per_s", p.ball_rest_push_rate_per_s, 0.001, 1000.0);
+  f("ball_rolling_stop_rate_per_s", p.ball_rolling_stop_rate_per_s, 0.0, 1000.0);
   f("ball_kick_possible_within_cm", p.ball_kick_possible_within_cm, 0.0, 10000.0);
 }
 

@@ -102,8 +102,12 @@ void measure(const std::string& trace, const EpisodeResult& result, const WorldP
       // (walking pushes are capped at it, a missed grab nudges it slower, our kick ends the
       // episode), so a faster ball into our legs can only be the opponent's kick, which must
       // bounce off us, not end the episode.
+      // The world rolls the ball (friction) before it meets the legs, so the speed it arrives at is
+      // that frame's less one frame's slowing: a ball trapped between the two robots arrived at
+      // 29.87 cm/s from 30.54 before (the limit is 30.50), the world's "walking into it".
       const auto& b = frames[frames.size() - 2];
-      const double speed = vec(b["true_ball_velocity"]).norm();
+      const double speed = std::max(
+          0.0, vec(b["true_ball_velocity"]).norm() - wp.ball_deceleration_cm_s2 * wp.frame_dt_s());
       const double our_fastest_push_cm_s =
           std::hypot(wp.max_forward_cm_s, wp.max_sideways_cm_s) * wp.body_push_speed_ratio;
       if (speed > our_fastest_push_cm_s) ++m.fast_ball_leg_failures;

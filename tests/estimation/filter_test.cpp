@@ -6,12 +6,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <functional>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
+#include <vector>
 
 #include "control/controllers.hpp"
 
@@ -265,9 +267,9 @@ TEST(BallKalmanFilter, ABallMeetingTheWalkingBodyBouncesRelativeToIt) {
 // from the first frame after two more in which the kicked mode's share passes 0.15 the ball goes
 // unseen, and the filter predicts alone for the rest of 45 frames.
 struct KickAtTheBody {
-  double share_when_blind = -1.0;        // the kicked mode's share when the ball went unseen
-  Eigen::Vector4d kicked_when_blind{};   // its mean then (x, y, vx, vy)
-  Eigen::Vector4d kicked_at_end{};       // and after the blind frames
+  double share_when_blind = -1.0;       // the kicked mode's share when the ball went unseen
+  Eigen::Vector4d kicked_when_blind{};  // its mean then (x, y, vx, vy)
+  Eigen::Vector4d kicked_at_end{};      // and after the blind frames
   Vec2 world_ball_cm{}, world_ball_velocity_cm_s{};
 };
 
@@ -394,6 +396,94 @@ TEST(BallKalmanFilter, TheBallRelativeToTheRobotIsNotShortenedByAnUnsureHeading)
   }
 }
 
+// The at-rest mode (with the opponent): a standing robot watches a ball lying still 120 cm ahead,
+// then, in the second run, the ball is set rolling at our push's pace. Returns the estimated speed
+// and the particles' mean at-rest share after each frame.
+struct RestAndPush {
+  std::vector<double> speed_cm_s, rest_share;
+  double position_error_cm = 0.0;  // at the end
+};
+RestAndPush watch_rest_then_push(std::uint64_t seed, double push_speed_cm_s, double range_cm) {
+  WorldParams world;
+  world.false_positive_probability = 0.0;
+  const FieldGeometry field = make_field_geometry(world);
+  World w;
+  w.robot.pose = {-100, 0, 0};
+  w.ball.position_cm = {-100 + range_cm, 0};
+  Rng world_rng(seed), filter_rng(seed + 1);
+  BallPoseFilter pf(world, FilterParams{}, field, /*opponent_plays=*/true);
+  const Detection first{ObjectId::kBall, range_cm, 0.0};
+  pf.reset(w.robot.pose, &first, filter_rng);
+  pf.set_kick_possible(false);  // no opponent near: the ball rests or rolls
+  RestAndPush out;
+  for (int frame = 0; frame < 150; ++frame) {
+    if (frame == 60) w.ball.velocity_cm_s = {0.0, push_speed_cm_s};
+    const HeadCommand h = head_command(SensingAction::kLookAtBall, pf.estimate(), field, world);
+    Commands c;
+    c.target_pan_rad = h.pan_rad;
+    c.tilt_rad = h.tilt_rad;
+    c.head_tracks_ball = h.tracks_ball;
+    const FrameResult r = step(w, world, field, c, world_rng);
+    pf.update(r.observation, filter_rng);
+    pf.flush(filter_rng);
+    double share = 0.0;
+    for (int i = 0; i < pf.particle_count(); ++i)
+      share += pf.particle_weight(i) * pf.at_rest_probability(i);
+    out.speed_cm_s.push_back(pf.estimate().ball_velocity_cm_s.norm());
+    out.rest_share.push_back(share);
+  }
+  out.position_error_cm = (pf.estimate().ball_cm - w.ball.position_cm).norm();
+  return out;
+}
+
+// Measured over seeds 1-20, no kick expected: from 1 s of watching on, the estimate of a ball
+// lying still 50 cm ahead reads exactly 0 cm/s in 2,326 of the 2,400 frames (96.9 %; the rest are
+// single noisy detections the rolling mode takes up for a frame or two), the mean at-rest share
+// 0.80. Without the at-rest mode a frame read 0 only by chance: the rolling mode fitted the
+// detections' noise with an apparent velocity (sd 6.6-8 cm/s, docs/kick-far-2026-12-24.md), and
+// took part of a kick's first steps for it.
+TEST(BallModes, ABallLyingStillReadsExactlyZeroSpeed) {
+  int frames = 0, still_frames = 0;
+  double share = 0.0;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    const RestAndPush r = watch_rest_then_push(seed, 0.0, 50.0);
+    for (int frame = 30; frame < 150; ++frame) {
+      ++frames;
+      still_frames += r.speed_cm_s[frame] == 0.0;
+      share += r.rest_share[frame];
+    }
+  }
+  std::cout << "a ball lying still read exactly 0 cm/s in " << still_frames << " of " << frames
+            << " frames, mean at-rest share " << share / frames << "\n";
+  EXPECT_GE(10 * still_frames, 9 * frames) << still_frames << " of " << frames;
+  EXPECT_GT(share / frames, 0.5);
+}
+
+// Measured over seeds 1-20, no kick expected: a ball at rest for 2 s 50 cm ahead, then set rolling
+// at 30 cm/s (our fastest push) across the line of sight, is read as moving (its at-rest share
+// under 0.5, its speed over 15 cm/s) within 15 frames at most, and its position 3 s on is within
+// 10.7 cm at worst. Asserted: within 1 s, and within two diameters. The at-rest mode is no trap:
+// a push takes the ball out of it.
+TEST(BallModes, APushedBallLeavesTheAtRestMode) {
+  const double two_diameters_cm = 4.0 * WorldParams{}.ball_radius_cm;
+  int latest = 0;
+  double worst_error_cm = 0.0;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    const RestAndPush r = watch_rest_then_push(seed, 30.0, 50.0);
+    int first_moving = -1;
+    for (int frame = 60; frame < 150 && first_moving < 0; ++frame)
+      if (r.rest_share[frame] < 0.5 && r.speed_cm_s[frame] > 15.0) first_moving = frame;
+    EXPECT_GE(first_moving, 60) << "seed " << seed << ": never read as moving";
+    EXPECT_LE(first_moving, 90) << "seed " << seed;
+    EXPECT_LT(r.position_error_cm, two_diameters_cm) << "seed " << seed;
+    latest = std::max(latest, first_moving - 60);
+    worst_error_cm = std::max(worst_error_cm, r.position_error_cm);
+  }
+  std::cout << "a pushed ball read as moving within " << latest
+            << " frames at most; position error "
+            << "at 3 s at most " << worst_error_cm << " cm\n";
+}
+
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
   // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. Both
   // modes run (an opponent may kick), so the prediction, both innovations, both corrections and
@@ -433,6 +523,7 @@ TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
           << "frame " << frame << ", particle " << i;
       ASSERT_EQ(wide.particle_weight(i), narrow.particle_weight(i)) << "frame " << frame;
       ASSERT_EQ(wide.kicked_probability(i), narrow.kicked_probability(i)) << "frame " << frame;
+      ASSERT_EQ(wide.at_rest_probability(i), narrow.at_rest_probability(i)) << "frame " << frame;
       ASSERT_TRUE(wide.ball_mean(i) == narrow.ball_mean(i)) << "frame " << frame << ", " << i;
       ASSERT_TRUE(wide.ball_cov(i) == narrow.ball_cov(i)) << "frame " << frame << ", " << i;
     }

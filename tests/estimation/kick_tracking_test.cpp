@@ -103,13 +103,13 @@ Counts KickTracking::counts_;
 
 // Measured at the defaults (200 trials): kept 146, seen 151. Most of the rest are kicks the
 // kicker's own body hid (48 trials, 15 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (23, 16 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 114, asserted a majority (102 before the estimate averaged the ball in each
-// particle's frame, see docs/filter-lows-2026-12-24.md, and 117 before the kick bound allowed for
-// the detections' noise, docs/kick-far-2026-12-24.md; a binomial sd is 7 trials). Of the 86
-// others, 49 are not seen in every 0.5 s (the kicker's body, our body); 37 are seen but off at a
-// mark: first at 0.5 s in 16 (the estimate still trailing the kick), and with the ball beyond 150
-// cm in 27 — the kicked ball outruns the walking robot.
+// met our robot (23, 14 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 107, asserted a majority (114 before the at-rest ball mode, 117 before the
+// kick bound allowed for the detections' noise, docs/kick-far-2026-12-24.md, 102 before the
+// estimate averaged the ball in each particle's frame, docs/filter-lows-2026-12-24.md; a binomial
+// sd is 7 trials). Of the 93 others, 49 are not seen in every 0.5 s (the kicker's body, our
+// body); 44 are seen but off at a mark: first at 0.5 s in 17 (the estimate still trailing the
+// kick), and with the ball beyond 150 cm in 28 — the kicked ball outruns the walking robot.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
@@ -128,7 +128,8 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
       << "within 16.8 cm at every 0.5 s mark in " << c.within_at_marks << " of " << c.trials;
 }
 
-// Measured: lost 19 watching vs 61 looking at the target goal, of 200 (3.2 times), both judged on
+// Measured: lost 22 watching vs 57 looking at the target goal, of 200 (2.6 times; 19 vs 61 before
+// the at-rest ball mode), both judged on
 // the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
   const Counts& c = counts_;
@@ -139,24 +140,24 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 55 of 88 kicks from 40–95 cm, 43 of 112 from 95–150 cm (51 and 36 until the kick
-// bound allowed for the detections' noise, docs/kick-far-2026-12-24.md). The reference is the
-// Bayesian observer of the same detections under the filter's own kick prior (1 /s, σ 150 cm/s)
-// that does not know when the kick came (KickObserver, kick time unknown, true pose): 63 of 88 and
-// 63 of 112 — far off it reaches the majority the filter does not: the filter trails what its
-// own model could infer there, a real, open gap (43 vs 63; far, v_b alone shows 2 kicks, the
-// reference alone 22). Measured against it: not the robot pose (the
-// observer with the filter's pose estimate sees 60 and 63), hardly the reading (the observer read
-// as v_b is, by its mean velocity over both hypotheses, 62 and 61); left are the filter's own
-// approximations — the IMM's moment matching of the newly kicked mode, the rolling mode's process
-// noise taking up part of a kick's first steps, the gate and resampling — not yet measured apart.
+// Measured: 56 of 88 kicks from 40–95 cm, 47 of 112 from 95–150 cm, 103 of the 200 (55 and 43
+// before the at-rest ball mode, 51 and 36 before the kick bound allowed for the detections' noise;
+// docs/kick-far-2026-12-24.md). The reference is the Bayesian observer of the same detections
+// under the filter's own kick prior (1 /s, σ 150 cm/s) that does not know when the kick came
+// (KickObserver, kick time unknown, true pose): 62 of 88 and 64 of 112 — far off the filter still
+// trails what its own model could infer (47 vs 64; far, v_b alone shows 1 kick, the reference
+// alone 18). Measured against it: hardly the reading (the observer read as v_b is, by its mean
+// velocity over both hypotheses, 61 and 62); in part the robot pose (with the filter's pose
+// estimate instead, 57 and 60), and the particles' pose spread, which the reference with each
+// particle's own pose walk loses most of the rest to (bench/kick_trace --variants, (d)).
 // (Told the kick's frame and weighing it with one frame's prior odds, 3 %, an observer sees 62
-// and 50: neither a bound nor the filter's problem, printed for the prior's weight.) Asserted: a
-// majority near; near, at least four fifths of the reference (0.87 measured); the reference sees
-// at least as many as the filter in both ranges (a check on the reference); far, at least three
-// fifths of it — a floor against regressions at the measured 0.68, not the goal.
+// and 51: neither a bound nor the filter's problem, printed for the prior's weight.) Asserted: a
+// majority of all 200 and of the near ones; near, at least four fifths of the reference (0.90
+// measured); the reference sees at least as many as the filter in both ranges (a check on the
+// reference); far, at least three fifths of it — a floor against regressions at the measured
+// 0.73, not the goal.
 TEST_F(KickTracking,
-       TheEstimatedSpeedShowsAWatchedKickWithinFiveFramesFromUpTo95cmAndTrailsTheReferenceFarOff) {
+       TheEstimatedSpeedShowsMostWatchedKicksWithinFiveFramesAndTrailsTheReferenceFarOff) {
   const Counts& c = counts_;
   std::cout << "v_b > 100 cm/s within 5 frames of a watched kick: " << c.speed_seen_near << " of "
             << c.near << " from 40-95 cm, " << c.speed_seen_far << " of " << c.far
@@ -176,6 +177,8 @@ TEST_F(KickTracking,
             << " of the far trials; before the kick, the ball and the kicker (17 cm apart) read "
                "over 40 cm apart in "
             << c.read_over_40cm_before << " of " << c.both_seen_before << " frames that saw both\n";
+  EXPECT_GT(2 * (c.speed_seen_near + c.speed_seen_far), c.trials)
+      << c.speed_seen_near + c.speed_seen_far << " of " << c.trials;
   EXPECT_GT(2 * c.speed_seen_near, c.near) << c.speed_seen_near << " of " << c.near;
   EXPECT_GE(5 * c.speed_seen_near, 4 * c.unknown_seen_near)
       << c.speed_seen_near << " vs the reference's " << c.unknown_seen_near;
