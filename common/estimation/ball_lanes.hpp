@@ -31,15 +31,16 @@ struct Detected {
 };
 // The interacting-multiple-model step's transition probabilities over dt between the ball-motion
 // modes at rest, rolling and kicked (filter.hpp), and what entering a mode adds to the covariance:
-// a kick's impulse (column-major) to a ball kicked from rest or rolling, the velocity prior of a
-// push to a ball set rolling from rest.
+// a kick's impulse (column-major) to a ball kicked from rest or rolling, a push's to a ball set
+// rolling from rest (each a velocity prior, and the position spread of its coming at a uniform
+// moment within dt).
 struct ModeTransitions {
   double p_kick;  // at rest or rolling → kicked
   double p_push;  // at rest → rolling
   double p_stop;  // rolling → at rest
   double p_exit;  // kicked → rolling
   double kick_impulse[16];
-  double push_velocity_var;
+  double push_impulse[16];
 };
 
 // The kernels two particles at a time (SSE2, or NEON; the portable path)...

@@ -3,7 +3,9 @@
 // -mavx) with AVX quads. Each lane does exactly the operations, in exactly the order, of the Eigen
 // expressions they replaced (`F * P * F.transpose() + Q`, the Kalman gain `P Hᵀ S⁻¹` with Eigen's
 // 2x2 inverse, `S.determinant()`, `v.dot(Sinv * v)`, the moment match), so results stay bit for
-// bit what they were (bench_episode's fingerprint) at either width. No multiply-add is fused:
+// bit what they were (bench_episode's fingerprint) at either width; mix_over, which carries a
+// third mode since the at-rest mode, is checked against a plain Eigen IMM instead
+// (tests/estimation/ball_modes_mix_test.cpp). No multiply-add is fused:
 // the project builds without -march, -mavx does not enable FMA, and both files are compiled with
 // -ffp-contract=off. Branches of the scalar code are selects here: both sides are computed (a side
 // not taken may divide by zero; its lanes are discarded). Everything has internal linkage on
@@ -243,8 +245,8 @@ void correct_over(ModeLanes b, InnovationLanes in) {
 // The IMM restart of the three ball-motion modes over particles, in place (ModeTransitions):
 // each mode restarts from the moment-matched mixture of what flows into it, a mode only if it has
 // a share to restart. A ball entering "at rest" keeps its position and has velocity exactly 0
-// (the position block of the covariance only); one set rolling from rest gets the push's velocity
-// prior; one kicked from rest or rolling the kick's impulse. Each element is a sum over the source
+// (the position block of the covariance only); one set rolling from rest gets the push's impulse;
+// one kicked from rest or rolling the kick's. Each element is a sum over the source
 // modes in a fixed order (rest, rolling, kicked) of share × (P + entry + d dᵀ), so both widths
 // give the same bits.
 template <class Wide>
@@ -258,9 +260,10 @@ void mix_over(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_
   double* const pk = cov_of(kicked, 0);
   const std::size_t n = rolling.n;
   // Copies in registers, as in predict_mode.
-  double kick_impulse[16];
+  double kick_impulse[16], push_impulse[16];
   std::memcpy(kick_impulse, t.kick_impulse, sizeof kick_impulse);
-  const double p_kick = t.p_kick, p_exit = t.p_exit, push_var = t.push_velocity_var;
+  std::memcpy(push_impulse, t.push_impulse, sizeof push_impulse);
+  const double p_kick = t.p_kick, p_exit = t.p_exit;
   const double stay_unkicked = 1.0 - p_kick;
   const double rest_to_rest = stay_unkicked * (1.0 - t.p_push);
   const double rest_to_rolling = stay_unkicked * t.p_push;
@@ -318,7 +321,7 @@ void mix_over(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_
         const V qk = load<V>(pk + e * n + i);
         const V s_rest =
             (r < 2 && c < 2) ? a_ss * (qs + dss[r] * dss[c]) + a_rs * (qr + drs[r] * drs[c]) : zero;
-        const double push = (e == 10 || e == 15) ? push_var : 0.0;
+        const double push = push_impulse[e];
         const V s_roll = (a_sr * ((qs + push) + dsr[r] * dsr[c]) + a_rr * (qr + drr[r] * drr[c])) +
                          a_kr * (qk + dkr[r] * dkr[c]);
         const double kick = kick_impulse[e];

@@ -291,7 +291,8 @@ void BallPoseFilter::apply_motion(Rng& rng) {
       m(3) = uy + (J(3, 2) * rvx + J(3, 3) * rvy);
       P = J * P * J.transpose();
     };
-    // Both modes roll alike; they differ in how they were entered (mix_modes).
+    // The rolling and kicked modes roll alike; they differ in how they were entered (mix_modes).
+    // The at-rest mode is not predicted.
     lanes::RollingPrediction rolling;
     rolling.dt = dt;
     rolling.slow_down_cm_s = world_.ball_deceleration_cm_s2 * dt;
@@ -339,12 +340,16 @@ lanes::ModeTransitions BallPoseFilter::mode_transitions(double dt_s) const {
   t.p_push = within(params_.ball_rest_push_rate_per_s);
   t.p_stop = within(params_.ball_rolling_stop_rate_per_s);
   t.p_exit = within(params_.ball_kicked_mode_exit_rate_per_s);
-  const double kv = params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s;
-  t.kick_impulse[0] = t.kick_impulse[5] = kv * dt_s * dt_s / 3.0;
-  t.kick_impulse[8] = t.kick_impulse[2] = t.kick_impulse[13] = t.kick_impulse[7] = kv * dt_s / 2.0;
-  t.kick_impulse[10] = t.kick_impulse[15] = kv;
-  t.push_velocity_var =
-      params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s;
+  // A velocity change of variance v at a uniform moment within dt_s, column-major: the velocity
+  // gets v, the position v dt²/3 (the mean square of the time left), v dt/2 across.
+  const auto impulse = [dt_s](double v, double* out) {
+    out[0] = out[5] = v * dt_s * dt_s / 3.0;
+    out[8] = out[2] = out[13] = out[7] = v * dt_s / 2.0;
+    out[10] = out[15] = v;
+  };
+  impulse(params_.ball_kick_velocity_sd_cm_s * params_.ball_kick_velocity_sd_cm_s, t.kick_impulse);
+  impulse(params_.ball_initial_velocity_sd_cm_s * params_.ball_initial_velocity_sd_cm_s,
+          t.push_impulse);
   return t;
 }
 

@@ -1,18 +1,19 @@
 // The state estimator: a Rao-Blackwellised particle filter. Particles over the robot pose (kept in
 // contiguous arrays), each with a multi-model Kalman filter over the ball (x, y, vx, vy in field
-// coordinates). Without an opponent only the "rolling" mode runs (deceleration as in the world,
-// wall bounces; a ball at rest is its zero-speed case). With one, an interacting multiple model of
-// three ball-motion modes per particle, with their probabilities: "at rest" (velocity exactly 0,
-// no process noise: a ball lying still gets no apparent velocity from its detections' noise, which
-// hid a kick's first steps), "rolling", and "kicked" (entered from rest or rolling with a wide
-// velocity prior at the kick rate); rest is left by a push to rolling, rolling comes to rest, a
-// kicked ball is taken for a rolling one again (ModeTransitions). All modes compete on every ball
-// detection, so a kick is taken up within a few frames of being seen. "Grabbed" is the held state
-// the world announces. It reads only odometry and detections (never the world's truth), and hands
-// the controllers the mean estimates and the augmented state's entropies H_r, H_b, H_θg in nats.
-// Motion updates are deferred: odometry is accumulated and applied to the particles only when a
-// detection, a decision or an event needs them (the mean estimate composes the pending motion),
-// which keeps frames without detections cheap. Not thread-safe; one filter per episode.
+// coordinates). Without an opponent (or with ball_kick_rate_per_s 0) only the "rolling" mode runs
+// (deceleration as in the world, wall bounces; a ball at rest is its zero-speed case). With one, an
+// interacting multiple model of three ball-motion modes per particle, with their probabilities: "at
+// rest" (velocity exactly 0, no process noise: a ball lying still gets no apparent velocity from
+// its detections' noise, which hid a kick's first steps), "rolling", and "kicked" (entered from
+// rest or rolling with a wide velocity prior at the kick rate); rest is left by a push to rolling,
+// rolling comes to rest, a kicked ball is taken for a rolling one again (ModeTransitions). All
+// modes compete on every ball detection, so a kick is taken up within a few frames of being seen.
+// "Grabbed" is the held state the world announces. It reads only odometry and detections (never the
+// world's truth), and hands the controllers the mean estimates and the augmented state's entropies
+// H_r, H_b, H_θg in nats. Motion updates are deferred: odometry is accumulated and applied to the
+// particles only when a detection, a decision or an event needs them (the mean estimate composes
+// the pending motion), which keeps frames without detections cheap. Not thread-safe; one filter per
+// episode.
 #pragma once
 
 #include <Eigen/Dense>

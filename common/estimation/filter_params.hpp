@@ -77,9 +77,11 @@ void for_each_filter_param(P& p, F&& f) {
   // never left would absorb every particle's ball (use ball_kick_rate_per_s 0 to turn it off).
   f("ball_kick_velocity_sd_cm_s", p.ball_kick_velocity_sd_cm_s, 1.0, 10000.0);
   f("ball_kicked_mode_exit_rate_per_s", p.ball_kicked_mode_exit_rate_per_s, 0.001, 1000.0);
-  // A push rate of 0 would make the at-rest mode a trap (a rolling ball stopping there could only
-  // leave it by a kick); a stop rate of 0 leaves it to the balls first seen at rest.
-  f("ball_rest_push_rate_per_s", p.ball_rest_push_rate_per_s, 0.001, 1000.0);
+  // A push rate near 0 would make the at-rest mode a trap (a ball that stopped there could leave it
+  // only by a kick): at 0.001 /s a ball pushed at 30 cm/s was never read as moving in 7 of 20
+  // seeds, at 0.01 in 2, at 0.05 in none (tests/estimation/filter_test.cpp, BallModes). A stop
+  // rate of 0 leaves the mode to the balls first seen at rest.
+  f("ball_rest_push_rate_per_s", p.ball_rest_push_rate_per_s, 0.05, 1000.0);
   f("ball_rolling_stop_rate_per_s", p.ball_rolling_stop_rate_per_s, 0.0, 1000.0);
   f("ball_kick_possible_within_cm", p.ball_kick_possible_within_cm, 0.0, 10000.0);
 }

@@ -65,14 +65,20 @@ TEST(Config, TheKickedModeCannotBeMadeAbsorbingOrPriorless) {
       config_from_json(nlohmann::json::parse(R"({"filter": {"ball_kick_rate_per_s": 0}})")));
 }
 
-// The at-rest mode's rates: a push rate of 0 would make the mode a trap (a ball come to rest could
-// leave it only by a kick); a stop rate of 0 is allowed (only balls first seen at rest enter it).
+// The at-rest mode's rates: a push rate near 0 would make the mode a trap (a ball come to rest
+// could leave it only by a kick; the floor, 0.05 /s, is the push test's, BallModes in
+// tests/estimation/filter_test.cpp); a stop rate of 0 is allowed (only balls first seen at rest
+// enter it).
 // Negative, huge, text and null are refused like every rate.
 TEST(Config, TheAtRestModeCannotBeMadeATrap) {
   auto r =
       config_from_json(nlohmann::json::parse(R"({"filter": {"ball_rest_push_rate_per_s": 0}})"));
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error(), "filter.ball_rest_push_rate_per_s must be between 0.001 and 1000, got 0");
+  EXPECT_EQ(r.error(), "filter.ball_rest_push_rate_per_s must be between 0.05 and 1000, got 0");
+  EXPECT_FALSE(config_from_json(
+      nlohmann::json::parse(R"({"filter": {"ball_rest_push_rate_per_s": 0.01}})")));
+  EXPECT_TRUE(config_from_json(
+      nlohmann::json::parse(R"({"filter": {"ball_rest_push_rate_per_s": 0.05}})")));
   r = config_from_json(
       nlohmann::json::parse(R"({"filter": {"ball_rolling_stop_rate_per_s": -1}})"));
   ASSERT_FALSE(r);

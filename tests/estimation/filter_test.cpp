@@ -396,14 +396,15 @@ TEST(BallKalmanFilter, TheBallRelativeToTheRobotIsNotShortenedByAnUnsureHeading)
   }
 }
 
-// The at-rest mode (with the opponent): a standing robot watches a ball lying still 120 cm ahead,
-// then, in the second run, the ball is set rolling at our push's pace. Returns the estimated speed
-// and the particles' mean at-rest share after each frame.
+// The at-rest mode (with the opponent): a standing robot watches a ball lying still range_cm
+// ahead, from 2 s on rolling at push_speed_cm_s (0: it stays) across the line of sight. Returns the
+// estimated speed and the particles' mean at-rest share after each frame.
 struct RestAndPush {
   std::vector<double> speed_cm_s, rest_share;
   double position_error_cm = 0.0;  // at the end
 };
-RestAndPush watch_rest_then_push(std::uint64_t seed, double push_speed_cm_s, double range_cm) {
+RestAndPush watch_rest_then_push(std::uint64_t seed, double push_speed_cm_s, double range_cm,
+                                 const FilterParams& fp = {}) {
   WorldParams world;
   world.false_positive_probability = 0.0;
   const FieldGeometry field = make_field_geometry(world);
@@ -411,7 +412,7 @@ RestAndPush watch_rest_then_push(std::uint64_t seed, double push_speed_cm_s, dou
   w.robot.pose = {-100, 0, 0};
   w.ball.position_cm = {-100 + range_cm, 0};
   Rng world_rng(seed), filter_rng(seed + 1);
-  BallPoseFilter pf(world, FilterParams{}, field, /*opponent_plays=*/true);
+  BallPoseFilter pf(world, fp, field, /*opponent_plays=*/true);
   const Detection first{ObjectId::kBall, range_cm, 0.0};
   pf.reset(w.robot.pose, &first, filter_rng);
   pf.set_kick_possible(false);  // no opponent near: the ball rests or rolls
@@ -461,27 +462,33 @@ TEST(BallModes, ABallLyingStillReadsExactlyZeroSpeed) {
 
 // Measured over seeds 1-20, no kick expected: a ball at rest for 2 s 50 cm ahead, then set rolling
 // at 30 cm/s (our fastest push) across the line of sight, is read as moving (its at-rest share
-// under 0.5, its speed over 15 cm/s) within 15 frames at most, and its position 3 s on is within
-// 10.7 cm at worst. Asserted: within 1 s, and within two diameters. The at-rest mode is no trap:
-// a push takes the ball out of it.
+// under 0.5, its speed over 15 cm/s) within 15 frames at most at the default push rate (0.5 /s),
+// within 20 at the configuration's floor (0.05 /s; at 0.01 /s 2 of the 20 seeds never were, at
+// 0.001 /s 7), and its position 3 s on is within 11 cm. Asserted: within 1 s, and within two
+// diameters. The at-rest mode is no trap: a push takes the ball out of it.
 TEST(BallModes, APushedBallLeavesTheAtRestMode) {
   const double two_diameters_cm = 4.0 * WorldParams{}.ball_radius_cm;
-  int latest = 0;
-  double worst_error_cm = 0.0;
-  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
-    const RestAndPush r = watch_rest_then_push(seed, 30.0, 50.0);
-    int first_moving = -1;
-    for (int frame = 60; frame < 150 && first_moving < 0; ++frame)
-      if (r.rest_share[frame] < 0.5 && r.speed_cm_s[frame] > 15.0) first_moving = frame;
-    EXPECT_GE(first_moving, 60) << "seed " << seed << ": never read as moving";
-    EXPECT_LE(first_moving, 90) << "seed " << seed;
-    EXPECT_LT(r.position_error_cm, two_diameters_cm) << "seed " << seed;
-    latest = std::max(latest, first_moving - 60);
-    worst_error_cm = std::max(worst_error_cm, r.position_error_cm);
+  FilterParams floor;
+  floor.ball_rest_push_rate_per_s = 0.05;  // filter_params.hpp's lower bound
+  for (const FilterParams& fp : {FilterParams{}, floor}) {
+    SCOPED_TRACE(fp.ball_rest_push_rate_per_s);
+    int latest = 0;
+    double worst_error_cm = 0.0;
+    for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+      const RestAndPush r = watch_rest_then_push(seed, 30.0, 50.0, fp);
+      int first_moving = -1;
+      for (int frame = 60; frame < 150 && first_moving < 0; ++frame)
+        if (r.rest_share[frame] < 0.5 && r.speed_cm_s[frame] > 15.0) first_moving = frame;
+      EXPECT_GE(first_moving, 60) << "seed " << seed << ": never read as moving";
+      EXPECT_LE(first_moving, 90) << "seed " << seed;
+      EXPECT_LT(r.position_error_cm, two_diameters_cm) << "seed " << seed;
+      latest = std::max(latest, first_moving - 60);
+      worst_error_cm = std::max(worst_error_cm, r.position_error_cm);
+    }
+    std::cout << "push rate " << fp.ball_rest_push_rate_per_s
+              << " /s: a pushed ball read as moving within " << latest
+              << " frames at most; position error at 3 s at most " << worst_error_cm << " cm\n";
   }
-  std::cout << "a pushed ball read as moving within " << latest
-            << " frames at most; position error "
-            << "at 3 s at most " << worst_error_cm << " cm\n";
 }
 
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {

@@ -101,15 +101,15 @@ class KickTracking : public ::testing::Test {
 };
 Counts KickTracking::counts_;
 
-// Measured at the defaults (200 trials): kept 146, seen 151. Most of the rest are kicks the
+// Measured at the defaults (200 trials): kept 147, seen 152. Most of the rest are kicks the
 // kicker's own body hid (48 trials, 15 of them kept: the ball rolls on behind it, unseen) or that
-// met our robot (23, 14 kept). The stricter reading — within two diameters at every 0.5 s mark
-// as well — holds in 107, asserted a majority (114 before the at-rest ball mode, 117 before the
+// met our robot (24, 15 kept). The stricter reading — within two diameters at every 0.5 s mark
+// as well — holds in 109, asserted a majority (114 before the at-rest ball mode, 117 before the
 // kick bound allowed for the detections' noise, docs/kick-far-2026-12-24.md, 102 before the
 // estimate averaged the ball in each particle's frame, docs/filter-lows-2026-12-24.md; a binomial
-// sd is 7 trials). Of the 93 others, 49 are not seen in every 0.5 s (the kicker's body, our
-// body); 44 are seen but off at a mark: first at 0.5 s in 17 (the estimate still trailing the
-// kick), and with the ball beyond 150 cm in 28 — the kicked ball outruns the walking robot.
+// sd is 7 trials). Of the 91 others, 48 are not seen in every 0.5 s (the kicker's body, our
+// body); 43 are seen but off at a mark: first at 0.5 s in 17 (the estimate still trailing the
+// kick), and with the ball beyond 150 cm in 30 — the kicked ball outruns the walking robot.
 TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWithinTwoDiameters) {
   const Counts& c = counts_;
   std::cout << "watched kick: seen in every 0.5 s for 2 s and mean error within 16.8 cm in "
@@ -128,7 +128,7 @@ TEST_F(KickTracking, AWatchedKickedBallIsSeenEveryHalfSecondWithItsMeanErrorWith
       << "within 16.8 cm at every 0.5 s mark in " << c.within_at_marks << " of " << c.trials;
 }
 
-// Measured: lost 22 watching vs 57 looking at the target goal, of 200 (2.6 times; 19 vs 61 before
+// Measured: lost 21 watching vs 57 looking at the target goal, of 200 (2.7 times; 19 vs 61 before
 // the at-rest ball mode), both judged on
 // the decisions that end within 4 s of the kick.
 TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
@@ -140,22 +140,22 @@ TEST_F(KickTracking, WatchingAtTheKickAtLeastHalvesTheLostRate) {
       << "watching " << c.lost_watching << " vs landmark " << c.lost_landmark;
 }
 
-// Measured: 56 of 88 kicks from 40–95 cm, 47 of 112 from 95–150 cm, 103 of the 200 (55 and 43
+// Measured: 57 of 88 kicks from 40–95 cm, 48 of 112 from 95–150 cm, 105 of the 200 (55 and 43
 // before the at-rest ball mode, 51 and 36 before the kick bound allowed for the detections' noise;
 // docs/kick-far-2026-12-24.md). The reference is the Bayesian observer of the same detections
 // under the filter's own kick prior (1 /s, σ 150 cm/s) that does not know when the kick came
-// (KickObserver, kick time unknown, true pose): 62 of 88 and 64 of 112 — far off the filter still
-// trails what its own model could infer (47 vs 64; far, v_b alone shows 1 kick, the reference
-// alone 18). Measured against it: hardly the reading (the observer read as v_b is, by its mean
-// velocity over both hypotheses, 61 and 62); in part the robot pose (with the filter's pose
-// estimate instead, 57 and 60), and the particles' pose spread, which the reference with each
+// (KickObserver, kick time unknown, true pose): 63 of 88 and 64 of 112 — far off the filter still
+// trails what its own model could infer (48 vs 64; far, v_b alone shows 1 kick, the reference
+// alone 17). Measured against it: hardly the reading (the observer read as v_b is, by its mean
+// velocity over both hypotheses, 62 and 62); in part the robot pose (with the filter's pose
+// estimate instead, 59 and 60), and the particles' pose spread, which the reference with each
 // particle's own pose walk loses most of the rest to (bench/kick_trace --variants, (d)).
-// (Told the kick's frame and weighing it with one frame's prior odds, 3 %, an observer sees 62
+// (Told the kick's frame and weighing it with one frame's prior odds, 3 %, an observer sees 63
 // and 51: neither a bound nor the filter's problem, printed for the prior's weight.) Asserted: a
-// majority of all 200 and of the near ones; near, at least four fifths of the reference (0.90
-// measured); the reference sees at least as many as the filter in both ranges (a check on the
-// reference); far, at least three fifths of it — a floor against regressions at the measured
-// 0.73, not the goal.
+// majority of all 200 (5 trials of margin; a binomial sd is 7) and of the near ones; near, at
+// least four fifths of the reference (0.90 measured); the reference sees at least as many as the
+// filter in both ranges (a check on the reference); far, at least three fifths of it — a floor
+// against regressions at the measured 0.75, not the goal.
 TEST_F(KickTracking,
        TheEstimatedSpeedShowsMostWatchedKicksWithinFiveFramesAndTrailsTheReferenceFarOff) {
   const Counts& c = counts_;
