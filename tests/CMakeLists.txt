@@ -46,12 +46,8 @@ endfunction()
 activesense_test(test_sim SOURCES sim/world_test.cpp LIBS as_sim)
 activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
-# The kernels themselves against a plain Eigen IMM; their AVX width exists only where built.
+# The kernels themselves against a plain Eigen IMM, at both widths.
 activesense_test(test_ball_modes_mix SOURCES estimation/ball_modes_mix_test.cpp LIBS as_estimation)
-if(TARGET test_ball_modes_mix AND ACTIVESENSE_AVX_LANES
-   AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  target_compile_definitions(test_ball_modes_mix PRIVATE ACTIVESENSE_AVX_LANES=1)
-endif()
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_kick_trial)
 # scripts/kick_false_alarms' refusals of bad input and a two-episode run of the real CLI.
 if(TARGET activesense)

@@ -61,4 +61,14 @@ void mix_modes(ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest
                double* kick_prob, const ModeTransitions& t);
 }  // namespace avx
 
+// The kernels at a chosen width: four particles at a time where `avx` is asked for and available
+// (the build compiled the AVX kernels and the CPU has AVX), else two; both give the same bits.
+bool avx_available();
+void predict_mode(bool avx, ModeLanes mode, const RollingPrediction& k);
+void innovate_mode(bool avx, ModeLanes mode, PoseLanes pose, const Detected& z,
+                   InnovationLanes out);
+void correct_mode(bool avx, ModeLanes mode, InnovationLanes in);
+void mix_modes(bool avx, ModeLanes rest, ModeLanes rolling, ModeLanes kicked, double* rest_prob,
+               double* kick_prob, const ModeTransitions& t);
+
 }  // namespace activesense::lanes

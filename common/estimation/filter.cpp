@@ -39,36 +39,18 @@ void likelihoods(BallInnovations& in, int n) {
 
 // The ball's kernels at the width the filter runs them (ball_lanes.hpp).
 void predict_mode(bool avx, BallModeArrays& mode, const lanes::RollingPrediction& k) {
-#if ACTIVESENSE_AVX_LANES
-  if (avx) return lanes::avx::predict_mode(mode.lanes(), k);
-#endif
-  (void)avx;
-  lanes::sse2::predict_mode(mode.lanes(), k);
+  lanes::predict_mode(avx, mode.lanes(), k);
 }
 void innovate_mode(bool avx, BallModeArrays& mode, lanes::PoseLanes pose, const lanes::Detected& z,
                    BallInnovations& out) {
-#if ACTIVESENSE_AVX_LANES
-  if (avx) return lanes::avx::innovate_mode(mode.lanes(), pose, z, out.lanes());
-#endif
-  (void)avx;
-  lanes::sse2::innovate_mode(mode.lanes(), pose, z, out.lanes());
+  lanes::innovate_mode(avx, mode.lanes(), pose, z, out.lanes());
 }
 void correct_mode(bool avx, BallModeArrays& mode, BallInnovations& in) {
-#if ACTIVESENSE_AVX_LANES
-  if (avx) return lanes::avx::correct_mode(mode.lanes(), in.lanes());
-#endif
-  (void)avx;
-  lanes::sse2::correct_mode(mode.lanes(), in.lanes());
+  lanes::correct_mode(avx, mode.lanes(), in.lanes());
 }
 void mix_modes(bool avx, BallModeArrays& rest, BallModeArrays& rolling, BallModeArrays& kicked,
                double* rest_prob, double* kick_prob, const lanes::ModeTransitions& t) {
-#if ACTIVESENSE_AVX_LANES
-  if (avx)
-    return lanes::avx::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob,
-                                 kick_prob, t);
-#endif
-  (void)avx;
-  lanes::sse2::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob, kick_prob, t);
+  lanes::mix_modes(avx, rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob, kick_prob, t);
 }
 
 // A copy of `mode` as the at-rest mode holds it: the same positions, velocity exactly 0 and no
@@ -103,14 +85,7 @@ BallPoseFilter::BallPoseFilter(const WorldParams& world, const FilterParams& par
   set_avx_lanes(true);
 }
 
-void BallPoseFilter::set_avx_lanes(bool wanted) {
-#if ACTIVESENSE_AVX_LANES
-  avx_lanes_ = wanted && __builtin_cpu_supports("avx");
-#else
-  (void)wanted;
-  avx_lanes_ = false;
-#endif
-}
+void BallPoseFilter::set_avx_lanes(bool wanted) { avx_lanes_ = wanted && lanes::avx_available(); }
 
 void BallPoseFilter::reset(const Pose& c, const Detection* first_ball, Rng& rng) {
   const int n = params_.particle_count;

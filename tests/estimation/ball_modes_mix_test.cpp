@@ -41,25 +41,6 @@ struct ModeData {
   }
 };
 
-bool has_avx_lanes() {
-#if ACTIVESENSE_AVX_LANES
-  return __builtin_cpu_supports("avx");
-#else
-  return false;
-#endif
-}
-
-void mix(bool avx, ModeData& rest, ModeData& rolling, ModeData& kicked, double* rest_prob,
-         double* kick_prob, const lanes::ModeTransitions& t) {
-#if ACTIVESENSE_AVX_LANES
-  if (avx)
-    return lanes::avx::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob,
-                                 kick_prob, t);
-#endif
-  (void)avx;
-  lanes::sse2::mix_modes(rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob, kick_prob, t);
-}
-
 Matrix4d random_spd(std::mt19937_64& g, double scale) {
   std::normal_distribution<double> normal;
   Matrix4d a;
@@ -199,7 +180,8 @@ void expect_the_textbook_mixing(bool avx) {
       kick_prob[i] = b;
     }
     const std::vector<double> rest_prob0 = rest_prob, kick_prob0 = kick_prob;
-    mix(avx, rest, rolling, kicked, rest_prob.data(), kick_prob.data(), t);
+    lanes::mix_modes(avx, rest.lanes(), rolling.lanes(), kicked.lanes(), rest_prob.data(),
+                     kick_prob.data(), t);
     for (int i = 0; i < n; ++i, ++particles) {
       const Vector4d m[3] = {m0[0][i], m0[1][i], m0[2][i]};
       const Matrix4d P[3] = {p0[0][i], p0[1][i], p0[2][i]};
@@ -225,7 +207,7 @@ void expect_the_textbook_mixing(bool avx) {
 TEST(BallModesMix, TwoAtATimeIsTheTextbookImm) { expect_the_textbook_mixing(false); }
 
 TEST(BallModesMix, FourAtATimeIsTheTextbookImm) {
-  if (!has_avx_lanes()) GTEST_SKIP() << "no AVX lanes here (build or CPU)";
+  if (!lanes::avx_available()) GTEST_SKIP() << "no AVX lanes here (build or CPU)";
   expect_the_textbook_mixing(true);
 }
 
@@ -233,7 +215,7 @@ TEST(BallModesMix, FourAtATimeIsTheTextbookImm) {
 // entry outside the position block stay exactly 0, the position variance finite and positive.
 TEST(BallModesMix, TheAtRestModeKeepsZeroVelocityThroughCorrections) {
   for (const bool avx : {false, true}) {
-    if (avx && !has_avx_lanes()) continue;
+    if (avx && !lanes::avx_available()) continue;
     std::mt19937_64 g(99);
     std::normal_distribution<double> normal;
     std::uniform_real_distribution<double> uniform(0.0, 1.0);
@@ -258,16 +240,8 @@ TEST(BallModesMix, TheAtRestModeKeepsZeroVelocityThroughCorrections) {
       const double bearing = 2 * uniform(g) - 1;
       const lanes::Detected z{5 + 300 * uniform(g), std::cos(bearing), std::sin(bearing),
                               1 + 50 * uniform(g), 0.01 + 50 * uniform(g)};
-#if ACTIVESENSE_AVX_LANES
-      if (avx) {
-        lanes::avx::innovate_mode(rest.lanes(), pose, z, in);
-        lanes::avx::correct_mode(rest.lanes(), in);
-      }
-#endif
-      if (!avx) {
-        lanes::sse2::innovate_mode(rest.lanes(), pose, z, in);
-        lanes::sse2::correct_mode(rest.lanes(), in);
-      }
+      lanes::innovate_mode(avx, rest.lanes(), pose, z, in);
+      lanes::correct_mode(avx, rest.lanes(), in);
       for (int i = 0; i < n; ++i) {
         ASSERT_TRUE(rest_velocity_is_zero(rest, i)) << "correction " << k << ", particle " << i;
         const double p00 = rest.cov(i)(0, 0);
