@@ -180,7 +180,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
     motion.on_event(fr.event);
     if (fr.opponent_kicked && result.opponent_kick_decision < 0)
       result.opponent_kick_decision = static_cast<int>(result.actions.size()) - 1;
-    filter.set_kick_possible(kick_possible(opp, cfg.filter));
+    const bool kicks_expected = kick_possible(opp, cfg.filter);
+    filter.set_kick_possible(kicks_expected);
     filter.update(fr.observation, filter_rng);
     if (fr.event == FrameEvent::kGrabbed) filter.on_grabbed(filter_rng);
     if (fr.event == FrameEvent::kGrabMissed) filter.on_grab_missed();
@@ -224,7 +225,8 @@ Result<EpisodeResult> run_episode(const EpisodeConfig& cfg, SensingPolicy& polic
                                    {"ball_hidden_by_opponent",
                                     fr.observation.ball_hidden_by_opponent},
                                    {"blind_ball_looks", blind_ball_looks},
-                                   {"opponent_at_least_cm", opp.at_least_cm}}
+                                   {"opponent_at_least_cm", opp.at_least_cm},
+                                   {"kicks_expected", kicks_expected}}
                         .dump()
                  << '\n';
     }

@@ -57,10 +57,12 @@ class KickFalseAlarms(unittest.TestCase):
         r = run("--bin", BINARY, "--policies", "ball", "--episodes", "2", "--seed", "2001")
         self.assertEqual(r.returncode, 0, r.stderr)
         m = re.fullmatch(r"ball: v_b > 100 cm/s on (\d+) of (\d+) frames of a ball at rest .*"
-                         r"in \d+ of 2 episodes; with the opponent within 60 cm of it \d+ of \d+\n",
+                         r"in \d+ of 2 episodes; with the opponent within 60 cm of it \d+ of \d+; "
+                         r"kicks while none was expected: (\d+) of (\d+)\n",
                          r.stdout)
         self.assertIsNotNone(m, r.stdout)
         self.assertGreater(int(m.group(2)), 0)  # a ball at rest was seen at all
+        self.assertLessEqual(int(m.group(3)), int(m.group(4)))
 
 
 if __name__ == "__main__":
