@@ -338,8 +338,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   the mechanism beyond that.
 - With the opponent (one kick, solid bodies, the multi-model ball filter, the head paced while
   it tracks the ball) watching the kick does keep the ball, as the paper's premise has it: in
-  tests/estimation/kick_tracking_test.cpp a watched kick is lost within 4 s about half as often as
-  one met looking at the target goal. Over whole episodes the strategies lose the ball in %s.
+  tests/estimation/kick_tracking_test.cpp a watched kick is lost within 4 s at most half as often
+  as one met looking at the target goal (the test prints both counts). Over whole episodes the strategies lose the ball in %s.
   Warm start adapts the no-opponent policy (lost balls %.1f %% → %.1f %%, return %+.2f, both
   paired tests in the claims table). Against tuned pointing the adapted policy's return is %s
   (%+.2f, p %s) and its lost-ball rate %s (%.1f %% against %.1f %%, McNemar p %s). Against

@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace {
 
@@ -116,6 +118,31 @@ TEST(Cli, NewCommandsRejectBadInputWithCode2) {
     EXPECT_EQ(o.code, 2) << args << ": " << o.out;
     EXPECT_FALSE(o.out.empty()) << args;
   }
+}
+
+// The at-rest mode's rates through `simulate --config`: each bad value named with its range or
+// type, exit 2; a stop rate of 0 runs.
+TEST(Cli, TheAtRestModesRatesAreCheckedWhereTheConfigIsRead) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {R"({"filter": {"ball_rest_push_rate_per_s": 0}})",
+       "ball_rest_push_rate_per_s must be between 0.05 and 1000, got 0"},
+      {R"({"filter": {"ball_rest_push_rate_per_s": 1e9}})", "ball_rest_push_rate_per_s"},
+      {R"({"filter": {"ball_rolling_stop_rate_per_s": -1}})",
+       "ball_rolling_stop_rate_per_s must be between 0 and 1000, got -1"},
+      {R"({"filter": {"ball_rolling_stop_rate_per_s": "fast"}})", "must be a number"},
+      {R"({"filter": {"ball_rolling_stop_rate_per_s": {}}})", "must be a number"},
+      {R"({"filter": {"ball_rolling_stop_rate_per_s": 1e400}})", "not valid JSON"}};
+  int k = 0;
+  for (const auto& [text, message] : bad) {
+    const std::string config = write_file("rest-rates-" + std::to_string(k++) + ".json", text);
+    const Output o = run("simulate --opponent --episodes 1 --config " + config);
+    EXPECT_EQ(o.code, 2) << text << ": " << o.out;
+    EXPECT_NE(o.out.find(message), std::string::npos) << text << ": " << o.out;
+  }
+  const std::string zero =
+      write_file("rest-rates-zero.json", R"({"filter": {"ball_rolling_stop_rate_per_s": 0}})");
+  const Output o = run("simulate --opponent --episodes 1 --threads 1 --config " + zero);
+  EXPECT_EQ(o.code, 0) << o.out;
 }
 
 TEST(Cli, LspiOnFeaturizedSamplesGivesTheHandCase) {

@@ -492,9 +492,9 @@ TEST(BallModes, APushedBallLeavesTheAtRestMode) {
 }
 
 TEST(BallKalmanFilter, FourParticlesAtATimeGiveTheBitsOfTwoAtATime) {
-  // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. Both
-  // modes run (an opponent may kick), so the prediction, both innovations, both corrections and
-  // the mode mixing are compared, particle by particle, after every frame.
+  // 203 particles: AVX quads, then a pair and a single one; SSE2 pairs and a single one. All three
+  // modes run (an opponent may kick), so the predictions, the three innovations and corrections
+  // and the mode mixing are compared, particle by particle, after every frame.
   WorldParams world;
   FilterParams params;
   params.particle_count = 203;
