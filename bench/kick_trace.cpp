@@ -137,48 +137,28 @@ std::vector<Variant> variants() {
   with_fp("(a) velocity prior 0", 0.0, 40.0);
   with_fp("(a) accel sd 20", 20.0, 20.0);
   with_fp("(a) accel sd 80", 20.0, 80.0);
-  const auto all = [](ModelApproximations& a) { a = all_approximations(); };
-  add("all", all);
-  add("all but (a), (e)", [&](ModelApproximations& a) {
-    all(a);
-    a.process_noise = a.exit_rate = false;
-  });
-  add("all + kick resets velocity", [&](ModelApproximations& a) {
-    all(a);
-    a.kick_resets_velocity = true;
-  });
-  add("all but (a)", [&](ModelApproximations& a) {
-    all(a);
-    a.process_noise = false;
-  });
-  add("all but (b, e)", [&](ModelApproximations& a) {
-    all(a);
-    a.one_kicked_gaussian = a.exit_rate = false;
-  });
-  add("all but (c)", [&](ModelApproximations& a) {
-    all(a);
-    a.gate = false;
-  });
-  add("all but (e1, e)", [&](ModelApproximations& a) {
-    all(a);
-    a.kicks_during_rest = a.exit_rate = false;
-  });
-  add("all but (e)", [&](ModelApproximations& a) {
-    all(a);
-    a.exit_rate = false;
-  });
-  add("all but (f)", [&](ModelApproximations& a) {
-    all(a);
-    a.filter_order = false;
-  });
-  add("all but (g)", [&](ModelApproximations& a) {
-    all(a);
-    a.deferred_prediction = false;
-  });
-  add("all but (h)", [&](ModelApproximations& a) {
-    all(a);
-    a.kick_bound = false;
-  });
+  add("all", [](ModelApproximations& a) { a = all_approximations(); });
+  // The whole stack with some taken out (or, for the kick reset, one more added).
+  const auto all_but = [&](const char* name, auto&& change) {
+    add(name, [&](ModelApproximations& a) {
+      a = all_approximations();
+      change(a);
+    });
+  };
+  all_but("all but (a), (e)",
+          [](ModelApproximations& a) { a.process_noise = a.exit_rate = false; });
+  all_but("all + kick resets velocity",
+          [](ModelApproximations& a) { a.kick_resets_velocity = true; });
+  all_but("all but (a)", [](ModelApproximations& a) { a.process_noise = false; });
+  all_but("all but (b, e)",
+          [](ModelApproximations& a) { a.one_kicked_gaussian = a.exit_rate = false; });
+  all_but("all but (c)", [](ModelApproximations& a) { a.gate = false; });
+  all_but("all but (e1, e)",
+          [](ModelApproximations& a) { a.kicks_during_rest = a.exit_rate = false; });
+  all_but("all but (e)", [](ModelApproximations& a) { a.exit_rate = false; });
+  all_but("all but (f)", [](ModelApproximations& a) { a.filter_order = false; });
+  all_but("all but (g)", [](ModelApproximations& a) { a.deferred_prediction = false; });
+  all_but("all but (h)", [](ModelApproximations& a) { a.kick_bound = false; });
   return v;
 }
 
@@ -259,50 +239,33 @@ int measure_variants() {
   spread_models.back().fp.motion_noise_scale = 0.5;
   spread_model("(a)+(d)", [](ModelApproximations& a) { a.process_noise = true; });
   spread_model("all + (d)", [](ModelApproximations& a) { a = all_approximations(); });
-  spread_model("all + (d) but (a)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.process_noise = false;
-  });
-  spread_model("all + (d) but (a) velocity prior", [](ModelApproximations& a) {
-    a = all_approximations();
+  // The whole stack with (d), some of it taken out.
+  const auto spread_all_but = [&](const char* name, auto&& change) {
+    spread_model(name, [&](ModelApproximations& a) {
+      a = all_approximations();
+      change(a);
+    });
+  };
+  spread_all_but("all + (d) but (a)", [](ModelApproximations& a) { a.process_noise = false; });
+  spread_all_but("all + (d) but (a) velocity prior", [](ModelApproximations& a) {
     a.process_noise = false;
     a.acceleration_noise_only = true;
   });
-  spread_model("all + (d) but (a), (e)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.process_noise = a.exit_rate = false;
-  });
+  spread_all_but("all + (d) but (a), (e)",
+                 [](ModelApproximations& a) { a.process_noise = a.exit_rate = false; });
   spread_model("all + (d), the world's motion noise",
                [](ModelApproximations& a) { a = all_approximations(); });
   spread_models.back().fp.motion_noise_scale = 1.0;
-  spread_model("all + (d) but (b, e)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.one_kicked_gaussian = a.exit_rate = false;
-  });
-  spread_model("all + (d) but (c)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.gate = false;
-  });
-  spread_model("all + (d) but (e1, e)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.kicks_during_rest = a.exit_rate = false;
-  });
-  spread_model("all + (d) but (e)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.exit_rate = false;
-  });
-  spread_model("all + (d) but (f)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.filter_order = false;
-  });
-  spread_model("all + (d) but (g)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.deferred_prediction = false;
-  });
-  spread_model("all + (d) but (h)", [](ModelApproximations& a) {
-    a = all_approximations();
-    a.kick_bound = false;
-  });
+  spread_all_but("all + (d) but (b, e)",
+                 [](ModelApproximations& a) { a.one_kicked_gaussian = a.exit_rate = false; });
+  spread_all_but("all + (d) but (c)", [](ModelApproximations& a) { a.gate = false; });
+  spread_all_but("all + (d) but (e1, e)",
+                 [](ModelApproximations& a) { a.kicks_during_rest = a.exit_rate = false; });
+  spread_all_but("all + (d) but (e)", [](ModelApproximations& a) { a.exit_rate = false; });
+  spread_all_but("all + (d) but (f)", [](ModelApproximations& a) { a.filter_order = false; });
+  spread_all_but("all + (d) but (g)",
+                 [](ModelApproximations& a) { a.deferred_prediction = false; });
+  spread_all_but("all + (d) but (h)", [](ModelApproximations& a) { a.kick_bound = false; });
   std::vector<int> spread_near(spread_models.size()), spread_far(spread_models.size());
   int trials = 0, near = 0, far = 0, filter_near = 0, filter_far = 0, ref_near = 0, ref_far = 0;
   for (int i = 0; trials < 200; ++i) {
