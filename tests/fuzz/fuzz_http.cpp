@@ -9,9 +9,11 @@
 #include <sys/time.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -60,13 +62,29 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) std::abort();
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(g_port));
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) std::abort();
+  // A refused connection is a finding (the server is gone); running short of local ports or of
+  // the listen queue's room, after some hundred thousand connections in seconds, is the machine's
+  // state, not the server's: such a connect is retried on a new socket, and reported with its errno
+  // if it never succeeds. (A CI run once aborted here with no errno to tell which; the input
+  // replayed alone passed.)
+  int fd = -1;
+  for (int attempt = 0;; ++attempt) {
+    fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) std::abort();
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) break;
+    const int e = errno;
+    ::close(fd);
+    const bool transient = e == EADDRNOTAVAIL || e == EAGAIN || e == EINTR || e == ETIMEDOUT;
+    if (!transient || attempt == 100) {
+      std::cerr << "fuzz_http: connect to the server failed: " << std::strerror(e) << '\n';
+      std::abort();
+    }
+    ::usleep(10000);
+  }
   // The server answers every request within its read timeout; a hang is a finding.
   timeval tv{10, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
