@@ -48,6 +48,8 @@ activesense_test(test_sim_opponent SOURCES sim/opponent_test.cpp LIBS as_sim)
 activesense_test(test_estimation SOURCES estimation/filter_test.cpp LIBS as_control)
 # The kernels themselves against a plain Eigen IMM, at both widths.
 activesense_test(test_ball_modes_mix SOURCES estimation/ball_modes_mix_test.cpp LIBS as_estimation)
+# The ball gate's rule over one particle's modes.
+activesense_test(test_ball_gate SOURCES estimation/ball_gate_test.cpp LIBS as_estimation)
 activesense_test(test_kick_tracking SOURCES estimation/kick_tracking_test.cpp LIBS as_kick_trial)
 # scripts/kick_false_alarms' refusals of bad input and a two-episode run of the real CLI.
 if(TARGET activesense)

@@ -1,11 +1,13 @@
 // One ball mode's Kalman filters over all particles, as a structure of arrays: component k of
 // particle i's mean at mean(k)[i], element (r, c) of its covariance at cov(r + 4 c)[i] (Eigen's
 // column-major order), so that the filter's per-particle algebra runs over several particles per
-// vector instruction, each particle's arithmetic unchanged (ball_lanes.hpp).
+// vector instruction, each particle's arithmetic unchanged (ball_lanes.hpp). Also the ball gate's
+// rule over one particle's modes.
 #pragma once
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <limits>
 #include <vector>
 
 #include "estimation/ball_lanes.hpp"
@@ -73,5 +75,23 @@ class BallModeArrays {
   int n_ = 0;
   std::vector<double> data_;
 };
+
+// The ball gate counts a mode only above this share of its particle (gated_d2).
+constexpr double kGateMinModeShare = 1e-3;
+
+// The squared Mahalanobis distance of a ball detection that the gate reads for one particle with
+// the three modes: the nearest of the modes the particle believes in (a share of at least
+// kGateMinModeShare). A detection any such mode explains is not an outlier; a mode with a
+// negligible share is left out, since it keeps growing its covariance unchecked (no kick expected,
+// or every detection went against it) and would widen the gate for every outlier. The shares sum
+// to 1, so in the filter at least one mode counts; none gives infinity.
+inline double gated_d2(double rolling_share, double kicked_share, double rest_share,
+                       double rolling_d2, double kicked_d2, double rest_d2) {
+  double d2 = std::numeric_limits<double>::infinity();
+  if (rolling_share >= kGateMinModeShare) d2 = rolling_d2;
+  if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kicked_d2);
+  if (rest_share >= kGateMinModeShare) d2 = std::min(d2, rest_d2);
+  return d2;
+}
 
 }  // namespace activesense

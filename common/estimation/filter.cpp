@@ -4,15 +4,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <numeric>
 
 namespace activesense {
 namespace {
 
 constexpr double kTwoPi = 2.0 * kPi;
-// The ball gate counts a mode only above this share of its particle (see ball_update).
-constexpr double kGateMinModeShare = 1e-3;
 // The at-rest mode's share of a ball the filter starts from one detection, or from none, or a
 // held one: the world's ball starts at rest, but a ball first seen may be rolling; even odds, and
 // the detections decide within a few frames. A ball re-acquired after repeated rejections is not
@@ -384,17 +381,10 @@ void BallPoseFilter::ball_update(const Detection& d) {
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
   for (int i = 0; i < n; ++i) {
-    double d2 = innov_.d2()[i];
-    if (with_kicked_mode) {
-      // A detection any mode explains is not an outlier, but only a mode the particle believes
-      // in counts: one with a negligible share keeps growing its covariance unchecked (no kick
-      // expected, or every detection went against it) and would widen the gate for every outlier.
-      // The shares sum to 1, so at least one mode counts.
-      const double kicked_share = kick_prob_[i], rest_share = rest_prob_[i];
-      if (rolling_share(i) < kGateMinModeShare) d2 = std::numeric_limits<double>::infinity();
-      if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kick_innov_.d2()[i]);
-      if (rest_share >= kGateMinModeShare) d2 = std::min(d2, rest_innov_.d2()[i]);
-    }
+    const double d2 = with_kicked_mode
+                          ? gated_d2(rolling_share(i), kick_prob_[i], rest_prob_[i],
+                                     innov_.d2()[i], kick_innov_.d2()[i], rest_innov_.d2()[i])
+                          : innov_.d2()[i];
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
   }
