@@ -22,6 +22,8 @@ struct Counts {
   int lost_watching = 0, lost_landmark = 0;
   int near = 0, speed_seen_near = 0;  // kicks from 40–95 cm
   int far = 0, speed_seen_far = 0;    // kicks from 95–150 cm
+  // v_b over 100 cm/s within 10 frames and within one decision's 15 frames (0.5 s), near and far
+  int speed_by_10_near = 0, speed_by_15_near = 0, speed_by_10_far = 0, speed_by_15_far = 0;
   // By the reference observers (KickObserver): kick time unknown with the true pose, the same
   // with the filter's pose estimate, kick time known.
   int unknown_seen_near = 0, unknown_seen_far = 0;
@@ -48,6 +50,9 @@ class KickTracking : public ::testing::Test {
   static void SetUpTestSuite() {
     const double two_diameters_cm = 4.0 * WorldParams{}.ball_radius_cm;
     counts_ = Counts{};
+    const auto seen_by = [](const KickTrial& t, int frames) {
+      return t.speed_first_frame > 0 && t.speed_first_frame <= frames;
+    };
     const auto in_range = [](const KickTrial& t) {
       return t.kick_range_cm >= 40.0 && t.kick_range_cm <= 150.0;
     };
@@ -73,6 +78,8 @@ class KickTracking : public ::testing::Test {
       if (watched.kick_range_cm < 95.0) {
         ++c.near;
         c.speed_seen_near += watched.speed_seen;
+        c.speed_by_10_near += seen_by(watched, 10);
+        c.speed_by_15_near += seen_by(watched, 15);
         c.unknown_seen_near += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_near += watched.unknown_time_estimated_pose_seen;
         c.known_seen_near += watched.known_time_seen;
@@ -80,6 +87,8 @@ class KickTracking : public ::testing::Test {
       } else {
         ++c.far;
         c.speed_seen_far += watched.speed_seen;
+        c.speed_by_10_far += seen_by(watched, 10);
+        c.speed_by_15_far += seen_by(watched, 15);
         c.unknown_seen_far += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_far += watched.unknown_time_estimated_pose_seen;
         c.known_seen_far += watched.known_time_seen;
@@ -186,6 +195,28 @@ TEST_F(KickTracking,
   EXPECT_GE(c.unknown_seen_far, c.speed_seen_far);
   EXPECT_GE(5 * c.speed_seen_far, 3 * c.unknown_seen_far)
       << c.speed_seen_far << " vs the reference's " << c.unknown_seen_far;
+}
+
+// How late, where five frames are not enough: far off the filter's v_b trails the reference at the
+// fifth frame (above), and the question is whether it is blind there or slower. Measured: over 100
+// cm/s within 10 frames (1/3 s) in 74 of 88 near and 91 of 112 far, 165 of the 200; within one
+// decision's 15 frames (0.5 s, what the policy reads) 75 and 97. So the far kicks the fifth frame
+// misses show a frame or a few later; the delay is the price of the robot's own motion noise
+// (docs/kick-far-2026-12-24.md, session 18: a filter that carries each particle's ball with its
+// pose noise reads 62 far at the fifth frame, the reference's count, but 94 by the tenth and twice
+// the false alarms at rest). Asserted: three quarters of all 200 within 10 frames (15 trials of
+// margin; a binomial sd is 5) and a majority of the far ones.
+TEST_F(KickTracking, TheEstimatedSpeedShows165Of200WatchedKicksWithinTenFrames) {
+  const Counts& c = counts_;
+  std::cout << "v_b > 100 cm/s within 10 frames of a watched kick: " << c.speed_by_10_near
+            << " of " << c.near << " from 40-95 cm, " << c.speed_by_10_far << " of " << c.far
+            << " from 95-150 cm; within one decision (15 frames, 0.5 s): " << c.speed_by_15_near
+            << " and " << c.speed_by_15_far << "\n";
+  EXPECT_GE(4 * (c.speed_by_10_near + c.speed_by_10_far), 3 * c.trials)
+      << c.speed_by_10_near + c.speed_by_10_far << " of " << c.trials;
+  EXPECT_GT(2 * c.speed_by_10_far, c.far) << c.speed_by_10_far << " of " << c.far;
+  EXPECT_GE(c.speed_by_10_near, c.speed_seen_near);
+  EXPECT_GE(c.speed_by_15_far, c.speed_by_10_far);
 }
 
 }  // namespace
