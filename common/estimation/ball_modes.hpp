@@ -76,8 +76,15 @@ class BallModeArrays {
   std::vector<double> data_;
 };
 
-// The ball gate counts a mode only above this share of its particle (gated_d2).
+// The ball gate counts a mode from this share of its particle up (gated_d2).
 constexpr double kGateMinModeShare = 1e-3;
+
+// One value per ball-motion mode of a particle; named, so that a call cannot swap two modes.
+struct PerBallMode {
+  double rolling = 0.0;
+  double kicked = 0.0;
+  double at_rest = 0.0;
+};
 
 // The squared Mahalanobis distance of a ball detection that the gate reads for one particle with
 // the three modes: the nearest of the modes the particle believes in (a share of at least
@@ -85,13 +92,12 @@ constexpr double kGateMinModeShare = 1e-3;
 // negligible share is left out, since it keeps growing its covariance unchecked (no kick expected,
 // or every detection went against it) and would widen the gate for every outlier. The shares sum
 // to 1, so in the filter at least one mode counts; none gives infinity.
-inline double gated_d2(double rolling_share, double kicked_share, double rest_share,
-                       double rolling_d2, double kicked_d2, double rest_d2) {
-  double d2 = std::numeric_limits<double>::infinity();
-  if (rolling_share >= kGateMinModeShare) d2 = rolling_d2;
-  if (kicked_share >= kGateMinModeShare) d2 = std::min(d2, kicked_d2);
-  if (rest_share >= kGateMinModeShare) d2 = std::min(d2, rest_d2);
-  return d2;
+inline double gated_d2(const PerBallMode& share, const PerBallMode& d2) {
+  double nearest = std::numeric_limits<double>::infinity();
+  if (share.rolling >= kGateMinModeShare) nearest = d2.rolling;
+  if (share.kicked >= kGateMinModeShare) nearest = std::min(nearest, d2.kicked);
+  if (share.at_rest >= kGateMinModeShare) nearest = std::min(nearest, d2.at_rest);
+  return nearest;
 }
 
 }  // namespace activesense

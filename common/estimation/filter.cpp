@@ -381,10 +381,12 @@ void BallPoseFilter::ball_update(const Detection& d) {
   // unnormalised, and the raw sum Σ wᵢ d²ᵢ then gated on their scale, not on the ball.
   double weighted_d2 = 0.0, weight_sum = 0.0;
   for (int i = 0; i < n; ++i) {
-    const double d2 = with_kicked_mode
-                          ? gated_d2(rolling_share(i), kick_prob_[i], rest_prob_[i],
-                                     innov_.d2()[i], kick_innov_.d2()[i], rest_innov_.d2()[i])
-                          : innov_.d2()[i];
+    double d2 = innov_.d2()[i];
+    if (with_kicked_mode) {
+      d2 = gated_d2(
+          {.rolling = rolling_share(i), .kicked = kick_prob_[i], .at_rest = rest_prob_[i]},
+          {.rolling = d2, .kicked = kick_innov_.d2()[i], .at_rest = rest_innov_.d2()[i]});
+    }
     weighted_d2 += w_[i] * d2;
     weight_sum += w_[i];
   }

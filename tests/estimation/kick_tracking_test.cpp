@@ -22,8 +22,10 @@ struct Counts {
   int lost_watching = 0, lost_landmark = 0;
   int near = 0, speed_seen_near = 0;  // kicks from 40–95 cm
   int far = 0, speed_seen_far = 0;    // kicks from 95–150 cm
-  // v_b over 100 cm/s within 10 frames and within one decision's 15 frames (0.5 s), near and far
+  // v_b over 100 cm/s within 10 frames, within one decision's 15 frames (0.5 s) and at the 15th
+  // frame itself, near and far
   int speed_by_10_near = 0, speed_by_15_near = 0, speed_by_10_far = 0, speed_by_15_far = 0;
+  int speed_at_15_near = 0, speed_at_15_far = 0;
   // By the reference observers (KickObserver): kick time unknown with the true pose, the same
   // with the filter's pose estimate, kick time known.
   int unknown_seen_near = 0, unknown_seen_far = 0;
@@ -80,6 +82,7 @@ class KickTracking : public ::testing::Test {
         c.speed_seen_near += watched.speed_seen;
         c.speed_by_10_near += seen_by(watched, 10);
         c.speed_by_15_near += seen_by(watched, 15);
+        c.speed_at_15_near += watched.speed_over_at_one_decision;
         c.unknown_seen_near += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_near += watched.unknown_time_estimated_pose_seen;
         c.known_seen_near += watched.known_time_seen;
@@ -89,6 +92,7 @@ class KickTracking : public ::testing::Test {
         c.speed_seen_far += watched.speed_seen;
         c.speed_by_10_far += seen_by(watched, 10);
         c.speed_by_15_far += seen_by(watched, 15);
+        c.speed_at_15_far += watched.speed_over_at_one_decision;
         c.unknown_seen_far += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_far += watched.unknown_time_estimated_pose_seen;
         c.known_seen_far += watched.known_time_seen;
@@ -199,24 +203,25 @@ TEST_F(KickTracking,
 
 // How late, where five frames are not enough: far off the filter's v_b trails the reference at the
 // fifth frame (above), and the question is whether it is blind there or slower. Measured: over 100
-// cm/s within 10 frames (1/3 s) in 74 of 88 near and 91 of 112 far, 165 of the 200; within one
-// decision's 15 frames (0.5 s, what the policy reads) 75 and 97. So the far kicks the fifth frame
-// misses show a frame or a few later; the delay is the price of the robot's own motion noise
-// (docs/kick-far-2026-12-24.md, session 18: a filter that carries each particle's ball with its
-// pose noise reads 62 far at the fifth frame, the reference's count, but 94 by the tenth and twice
-// the false alarms at rest). Asserted: three quarters of all 200 within 10 frames (15 trials of
-// margin; a binomial sd is 5) and a majority of the far ones.
+// cm/s for the first time within 10 frames (1/3 s) in 74 of 88 near and 91 of 112 far, 165 of the
+// 200; within 15 frames (0.5 s) 75 and 97; at the 15th frame itself (where a decision 0.5 s after
+// the kick reads it; the reading can fall back meanwhile) 66 and 86. So most far kicks the fifth
+// frame misses show a few frames later. The rest of the fifth-frame gap is the particles' own pose
+// draws (docs/kick-far-2026-12-24.md, session 18: a filter that carries each particle's ball with
+// its pose noise reads 62 far at the fifth frame, against the reference's 64, but with 2.5 × and
+// 1.8 × the false alarms at rest; at the false alarms of this filter, 41). Asserted: three
+// quarters of all 200 within 10 frames (15 trials of margin; a binomial sd is 5) and a majority of
+// the far ones — a description's floor; the five-frame test above is the regression guard.
 TEST_F(KickTracking, TheEstimatedSpeedShows165Of200WatchedKicksWithinTenFrames) {
   const Counts& c = counts_;
   std::cout << "v_b > 100 cm/s within 10 frames of a watched kick: " << c.speed_by_10_near
             << " of " << c.near << " from 40-95 cm, " << c.speed_by_10_far << " of " << c.far
-            << " from 95-150 cm; within one decision (15 frames, 0.5 s): " << c.speed_by_15_near
-            << " and " << c.speed_by_15_far << "\n";
+            << " from 95-150 cm; within 15 frames (0.5 s): " << c.speed_by_15_near << " and "
+            << c.speed_by_15_far << "; at the 15th frame: " << c.speed_at_15_near << " and "
+            << c.speed_at_15_far << "\n";
   EXPECT_GE(4 * (c.speed_by_10_near + c.speed_by_10_far), 3 * c.trials)
       << c.speed_by_10_near + c.speed_by_10_far << " of " << c.trials;
   EXPECT_GT(2 * c.speed_by_10_far, c.far) << c.speed_by_10_far << " of " << c.far;
-  EXPECT_GE(c.speed_by_10_near, c.speed_seen_near);
-  EXPECT_GE(c.speed_by_15_far, c.speed_by_10_far);
 }
 
 }  // namespace

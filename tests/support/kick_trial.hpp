@@ -170,6 +170,7 @@ struct KickTrial {
   bool lost = false;        // the episode's blind-look rule fired within 4 s of the kick
   bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
   int speed_first_frame = 0;  // the first frame from the kick with v_b > 100 cm/s in 2 s (0: none)
+  bool speed_over_at_one_decision = false;  // v_b > 100 cm/s at the kick's 15th frame (0.5 s)
   // The same reading within 5 frames by the reference observers of the same detections: kick
   // time unknown with the robot's true pose (the reference), the same with the filter's own pose
   // estimate instead, and kick time known (KickObserver).
