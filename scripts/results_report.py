@@ -300,6 +300,61 @@ last_reach = sum(r["return_mean"] >= P["return_mean"] for r in last_policies)
 last_reach_text = ("none of them reaches tuned pointing's %.2f, so the gap is not the chattering"
                    % P["return_mean"] if last_reach == 0 else
                    "%d of them reach tuned pointing's %.2f" % (last_reach, P["return_mean"]))
+def greedy_why():
+    """Why the learned policy and greedy do not separate, read from the same episodes' counts and
+    from what greedy looks at."""
+    g = rand["greedy"]
+    row = paired(ev, "learned", "greedy", "learned vs greedy")
+    ret, lost = row["return_difference"], row["lost_balls"]
+    # The rewards' share of the return difference that the three counts carry (+4 a goal, -5 a
+    # failed kick or a lost ball); the rest is the step costs and time limits.
+    counted = 4 * (L["goals"] - g["goals"]) - 5 * (L["kick_failures"] - g["kick_failures"]) \
+        - 5 * (L["lost_balls"] - g["lost_balls"])
+    marker = lambda k: k.startswith("marker")
+    goals = row["goals"]
+    return ("- Against greedy (the paper: the learned policy beats it) the paired tests read goals "
+            "%s (McNemar p %s) and return %s (%+.2f, p %s). On the same episodes the learned "
+            "policy loses the ball in %d episodes against greedy's %d (McNemar p %s), fails %d "
+            "kicks against %d and scores %d goals against %d; at +4 a goal and −5 a failed "
+            "kick or a lost ball those three differences sum to %+d over the %d episodes (%+.3f an "
+            "episode; the rest of the return difference is step costs and time limits). Greedy is "
+            "%s (return %.2f, pointing %.2f, panning %.2f): its rule, tuned to the predicted drop "
+            "of H_b alone, looks at the ball in only %.0f %% of its decisions from 30 to 200 cm and "
+            "at the markers in %.0f %%, because H_b is the ball's uncertainty in field coordinates, "
+            "over the particles, and a marker look sharpens the pose and so the ball (our reading of "
+            "its looks, not measured apart) — landmark glances of the kind the paper credits to "
+            "learning." % (
+                verdict(goals["rate_difference"], goals["mcnemar_p"], +1), p_text(goals["mcnemar_p"]),
+                verdict(ret["mean"], ret["p"], +1), ret["mean"], p_text(ret["p"]),
+                L["lost_balls"], g["lost_balls"],
+                p_text(lost["mcnemar_p"]), L["kick_failures"], g["kick_failures"], L["goals"],
+                g["goals"], counted, L["episodes"], counted / L["episodes"],
+                "the strongest tuned baseline here" if g["return_mean"] > max(
+                    P["return_mean"], rand["panning"]["return_mean"]) else "a tuned baseline",
+                g["return_mean"], P["return_mean"], rand["panning"]["return_mean"],
+                share(ev, "greedy", is_ball, 30, 200),
+                share(ev, "greedy", marker, 30, 200)))
+
+
+def lost_half_why():
+    """What "about half the lost balls" is read against: what the strategies measured on the same
+    episodes lose, a robot that looks at nothing but the ball among them."""
+    lost = {n: 100 * r["lost_ball_fraction"] for n, r in oppn.items() if n != OPPONENT_DIAGNOSTIC}
+    best = min(lost, key=lost.get)
+    half = lost["learned"] / 2
+    both = paired(opp, "opponent-warm", "ball", "adapted vs always-ball")["lost_balls"]
+    return (" Half would be %.1f %%; on the same episodes a robot that looks at nothing but the ball "
+            "(always-ball, `ball`) loses it in %.1f %%, %s%s; the adapted policy's %.1f %% is %.1f "
+            "points above the fewest (paired: always-ball loses it too in %d of the adapted "
+            "policy's %d episodes with a lost ball)." % (
+                half, lost["ball"],
+                "the fewest of every strategy measured" if best == "ball"
+                else "the fewest is %s's %.1f %%" % (best, lost[best]),
+                ", so half is below what any strategy measured here reaches" if half < lost[best]
+                else "", lost["opponent-warm"], lost["opponent-warm"] - lost[best],
+                both["a"] - both["a_only"], both["a"]))
+
+
 analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball in %.0f %% of its decisions
   (tuned pointing: %.0f %%, by construction); at 30–100 cm in %.0f %%, beyond 100 cm in %.0f %%.
   Away from the ball it spends %.0f %% of its decisions on the two goals and the rest on markers.
@@ -336,6 +391,7 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
   the loss in failures nearly cancel (here, slightly to the loss), and neither the paper's basis
   nor the richer ones above let LSPI tell the safe glances from the costly ones; we have not found
   the mechanism beyond that.
+%s
 - With the opponent (one kick, solid bodies, the multi-model ball filter, the head paced while
   it tracks the ball) watching the kick does keep the ball, as the paper's premise has it: in
   tests/estimation/kick_tracking_test.cpp a watched kick is lost within 4 s at most half as often
@@ -365,6 +421,7 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     L["goals"], L["kick_failures"], L["lost_balls"], L["return_mean"],
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
     100 - share(ev, "learned", is_ball, 0, 30),
+    greedy_why(),
     ", ".join("%s %.1f %%" % (short(r), 100 * r["summary"]["lost_ball_fraction"])
               for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])
               if short(r) != OPPONENT_DIAGNOSTIC),
@@ -459,7 +516,7 @@ seeds.
 
 - The no-opponent policy with an opponent loses the ball in %.1f %% of the episodes; the adapted
   policy (warm start from its A and b) in %.1f %% — %.0f %% as many (the paper: about half; the
-  paired test is in the claims table: %s).
+  paired test is in the claims table: %s).%s
 - Learning speed: %s.
 - Over training seeds (%s): %s.
 
@@ -498,7 +555,7 @@ For comparison, tuned pointing:
     len(learned), per_batch, int(last["samples"]), last["lspi_iterations"], table(opp),
     paired_table(opp),
     100 * no_opp_lost, 100 * warm_lost, 100 * warm_lost / no_opp_lost if no_opp_lost else float("nan"),
-    lost_reading, reach_text, *opponent_seed_spread(),
+    lost_reading, lost_half_why(), reach_text, *opponent_seed_spread(),
     near_cm, near_cm, near_small[0], near_small[1], near_large[0], near_large[1], opponent_table(opp),
     analysis, profile(ev, "learned"), profile(ev, "pointing"))
 with open(os.path.join(docs, "results.md"), "w") as f:
