@@ -307,7 +307,7 @@ def greedy_why():
     row = paired(ev, "learned", "greedy", "learned vs greedy")
     ret, lost = row["return_difference"], row["lost_balls"]
     # The rewards' share of the return difference that the three counts carry (+4 a goal, -5 a
-    # failed kick or a lost ball); the rest is the step costs and time limits.
+    # failed kick or a lost ball); the rest is the missed kicks' rewards, step costs, time limits.
     counted = 4 * (L["goals"] - g["goals"]) - 5 * (L["kick_failures"] - g["kick_failures"]) \
         - 5 * (L["lost_balls"] - g["lost_balls"])
     marker = lambda k: k.startswith("marker")
@@ -317,7 +317,8 @@ def greedy_why():
             "policy loses the ball in %d episodes against greedy's %d (McNemar p %s), fails %d "
             "kicks against %d and scores %d goals against %d; at +4 a goal and −5 a failed "
             "kick or a lost ball those three differences sum to %+d over the %d episodes (%+.3f an "
-            "episode; the rest of the return difference is step costs and time limits). Greedy is "
+            "episode; the rest of the return difference is the missed kicks' rewards, 0.1 to 1.5 "
+            "each, the step costs and the time limits). Greedy is "
             "%s (return %.2f, pointing %.2f, panning %.2f): its rule, tuned to the predicted drop "
             "of H_b alone, looks at the ball in only %.0f %% of its decisions from 30 to 200 cm and "
             "at the markers in %.0f %%, because H_b is the ball's uncertainty in field coordinates, "
