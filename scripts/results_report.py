@@ -7,7 +7,6 @@ Only the standard library and gnuplot; every number comes from the files, none i
 import csv
 import json
 import statistics
-import math
 import os
 import subprocess
 import sys
@@ -300,60 +299,88 @@ last_reach = sum(r["return_mean"] >= P["return_mean"] for r in last_policies)
 last_reach_text = ("none of them reaches tuned pointing's %.2f, so the gap is not the chattering"
                    % P["return_mean"] if last_reach == 0 else
                    "%d of them reach tuned pointing's %.2f" % (last_reach, P["return_mean"]))
+# The spec's rewards (docs/simulator.md): what an episode's outcome adds to its return, and the
+# cost of each 0.5 s decision. A miss adds 0.1-1.5 by its distance, read from the episode itself.
+OUTCOME_REWARD = {"G": 4.0, "K": -5.0, "L": -5.0, "T": -5.0}
+STEP_COST = 0.05
+
+
+def return_parts(evaluation, name):
+    """The mean return of one strategy split by where it came from: goals, kick failures, lost
+    balls, time limits, the misses' rewards and the step costs, from its per-episode records."""
+    for r in evaluation["results"]:
+        if short(r) != name:
+            continue
+        e = r["episodes"]
+        parts = dict.fromkeys(("G", "K", "L", "T", "M", "steps"), 0.0)
+        for outcome, ret, decisions in zip(e["outcome"], e["return"], e["decisions"]):
+            steps = -STEP_COST * decisions
+            parts["steps"] += steps
+            parts[outcome] += OUTCOME_REWARD.get(outcome, ret - steps)  # a miss: what it earned
+        return {k: v / len(e["return"]) for k, v in parts.items()}
+    fail("return_parts: no policy %s in the evaluation" % name)
+
+
 def greedy_why():
     """Why the learned policy and greedy do not separate, read from the same episodes' counts and
     from what greedy looks at."""
     g = rand["greedy"]
     row = paired(ev, "learned", "greedy", "learned vs greedy")
-    ret, lost = row["return_difference"], row["lost_balls"]
-    # The rewards' share of the return difference that the three counts carry (+4 a goal, -5 a
-    # failed kick or a lost ball); the rest is the missed kicks' rewards, step costs, time limits.
-    counted = 4 * (L["goals"] - g["goals"]) - 5 * (L["kick_failures"] - g["kick_failures"]) \
-        - 5 * (L["lost_balls"] - g["lost_balls"])
+    ret, lost, goals = row["return_difference"], row["lost_balls"], row["goals"]
+    a, b = return_parts(ev, "learned"), return_parts(ev, "greedy")
+    d = {k: a[k] - b[k] for k in a}
+    weights = tuned["greedy"]["tuned"]["greedy"]
     marker = lambda k: k.startswith("marker")
-    goals = row["goals"]
-    return ("- Against greedy (the paper: the learned policy beats it) the paired tests read goals "
-            "%s (McNemar p %s) and return %s (%+.2f, p %s). On the same episodes the learned "
-            "policy loses the ball in %d episodes against greedy's %d (McNemar p %s), fails %d "
-            "kicks against %d and scores %d goals against %d; at +4 a goal and −5 a failed "
-            "kick or a lost ball those three differences sum to %+d over the %d episodes (%+.3f an "
-            "episode; the rest of the return difference is the missed kicks' rewards, 0.1 to 1.5 "
-            "each, the step costs and the time limits). Greedy is "
-            "%s (return %.2f, pointing %.2f, panning %.2f): its rule, tuned to the predicted drop "
-            "of H_b alone, looks at the ball in only %.0f %% of its decisions from 30 to 200 cm and "
-            "at the markers in %.0f %%, because H_b is the ball's uncertainty in field coordinates, "
-            "over the particles, and a marker look sharpens the pose and so the ball (our reading of "
-            "its looks, not measured apart) — landmark glances of the kind the paper credits to "
-            "learning." % (
+    baselines = {s: rand[s]["return_mean"] for s in ("pointing", "panning", "greedy")}
+    if weights.get("robot_weight", 0) == 0 and weights.get("goal_bearing_weight", 0) == 0:
+        rule = ("tuned to the predicted drop of H_b alone, looks at the ball in only %.0f %% of its "
+                "decisions from 30 to 200 cm and at the markers in %.0f %%, because H_b is the ball's "
+                "uncertainty in field coordinates, over the particles, and a marker look sharpens the "
+                "pose and so the ball (our reading of its looks, not measured apart)")
+    else:
+        rule = ("tuned to the weights `" + json.dumps(weights) + "`, looks at the ball in %.0f %% of "
+                "its decisions from 30 to 200 cm and at the markers in %.0f %%")
+    rule %= (share(ev, "greedy", is_ball, 30, 200), share(ev, "greedy", marker, 30, 200))
+    return ("- Against greedy (the paper measures no greedy baseline; its section II argues that "
+            "greedy uncertainty reduction is short-sighted) the paired tests read goals %s (McNemar "
+            "p %s) and return %s (%+.2f, p %s). On the same episodes the learned policy loses the "
+            "ball in %d episodes against greedy's %d (McNemar p %s), and ends %d with a failed kick "
+            "against %d and scores %d goals against %d (neither tested apart). The return "
+            "difference, an episode, by where it came from (the spec's rewards): goals %+.3f, kick "
+            "failures %+.3f, lost balls %+.3f, time limits %+.3f, the misses' rewards %+.3f, the "
+            "step costs %+.3f (the learned policy takes %d more decisions). Greedy has %s of the "
+            "three tuned baselines (%.2f; pointing %.2f, panning %.2f; not tested against each "
+            "other): its rule, %s." % (
                 verdict(goals["rate_difference"], goals["mcnemar_p"], +1), p_text(goals["mcnemar_p"]),
                 verdict(ret["mean"], ret["p"], +1), ret["mean"], p_text(ret["p"]),
-                L["lost_balls"], g["lost_balls"],
-                p_text(lost["mcnemar_p"]), L["kick_failures"], g["kick_failures"], L["goals"],
-                g["goals"], counted, L["episodes"], counted / L["episodes"],
-                "the strongest tuned baseline here" if g["return_mean"] > max(
-                    P["return_mean"], rand["panning"]["return_mean"]) else "a tuned baseline",
-                g["return_mean"], P["return_mean"], rand["panning"]["return_mean"],
-                share(ev, "greedy", is_ball, 30, 200),
-                share(ev, "greedy", marker, 30, 200)))
+                L["lost_balls"], g["lost_balls"], p_text(lost["mcnemar_p"]), L["kick_failures"],
+                g["kick_failures"], L["goals"], g["goals"], d["G"], d["K"], d["L"], d["T"], d["M"],
+                d["steps"], round(-d["steps"] / STEP_COST * L["episodes"]),
+                "the highest mean return" if max(baselines, key=baselines.get) == "greedy"
+                else "not the highest mean return", baselines["greedy"], baselines["pointing"],
+                baselines["panning"], rule))
 
 
 def lost_half_why():
     """What "about half the lost balls" is read against: what the strategies measured on the same
     episodes lose, a robot that looks at nothing but the ball among them."""
     lost = {n: 100 * r["lost_ball_fraction"] for n, r in oppn.items() if n != OPPONENT_DIAGNOSTIC}
-    best = min(lost, key=lost.get)
+    fewest = min(lost, key=lost.get)
     half = lost["learned"] / 2
     both = paired(opp, "opponent-warm", "ball", "adapted vs always-ball")["lost_balls"]
-    return (" Half would be %.1f %%; on the same episodes a robot that looks at nothing but the ball "
-            "(always-ball, `ball`) loses it in %.1f %%, %s%s; the adapted policy's %.1f %% is %.1f "
-            "points above the fewest (paired: always-ball loses it too in %d of the adapted "
-            "policy's %d episodes with a lost ball)." % (
-                half, lost["ball"],
-                "the fewest of every strategy measured" if best == "ball"
-                else "the fewest is %s's %.1f %%" % (best, lost[best]),
-                ", so half is below what any strategy measured here reaches" if half < lost[best]
-                else "", lost["opponent-warm"], lost["opponent-warm"] - lost[best],
-                both["a"] - both["a_only"], both["a"]))
+    if fewest == "opponent-warm":
+        where = "the adapted policy loses the fewest of all the strategies measured"
+    else:
+        where = "the adapted policy's %.1f %% is %.1f points above the fewest, %s" % (
+            lost["opponent-warm"], lost["opponent-warm"] - lost[fewest],
+            "always-ball's" if fewest == "ball" else fewest + "'s")
+    return (" Half would be %.2f %%; on the same episodes a robot that looks at nothing but the ball "
+            "(always-ball, `ball`) loses it in %.1f %%%s%s; %s (not tested against each other; "
+            "paired with the adapted policy, always-ball loses the ball too in %d of its %d "
+            "episodes with a lost ball)." % (
+                half, lost["ball"], ", the fewest of every strategy measured" if fewest == "ball" else "",
+                ", so half is below what any strategy measured here reaches" if half < lost[fewest]
+                else "", where, both["a"] - both["a_only"], both["a"]))
 
 
 analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball in %.0f %% of its decisions
@@ -423,7 +450,8 @@ analysis = """- Near the ball (under 30 cm) the learned policy looks at the ball
     P["goals"], P["kick_failures"], P["lost_balls"], P["return_mean"],
     100 - share(ev, "learned", is_ball, 0, 30),
     greedy_why(),
-    ", ".join("%s %.1f %%" % (short(r), 100 * r["summary"]["lost_ball_fraction"])
+    ", ".join("%s %.1f %%" % ("always-ball" if short(r) == "ball" else short(r),
+                              100 * r["summary"]["lost_ball_fraction"])
               for r in sorted(opp["results"], key=lambda r: r["summary"]["lost_ball_fraction"])
               if short(r) != OPPONENT_DIAGNOSTIC),
     100 * oppn["learned"]["lost_ball_fraction"], 100 * oppn["opponent-warm"]["lost_ball_fraction"],

@@ -7,6 +7,8 @@
 // trials: both conditions run on the same seeded starts and kicks.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <iostream>
 
 #include "support/kick_trial.hpp"
@@ -26,6 +28,9 @@ struct Counts {
   // frame itself, near and far
   int speed_by_10_near = 0, speed_by_15_near = 0, speed_by_10_far = 0, speed_by_15_far = 0;
   int speed_at_15_near = 0, speed_at_15_far = 0;
+  // Summed over trials, frames 1-15 with v_b over 100 cm/s: over 15, the trials in which the first
+  // decision after the kick, at a uniform moment, reads a fast ball (expected count)
+  int speed_frames_near = 0, speed_frames_far = 0;
   // By the reference observers (KickObserver): kick time unknown with the true pose, the same
   // with the filter's pose estimate, kick time known.
   int unknown_seen_near = 0, unknown_seen_far = 0;
@@ -83,6 +88,7 @@ class KickTracking : public ::testing::Test {
         c.speed_by_10_near += seen_by(watched, 10);
         c.speed_by_15_near += seen_by(watched, 15);
         c.speed_at_15_near += watched.speed_over_at_one_decision;
+        c.speed_frames_near += watched.speed_over_frames_in_decision;
         c.unknown_seen_near += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_near += watched.unknown_time_estimated_pose_seen;
         c.known_seen_near += watched.known_time_seen;
@@ -93,6 +99,7 @@ class KickTracking : public ::testing::Test {
         c.speed_by_10_far += seen_by(watched, 10);
         c.speed_by_15_far += seen_by(watched, 15);
         c.speed_at_15_far += watched.speed_over_at_one_decision;
+        c.speed_frames_far += watched.speed_over_frames_in_decision;
         c.unknown_seen_far += watched.unknown_time_seen;
         c.unknown_estimated_pose_seen_far += watched.unknown_time_estimated_pose_seen;
         c.known_seen_far += watched.known_time_seen;
@@ -204,12 +211,15 @@ TEST_F(KickTracking,
 // How late, where five frames are not enough: far off the filter's v_b trails the reference at the
 // fifth frame (above), and the question is whether it is blind there or slower. Measured: over 100
 // cm/s for the first time within 10 frames (1/3 s) in 74 of 88 near and 91 of 112 far, 165 of the
-// 200; within 15 frames (0.5 s) 75 and 97; at the 15th frame itself (where a decision 0.5 s after
-// the kick reads it; the reading can fall back meanwhile) 66 and 86. So most far kicks the fifth
-// frame misses show a few frames later. The rest of the fifth-frame gap is the particles' own pose
-// draws (docs/kick-far-2026-12-24.md, session 18: a filter that carries each particle's ball with
-// its pose noise reads 62 far at the fifth frame, against the reference's 64, but with 2.5 × and
-// 1.8 × the false alarms at rest; at the false alarms of this filter, 41). Asserted: three
+// 200; within 15 frames (0.5 s) 75 and 97 (15 far kicks not by then); at the 15th frame itself 66
+// and 86 (the reading can fall back meanwhile); read by the first decision after the kick, which
+// comes at a uniform moment within 0.5 s, about 53 and 60. So most far kicks the fifth frame misses
+// show a few frames later. What keeps the fifth-frame count far off below the reference's is the
+// particles' own pose draws, not the pose estimate (the reference given the filter's mean pose
+// sees 59 and 60; with each particle's pose walk added, bench/kick_trace --variants (d), it loses
+// most of the rest); docs/kick-far-2026-12-24.md, session 18: a filter that carries each
+// particle's ball through its draw reads 62 far at the fifth frame (the reference 64) but with
+// 2.5 × and 1.8 × the false alarms at rest, and 41 at this filter's false alarms. Asserted: three
 // quarters of all 200 within 10 frames (15 trials of margin; a binomial sd is 5) and a majority of
 // the far ones — a description's floor; the five-frame test above is the regression guard.
 TEST_F(KickTracking, TheEstimatedSpeedShows165Of200WatchedKicksWithinTenFrames) {
@@ -218,7 +228,10 @@ TEST_F(KickTracking, TheEstimatedSpeedShows165Of200WatchedKicksWithinTenFrames) 
             << " of " << c.near << " from 40-95 cm, " << c.speed_by_10_far << " of " << c.far
             << " from 95-150 cm; within 15 frames (0.5 s): " << c.speed_by_15_near << " and "
             << c.speed_by_15_far << "; at the 15th frame: " << c.speed_at_15_near << " and "
-            << c.speed_at_15_far << "\n";
+            << c.speed_at_15_far << "; read by the first decision after the kick, at a uniform "
+               "moment within its 0.5 s: "
+            << std::lround(c.speed_frames_near / 15.0) << " and "
+            << std::lround(c.speed_frames_far / 15.0) << " (expected counts)\n";
   EXPECT_GE(4 * (c.speed_by_10_near + c.speed_by_10_far), 3 * c.trials)
       << c.speed_by_10_near + c.speed_by_10_far << " of " << c.trials;
   EXPECT_GT(2 * c.speed_by_10_far, c.far) << c.speed_by_10_far << " of " << c.far;

@@ -503,6 +503,7 @@ KickTrial run_kick_trial(std::uint64_t seed, bool watch,
     const bool fast = pf.estimate().ball_velocity_cm_s.norm() > 100.0;
     if (t.speed_first_frame == 0 && fast) t.speed_first_frame = after;
     if (after == frames_per_decision) t.speed_over_at_one_decision = fast;
+    if (after <= frames_per_decision) t.speed_over_frames_in_decision += fast;
     t.hit_our_robot |= r.opponent_ball_hit_robot;
     t.hidden_by_kicker |= r.observation.ball_hidden_by_opponent;
     // In the robot's frame: where the ball is relative to the robot is what tracking needs; the

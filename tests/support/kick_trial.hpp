@@ -171,6 +171,9 @@ struct KickTrial {
   bool speed_seen = false;  // v_b > 100 cm/s within 5 frames of the kick
   int speed_first_frame = 0;  // the first frame from the kick with v_b > 100 cm/s in 2 s (0: none)
   bool speed_over_at_one_decision = false;  // v_b > 100 cm/s at the kick's 15th frame (0.5 s)
+  // Of the kick's first 15 frames (one decision's 0.5 s), those with v_b > 100 cm/s: over 15, the
+  // chance that the first decision after the kick, at a uniform moment, reads a fast ball.
+  int speed_over_frames_in_decision = 0;
   // The same reading within 5 frames by the reference observers of the same detections: kick
   // time unknown with the robot's true pose (the reference), the same with the filter's own pose
   // estimate instead, and kick time known (KickObserver).
