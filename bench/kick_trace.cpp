@@ -81,7 +81,7 @@ TracedTrial trace(std::uint64_t seed) {
 // Parses a positive count of at most `max`; false on anything else.
 // The reference observer with one or more of the filter's approximations (ModelApproximations).
 struct Variant {
-  const char* name;
+  std::string name;
   ModelApproximations a;
   FilterParams fp{};
 };
@@ -93,9 +93,25 @@ ModelApproximations all_approximations() {
   return a;
 }
 
+// The whole stack with one part taken out, the same in the tables without and with (d): the name
+// after "but" and what is taken out.
+struct LeaveOut {
+  const char* name;
+  void (*take_out)(ModelApproximations&);
+};
+const LeaveOut kLeaveOuts[] = {
+    {"(b, e)", [](ModelApproximations& a) { a.one_kicked_gaussian = a.exit_rate = false; }},
+    {"(c)", [](ModelApproximations& a) { a.gate = false; }},
+    {"(e1, e)", [](ModelApproximations& a) { a.kicks_during_rest = a.exit_rate = false; }},
+    {"(e)", [](ModelApproximations& a) { a.exit_rate = false; }},
+    {"(f)", [](ModelApproximations& a) { a.filter_order = false; }},
+    {"(g)", [](ModelApproximations& a) { a.deferred_prediction = false; }},
+    {"(h)", [](ModelApproximations& a) { a.kick_bound = false; }},
+};
+
 std::vector<Variant> variants() {
   std::vector<Variant> v;
-  const auto add = [&](const char* name, auto&& set) {
+  const auto add = [&](const std::string& name, auto&& set) {
     ModelApproximations a;
     set(a);
     v.push_back({name, a});
@@ -139,7 +155,7 @@ std::vector<Variant> variants() {
   with_fp("(a) accel sd 80", 20.0, 80.0);
   add("all", [](ModelApproximations& a) { a = all_approximations(); });
   // The whole stack with some taken out (or, for the kick reset, one more added).
-  const auto all_but = [&](const char* name, auto&& change) {
+  const auto all_but = [&](const std::string& name, auto&& change) {
     add(name, [&](ModelApproximations& a) {
       a = all_approximations();
       change(a);
@@ -150,15 +166,8 @@ std::vector<Variant> variants() {
   all_but("all + kick resets velocity",
           [](ModelApproximations& a) { a.kick_resets_velocity = true; });
   all_but("all but (a)", [](ModelApproximations& a) { a.process_noise = false; });
-  all_but("all but (b, e)",
-          [](ModelApproximations& a) { a.one_kicked_gaussian = a.exit_rate = false; });
-  all_but("all but (c)", [](ModelApproximations& a) { a.gate = false; });
-  all_but("all but (e1, e)",
-          [](ModelApproximations& a) { a.kicks_during_rest = a.exit_rate = false; });
-  all_but("all but (e)", [](ModelApproximations& a) { a.exit_rate = false; });
-  all_but("all but (f)", [](ModelApproximations& a) { a.filter_order = false; });
-  all_but("all but (g)", [](ModelApproximations& a) { a.deferred_prediction = false; });
-  all_but("all but (h)", [](ModelApproximations& a) { a.kick_bound = false; });
+  for (const LeaveOut& l : kLeaveOuts)
+    all_but(std::string("all but ") + l.name, l.take_out);
   return v;
 }
 
@@ -227,7 +236,7 @@ int measure_variants() {
   std::vector<std::vector<double>> share0(vs.size()), rolling_sd0(vs.size());
   // (d) on the reference's model, with (a), and on all the approximations with each left out.
   std::vector<Variant> spread_models;
-  const auto spread_model = [&](const char* name, auto&& set) {
+  const auto spread_model = [&](const std::string& name, auto&& set) {
     Variant x{name, {}};
     set(x.a);
     spread_models.push_back(x);
@@ -240,7 +249,7 @@ int measure_variants() {
   spread_model("(a)+(d)", [](ModelApproximations& a) { a.process_noise = true; });
   spread_model("all + (d)", [](ModelApproximations& a) { a = all_approximations(); });
   // The whole stack with (d), some of it taken out.
-  const auto spread_all_but = [&](const char* name, auto&& change) {
+  const auto spread_all_but = [&](const std::string& name, auto&& change) {
     spread_model(name, [&](ModelApproximations& a) {
       a = all_approximations();
       change(a);
@@ -256,16 +265,8 @@ int measure_variants() {
   spread_model("all + (d), the world's motion noise",
                [](ModelApproximations& a) { a = all_approximations(); });
   spread_models.back().fp.motion_noise_scale = 1.0;
-  spread_all_but("all + (d) but (b, e)",
-                 [](ModelApproximations& a) { a.one_kicked_gaussian = a.exit_rate = false; });
-  spread_all_but("all + (d) but (c)", [](ModelApproximations& a) { a.gate = false; });
-  spread_all_but("all + (d) but (e1, e)",
-                 [](ModelApproximations& a) { a.kicks_during_rest = a.exit_rate = false; });
-  spread_all_but("all + (d) but (e)", [](ModelApproximations& a) { a.exit_rate = false; });
-  spread_all_but("all + (d) but (f)", [](ModelApproximations& a) { a.filter_order = false; });
-  spread_all_but("all + (d) but (g)",
-                 [](ModelApproximations& a) { a.deferred_prediction = false; });
-  spread_all_but("all + (d) but (h)", [](ModelApproximations& a) { a.kick_bound = false; });
+  for (const LeaveOut& l : kLeaveOuts)
+    spread_all_but(std::string("all + (d) but ") + l.name, l.take_out);
   std::vector<int> spread_near(spread_models.size()), spread_far(spread_models.size());
   int trials = 0, near = 0, far = 0, filter_near = 0, filter_far = 0, ref_near = 0, ref_far = 0;
   for (int i = 0; trials < 200; ++i) {
@@ -342,10 +343,10 @@ int measure_variants() {
   std::printf("%-30s %5d %5d\n", "the filter's v_b", filter_near, filter_far);
   std::printf("%-30s %5d %5d\n", "KickObserver (kick time unknown)", ref_near, ref_far);
   for (std::size_t v = 0; v < vs.size(); ++v)
-    std::printf("%-30s %5d %5d  | %3d %3d  %.3f %5.1f\n", vs[v].name, near_seen[v], far_seen[v],
+    std::printf("%-30s %5d %5d  | %3d %3d  %.3f %5.1f\n", vs[v].name.c_str(), near_seen[v], far_seen[v],
                 rest_alarms[v], disagree[v], median(share0[v]), median(rolling_sd0[v]));
   for (std::size_t k = 0; k < spread_models.size(); ++k)
-    std::printf("%-30s %5d %5d\n", spread_models[k].name, spread_near[k], spread_far[k]);
+    std::printf("%-30s %5d %5d\n", spread_models[k].name.c_str(), spread_near[k], spread_far[k]);
   return 0;
 }
 
