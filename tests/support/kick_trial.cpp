@@ -495,12 +495,12 @@ KickTrial run_kick_trial(std::uint64_t seed, bool watch,
       }
     }
     if (after <= 0) continue;
-    if (after <= kFramesRead && pf.estimate().ball_velocity_cm_s.norm() > 100.0)
-      t.speed_seen = true;
+    // v_b over premise (3)'s 100 cm/s
+    const bool fast = pf.estimate().ball_velocity_cm_s.norm() > 100.0;
+    if (after <= kFramesRead && fast) t.speed_seen = true;
     if (after <= kFramesRead && true_ball) ++t.detections_in_five_frames;
     seen_in_window |= seen;
     if (after > two_seconds) continue;
-    const bool fast = pf.estimate().ball_velocity_cm_s.norm() > 100.0;
     if (t.speed_first_frame == 0 && fast) t.speed_first_frame = after;
     if (after == frames_per_decision) t.speed_over_at_one_decision = fast;
     if (after <= frames_per_decision) t.speed_over_frames_in_decision += fast;
